@@ -54,14 +54,22 @@ impl HeatModel {
     /// Decisions (a), (b)), plus `hL + hT` if Decision (c)'s option is set.
     #[inline(always)]
     pub fn rate<T: Real>(&self, fv: &ForceVelocity, x: HeatInputs<T>) -> T {
+        self.rate_on(fv, x, x.v_ce.value() < 0.0)
+    }
+
+    /// The heat rate with the branch chosen by the caller (`lengthening` for Eq. 10),
+    /// each formula continued across `V_CE = 0`; the solver holds the branch fixed over
+    /// a step and lands steps on `V_CE = 0` (MODEL.md §6, §7).
+    #[inline(always)]
+    pub fn rate_on<T: Real>(&self, fv: &ForceVelocity, x: HeatInputs<T>, lengthening: bool) -> T {
         let h_m = self.stable(x.act);
-        if x.v_ce.value() >= 0.0 {
+        if !lengthening {
             let h_l = h_m * x.labile_factor;
             let h_s = x.act * x.v_ce / self.g;
             let h_t = x.dforce * -0.014;
             h_m + h_l + h_s + h_t
         } else {
-            let f = fv.force(x.v_ce / self.vmax);
+            let f = fv.force_on(x.v_ce / self.vmax, true);
             let mut h = h_m * (((f - 1.0) * -8.0).exp() * 0.7 + 0.3) + x.force * (-x.v_ce);
             if self.lengthening_adds_labile_thermoelastic {
                 h = h + h_m * x.labile_factor + x.dforce * -0.014;

@@ -29,17 +29,24 @@ impl ForceVelocity {
     /// `E − (E − 1)·(1 + v)/(1 − c·G·v)` for `v < 0`.
     #[inline(always)]
     pub fn force<T: Real>(&self, v: T) -> T {
-        let x = v.value();
-        if x > 1.0 {
-            T::cst(0.0)
-        } else if x >= 0.0 {
-            (-v + 1.0) / (v * self.g + 1.0)
-        } else {
+        self.force_on(v, v.value() < 0.0)
+    }
+
+    /// `f(v)` on a chosen branch: the shortening hyperbola (still `0` for `v > 1`) or
+    /// the lengthening branch, each continued analytically across `v = 0`. The solver
+    /// fixes the branch over a step and lands its steps on `v = 0` (MODEL.md §3, §6), so
+    /// that every step sees a smooth right-hand side.
+    #[inline(always)]
+    pub fn force_on<T: Real>(&self, v: T, lengthening: bool) -> T {
+        if lengthening {
             -((v + 1.0) / (v * (-self.c * self.g) + 1.0)) * (self.e - 1.0) + self.e
+        } else if v.value() > 1.0 {
+            T::cst(0.0)
+        } else {
+            (-v + 1.0) / (v * self.g + 1.0)
         }
     }
 
-    /// Asymptote of `f` for fast lengthening, `E + (E − 1)/(c·G)`.
     pub fn lengthening_asymptote(&self) -> f64 {
         self.e + (self.e - 1.0) / (self.c * self.g)
     }
@@ -55,11 +62,15 @@ impl ForceVelocity {
     /// with `v = −v_cap` where no speed balances the force; then `v ≥ −v_cap`.
     #[inline(always)]
     pub fn velocity<T: Real>(&self, p: T) -> T {
-        let x = p.value();
-        if x <= 0.0 {
-            T::cst(1.0)
-        } else if x <= 1.0 {
-            (-p + 1.0) / (p * self.g + 1.0)
+        self.velocity_on(p, p.value() > 1.0)
+    }
+
+    /// `f⁻¹(p)` on a chosen branch (see [`ForceVelocity::force_on`]): the hyperbola,
+    /// with `v = 1` for `p ≤ 0`, or the lengthening branch with its clamp at `−v_cap`.
+    #[inline(always)]
+    pub fn velocity_on<T: Real>(&self, p: T, lengthening: bool) -> T {
+        if !lengthening {
+            if p.value() <= 0.0 { T::cst(1.0) } else { (-p + 1.0) / (p * self.g + 1.0) }
         } else {
             let q = (-p + self.e) / (self.e - 1.0);
             let den = q * (self.c * self.g) + 1.0;

@@ -179,18 +179,21 @@ impl<L: LengthInput> Piece<'_, L> {
     /// §3): at low activation `P` follows `Act` steeply while `p` stays smooth, which
     /// keeps the solver's steps long. `dp/dt = (dP/dt − p·dAct_e/dt)/Act_e`, with
     /// `dP/dt = S(P)·(V_CE − V_MTU)` (§6).
+    /// `lengthening` picks the branch of `f⁻¹` and of the heat rate (`p > 1`, i.e.
+    /// `V_CE < 0`); the solver holds it over a step.
     #[inline(always)]
-    fn instant<T: Real>(&self, at: &PieceAt<T>, p: T) -> Instant<T> {
+    fn instant<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> Instant<T> {
         let m = self.model;
         let force = p * at.act_e;
-        let v_ce = m.fv.velocity(p) * m.muscle.vmax;
+        let v_ce = m.fv.velocity_on(p, lengthening) * m.muscle.vmax;
         let mut dforce = m.see.stiffness(force) * (v_ce - at.v_mtu);
         // A slack SEE cannot push: P stays ≥ 0 (§6).
         if p.value() <= 0.0 && dforce.value() < 0.0 {
             dforce = T::cst(0.0);
         }
         let dp = (dforce - p * at.dact_e) * at.inv_act_e;
-        let heat = m.heat.rate(&m.fv, HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor });
+        let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
+        let heat = m.heat.rate_on(&m.fv, inputs, lengthening);
         Instant { force, v_ce, rates: [dp, force * at.v_mtu, heat, force * v_ce] }
     }
 
@@ -229,7 +232,7 @@ impl<L: LengthInput> Piece<'_, L> {
 
     fn row(&self, t: f64, y: &[f64; N]) -> TraceRow {
         let at = System::at(self, t);
-        let i = self.instant(&at, y[P]);
+        let i = self.instant(&at, y[P], y[P] > 1.0);
         let force = i.force;
         let x_see = self.model.see.extension(force);
         let l_mtu = self.length.length(t);
@@ -300,8 +303,8 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
     }
 
     #[inline(always)]
-    fn rates<T: Real>(&self, at: &PieceAt<T>, p: T) -> [T; N] {
-        self.instant(at, p).rates
+    fn rates<T: Real>(&self, at: &PieceAt<T>, p: T, above: bool) -> [T; N] {
+        self.instant(at, p, above).rates
     }
 
     /// Force cannot go negative (§6).

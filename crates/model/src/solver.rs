@@ -27,8 +27,11 @@ pub trait System<const N: usize> {
     fn at<T: Real>(&self, t: T) -> Self::At<T>;
     /// The values of a time part computed on dual numbers.
     fn value_of(at: &Self::At<Dual2>) -> Self::At<f64>;
-    /// The rates at a time part and state `y₀`.
-    fn rates<T: Real>(&self, at: &Self::At<T>, y0: T) -> [T; N];
+    /// The rates at a time part and state `y₀`. `above` says on which side of
+    /// [`System::switch_level`] the current step lies: the formulas of that side apply,
+    /// continued across the level, so that the right-hand side is smooth over the step
+    /// (systems without a switching level ignore it).
+    fn rates<T: Real>(&self, at: &Self::At<T>, y0: T, above: bool) -> [T; N];
     /// Factor turning component 0 into the physical quantity the tolerances apply to
     /// (the model integrates `p = P/Act_e`, but `atol` is in units of `P`).
     fn scale0(&self, _at: &Self::At<f64>) -> f64 {
@@ -171,17 +174,41 @@ impl<const N: usize> Step<N> {
     }
 }
 
-/// Where component 0 crosses `level` within an attempted step, from its interpolant;
-/// `None` when it does not, or when the crossing is at the very start (just landed).
-fn crossing<const N: usize, A>(level: f64, t: f64, t_new: f64, y: &[f64; N], a: &Attempt<N, A>) -> Option<f64> {
+/// How close to the switching level (relative) a step's end counts as on it.
+const LANDED: f64 = 1e-9;
+
+/// What an attempted step whose end lies on the other side of the switching level than
+/// its branch says about the crossing.
+enum Crossing {
+    /// The step ends on the level, or crosses it only at its very end: accept it.
+    None,
+    /// Component 0 crosses the level at this interior time: land there.
+    At(f64),
+    /// The crossing is at the start (or the step never was on its branch's side): the
+    /// step must be redone on the other branch.
+    AtStart,
+}
+
+/// Locate the crossing of `level` by component 0 on the interpolant of an attempted step.
+fn crossing<const N: usize, A>(level: f64, t: f64, t_new: f64, y: &[f64; N], a: &Attempt<N, A>) -> Crossing {
+    let tol = LANDED * (1.0 + level.abs());
     let (g0, g1) = (y[0] - level, a.y[0] - level);
-    if g0.abs() <= 1e-9 * (1.0 + level.abs()) || (g0 > 0.0) == (g1 > 0.0) || !a.err.is_finite() {
-        return None;
+    if g1.abs() <= tol {
+        return Crossing::None;
+    }
+    if g0.abs() <= tol || (g0 > 0.0) == (g1 > 0.0) {
+        return Crossing::AtStart;
     }
     let step = Step { t0: t, t1: t_new, y0: *y, y1: a.y, scale: [1.0; 2], scale_rate: [0.0; 2], k: a.k };
     let h = t_new - t;
     let tr = find_root(|tt| step.at(tt)[0] - level, t, t_new, g0, g1, 1e-12 * h);
-    (tr - t > 1e-6 * h && tr < t_new).then_some(tr)
+    if tr - t <= 1e-6 * h {
+        Crossing::AtStart
+    } else if tr < t_new {
+        Crossing::At(tr)
+    } else {
+        Crossing::None
+    }
 }
 
 /// A root of `g` in `[a, b]`, given `g(a)` and `g(b)` of opposite signs, by the Illinois
@@ -275,9 +302,18 @@ impl Rodas {
             (sys.scale0(&v), sys.scale0_rate(&v))
         };
         let mut start_scale = ends(&start);
-        while t < t1 {
+        // The side of the switching level a landing step crossed to: the next step's.
+        let mut landed: Option<bool> = None;
+        // Where the branch was last switched without a step (at most once per point).
+        let mut flipped_at = f64::NAN;
+        'steps: while t < t1 {
+            let above = match (landed.take(), level) {
+                (Some(side), _) => side,
+                (None, Some(l)) => y[0] > l,
+                (None, None) => false,
+            };
             // Jacobian column and ∂f/∂t at (t, y₀), exact, by dual numbers.
-            let fd = sys.rates(&start, Dual2::force(y[0]));
+            let fd = sys.rates(&start, Dual2::force(y[0]), above);
             self.stats.evaluations += 1;
             let f0: [f64; N] = std::array::from_fn(|i| fd[i].v);
             let jac: [f64; N] = std::array::from_fn(|i| fd[i].dp);
@@ -285,13 +321,16 @@ impl Rodas {
             if f0.iter().chain(&jac).chain(&ft).any(|v| !v.is_finite()) {
                 return Err(SimError::NonFinite { time: t });
             }
-            // A crossing of the switching level found in this step, to land on.
-            let mut target: Option<f64> = None;
+            // A crossing of the switching level found in this step, to land on, and the
+            // side it leads to.
+            let mut target: Option<(f64, bool)> = None;
+            // Re-locations of the crossing on the (shorter, more accurate) landing step.
+            let mut relocations = 0;
             loop {
                 if self.stats.steps + self.stats.rejected >= self.max_steps {
                     return Err(SimError::TooManySteps { time: t, max_steps: self.max_steps });
                 }
-                let stop = target.unwrap_or(t1);
+                let stop = target.map_or(t1, |(tr, _)| tr);
                 let remaining = stop - t;
                 let mut h = self.h;
                 let last = h >= remaining * (1.0 - 1e-12);
@@ -302,22 +341,35 @@ impl Rodas {
                     return Err(SimError::StepSizeTooSmall { time: t, step: h });
                 }
                 let t_new = if last { stop } else { t + h };
-                let Some(a) = self.attempt(sys, t, t_new, y, &f0, &jac, &ft) else {
+                let Some(a) = self.attempt(sys, t, t_new, y, &f0, &jac, &ft, above) else {
                     self.stats.rejected += 1;
                     self.h = 0.2 * h;
                     continue;
                 };
+                // A step whose end left its branch's side: land on the crossing, or
+                // switch branch when the crossing is at the start.
                 if let Some(l) = level
-                    && target.is_none()
-                    && let Some(tr) = crossing(l, t, t_new, y, &a)
+                    && relocations < 4
+                    && (a.y[0] > l) != above
                 {
-                    // Redo the step up to the crossing.
-                    self.stats.rejected += 1;
-                    target = Some(tr);
-                    if a.err > 1.0 {
-                        self.h = (0.9 * a.err.powf(-0.2)).clamp(0.2, 1.0) * h;
+                    match crossing(l, t, t_new, y, &a) {
+                        Crossing::At(tr) => {
+                            self.stats.rejected += 1;
+                            target = Some((tr, !above));
+                            relocations += 1;
+                            if a.err > 1.0 {
+                                self.h = (0.9 * a.err.powf(-0.2)).clamp(0.2, 1.0) * h;
+                            }
+                            continue;
+                        }
+                        Crossing::AtStart if flipped_at != t => {
+                            self.stats.rejected += 1;
+                            flipped_at = t;
+                            landed = Some(!above);
+                            continue 'steps;
+                        }
+                        _ => {}
                     }
-                    continue;
                 }
                 if a.err <= 1.0 {
                     self.stats.steps += 1;
@@ -335,6 +387,14 @@ impl Rodas {
                     });
                     *y = ynew;
                     t = t_new;
+                    // A landing that stopped short of the level leaves the branch as it
+                    // is: the next step finds the crossing again, on a shorter step.
+                    if last
+                        && let (Some((_, side)), Some(l)) = (target, level)
+                        && ((y[0] - l).abs() <= LANDED * (1.0 + l.abs()) || (y[0] > l) == side)
+                    {
+                        landed = Some(side);
+                    }
                     start = a.end;
                     start_scale = end_scale;
                     let fac = (0.9 * a.err.max(1e-12).powf(-0.2)).clamp(0.2, 6.0);
@@ -362,6 +422,7 @@ impl Rodas {
         f0: &[f64; N],
         jac: &[f64; N],
         ft: &[f64; N],
+        above: bool,
     ) -> Option<Attempt<N, S::At<Dual2>>> {
         let h = t_new - t;
         let hg = h * GAMMA;
@@ -386,7 +447,7 @@ impl Rodas {
                 for j in 0..st {
                     u0 += A[st][j] * k[j][0];
                 }
-                if st < 5 { sys.rates(&sys.at(t + CT[st] * h), u0) } else { sys.rates(&end_value, u0) }
+                if st < 5 { sys.rates(&sys.at(t + CT[st] * h), u0, above) } else { sys.rates(&end_value, u0, above) }
             };
             let d = if st < 5 { h * D[st] } else { 0.0 };
             k[st] = solve(std::array::from_fn(|i| {
@@ -440,7 +501,7 @@ mod tests {
         fn value_of(at: &Dual2) -> f64 {
             at.v
         }
-        fn rates<T: Real>(&self, t: &T, y: T) -> [T; 2] {
+        fn rates<T: Real>(&self, t: &T, y: T, _above: bool) -> [T; 2] {
             [(y - t.sin()) * self.lambda + t.cos(), y]
         }
     }
@@ -450,11 +511,11 @@ mod tests {
         let mut y = [0.0, 0.0];
         let mut t = 0.0;
         for _ in 0..(1.0 / h).round() as usize {
-            let fd = sys.rates(&Dual2::time(t), Dual2::force(y[0]));
+            let fd = sys.rates(&Dual2::time(t), Dual2::force(y[0]), false);
             let f0 = [fd[0].v, fd[1].v];
             let jac = [fd[0].dp, fd[1].dp];
             let ft = [fd[0].dt, fd[1].dt];
-            y = r.attempt(sys, t, t + h, &y, &f0, &jac, &ft).map(|a| a.y).unwrap_or([f64::NAN; 2]);
+            y = r.attempt(sys, t, t + h, &y, &f0, &jac, &ft, false).map(|a| a.y).unwrap_or([f64::NAN; 2]);
             t += h;
         }
         [y[0] - t.sin(), y[1] - (1.0 - t.cos())]
