@@ -136,6 +136,110 @@ const H: [[f64; STAGES]; 3] = [
     ],
 ];
 
+/// The quadratures' share of a step as fixed weights. For a component whose rate does
+/// not depend on itself, the stage recursion `kᵢ = hγ·(Fᵢ + h·dᵢ·T + Σ (Cᵢⱼ/h)·kⱼ + J·κᵢ)`
+/// (`F` its stage rates, `T` its `∂f/∂t`, `J·κᵢ` the stiff stage's pull) is linear:
+/// `k = hγ·M·G + h²γ·M·d·T` with `M = (I − γC)⁻¹` and `Gᵢ = Fᵢ + J·κᵢ`. The update, the
+/// error estimate and the dense-output coefficients are then dot products with `G`.
+struct QuadWeights {
+    /// Update: `Δy = h·Σ bᵢGᵢ + h²·bt·T`.
+    b: [f64; STAGES],
+    bt: f64,
+    /// Error estimate (the last stage).
+    e: [f64; STAGES],
+    et: f64,
+    /// Dense-output coefficients `K₁…K₃`.
+    dense: [[f64; STAGES]; 3],
+    dense_t: [f64; 3],
+}
+
+const QUAD: QuadWeights = quad_weights();
+
+const fn quad_weights() -> QuadWeights {
+    // M = I + γ·C·M, unit lower triangular.
+    let mut m = [[0.0; STAGES]; STAGES];
+    let mut i = 0;
+    while i < STAGES {
+        let mut j = 0;
+        while j <= i {
+            let mut v = if i == j { 1.0 } else { 0.0 };
+            let mut l = j;
+            while l < i {
+                v += GAMMA * C[i][l] * m[l][j];
+                l += 1;
+            }
+            m[i][j] = v;
+            j += 1;
+        }
+        i += 1;
+    }
+    // M·d, with d = D on the first five stages and 0 on the last three.
+    let mut md = [0.0; STAGES];
+    let mut i = 0;
+    while i < STAGES {
+        let mut j = 0;
+        while j < 5 {
+            md[i] += m[i][j] * D[j];
+            j += 1;
+        }
+        i += 1;
+    }
+    // Row vectors: γ·wᵀ·M and γ·wᵀ·M·d for the update (w = last row of A, then 1), the
+    // error (w = e₈) and the dense output (w = Hᵣ).
+    let mut rows = [[0.0; STAGES]; 5];
+    let mut r = 0;
+    while r < 5 {
+        let mut i = 0;
+        while i < STAGES {
+            rows[r][i] = match r {
+                0 => {
+                    if i < STAGES - 1 {
+                        A[STAGES - 1][i]
+                    } else {
+                        1.0
+                    }
+                }
+                1 => {
+                    if i == STAGES - 1 {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                }
+                _ => H[r - 2][i],
+            };
+            i += 1;
+        }
+        r += 1;
+    }
+    let mut out = [[0.0; STAGES]; 5];
+    let mut out_t = [0.0; 5];
+    let mut r = 0;
+    while r < 5 {
+        let mut j = 0;
+        while j < STAGES {
+            let mut v = 0.0;
+            let mut i = j;
+            while i < STAGES {
+                v += rows[r][i] * m[i][j];
+                i += 1;
+            }
+            out[r][j] = GAMMA * v;
+            out_t[r] += GAMMA * rows[r][j] * md[j];
+            j += 1;
+        }
+        r += 1;
+    }
+    QuadWeights {
+        b: out[0],
+        bt: out_t[0],
+        e: out[1],
+        et: out_t[1],
+        dense: [out[2], out[3], out[4]],
+        dense_t: [out_t[2], out_t[3], out_t[4]],
+    }
+}
+
 /// One accepted step with its continuous extension (order 4).
 #[derive(Clone, Copy, Debug)]
 pub struct Step<const N: usize> {
@@ -199,7 +303,7 @@ fn crossing<const N: usize, A>(level: f64, t: f64, t_new: f64, y: &[f64; N], a: 
     if g0.abs() <= tol || (g0 > 0.0) == (g1 > 0.0) {
         return Crossing::AtStart;
     }
-    let step = Step { t0: t, t1: t_new, y0: *y, y1: a.y, scale: [1.0; 2], scale_rate: [0.0; 2], k: a.k };
+    let step = Step { t0: t, t1: t_new, y0: *y, y1: a.y, scale: [1.0; 2], scale_rate: [0.0; 2], k: a.dense() };
     let h = t_new - t;
     let tr = find_root(|tt| step.at(tt)[0] - level, t, t_new, g0, g1, 1e-12 * h);
     if tr - t <= 1e-6 * h {
@@ -246,6 +350,13 @@ pub fn find_root<G: FnMut(f64) -> f64>(mut g: G, mut a: f64, mut b: f64, mut ga:
     if ga.abs() < gb.abs() { a } else { b }
 }
 
+/// The step-size factor `0.9·err^(−1/5)` of an order-5(4) pair (`ln` and `exp` cost
+/// less than `powf`).
+#[inline(always)]
+fn step_factor(err: f64) -> f64 {
+    0.9 * (-0.2 * err.ln()).exp()
+}
+
 /// Counters of solver work.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stats {
@@ -271,7 +382,13 @@ pub struct Rodas {
 struct Attempt<const N: usize, A> {
     y: [f64; N],
     err: f64,
-    k: [[f64; N]; 3],
+    /// Stiff stages `κᵢ`.
+    kappa: [f64; STAGES],
+    /// Quadrature stage terms `Gᵢ` (component 0 unused).
+    g: [[f64; N]; STAGES],
+    /// `h` and the quadratures' `∂f/∂t`, for the dense output.
+    h: f64,
+    ft: [f64; N],
     /// Time part at the end of the step, on dual numbers (the next step's start).
     end: A,
 }
@@ -358,7 +475,7 @@ impl Rodas {
                             target = Some((tr, !above));
                             relocations += 1;
                             if a.err > 1.0 {
-                                self.h = (0.9 * a.err.powf(-0.2)).clamp(0.2, 1.0) * h;
+                                self.h = step_factor(a.err).clamp(0.2, 1.0) * h;
                             }
                             continue;
                         }
@@ -383,7 +500,7 @@ impl Rodas {
                         y1: ynew,
                         scale: [start_scale.0, end_scale.0],
                         scale_rate: [start_scale.1, end_scale.1],
-                        k: a.k,
+                        k: a.dense(),
                     });
                     *y = ynew;
                     t = t_new;
@@ -397,7 +514,7 @@ impl Rodas {
                     }
                     start = a.end;
                     start_scale = end_scale;
-                    let fac = (0.9 * a.err.max(1e-12).powf(-0.2)).clamp(0.2, 6.0);
+                    let fac = step_factor(a.err.max(1e-12)).clamp(0.2, 6.0);
                     // A short final piece (or a landing) must not shrink the next step.
                     if !last || fac * h > self.h {
                         self.h = fac * h;
@@ -405,7 +522,7 @@ impl Rodas {
                     break;
                 }
                 self.stats.rejected += 1;
-                self.h = (0.9 * a.err.powf(-0.2)).clamp(0.2, 1.0) * h;
+                self.h = step_factor(a.err).clamp(0.2, 1.0) * h;
             }
         }
         Ok(())
@@ -430,57 +547,83 @@ impl Rodas {
         if !(denom.is_finite() && denom.abs() > 1e-300) {
             return None;
         }
-        // (I/(hγ) − J)·k = r with J = [jac, 0, …]: k₀ = r₀/denom, kᵢ = hγ·(rᵢ + Jᵢ·k₀).
-        let solve = |r: [f64; N]| -> [f64; N] {
-            let k0 = r[0] / denom;
-            std::array::from_fn(|i| if i == 0 { k0 } else { hg * (r[i] + jac[i] * k0) })
-        };
+        // (I/(hγ) − J)·k = r with J = [jac, 0, …]: the stiff stage is κ = r₀/denom; the
+        // quadratures follow from their stage terms Gᵢ by fixed weights (QuadWeights).
+        let inv_denom = 1.0 / denom;
         let end = sys.at(Dual2::time(t_new));
         let end_value = S::value_of(&end);
         let inv_h = 1.0 / h;
-        let mut k = [[0.0; N]; STAGES];
+        let mut kappa = [0.0; STAGES];
+        let mut g = [[0.0; N]; STAGES];
         for st in 0..STAGES {
             let f = if st == 0 {
                 *f0
             } else {
                 let mut u0 = y[0];
                 for j in 0..st {
-                    u0 += A[st][j] * k[j][0];
+                    u0 += A[st][j] * kappa[j];
                 }
                 if st < 5 { sys.rates(&sys.at(t + CT[st] * h), u0, above) } else { sys.rates(&end_value, u0, above) }
             };
-            let d = if st < 5 { h * D[st] } else { 0.0 };
-            k[st] = solve(std::array::from_fn(|i| {
-                let mut v = f[i] + d * ft[i];
-                for j in 0..st {
-                    v += inv_h * C[st][j] * k[j][i];
-                }
-                v
-            }));
+            let mut r0 = if st < 5 { f[0] + h * D[st] * ft[0] } else { f[0] };
+            for j in 0..st {
+                r0 += inv_h * C[st][j] * kappa[j];
+            }
+            let k0 = r0 * inv_denom;
+            kappa[st] = k0;
+            for i in 1..N {
+                g[st][i] = f[i] + jac[i] * k0;
+            }
         }
         self.stats.evaluations += STAGES - 1;
-        let ynew: [f64; N] = std::array::from_fn(|i| {
-            let mut v = y[i] + k[STAGES - 1][i];
-            for j in 0..STAGES - 1 {
-                v += A[STAGES - 1][j] * k[j][i];
+        let mut ynew = [0.0; N];
+        let mut est = [0.0; N];
+        ynew[0] = y[0] + kappa[STAGES - 1];
+        for j in 0..STAGES - 1 {
+            ynew[0] += A[STAGES - 1][j] * kappa[j];
+        }
+        est[0] = kappa[STAGES - 1];
+        for i in 1..N {
+            let (mut b, mut e) = (QUAD.bt * h * ft[i], QUAD.et * h * ft[i]);
+            for st in 0..STAGES {
+                b += QUAD.b[st] * g[st][i];
+                e += QUAD.e[st] * g[st][i];
             }
-            v
-        });
+            ynew[i] = y[i] + h * b;
+            est[i] = h * e;
+        }
         // RMS of the scaled error estimates, component 0 in physical units.
         let w = sys.scale0(&end_value);
         let mut sum = 0.0f64;
         for i in 0..S::CONTROLLED {
             let f = if i == 0 { w } else { 1.0 };
             let sc = self.atol + self.rtol * f * y[i].abs().max(ynew[i].abs());
-            sum += (f * k[STAGES - 1][i] / sc).powi(2);
+            sum += (f * est[i] / sc).powi(2);
         }
         let err = (sum / S::CONTROLLED as f64).sqrt();
         if !err.is_finite() || ynew.iter().any(|v| !v.is_finite()) {
             return None;
         }
-        let dense =
-            std::array::from_fn(|r| std::array::from_fn(|i| (0..STAGES).map(|j| H[r][j] * k[j][i]).sum::<f64>()));
-        Some(Attempt { y: ynew, err, k: dense, end })
+        Some(Attempt { y: ynew, err, kappa, g, h, ft: *ft, end })
+    }
+}
+
+impl<const N: usize, A> Attempt<N, A> {
+    /// The dense-output coefficients `K₁…K₃` of every component.
+    fn dense(&self) -> [[f64; N]; 3] {
+        std::array::from_fn(|r| {
+            std::array::from_fn(|i| {
+                if i == 0 {
+                    (0..STAGES).map(|j| H[r][j] * self.kappa[j]).sum::<f64>()
+                } else {
+                    let mut v = QUAD.dense_t[r] * self.h * self.ft[i];
+                    for st in 0..STAGES {
+                        v += QUAD.dense[r][st] * self.g[st][i];
+                    }
+                    self.h * v
+                }
+            })
+        })
     }
 }
 
