@@ -5,6 +5,10 @@ use crate::params::{Energetics, Muscle};
 use crate::real::Real;
 
 /// The heat model's constants.
+/// Rates (s⁻¹) and weights of the labile heat's two exponentials (Eq. 7).
+const LABILE_RATE: (f64, f64) = (0.72, 0.022);
+const LABILE_WEIGHT: (f64, f64) = (0.8, 0.175);
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HeatModel {
     pub vmax: f64,
@@ -43,9 +47,26 @@ impl HeatModel {
     #[inline(always)]
     pub fn labile_factor<T: Real>(tau: Option<T>) -> T {
         match tau {
-            Some(tau) => (tau * -0.72).exp() * 0.8 + (tau * -0.022).exp() * 0.175,
+            Some(tau) => {
+                (tau * -LABILE_RATE.0).exp() * LABILE_WEIGHT.0 + (tau * -LABILE_RATE.1).exp() * LABILE_WEIGHT.1
+            }
             None => T::cst(0.0),
         }
+    }
+
+    /// The two exponentials of the labile factor, `e^(−0.72·τ₀)` and `e^(−0.022·τ₀)`, at
+    /// a reference time `τ₀` after the onset (the start of a solver piece).
+    pub fn labile_base(tau0: f64) -> (f64, f64) {
+        ((-LABILE_RATE.0 * tau0).exp(), (-LABILE_RATE.1 * tau0).exp())
+    }
+
+    /// The labile factor `s` after the reference time of `base`: the same exponentials
+    /// as [`HeatModel::labile_factor`], each as `base·e^(−rate·s)`, where the short
+    /// factor's argument is small and [`Real::exp_near`] evaluates it without libm.
+    #[inline(always)]
+    pub fn labile_factor_after<T: Real>(base: (f64, f64), s: T) -> T {
+        (s * -LABILE_RATE.0).exp_near() * (LABILE_WEIGHT.0 * base.0)
+            + (s * -LABILE_RATE.1).exp_near() * (LABILE_WEIGHT.1 * base.1)
     }
 
     /// Total heat rate `dH/dt` (Eqs. 5–10):
@@ -114,6 +135,13 @@ mod tests {
         assert!((opt.rate(&fv, len) - (expect + h_l - 0.028)).abs() < 1e-15);
         // No train yet: no labile heat.
         assert_eq!(HeatModel::labile_factor(None::<f64>), 0.0);
+        // The piecewise form (a base at τ₀, then s after it) is the same function, on
+        // both sides of exp_near's switch to libm at |0.72·s| = 0.35.
+        for (tau0, s) in [(0.0, 0.0), (0.01, 0.2), (0.3, 0.48), (0.3, 0.49), (2.0, 1.5), (0.05, 30.0)] {
+            let direct = HeatModel::labile_factor(Some(tau0 + s));
+            let after = HeatModel::labile_factor_after(HeatModel::labile_base(tau0), s);
+            assert!((direct - after).abs() < 4.0 * f64::EPSILON * direct, "τ0 {tau0}, s {s}: {direct} vs {after}");
+        }
         assert_eq!(efficiency(1.0, 0.0), None);
         assert_eq!(efficiency(1.0, 4.0), Some(0.25));
     }

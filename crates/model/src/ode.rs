@@ -143,11 +143,14 @@ struct Piece<'a, L> {
     gate_open: bool,
     a0: f64,
     t0: f64,
-    onset: Option<f64>,
     /// Whether `Act > act_min` on this piece, so `Act_e = Act` (else `act_min`).
     follows_act: bool,
     /// `ln a0` (for the closed gate's log-linear decay), `−∞` when `a0 = 0`.
     ln_a0: f64,
+    /// `ln K`.
+    ln_k: f64,
+    /// The labile heat's two exponentials at `t0` (see [`HeatModel::labile_base`]).
+    labile0: Option<(f64, f64)>,
 }
 
 /// The time part of the right-hand side at one instant (MODEL.md §3, §4, §5, §7).
@@ -270,11 +273,16 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         // Act = r/(1 + r) with ln r = n·(ln a − ln K) needs no logarithm.
         let (a, act, rate_over_a) = if self.gate_open {
             let a = activation::activator(ap, true, self.a0, dt);
-            let act = activation::crossbridge(ap, a);
+            let act = if a.value() > 0.0 {
+                let r = ((a.ln() - self.ln_k) * ap.n).exp();
+                if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }
+            } else {
+                T::cst(0.0)
+            };
             (a, act, (-a + 1.0) / (a * ap.tau1))
         } else if self.a0 > 0.0 {
             let ln_a = dt * (-1.0 / ap.tau2) + self.ln_a0;
-            let r = ((ln_a - ap.k.ln()) * ap.n).exp();
+            let r = ((ln_a - self.ln_k) * ap.n).exp();
             let act = if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) };
             (ln_a.exp(), act, T::cst(-1.0 / ap.tau2))
         } else {
@@ -285,8 +293,10 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         } else {
             (T::cst(m.fv.act_min), T::cst(0.0))
         };
-        let labile_factor =
-            if act.value() > 0.0 { HeatModel::labile_factor(self.onset.map(|on| t - on)) } else { T::cst(0.0) };
+        let labile_factor = match self.labile0 {
+            Some(base) if act.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
+            _ => T::cst(0.0),
+        };
         PieceAt { a, act, act_e, inv_act_e: T::cst(1.0) / act_e, dact_e, v_mtu: self.length.velocity(t), labile_factor }
     }
 
@@ -434,9 +444,10 @@ pub fn run_with<L: LengthInput>(
             gate_open: pc.gate_open,
             a0: pc.a0,
             t0: pc.s,
-            onset: pc.onset,
             follows_act: pc.follows_act,
             ln_a0: pc.a0.ln(),
+            ln_k: model.activation.k.ln(),
+            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
         };
         rodas.integrate(&piece, pc.s, pc.e, &mut y, |step: &Step<N>| {
             peak = peak.max(piece.peak_force(step));

@@ -26,6 +26,9 @@ pub trait Real:
     fn ln(self) -> Self;
     fn sin(self) -> Self;
     fn cos(self) -> Self;
+    /// `eˣ`, by a Taylor polynomial when `|x| ≤ 0.35` (where it is exact to rounding)
+    /// and by [`Real::exp`] otherwise: for arguments that are usually small.
+    fn exp_near(self) -> Self;
     /// `self^n` for `self > 0`.
     fn powf(self, n: f64) -> Self {
         (self.ln() * n).exp()
@@ -48,6 +51,10 @@ impl Real for f64 {
     #[inline(always)]
     fn exp(self) -> Self {
         f64::exp(self)
+    }
+    #[inline(always)]
+    fn exp_near(self) -> Self {
+        if self.abs() <= 0.35 { exp_taylor(self) } else { f64::exp(self) }
     }
     #[inline(always)]
     fn ln(self) -> Self {
@@ -75,6 +82,23 @@ impl Real for f64 {
 
 /// A forward-mode dual number with two derivative directions: `dp` (with respect to the
 /// state, force `P`) and `dt` (with respect to time).
+/// `eˣ` for `|x| ≤ 0.35`: the Taylor polynomial to degree 13 (remainder below 1e-17
+/// relative), by Estrin's scheme.
+#[inline(always)]
+fn exp_taylor(x: f64) -> f64 {
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let c01 = 1.0 + x;
+    let c23 = 1.0 / 2.0 + x * (1.0 / 6.0);
+    let c45 = 1.0 / 24.0 + x * (1.0 / 120.0);
+    let c67 = 1.0 / 720.0 + x * (1.0 / 5040.0);
+    let c89 = 1.0 / 40_320.0 + x * (1.0 / 362_880.0);
+    let c1011 = 1.0 / 3_628_800.0 + x * (1.0 / 39_916_800.0);
+    let c1213 = 1.0 / 479_001_600.0 + x * (1.0 / 6_227_020_800.0);
+    ((c01 + x2 * c23) + x4 * (c45 + x2 * c67)) + x8 * ((c89 + x2 * c1011) + x4 * c1213)
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Dual2 {
     pub v: f64,
@@ -172,6 +196,10 @@ impl Real for Dual2 {
     }
     fn exp(self) -> Self {
         let e = self.v.exp();
+        self.chain(e, e)
+    }
+    fn exp_near(self) -> Self {
+        let e = self.v.exp_near();
         self.chain(e, e)
     }
     fn ln(self) -> Self {

@@ -44,7 +44,13 @@ impl See {
     #[inline(always)]
     pub fn stiffness<T: Real>(&self, force_p0: T) -> T {
         let d = force_p0 - self.x0;
-        let e = (-(d.abs() * self.k)).exp();
+        // Beyond k·|P − X0| = 40 the exponential is below 5e-18 and changes neither S
+        // nor dS/dP in double precision: skip it.
+        let kd = d.abs() * self.k;
+        if kd.value() > 40.0 {
+            return T::cst(if d.value() >= 0.0 { self.s_h } else { self.s_l });
+        }
+        let e = (-kd).exp();
         if d.value() >= 0.0 {
             // m + h(1 − e) = SH − h·e
             e * (-self.h) + self.s_h

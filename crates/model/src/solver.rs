@@ -555,22 +555,28 @@ impl Rodas {
         let inv_h = 1.0 / h;
         let mut kappa = [0.0; STAGES];
         let mut g = [[0.0; N]; STAGES];
+        // Each stage's Σ aᵢⱼκⱼ and Σ (Cᵢⱼ/h)·κⱼ are accumulated as the κⱼ arrive, so that a
+        // stage waits only for the previous κ, not for a sum over all of them: the stages
+        // form one serial chain, and its latency is the step's cost.
+        let mut u_acc = [y[0]; STAGES];
+        let mut r_acc = [0.0; STAGES];
+        for st in 0..5 {
+            r_acc[st] = h * D[st] * ft[0];
+        }
         for st in 0..STAGES {
             let f = if st == 0 {
                 *f0
+            } else if st < 5 {
+                sys.rates(&sys.at(t + CT[st] * h), u_acc[st], above)
             } else {
-                let mut u0 = y[0];
-                for j in 0..st {
-                    u0 += A[st][j] * kappa[j];
-                }
-                if st < 5 { sys.rates(&sys.at(t + CT[st] * h), u0, above) } else { sys.rates(&end_value, u0, above) }
+                sys.rates(&end_value, u_acc[st], above)
             };
-            let mut r0 = if st < 5 { f[0] + h * D[st] * ft[0] } else { f[0] };
-            for j in 0..st {
-                r0 += inv_h * C[st][j] * kappa[j];
-            }
-            let k0 = r0 * inv_denom;
+            let k0 = (f[0] + r_acc[st]) * inv_denom;
             kappa[st] = k0;
+            for later in st + 1..STAGES {
+                u_acc[later] += A[later][st] * k0;
+                r_acc[later] += inv_h * C[later][st] * k0;
+            }
             for i in 1..N {
                 g[st][i] = f[i] + jac[i] * k0;
             }
@@ -578,10 +584,8 @@ impl Rodas {
         self.stats.evaluations += STAGES - 1;
         let mut ynew = [0.0; N];
         let mut est = [0.0; N];
-        ynew[0] = y[0] + kappa[STAGES - 1];
-        for j in 0..STAGES - 1 {
-            ynew[0] += A[STAGES - 1][j] * kappa[j];
-        }
+        // The last stage's argument already holds y₀ + Σ a₈ⱼκⱼ.
+        ynew[0] = u_acc[STAGES - 1] + kappa[STAGES - 1];
         est[0] = kappa[STAGES - 1];
         for i in 1..N {
             let (mut b, mut e) = (QUAD.bt * h * ft[i], QUAD.et * h * ft[i]);
