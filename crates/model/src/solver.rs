@@ -589,9 +589,9 @@ impl Rodas {
         est[0] = kappa[STAGES - 1];
         for i in 1..N {
             let (mut b, mut e) = (QUAD.bt * h * ft[i], QUAD.et * h * ft[i]);
-            for st in 0..STAGES {
-                b += QUAD.b[st] * g[st][i];
-                e += QUAD.e[st] * g[st][i];
+            for (gs, (qb, qe)) in g.iter().zip(QUAD.b.iter().zip(&QUAD.e)) {
+                b += qb * gs[i];
+                e += qe * gs[i];
             }
             ynew[i] = y[i] + h * b;
             est[i] = h * e;
