@@ -240,7 +240,12 @@ const fn quad_weights() -> QuadWeights {
     }
 }
 
-/// One accepted step with its continuous extension (order 4).
+/// Most coefficients a step's interpolant carries (degree ≤ 7).
+pub const MAX_COEFFS: usize = 8;
+
+/// One accepted step with its continuous extension: per component a polynomial in
+/// `θ = (t − t0)/(t1 − t0)`, `y(θ) = Σ aₖθᵏ` (degree 4 for Rodas5P's dense output, the
+/// collocation polynomial for Radau IIA).
 #[derive(Clone, Copy, Debug)]
 pub struct Step<const N: usize> {
     pub t0: f64,
@@ -251,10 +256,22 @@ pub struct Step<const N: usize> {
     pub scale: [f64; 2],
     /// [`System::scale0_rate`] at `t0` and `t1`.
     pub scale_rate: [f64; 2],
-    k: [[f64; N]; 3],
+    poly: [[f64; MAX_COEFFS]; N],
+    coeffs: usize,
 }
 
 impl<const N: usize> Step<N> {
+    /// A step without scale information (for locating crossings).
+    pub(crate) fn bare(t0: f64, t1: f64, y0: [f64; N], y1: [f64; N], poly: [[f64; MAX_COEFFS]; N], coeffs: usize) -> Self {
+        Self { t0, t1, y0, y1, scale: [1.0; 2], scale_rate: [0.0; 2], poly, coeffs }
+    }
+
+    pub(crate) fn with_scales(mut self, scale: [f64; 2], scale_rate: [f64; 2]) -> Self {
+        self.scale = scale;
+        self.scale_rate = scale_rate;
+        self
+    }
+
     fn theta(&self, t: f64) -> f64 {
         ((t - self.t0) / (self.t1 - self.t0)).clamp(0.0, 1.0)
     }
@@ -262,28 +279,32 @@ impl<const N: usize> Step<N> {
     /// Interpolated state at `t ∈ [t0, t1]`.
     pub fn at(&self, t: f64) -> [f64; N] {
         let th = self.theta(t);
-        std::array::from_fn(|i| {
-            let q = self.k[0][i] + th * (self.k[1][i] + th * self.k[2][i]);
-            (1.0 - th) * self.y0[i] + th * (self.y1[i] + (1.0 - th) * q)
-        })
+        std::array::from_fn(|i| self.poly[i][..self.coeffs].iter().rev().fold(0.0, |acc, &c| acc * th + c))
+    }
+
+    /// Component 0 of the interpolant at `t ∈ [t0, t1]`.
+    pub fn at0(&self, t: f64) -> f64 {
+        let th = self.theta(t);
+        self.poly[0][..self.coeffs].iter().rev().fold(0.0, |acc, &c| acc * th + c)
     }
 
     /// Time derivative of the interpolant of component `i` at `t ∈ [t0, t1]`.
     pub fn rate_at(&self, i: usize, t: f64) -> f64 {
         let th = self.theta(t);
-        let (k1, k2, k3) = (self.k[0][i], self.k[1][i], self.k[2][i]);
-        let q = k1 + th * (k2 + th * k3);
-        let dq = k2 + 2.0 * th * k3;
-        (self.y1[i] - self.y0[i] + (1.0 - 2.0 * th) * q + th * (1.0 - th) * dq) / (self.t1 - self.t0)
+        let mut d = 0.0;
+        for k in (1..self.coeffs).rev() {
+            d = d * th + k as f64 * self.poly[i][k];
+        }
+        d / (self.t1 - self.t0)
     }
 }
 
 /// How close to the switching level (relative) a step's end counts as on it.
-const LANDED: f64 = 1e-9;
+pub(crate) const LANDED: f64 = 1e-9;
 
 /// What an attempted step whose end lies on the other side of the switching level than
 /// its branch says about the crossing.
-enum Crossing {
+pub(crate) enum Crossing {
     /// The step ends on the level, or crosses it only at its very end: accept it.
     None,
     /// Component 0 crosses the level at this interior time: land there.
@@ -294,18 +315,18 @@ enum Crossing {
 }
 
 /// Locate the crossing of `level` by component 0 on the interpolant of an attempted step.
-fn crossing<const N: usize, A>(level: f64, t: f64, t_new: f64, y: &[f64; N], a: &Attempt<N, A>) -> Crossing {
+pub(crate) fn crossing<const N: usize>(level: f64, step: &Step<N>) -> Crossing {
     let tol = LANDED * (1.0 + level.abs());
-    let (g0, g1) = (y[0] - level, a.y[0] - level);
+    let (t, t_new) = (step.t0, step.t1);
+    let (g0, g1) = (step.y0[0] - level, step.y1[0] - level);
     if g1.abs() <= tol {
         return Crossing::None;
     }
     if g0.abs() <= tol || (g0 > 0.0) == (g1 > 0.0) {
         return Crossing::AtStart;
     }
-    let step = Step { t0: t, t1: t_new, y0: *y, y1: a.y, scale: [1.0; 2], scale_rate: [0.0; 2], k: a.dense() };
     let h = t_new - t;
-    let tr = find_root(|tt| step.at(tt)[0] - level, t, t_new, g0, g1, 1e-12 * h);
+    let tr = find_root(|tt| step.at0(tt) - level, t, t_new, g0, g1, 1e-12 * h);
     if tr - t <= 1e-6 * h {
         Crossing::AtStart
     } else if tr < t_new {
@@ -469,7 +490,7 @@ impl Rodas {
                     && relocations < 4
                     && (a.y[0] > l) != above
                 {
-                    match crossing(l, t, t_new, y, &a) {
+                    match crossing(l, &a.step(t, t_new, y, &a.y)) {
                         Crossing::At(tr) => {
                             self.stats.rejected += 1;
                             target = Some((tr, !above));
@@ -493,15 +514,8 @@ impl Rodas {
                     let mut ynew = a.y;
                     ynew[0] = sys.project0(ynew[0]);
                     let end_scale = ends(&a.end);
-                    observe(&Step {
-                        t0: t,
-                        t1: t_new,
-                        y0: *y,
-                        y1: ynew,
-                        scale: [start_scale.0, end_scale.0],
-                        scale_rate: [start_scale.1, end_scale.1],
-                        k: a.dense(),
-                    });
+                    let step = a.step(t, t_new, y, &ynew);
+                    observe(&step.with_scales([start_scale.0, end_scale.0], [start_scale.1, end_scale.1]));
                     *y = ynew;
                     t = t_new;
                     // A landing that stopped short of the level leaves the branch as it
@@ -613,10 +627,13 @@ impl Rodas {
 }
 
 impl<const N: usize, A> Attempt<N, A> {
-    /// The dense-output coefficients `K₁…K₃` of every component.
-    fn dense(&self) -> [[f64; N]; 3] {
-        std::array::from_fn(|r| {
-            std::array::from_fn(|i| {
+    /// The step from `t` (state `y`) with its dense output,
+    /// `y(θ) = (1−θ)·y0 + θ·(y1 + (1−θ)·(K1 + θ·K2 + θ²·K3))` in monomials.
+    /// `y1` is the end state (the attempt's, or its projection).
+    fn step(&self, t: f64, t_new: f64, y: &[f64; N], y1: &[f64; N]) -> Step<N> {
+        let mut poly = [[0.0; MAX_COEFFS]; N];
+        for (i, pi) in poly.iter_mut().enumerate() {
+            let k: [f64; 3] = std::array::from_fn(|r| {
                 if i == 0 {
                     (0..STAGES).map(|j| H[r][j] * self.kappa[j]).sum::<f64>()
                 } else {
@@ -626,8 +643,10 @@ impl<const N: usize, A> Attempt<N, A> {
                     }
                     self.h * v
                 }
-            })
-        })
+            });
+            pi[..5].copy_from_slice(&[y[i], y1[i] - y[i] + k[0], k[1] - k[0], k[2] - k[1], -k[2]]);
+        }
+        Step::bare(t, t_new, *y, *y1, poly, 5)
     }
 }
 
