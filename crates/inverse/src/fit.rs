@@ -14,10 +14,9 @@ use argmin::core::{CostFunction, Error as ArgminError, Executor, State, Terminat
 use argmin::solver::neldermead::NelderMead;
 use hillfit_data::Measured;
 use hillfit_model::activation::Train;
-use hillfit_model::ode::{self, Drive, Model, Sampling};
+use hillfit_model::ode::{self, Drive, Integrator, Model, Sampling};
 use hillfit_model::params::{Activation, Energetics, Muscle, SolverOptions};
 use hillfit_model::protocol::SampledLength;
-use hillfit_model::solver::Rodas;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -218,10 +217,10 @@ pub fn model_force(p: &ModelParams, trial: &Trial) -> Option<Vec<f64>> {
         t_end: *trial.time_s.last()?,
         boundaries: vec![],
     };
-    let mut rodas = Rodas::new(p.solver.rtol, p.solver.atol);
-    rodas.max_steps = STEP_BUDGET;
+    let mut integrator = Integrator::new(&p.solver).with_max_steps(STEP_BUDGET);
     let mut out = Vec::with_capacity(trial.time_s.len());
-    ode::run_with(&model, &drive, &mut rodas, Sampling::ForceAt(&trial.time_s), &mut |r| out.push(r.force)).ok()?;
+    ode::run_with(&model, &drive, &mut integrator, Sampling::ForceAt(&trial.time_s), &mut |r| out.push(r.force))
+        .ok()?;
     (out.len() == trial.time_s.len() && out.iter().all(|f| f.is_finite())).then_some(out)
 }
 

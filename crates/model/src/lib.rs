@@ -28,6 +28,7 @@ pub mod ode;
 pub mod params;
 pub mod protocol;
 pub mod quad;
+pub mod radau;
 pub mod real;
 pub mod see;
 pub mod simulate;

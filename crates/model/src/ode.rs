@@ -9,9 +9,11 @@ use crate::activation::{self, Train};
 use crate::energetics::{HeatInputs, HeatModel};
 use crate::error::SimError;
 use crate::force_velocity::ForceVelocity;
+use crate::params::Method;
 use crate::params::{Activation, Energetics, Muscle, SolverOptions};
 use crate::protocol::LengthInput;
-use crate::real::{Dual2, Real};
+use crate::radau::Radau;
+use crate::real::{Dual1, Dual2, Real};
 use crate::see::See;
 use crate::solver::{Rodas, Stats, Step, System};
 
@@ -156,8 +158,6 @@ struct Piece<'a, L> {
 /// The time part of the right-hand side at one instant (MODEL.md §3, §4, §5, §7).
 #[derive(Clone, Copy, Debug)]
 pub struct PieceAt<T> {
-    /// Activator `a`.
-    a: T,
     /// `Act`.
     act: T,
     /// `Act_e = max(Act, act_min)`, its reciprocal and its time derivative.
@@ -244,7 +244,7 @@ impl<L: LengthInput> Piece<'_, L> {
             l_mtu,
             v_mtu: at.v_mtu,
             gate: self.gate_open as u8,
-            a: at.a,
+            a: activation::activator(&self.model.activation, self.gate_open, self.a0, t - self.t0),
             act: at.act,
             force,
             x_see,
@@ -271,7 +271,7 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         let dt = t - self.t0;
         // a, Act and (da/dt)/a. While the gate is closed a decays log-linearly, so
         // Act = r/(1 + r) with ln r = n·(ln a − ln K) needs no logarithm.
-        let (a, act, rate_over_a) = if self.gate_open {
+        let (act, rate_over_a) = if self.gate_open {
             let a = activation::activator(ap, true, self.a0, dt);
             let act = if a.value() > 0.0 {
                 let r = ((a.ln() - self.ln_k) * ap.n).exp();
@@ -279,14 +279,14 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
             } else {
                 T::cst(0.0)
             };
-            (a, act, (-a + 1.0) / (a * ap.tau1))
+            (act, (-a + 1.0) / (a * ap.tau1))
         } else if self.a0 > 0.0 {
             let ln_a = dt * (-1.0 / ap.tau2) + self.ln_a0;
             let r = ((ln_a - self.ln_k) * ap.n).exp();
             let act = if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) };
-            (ln_a.exp(), act, T::cst(-1.0 / ap.tau2))
+            (act, T::cst(-1.0 / ap.tau2))
         } else {
-            (T::cst(0.0), T::cst(0.0), T::cst(0.0))
+            (T::cst(0.0), T::cst(0.0))
         };
         let (act_e, dact_e) = if self.follows_act {
             (act, act * (-act + 1.0) * rate_over_a * ap.n)
@@ -297,12 +297,22 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
             Some(base) if act.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
             _ => T::cst(0.0),
         };
-        PieceAt { a, act, act_e, inv_act_e: T::cst(1.0) / act_e, dact_e, v_mtu: self.length.velocity(t), labile_factor }
+        PieceAt { act, act_e, inv_act_e: T::cst(1.0) / act_e, dact_e, v_mtu: self.length.velocity(t), labile_factor }
+    }
+
+    fn lift(at: &PieceAt<f64>) -> PieceAt<Dual1> {
+        PieceAt {
+            act: Dual1::cst(at.act),
+            act_e: Dual1::cst(at.act_e),
+            inv_act_e: Dual1::cst(at.inv_act_e),
+            dact_e: Dual1::cst(at.dact_e),
+            v_mtu: Dual1::cst(at.v_mtu),
+            labile_factor: Dual1::cst(at.labile_factor),
+        }
     }
 
     fn value_of(at: &PieceAt<Dual2>) -> PieceAt<f64> {
         PieceAt {
-            a: at.a.v,
             act: at.act.v,
             act_e: at.act_e.v,
             inv_act_e: at.inv_act_e.v,
@@ -320,6 +330,11 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
     /// Force cannot go negative (§6).
     fn project0(&self, p: f64) -> f64 {
         p.max(0.0)
+    }
+
+    /// A slack SEE: `P = 0` while `dP/dt` would be negative (§6).
+    fn floor0(&self) -> Option<f64> {
+        Some(0.0)
     }
 
     /// `V_CE` changes sign at `p = 1`: the force–velocity curve has a kink there and
@@ -378,6 +393,52 @@ impl<'a> Sampler<'a> {
     }
 }
 
+/// The stiff integrator of a run (`[solver] method`).
+#[derive(Clone, Debug)]
+pub enum Integrator {
+    Radau5(Radau<5>),
+    Rodas5p(Rodas),
+}
+
+impl Integrator {
+    pub fn new(solver: &SolverOptions) -> Self {
+        match solver.method {
+            Method::Radau5 => Integrator::Radau5(Radau::new(crate::radau::tableau5(), solver.rtol, solver.atol)),
+            Method::Rodas5p => Integrator::Rodas5p(Rodas::new(solver.rtol, solver.atol)),
+        }
+    }
+
+    /// Step budget over the integrator's life (a guard inside optimisations).
+    pub fn with_max_steps(mut self, max_steps: usize) -> Self {
+        match &mut self {
+            Integrator::Radau5(r) => r.max_steps = max_steps,
+            Integrator::Rodas5p(r) => r.max_steps = max_steps,
+        }
+        self
+    }
+
+    pub fn stats(&self) -> Stats {
+        match self {
+            Integrator::Radau5(r) => r.stats,
+            Integrator::Rodas5p(r) => r.stats,
+        }
+    }
+
+    fn integrate<L: LengthInput, F: FnMut(&Step<N>)>(
+        &mut self,
+        piece: &Piece<'_, L>,
+        t0: f64,
+        t1: f64,
+        y: &mut [f64; N],
+        observe: F,
+    ) -> Result<(), SimError> {
+        match self {
+            Integrator::Radau5(r) => r.integrate(piece, t0, t1, y, observe),
+            Integrator::Rodas5p(r) => r.integrate(piece, t0, t1, y, observe),
+        }
+    }
+}
+
 /// Run the model over `drive`, reporting trace rows at `sampling` to `sink`.
 pub fn run<L: LengthInput>(
     model: &Model,
@@ -386,15 +447,14 @@ pub fn run<L: LengthInput>(
     sampling: Sampling<'_>,
     sink: &mut dyn FnMut(&TraceRow),
 ) -> Result<Outcome, SimError> {
-    let mut rodas = Rodas::new(solver.rtol, solver.atol);
-    run_with(model, drive, &mut rodas, sampling, sink)
+    run_with(model, drive, &mut Integrator::new(solver), sampling, sink)
 }
 
-/// [`run`] with a caller-configured integrator (step budget, maximum step).
+/// [`run`] with a caller-configured integrator (step budget).
 pub fn run_with<L: LengthInput>(
     model: &Model,
     drive: &Drive<L>,
-    rodas: &mut Rodas,
+    integrator: &mut Integrator,
     sampling: Sampling<'_>,
     sink: &mut dyn FnMut(&TraceRow),
 ) -> Result<Outcome, SimError> {
@@ -431,6 +491,10 @@ pub fn run_with<L: LengthInput>(
     let force_only = matches!(sampling, Sampling::ForceAt(_));
     let mut boundaries = drive.boundaries.iter().copied().filter(|&b| b > t_start && b < t_end).peekable();
 
+    if let Integrator::Radau5(r) = integrator {
+        // Only sampled runs need the interpolants of the quadratures.
+        r.dense_all = !matches!(sampling, Sampling::None);
+    }
     let mut y = [0.0; N];
     let mut peak = 0.0f64;
     let mut sampler = Sampler::new(sampling, t_start, t_end);
@@ -449,18 +513,22 @@ pub fn run_with<L: LengthInput>(
             ln_k: model.activation.k.ln(),
             labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
         };
-        rodas.integrate(&piece, pc.s, pc.e, &mut y, |step: &Step<N>| {
+        let obs = |step: &Step<N>| {
             peak = peak.max(piece.peak_force(step));
             while let Some(ts) = sampler.peek() {
                 if ts >= step.t1 {
                     break;
                 }
                 if ts >= step.t0 {
-                    sink(&piece.sample(ts, &step.at(ts), force_only));
+                    // The interpolant keeps P ≥ 0 as the steps do (§6).
+                    let mut y = step.at(ts);
+                    y[P] = piece.project0(y[P]);
+                    sink(&piece.sample(ts, &y, force_only));
                 }
                 sampler.next += 1;
             }
-        })?;
+        };
+        integrator.integrate(&piece, pc.s, pc.e, &mut y, obs)?;
         final_force = System::at(&piece, pc.e).act_e * y[P];
         if boundaries.peek() == Some(&pc.e) {
             boundaries.next();
@@ -486,7 +554,7 @@ pub fn run_with<L: LengthInput>(
         final_force,
         n_pulses,
         intervals,
-        stats: rodas.stats,
+        stats: integrator.stats(),
     })
 }
 

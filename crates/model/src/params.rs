@@ -167,7 +167,30 @@ pub struct Energetics {
     pub lengthening_adds_labile_thermoelastic: bool,
 }
 
-/// Solver tolerances (`[solver]`, MODEL.md §6).
+/// The stiff integrator (`[solver] method`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Method {
+    /// Radau IIA, 5 stages, order 9 ([`crate::radau`]): the default, fastest at the
+    /// default tolerances.
+    #[default]
+    #[serde(rename = "radau5")]
+    Radau5,
+    /// Rodas5P, a Rosenbrock method of order 5 ([`crate::solver`]): an independent
+    /// second method, to cross-check results.
+    #[serde(rename = "rodas5p")]
+    Rodas5p,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Radau5 => "radau5",
+            Method::Rodas5p => "rodas5p",
+        }
+    }
+}
+
+/// Solver tolerances and method (`[solver]`, MODEL.md §6).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverOptions {
@@ -175,11 +198,13 @@ pub struct SolverOptions {
     pub rtol: f64,
     /// Absolute tolerance (in `P0`, `P0·L0`). Range: > 0.
     pub atol: f64,
+    /// `"radau5"` (default) or `"rodas5p"`.
+    pub method: Method,
 }
 
 impl Default for SolverOptions {
     fn default() -> Self {
-        Self { rtol: 1e-8, atol: 1e-10 }
+        Self { rtol: 1e-8, atol: 1e-10, method: Method::Radau5 }
     }
 }
 

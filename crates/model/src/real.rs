@@ -26,8 +26,9 @@ pub trait Real:
     fn ln(self) -> Self;
     fn sin(self) -> Self;
     fn cos(self) -> Self;
-    /// `eˣ`, by a Taylor polynomial when `|x| ≤ 0.35` (where it is exact to rounding)
-    /// and by [`Real::exp`] otherwise: for arguments that are usually small.
+    /// `eˣ`, by a Taylor polynomial when `|x| ≤ 0.35` (of degree 8 up to 0.03 and 13
+    /// beyond; exact to rounding) and by [`Real::exp`] otherwise: for arguments that are
+    /// usually small.
     fn exp_near(self) -> Self;
     /// `self^n` for `self > 0`.
     fn powf(self, n: f64) -> Self {
@@ -54,7 +55,14 @@ impl Real for f64 {
     }
     #[inline(always)]
     fn exp_near(self) -> Self {
-        if self.abs() <= 0.35 { exp_taylor(self) } else { f64::exp(self) }
+        let x = self.abs();
+        if x <= 0.03 {
+            exp_taylor8(self)
+        } else if x <= 0.35 {
+            exp_taylor(self)
+        } else {
+            f64::exp(self)
+        }
     }
     #[inline(always)]
     fn ln(self) -> Self {
@@ -97,6 +105,16 @@ fn exp_taylor(x: f64) -> f64 {
     let c1011 = 1.0 / 3_628_800.0 + x * (1.0 / 39_916_800.0);
     let c1213 = 1.0 / 479_001_600.0 + x * (1.0 / 6_227_020_800.0);
     ((c01 + x2 * c23) + x4 * (c45 + x2 * c67)) + x8 * ((c89 + x2 * c1011) + x4 * c1213)
+}
+
+/// `eˣ` for `|x| ≤ 0.03`: the Taylor polynomial to degree 8 (remainder below 1e-19).
+#[inline(always)]
+fn exp_taylor8(x: f64) -> f64 {
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let lo = (1.0 + x) + x2 * (1.0 / 2.0 + x * (1.0 / 6.0));
+    let hi = (1.0 / 24.0 + x * (1.0 / 120.0)) + x2 * (1.0 / 720.0 + x * (1.0 / 5040.0));
+    lo + x4 * (hi + x4 * (1.0 / 40_320.0))
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -217,9 +235,143 @@ impl Real for Dual2 {
     }
 }
 
+/// A number with its derivative with respect to force alone: the stage Jacobians of the
+/// implicit solver, where the time part is fixed ([`Dual2`] without the time lane).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dual1 {
+    pub v: f64,
+    pub dp: f64,
+}
+
+impl Dual1 {
+    /// The force variable.
+    pub fn force(v: f64) -> Self {
+        Self { v, dp: 1.0 }
+    }
+    #[inline(always)]
+    fn chain(self, v: f64, d: f64) -> Self {
+        Self { v, dp: d * self.dp }
+    }
+}
+
+impl Add for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self { v: self.v + o.v, dp: self.dp + o.dp }
+    }
+}
+impl Sub for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Self { v: self.v - o.v, dp: self.dp - o.dp }
+    }
+}
+impl Mul for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        Self { v: self.v * o.v, dp: self.dp * o.v + self.v * o.dp }
+    }
+}
+impl Div for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        let inv = 1.0 / o.v;
+        let v = self.v * inv;
+        Self { v, dp: (self.dp - v * o.dp) * inv }
+    }
+}
+impl Neg for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self { v: -self.v, dp: -self.dp }
+    }
+}
+impl Add<f64> for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: f64) -> Self {
+        Self { v: self.v + o, ..self }
+    }
+}
+impl Sub<f64> for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: f64) -> Self {
+        Self { v: self.v - o, ..self }
+    }
+}
+impl Mul<f64> for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: f64) -> Self {
+        Self { v: self.v * o, dp: self.dp * o }
+    }
+}
+impl Div<f64> for Dual1 {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: f64) -> Self {
+        self * (1.0 / o)
+    }
+}
+
+impl Real for Dual1 {
+    #[inline(always)]
+    fn cst(x: f64) -> Self {
+        Self { v: x, dp: 0.0 }
+    }
+    #[inline(always)]
+    fn value(self) -> f64 {
+        self.v
+    }
+    #[inline(always)]
+    fn exp(self) -> Self {
+        let e = self.v.exp();
+        self.chain(e, e)
+    }
+    #[inline(always)]
+    fn exp_near(self) -> Self {
+        let e = self.v.exp_near();
+        self.chain(e, e)
+    }
+    #[inline(always)]
+    fn ln(self) -> Self {
+        self.chain(self.v.ln(), 1.0 / self.v)
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        self.chain(self.v.sin(), self.v.cos())
+    }
+    #[inline(always)]
+    fn cos(self) -> Self {
+        self.chain(self.v.cos(), -self.v.sin())
+    }
+    #[inline(always)]
+    fn powf(self, n: f64) -> Self {
+        let p = (n * self.v.ln()).exp();
+        self.chain(p, n * p / self.v)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exp_near_is_exp_to_rounding_on_every_tier() {
+        for i in -4000..=4000 {
+            let x = i as f64 * 1e-4; // −0.4 … 0.4, across both polynomial tiers and libm
+            let (a, b) = (x.exp_near(), x.exp());
+            assert!((a - b).abs() <= 2.0 * f64::EPSILON * b, "x = {x}: {a} vs {b}");
+        }
+        let d = Dual2::time(0.01).exp_near();
+        assert!((d.v - 0.01f64.exp()).abs() < 1e-16 && (d.dt - d.v).abs() < 1e-16);
+    }
 
     #[test]
     fn dual_derivatives_match_finite_differences() {
@@ -233,5 +385,8 @@ mod tests {
         let dt = (g(p0, t0 + h) - g(p0, t0 - h)) / (2.0 * h);
         assert!((d.dp - dp).abs() < 1e-8, "{} vs {}", d.dp, dp);
         assert!((e.dt - dt).abs() < 1e-8, "{} vs {}", e.dt, dt);
+        let f1 = |p: Dual1| (p * 0.3f64.sin()).exp() / (p.powf(2.5) + Dual1::cst(0.3f64.cos() * 3.0)).ln();
+        let d1 = f1(Dual1::force(p0));
+        assert!((d1.v - d.v).abs() < 1e-15 && (d1.dp - d.dp).abs() < 1e-12, "{d1:?} vs {d:?}");
     }
 }

@@ -32,6 +32,8 @@ pub struct SiSummary {
 /// Solver effort, for the curious and for benchmarks.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SolverSummary {
+    /// `"radau5"` or `"rodas5p"`.
+    pub method: &'static str,
     pub steps: usize,
     pub rejected: usize,
     pub evaluations: usize,
@@ -123,6 +125,7 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
             power_w: power * scale,
         },
         solver: SolverSummary {
+            method: cfg.solver.method.name(),
             steps: out.stats.steps,
             rejected: out.stats.rejected,
             evaluations: out.stats.evaluations,

@@ -17,7 +17,7 @@
 //! every known discontinuity (gate edges, train onsets), so no step crosses one.
 
 use crate::error::SimError;
-use crate::real::{Dual2, Real};
+use crate::real::{Dual1, Dual2, Real};
 
 /// A system `y' = f(t, y₀)` of `N` components, component 0 stiff.
 pub trait System<const N: usize> {
@@ -27,6 +27,8 @@ pub trait System<const N: usize> {
     fn at<T: Real>(&self, t: T) -> Self::At<T>;
     /// The values of a time part computed on dual numbers.
     fn value_of(at: &Self::At<Dual2>) -> Self::At<f64>;
+    /// A time part as dual-number constants (for `∂f/∂y₀` alone).
+    fn lift(at: &Self::At<f64>) -> Self::At<Dual1>;
     /// The rates at a time part and state `y₀`. `above` says on which side of
     /// [`System::switch_level`] the current step lies: the formulas of that side apply,
     /// continued across the level, so that the right-hand side is smooth over the step
@@ -44,6 +46,11 @@ pub trait System<const N: usize> {
     /// Projection of component 0 after each accepted step (identity by default).
     fn project0(&self, y0: f64) -> f64 {
         y0
+    }
+    /// The lower bound of component 0 that [`System::project0`] enforces, if any: where
+    /// the state sits on it with a rate that does not point away, it stays there.
+    fn floor0(&self) -> Option<f64> {
+        None
     }
     /// A level of component 0 at which the rates have a kink or jump (the model:
     /// `p = 1`, where `V_CE` changes sign). Steps land on its crossings instead of
@@ -262,7 +269,14 @@ pub struct Step<const N: usize> {
 
 impl<const N: usize> Step<N> {
     /// A step without scale information (for locating crossings).
-    pub(crate) fn bare(t0: f64, t1: f64, y0: [f64; N], y1: [f64; N], poly: [[f64; MAX_COEFFS]; N], coeffs: usize) -> Self {
+    pub(crate) fn bare(
+        t0: f64,
+        t1: f64,
+        y0: [f64; N],
+        y1: [f64; N],
+        poly: [[f64; MAX_COEFFS]; N],
+        coeffs: usize,
+    ) -> Self {
         Self { t0, t1, y0, y1, scale: [1.0; 2], scale_rate: [0.0; 2], poly, coeffs }
     }
 
@@ -274,6 +288,11 @@ impl<const N: usize> Step<N> {
 
     fn theta(&self, t: f64) -> f64 {
         ((t - self.t0) / (self.t1 - self.t0)).clamp(0.0, 1.0)
+    }
+
+    /// The coefficients of component 0's interpolant (zero beyond its degree).
+    pub(crate) fn poly0(&self) -> [f64; MAX_COEFFS] {
+        self.poly[0]
     }
 
     /// Interpolated state at `t ∈ [t0, t1]`.
@@ -666,6 +685,9 @@ mod tests {
         }
         fn value_of(at: &Dual2) -> f64 {
             at.v
+        }
+        fn lift(at: &f64) -> Dual1 {
+            Dual1::cst(*at)
         }
         fn rates<T: Real>(&self, t: &T, y: T, _above: bool) -> [T; 2] {
             [(y - t.sin()) * self.lambda + t.cos(), y]

@@ -47,3 +47,37 @@ fn results_converge_as_tolerances_tighten() {
         last = e;
     }
 }
+
+/// The two integrators are independent implementations of the same model (collocation
+/// against Rosenbrock, different step control and Jacobians): at tight tolerances they
+/// agree far below the 1e-6 contract, and at the default tolerances each stays within
+/// it of the other's tight solve.
+#[test]
+fn radau5_and_rodas5p_agree_on_every_bundled_config() {
+    use hillfit_model::params::Method;
+    for name in ALL {
+        let solve = |method: Method, rtol: f64, atol: f64| {
+            let mut c = bundled(name);
+            c.solver.method = method;
+            c.solver.rtol = rtol;
+            c.solver.atol = atol;
+            let s = simulate_summary(&c).unwrap();
+            assert_eq!(s.solver.method, method.name());
+            s
+        };
+        let radau = solve(Method::Radau5, 1e-12, 1e-14);
+        let rodas = solve(Method::Rodas5p, 1e-12, 1e-14);
+        for (what, a, b) in [
+            ("work", radau.work, rodas.work),
+            ("heat", radau.heat, rodas.heat),
+            ("peak_force", radau.peak_force, rodas.peak_force),
+        ] {
+            assert!(rel(a, b) < 1e-10, "{name}: {what} radau5 {a} vs rodas5p {b}: {:e}", rel(a, b));
+        }
+        for (method, tight) in [(Method::Radau5, &rodas), (Method::Rodas5p, &radau)] {
+            let s = solve(method, 1e-8, 1e-10);
+            let e = rel(s.work, tight.work).max(rel(s.heat, tight.heat)).max(rel(s.peak_force, tight.peak_force));
+            assert!(e < 1e-6, "{name}: {} at default tolerances vs the other's tight solve: {e:e}", method.name());
+        }
+    }
+}

@@ -1,0 +1,730 @@
+//! Radau IIA collocation for the model's structure (MODEL.md §6): one stiff state `y₀`
+//! and quadratures whose rates depend on `(t, y₀)`.
+//!
+//! An `S`-stage Radau IIA method has order `2S − 1` and is L-stable and stiffly accurate.
+//! Its stage equations `Zᵢ = h·Σ aᵢⱼ·f₀(t + cⱼh, y₀ + Zⱼ)` are solved for the stiff
+//! component by simplified Newton with the scalar Jacobian `J = ∂f₀/∂y₀` at the step's
+//! start, so each iteration is `S` independent right-hand-side evaluations and one
+//! `S × S` solve; the time part of the right-hand side (activation, MTU velocity) is
+//! computed once per stage and shared by all iterations. The quadratures then follow
+//! from the stage rates by the collocation weights (the Radau quadrature, order
+//! `2S − 1`). The error estimate is Hairer & Wanner's embedded formula of order `S`,
+//! filtered by `(I − hγ₀J)⁻¹` so that stiff components do not inflate it (Hairer &
+//! Wanner, *Solving ODEs II*, §IV.8; Hairer & Wanner 1999, *J. Comput. Appl. Math.*
+//! 111:93). The collocation polynomial is the dense output and predicts the next
+//! step's stages.
+//!
+//! Like [`crate::solver::Rodas`], the integrator works on one smooth piece at a time,
+//! holds the branch of a switching level fixed over a step and lands on its crossings.
+
+// The small dense linear algebra below reads as the matrix formulas it implements.
+#![allow(clippy::needless_range_loop)]
+
+use std::sync::OnceLock;
+
+use crate::error::SimError;
+use crate::real::Dual1;
+use crate::solver::{Crossing, LANDED, MAX_COEFFS, Stats, Step, System, crossing};
+
+/// The coefficients of the `S`-stage method and its error estimate.
+#[derive(Clone, Debug)]
+pub struct Tableau<const S: usize> {
+    /// Nodes `cᵢ` (the zeros of `P_S(2x − 1) − P_{S−1}(2x − 1)`, `c_S = 1`).
+    pub c: [f64; S],
+    /// `aᵢⱼ = ∫₀^{cᵢ} ℓⱼ(τ) dτ` over the Lagrange basis on the nodes.
+    pub a: [[f64; S]; S],
+    /// `γ₀`, the real eigenvalue of `A`: the weight of `f(t₀, y₀)` in the embedded
+    /// formula and the filter's factor.
+    pub gamma0: f64,
+    /// Stiff estimate `γ₀·h·f₀ + Σ eᵢ·Zᵢ` (`e = (b̂ − b)ᵀA⁻¹`).
+    pub e: [f64; S],
+    /// Quadrature estimate `h·(γ₀·f₀ + Σ dᵢ·Fᵢ)` (`d = b̂ − b`).
+    pub d: [f64; S],
+    /// Interpolant through `θ = 0, c₁, …, c_S`: `coefficient_k = Σₘ basis[k][m]·valueₘ`.
+    pub basis: [[f64; MAX_COEFFS]; MAX_COEFFS],
+}
+
+/// Gaussian elimination with partial pivoting; `None` if singular.
+fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let n = b.len();
+    for col in 0..n {
+        let piv = (col..n).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
+        if m[piv][col] == 0.0 {
+            return None;
+        }
+        m.swap(col, piv);
+        b.swap(col, piv);
+        for row in col + 1..n {
+            let f = m[row][col] / m[col][col];
+            for k in col..n {
+                m[row][k] -= f * m[col][k];
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = vec![0.0; n];
+    for row in (0..n).rev() {
+        let s: f64 = (row + 1..n).map(|k| m[row][k] * x[k]).sum();
+        x[row] = (b[row] - s) / m[row][row];
+    }
+    Some(x)
+}
+
+/// Determinant by elimination with partial pivoting.
+fn det(mut m: Vec<Vec<f64>>) -> f64 {
+    let n = m.len();
+    let mut d = 1.0;
+    for col in 0..n {
+        let piv = (col..n).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs())).unwrap_or(col);
+        if m[piv][col] == 0.0 {
+            return 0.0;
+        }
+        if piv != col {
+            m.swap(col, piv);
+            d = -d;
+        }
+        d *= m[col][col];
+        for row in col + 1..n {
+            let f = m[row][col] / m[col][col];
+            for k in col..n {
+                m[row][k] -= f * m[col][k];
+            }
+        }
+    }
+    d
+}
+
+/// Bisection of `g` on `[a, b]` (opposite signs at the ends) to machine precision.
+fn bisect(g: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+    let ga = g(a);
+    for _ in 0..200 {
+        let m = 0.5 * (a + b);
+        if m <= a || m >= b {
+            break;
+        }
+        if (g(m) > 0.0) == (ga > 0.0) {
+            a = m;
+        } else {
+            b = m;
+        }
+    }
+    0.5 * (a + b)
+}
+
+/// Nodes and weights of `n`-point Gauss–Legendre quadrature on `[−1, 1]`.
+fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut x = Vec::with_capacity(n);
+    let mut w = Vec::with_capacity(n);
+    for i in 0..n {
+        // Newton from the Chebyshev-like first guess.
+        let mut u = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        for _ in 0..100 {
+            let d = n as f64 * (u * legendre(n, u) - legendre(n - 1, u)) / (u * u - 1.0);
+            let step = legendre(n, u) / d;
+            u -= step;
+            if step.abs() < 1e-16 {
+                break;
+            }
+        }
+        let d = n as f64 * (u * legendre(n, u) - legendre(n - 1, u)) / (u * u - 1.0);
+        x.push(u);
+        w.push(2.0 / ((1.0 - u * u) * d * d));
+    }
+    (x, w)
+}
+
+/// `xᵏ` by repeated multiplication: `powi` may round differently between builds, and
+/// results must not depend on the optimisation level.
+fn ipow(x: f64, k: usize) -> f64 {
+    (0..k).fold(1.0, |acc, _| acc * x)
+}
+
+fn legendre(k: usize, u: f64) -> f64 {
+    let (mut p0, mut p1) = (1.0, u);
+    if k == 0 {
+        return 1.0;
+    }
+    for j in 1..k {
+        let p2 = ((2 * j + 1) as f64 * u * p1 - j as f64 * p0) / (j + 1) as f64;
+        p0 = p1;
+        p1 = p2;
+    }
+    p1
+}
+
+impl<const S: usize> Tableau<S> {
+    /// Compute the tableau (S odd, `1 ≤ S < MAX_COEFFS`).
+    pub fn compute() -> Self {
+        assert!(S % 2 == 1 && S < MAX_COEFFS, "Radau IIA tableau for odd S < {MAX_COEFFS}");
+        // Nodes.
+        let g = |x: f64| legendre(S, 2.0 * x - 1.0) - legendre(S - 1, 2.0 * x - 1.0);
+        let mut c = Vec::with_capacity(S);
+        let grid = 20_000;
+        let mut prev = (1e-7, g(1e-7));
+        for i in 1..=grid {
+            let x = 1e-7 + (0.999 - 1e-7) * i as f64 / grid as f64;
+            let gx = g(x);
+            if (gx > 0.0) != (prev.1 > 0.0) {
+                c.push(bisect(g, prev.0, x));
+            }
+            prev = (x, gx);
+        }
+        c.push(1.0);
+        assert_eq!(c.len(), S, "Radau IIA nodes");
+        // A from the Lagrange basis in product form, integrated exactly by S-point
+        // Gauss–Legendre quadrature (no Vandermonde system, so no lost digits).
+        let (gx, gw) = gauss_legendre(S);
+        let lagrange =
+            |j: usize, x: f64| (0..S).filter(|&m| m != j).map(|m| (x - c[m]) / (c[j] - c[m])).product::<f64>();
+        let mut a = [[0.0; S]; S];
+        for i in 0..S {
+            for j in 0..S {
+                let half = 0.5 * c[i];
+                a[i][j] = half * gx.iter().zip(&gw).map(|(&u, &w)| w * lagrange(j, half * (u + 1.0))).sum::<f64>();
+            }
+        }
+        // γ₀: the real eigenvalue of A.
+        let char_poly =
+            |l: f64| det((0..S).map(|i| (0..S).map(|j| a[i][j] - if i == j { l } else { 0.0 }).collect()).collect());
+        let mut gamma0 = f64::NAN;
+        let mut prev = (1e-4, char_poly(1e-4));
+        for i in 1..=4000 {
+            let l = 1e-4 + i as f64 * (1.0 / 4000.0);
+            let v = char_poly(l);
+            if (v > 0.0) != (prev.1 > 0.0) {
+                gamma0 = bisect(char_poly, prev.0, l);
+                break;
+            }
+            prev = (l, v);
+        }
+        assert!(gamma0.is_finite(), "real eigenvalue of A");
+        // Embedded weights b̂ of order S with b̂₀ = γ₀: Σ b̂ᵢ cᵢᵏ = 1/(k+1) − γ₀·[k = 0].
+        let vt: Vec<Vec<f64>> = (0..S).map(|k| (0..S).map(|i| ipow(c[i], k)).collect()).collect();
+        let rhs = (0..S).map(|k| 1.0 / (k + 1) as f64 - if k == 0 { gamma0 } else { 0.0 }).collect();
+        let bhat = solve(vt, rhs).expect("embedded weights");
+        let d: [f64; S] = std::array::from_fn(|i| bhat[i] - a[S - 1][i]);
+        // e = dᵀA⁻¹: Aᵀe = d.
+        let at: Vec<Vec<f64>> = (0..S).map(|i| (0..S).map(|j| a[j][i]).collect()).collect();
+        let ev = solve(at, d.to_vec()).expect("A regular");
+        let e = std::array::from_fn(|i| ev[i]);
+        // Interpolant through θ = 0, c₁, …, c_S.
+        let nodes: Vec<f64> = std::iter::once(0.0).chain(c.iter().copied()).collect();
+        let v: Vec<Vec<f64>> = (0..=S).map(|m| (0..=S).map(|k| ipow(nodes[m], k)).collect()).collect();
+        let mut basis = [[0.0; MAX_COEFFS]; MAX_COEFFS];
+        for m in 0..=S {
+            let col = solve(v.clone(), (0..=S).map(|r| if r == m { 1.0 } else { 0.0 }).collect()).expect("nodes");
+            for k in 0..=S {
+                basis[k][m] = col[k];
+            }
+        }
+        Self { c: std::array::from_fn(|i| c[i]), a, gamma0, e, d, basis }
+    }
+}
+
+/// The five-stage tableau (order 9), computed once.
+pub fn tableau5() -> &'static Tableau<5> {
+    static T: OnceLock<Tableau<5>> = OnceLock::new();
+    T.get_or_init(Tableau::compute)
+}
+
+/// LU factors of `M = I − h·A·diag(J)`, `J` the stiff Jacobian at each stage: `L` below
+/// the diagonal (unit), `U` on and above it with reciprocal pivots on the diagonal, and
+/// the row order. Elimination runs without row exchanges when every pivot is healthy
+/// (the usual case: `M` is the identity plus a stable matrix), else with partial
+/// pivoting; `None` if singular.
+fn factor_m<const S: usize>(tab: &Tableau<S>, h: f64, jac: &[f64; S]) -> Option<([[f64; S]; S], [usize; S])> {
+    let mut m = [[0.0; S]; S];
+    for i in 0..S {
+        for j in 0..S {
+            m[i][j] = if i == j { 1.0 } else { 0.0 } - h * tab.a[i][j] * jac[j];
+        }
+    }
+    let plain = eliminate(m, false);
+    if plain.is_some() { plain } else { eliminate(m, true) }
+}
+
+fn eliminate<const S: usize>(mut m: [[f64; S]; S], pivoting: bool) -> Option<([[f64; S]; S], [usize; S])> {
+    let mut perm: [usize; S] = std::array::from_fn(|i| i);
+    for col in 0..S {
+        if pivoting {
+            let mut piv = col;
+            for r in col + 1..S {
+                if m[r][col].abs() > m[piv][col].abs() {
+                    piv = r;
+                }
+            }
+            m.swap(col, piv);
+            perm.swap(col, piv);
+        }
+        let d = m[col][col];
+        // Without exchanges, a pivot much smaller than its column calls for them.
+        let healthy = d.is_finite() && d != 0.0 && (pivoting || (col + 1..S).all(|r| m[r][col].abs() <= 1e3 * d.abs()));
+        if !healthy {
+            return None;
+        }
+        let inv = 1.0 / d;
+        m[col][col] = inv;
+        for r in col + 1..S {
+            let f = m[r][col] * inv;
+            m[r][col] = f;
+            for k in col + 1..S {
+                m[r][k] -= f * m[col][k];
+            }
+        }
+    }
+    Some((m, perm))
+}
+
+/// Solve with the factors of [`factor_m`].
+fn lu_solve<const S: usize>(lu: &([[f64; S]; S], [usize; S]), r: [f64; S]) -> [f64; S] {
+    let (m, perm) = lu;
+    let mut x: [f64; S] = std::array::from_fn(|i| r[perm[i]]);
+    for i in 1..S {
+        let mut v = x[i];
+        for k in 0..i {
+            v -= m[i][k] * x[k];
+        }
+        x[i] = v;
+    }
+    for i in (0..S).rev() {
+        let mut v = x[i];
+        for k in i + 1..S {
+            v -= m[i][k] * x[k];
+        }
+        x[i] = v * m[i][i];
+    }
+    x
+}
+
+/// Newton stops when its predicted remaining error is below this fraction of the
+/// tolerance.
+const KAPPA: f64 = 1e-4;
+/// The previous step's polynomial predicts the stages of a step at most this much
+/// longer (extrapolated further it is worse than no prediction).
+const PREDICT_RATIO: f64 = 8.0;
+/// Largest step growth after an accepted step.
+const MAX_GROWTH: f64 = 4.0;
+/// Newton iterations allowed per attempt.
+const MAX_NEWTON: usize = 7;
+
+/// The adaptive Radau IIA integrator; keeps its step size between calls.
+#[derive(Clone, Debug)]
+pub struct Radau<const S: usize> {
+    pub rtol: f64,
+    pub atol: f64,
+    /// Step budget over the integrator's life.
+    pub max_steps: usize,
+    h: f64,
+    /// Newton contraction estimate carried between steps.
+    eta: f64,
+    /// Stiff rate and Jacobian where the last regime (piece or branch) ended.
+    regime_end: Option<(f64, f64)>,
+    /// Whether accepted steps carry the interpolant of every component (for sampling);
+    /// otherwise of component 0 only.
+    pub dense_all: bool,
+    pub stats: Stats,
+    tab: &'static Tableau<S>,
+}
+
+/// The last accepted step's interpolant of component 0, to predict the next stages.
+struct Prediction {
+    t0: f64,
+    h: f64,
+    poly: [f64; MAX_COEFFS],
+}
+
+/// What one attempted step produced.
+struct Attempt<const N: usize, const S: usize, A> {
+    y: [f64; N],
+    err: f64,
+    /// Stage values of every component.
+    stage: [[f64; N]; S],
+    /// Time part at the end.
+    end: A,
+}
+
+impl<const S: usize> Radau<S> {
+    pub fn new(tab: &'static Tableau<S>, rtol: f64, atol: f64) -> Self {
+        Self {
+            rtol,
+            atol,
+            max_steps: 5_000_000,
+            h: 0.0,
+            eta: 1.0,
+            regime_end: None,
+            dense_all: true,
+            stats: Stats::default(),
+            tab,
+        }
+    }
+
+    /// The step's interpolant through `y` at `t` and the stage values (`y1` replacing the
+    /// last stage, e.g. after projection); of component 0 only unless `all`.
+    fn step<const N: usize>(
+        &self,
+        t: f64,
+        t_new: f64,
+        y: &[f64; N],
+        stage: &[[f64; N]; S],
+        y1: &[f64; N],
+        all: bool,
+    ) -> Step<N> {
+        let b = &self.tab.basis;
+        let mut poly = [[0.0; MAX_COEFFS]; N];
+        for (i, pi) in poly.iter_mut().enumerate().take(if all { N } else { 1 }) {
+            for (k, pk) in pi.iter_mut().enumerate().take(S + 1) {
+                let mut v = b[k][0] * y[i];
+                for m in 0..S {
+                    let val = if m == S - 1 { y1[i] } else { stage[m][i] };
+                    v += b[k][m + 1] * val;
+                }
+                *pk = v;
+            }
+            // The interpolant starts exactly at the step's start.
+            pi[0] = y[i];
+        }
+        Step::bare(t, t_new, *y, *y1, poly, S + 1)
+    }
+
+    /// Integrate `sys` from `t0` to `t1`, updating `y`, calling `observe` on every
+    /// accepted step.
+    pub fn integrate<const N: usize, Y: System<N>, F: FnMut(&Step<N>)>(
+        &mut self,
+        sys: &Y,
+        t0: f64,
+        t1: f64,
+        y: &mut [f64; N],
+        mut observe: F,
+    ) -> Result<(), SimError> {
+        let mut t = t0;
+        let first = self.h <= 0.0;
+        let level = sys.switch_level();
+        let mut start = sys.at(t);
+        let mut start_scale = (sys.scale0(&start), sys.scale0_rate(&start));
+        let mut landed: Option<bool> = None;
+        let mut flipped_at = f64::NAN;
+        // The last accepted step's stiff interpolant and length, to predict stages.
+        let mut prev: Option<Prediction> = None;
+        let mut last_above = false;
+        'steps: while t < t1 {
+            let above = match (landed.take(), level) {
+                (Some(side), _) => side,
+                (None, Some(l)) => y[0] > l,
+                (None, None) => false,
+            };
+            let fd = sys.rates(&Y::lift(&start), Dual1::force(y[0]), above);
+            self.stats.evaluations += 1;
+            let f0: [f64; N] = std::array::from_fn(|i| fd[i].v);
+            let jac: [f64; N] = std::array::from_fn(|i| fd[i].dp);
+            if f0.iter().chain(&jac).any(|v| !v.is_finite()) {
+                return Err(SimError::NonFinite { time: t });
+            }
+            if first && t == t0 {
+                // The first step: a tenth of the time the stiff component (O(1)) takes
+                // to change by its own size at its initial rate.
+                self.h = (0.1 * y[0].abs().max(1.0) / f0[0].abs()).min(1e-5).min(t1 - t0);
+            }
+            if let Some(before) = self.regime_end.take() {
+                self.start_after_switch(before, f0[0], jac[0], y[0], start_scale.0);
+            }
+            last_above = above;
+            let mut target: Option<(f64, bool)> = None;
+            let mut relocations = 0;
+            // Rejections of this step so far (Newton failures shrink faster when repeated).
+            let mut failures = 0;
+            loop {
+                if self.stats.steps + self.stats.rejected >= self.max_steps {
+                    return Err(SimError::TooManySteps { time: t, max_steps: self.max_steps });
+                }
+                let stop = target.map_or(t1, |(tr, _)| tr);
+                let remaining = stop - t;
+                let mut h = self.h;
+                let last = h >= remaining * (1.0 - 1e-12);
+                if last {
+                    h = remaining;
+                }
+                if h <= 1e-14 * t.abs().max(1e-3) && !last {
+                    return Err(SimError::StepSizeTooSmall { time: t, step: h });
+                }
+                let t_new = if last { stop } else { t + h };
+                let Some(a) = self.attempt(sys, t, t_new, y, &f0, &jac, above, prev.as_ref()) else {
+                    self.stats.rejected += 1;
+                    self.h = if failures == 0 { 0.5 } else { 0.2 } * h;
+                    failures += 1;
+                    continue;
+                };
+                if let Some(l) = level
+                    && relocations < 4
+                    && (a.y[0] > l) != above
+                {
+                    match crossing(l, &self.step(t, t_new, y, &a.stage, &a.y, false)) {
+                        Crossing::At(tr) => {
+                            self.stats.rejected += 1;
+                            target = Some((tr, !above));
+                            relocations += 1;
+                            if a.err > 1.0 {
+                                self.h = self.factor(a.err).clamp(0.2, 1.0) * h;
+                            }
+                            continue;
+                        }
+                        Crossing::AtStart if flipped_at != t => {
+                            self.stats.rejected += 1;
+                            flipped_at = t;
+                            landed = Some(!above);
+                            self.regime_end = Some((f0[0], jac[0]));
+                            continue 'steps;
+                        }
+                        _ => {}
+                    }
+                }
+                if a.err <= 1.0 {
+                    self.stats.steps += 1;
+                    let mut ynew = a.y;
+                    ynew[0] = sys.project0(ynew[0]);
+                    let end_scale = (sys.scale0(&a.end), sys.scale0_rate(&a.end));
+                    let step = self.step(t, t_new, y, &a.stage, &ynew, self.dense_all);
+                    observe(&step.with_scales([start_scale.0, end_scale.0], [start_scale.1, end_scale.1]));
+                    prev = Some(Prediction { t0: t, h, poly: step.poly0() });
+                    *y = ynew;
+                    t = t_new;
+                    if last
+                        && let (Some((_, side)), Some(l)) = (target, level)
+                        && ((y[0] - l).abs() <= LANDED * (1.0 + l.abs()) || (y[0] > l) == side)
+                    {
+                        landed = Some(side);
+                        self.regime_end = Some(Self::rate_and_jacobian(sys, &a.end, y[0], above));
+                    }
+                    start = a.end;
+                    start_scale = end_scale;
+                    // No growth right after a rejection (Hairer & Wanner's rule).
+                    let grow = if failures > 0 { 1.0 } else { MAX_GROWTH };
+                    let fac = self.factor(a.err.max(1e-12)).clamp(0.2, grow);
+                    if !last || fac * h > self.h {
+                        self.h = fac * h;
+                    }
+                    break;
+                }
+                self.stats.rejected += 1;
+                failures += 1;
+                self.h = self.factor(a.err).clamp(0.2, 1.0) * h;
+            }
+        }
+        self.regime_end = Some(Self::rate_and_jacobian(sys, &start, y[0], last_above));
+        Ok(())
+    }
+
+    /// The stiff rate and its Jacobian at a state, on a branch.
+    fn rate_and_jacobian<const N: usize, Y: System<N>>(sys: &Y, at: &Y::At<f64>, y0: f64, above: bool) -> (f64, f64) {
+        let fd = sys.rates(&Y::lift(at), Dual1::force(y0), above);
+        (fd[0].v, fd[0].dp)
+    }
+
+    /// Limit the first step after a change of the right-hand side (a new piece, or a
+    /// landing on the switching level). A jump of the stiff rate, or of its Jacobian
+    /// (which moves the quasi-steady lag `f/J`), starts a transient of about
+    /// `|Δf/J| + |f·Δ(1/J)|`; where that exceeds the tolerance the step starts at one
+    /// time constant `1/|J|` instead of at the previous piece's length, which would
+    /// only be halved through Newton failures.
+    fn start_after_switch(&mut self, before: (f64, f64), f0: f64, j0: f64, y0: f64, w0: f64) {
+        let (f_old, j_old) = before;
+        if !(j0 < 0.0 && j_old < 0.0 && w0 > 0.0) {
+            return;
+        }
+        let jump = ((f0 - f_old) / j0).abs() + (f_old * (1.0 / j0 - 1.0 / j_old)).abs();
+        let sc = (self.atol + self.rtol * w0 * y0.abs()) / w0;
+        if jump > sc {
+            self.h = self.h.min(-1.0 / j0);
+        }
+    }
+
+    /// `0.9·err^(−1/(S+1))`: the estimate is of order `S`.
+    fn factor(&self, err: f64) -> f64 {
+        0.9 * (-err.ln() / (S as f64 + 1.0)).exp()
+    }
+
+    /// One collocation step from `t` to `t_new`; `None` when Newton fails or a value is
+    /// not finite.
+    #[allow(clippy::too_many_arguments)]
+    fn attempt<const N: usize, Y: System<N>>(
+        &mut self,
+        sys: &Y,
+        t: f64,
+        t_new: f64,
+        y: &[f64; N],
+        f0: &[f64; N],
+        jac: &[f64; N],
+        above: bool,
+        prev: Option<&Prediction>,
+    ) -> Option<Attempt<N, S, Y::At<f64>>> {
+        let tab = self.tab;
+        let h = t_new - t;
+        let ats: [Y::At<f64>; S] =
+            std::array::from_fn(|i| if i == S - 1 { sys.at(t_new) } else { sys.at(t + tab.c[i] * h) });
+        // Predicted stages from the previous step's interpolant.
+        let mut z = [0.0; S];
+        if let Some(p) = prev
+            && h <= PREDICT_RATIO * p.h
+        {
+            for i in 0..S {
+                // Extrapolate the polynomial in θ beyond 1.
+                let th = (t + tab.c[i] * h - p.t0) / p.h;
+                z[i] = p.poly.iter().rev().fold(0.0, |acc, &c| acc * th + c) - y[0];
+            }
+        } else {
+            for i in 0..S {
+                z[i] = tab.c[i] * h * f0[0];
+            }
+        }
+        // Newton on the stiff component, in units of the tolerance on P.
+        let w: [f64; S] = std::array::from_fn(|i| sys.scale0(&ats[i]));
+        let sc: [f64; S] = std::array::from_fn(|i| (self.atol + self.rtol * w[i] * y[0].abs()) / w[i]);
+        let mut eta = (0.8 * self.eta.max(f64::EPSILON).ln()).exp();
+        let mut norm_prev = f64::INFINITY;
+        let mut f = [[0.0; N]; S];
+        let mut dz = [0.0; S];
+        let mut converged = false;
+        // On the floor with a rate that does not leave it (a slack SEE), the stiff
+        // component stays there if it does so at every stage: no Newton iteration. Else
+        // the iteration starts from the floor.
+        if let Some(floor) = sys.floor0()
+            && y[0] <= floor
+            && f0[0] <= 0.0
+        {
+            z = [floor - y[0]; S];
+            for i in 0..S {
+                f[i] = sys.rates(&ats[i], floor, above);
+            }
+            self.stats.evaluations += S;
+            converged = f.iter().all(|fi| fi[0] <= 0.0);
+        }
+        let mut lu = None;
+        for it in 0..if converged { 0 } else { MAX_NEWTON } {
+            // The first pass also takes the stage-wise Jacobians at the predicted stages:
+            // the stiffness follows the activation and the state, both of which may
+            // change severalfold over a step.
+            if it == 0 {
+                let mut js = [0.0; S];
+                for i in 0..S {
+                    let fd = sys.rates(&Y::lift(&ats[i]), Dual1::force(y[0] + z[i]), above);
+                    f[i] = std::array::from_fn(|q| fd[q].v);
+                    js[i] = fd[0].dp;
+                }
+                lu = Some(factor_m(tab, h, &js)?);
+            } else {
+                for i in 0..S {
+                    f[i] = sys.rates(&ats[i], y[0] + z[i], above);
+                }
+            }
+            self.stats.evaluations += S;
+            let r: [f64; S] = std::array::from_fn(|i| {
+                let mut v = -z[i];
+                for j in 0..S {
+                    v += h * tab.a[i][j] * f[j][0];
+                }
+                v
+            });
+            if r.iter().any(|v| !v.is_finite()) {
+                return None;
+            }
+            dz = lu_solve(lu.as_ref()?, r);
+            let mut sum = 0.0;
+            for i in 0..S {
+                z[i] += dz[i];
+                sum += (dz[i] / sc[i]).powi(2);
+            }
+            let norm = (sum / S as f64).sqrt();
+            if norm_prev.is_finite() {
+                let theta = norm / norm_prev;
+                if theta >= 0.99 {
+                    return None;
+                }
+                eta = theta / (1.0 - theta);
+                if eta * ipow(theta, MAX_NEWTON - 1 - it) * norm > KAPPA {
+                    return None;
+                }
+            }
+            if eta * norm <= KAPPA || norm == 0.0 {
+                converged = true;
+                break;
+            }
+            norm_prev = norm;
+        }
+        if !converged {
+            return None;
+        }
+        self.eta = eta;
+        // Quadrature rates at the converged stages (linearised in the last correction).
+        for i in 0..S {
+            for q in 1..N {
+                f[i][q] += jac[q] * dz[i];
+            }
+        }
+        let mut stage = [[0.0; N]; S];
+        for i in 0..S {
+            stage[i][0] = y[0] + z[i];
+            for q in 1..N {
+                let mut v = 0.0;
+                for j in 0..S {
+                    v += tab.a[i][j] * f[j][q];
+                }
+                stage[i][q] = y[q] + h * v;
+            }
+        }
+        let ynew = stage[S - 1];
+        // Filtered embedded estimate, from the rates `fs` at the start.
+        let w_end = w[S - 1];
+        let estimate = |fs: &[f64; N]| -> f64 {
+            let mut raw0 = tab.gamma0 * h * fs[0];
+            for i in 0..S {
+                raw0 += tab.e[i] * z[i];
+            }
+            let x0 = raw0 / (1.0 - h * tab.gamma0 * jac[0]);
+            let sc = self.atol + self.rtol * w_end * y[0].abs().max(ynew[0].abs());
+            let mut sum = (w_end * x0 / sc).powi(2);
+            for q in 1..Y::CONTROLLED {
+                let mut v = tab.gamma0 * fs[q];
+                for i in 0..S {
+                    v += tab.d[i] * f[i][q];
+                }
+                let xq = h * v + h * tab.gamma0 * jac[q] * x0;
+                let sc = self.atol + self.rtol * y[q].abs().max(ynew[q].abs());
+                sum += (xq / sc).powi(2);
+            }
+            (sum / Y::CONTROLLED as f64).sqrt()
+        };
+        let err = estimate(f0);
+        if !err.is_finite() || ynew.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let end = ats[S - 1];
+        Some(Attempt { y: ynew, err, stage, end })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tableaus_satisfy_their_order_conditions() {
+        fn check<const S: usize>(t: &Tableau<S>, tol: f64) {
+            // B(2S−1): Σ bᵢ cᵢ^(k−1) = 1/k; C(S): Σⱼ aᵢⱼ cⱼ^(k−1) = cᵢᵏ/k.
+            for k in 1..=2 * S - 1 {
+                let s: f64 = (0..S).map(|i| t.a[S - 1][i] * t.c[i].powi(k as i32 - 1)).sum();
+                assert!((s - 1.0 / k as f64).abs() < tol, "S = {S}: B({k}) off by {}", s - 1.0 / k as f64);
+            }
+            for i in 0..S {
+                for k in 1..=S {
+                    let s: f64 = (0..S).map(|j| t.a[i][j] * t.c[j].powi(k as i32 - 1)).sum();
+                    assert!((s - t.c[i].powi(k as i32) / k as f64).abs() < tol, "S = {S}: C({k}) at node {i}");
+                }
+            }
+        }
+        let t3 = Tableau::<3>::compute();
+        check(&t3, 1e-14);
+        check(tableau5(), 1e-14);
+        check(&Tableau::<7>::compute(), 1e-14);
+        // Hairer's RADAU5: 1/γ₀ = 3.637834252744496 for S = 3.
+        assert!((1.0 / t3.gamma0 - 3.637_834_252_744_496).abs() < 1e-11);
+    }
+}
