@@ -19,6 +19,15 @@ fn simulate(bencher: divan::Bencher, name: &str) {
     bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
 }
 
+/// The same runs with the second integrator, `[solver] method = "rodas5p"`, for
+/// comparison in the same process.
+#[divan::bench(args = ["dogfish_1.25", "mouse_3"])]
+fn simulate_rodas5p(bencher: divan::Bencher, name: &str) {
+    let mut cfg = load(name);
+    cfg.solver.method = hillfit_model::params::Method::Rodas5p;
+    bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
+}
+
 /// The grid of `configs/sweep_dogfish.toml`: 3 frequencies × 20 duties × 40 phases,
 /// each frequency with its own K and n, run in parallel on all cores as `hillfit sweep`
 /// does (without writing files).

@@ -186,6 +186,15 @@ impl<L: LengthInput> Piece<'_, L> {
     /// `V_CE < 0`); the solver holds it over a step.
     #[inline(always)]
     fn instant<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> Instant<T> {
+        let (force, v_ce, dforce, dp) = self.stiff(at, p, lengthening);
+        let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
+        let heat = self.model.heat.rate_on(&self.model.fv, inputs, lengthening);
+        Instant { force, v_ce, rates: [dp, force * at.v_mtu, heat, force * v_ce] }
+    }
+
+    /// `P`, `V_CE`, `dP/dt` and `dp/dt` (§3, §6).
+    #[inline(always)]
+    fn stiff<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> (T, T, T, T) {
         let m = self.model;
         let force = p * at.act_e;
         let v_ce = m.fv.velocity_on(p, lengthening) * m.muscle.vmax;
@@ -194,10 +203,7 @@ impl<L: LengthInput> Piece<'_, L> {
         if p.value() <= 0.0 && dforce.value() < 0.0 {
             dforce = T::cst(0.0);
         }
-        let dp = (dforce - p * at.dact_e) * at.inv_act_e;
-        let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat = m.heat.rate_on(&m.fv, inputs, lengthening);
-        Instant { force, v_ce, rates: [dp, force * at.v_mtu, heat, force * v_ce] }
+        (force, v_ce, dforce, (dforce - p * at.dact_e) * at.inv_act_e)
     }
 
     /// Force `P = Act_e·p` and `dP/dt` on the interpolant of `step` at `t`.
@@ -325,6 +331,16 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
     #[inline(always)]
     fn rates<T: Real>(&self, at: &PieceAt<T>, p: T, above: bool) -> [T; N] {
         self.instant(at, p, above).rates
+    }
+
+    /// Dual numbers for the stiff rate only; the quadratures' rates from its values.
+    #[inline(always)]
+    fn rates_jac0(&self, at: &PieceAt<f64>, p: f64, above: bool) -> ([f64; N], f64) {
+        let (force, v_ce, dforce, dp) = self.stiff(&Self::lift(at), Dual1::force(p), above);
+        let (force, v_ce, dforce) = (force.v, v_ce.v, dforce.v);
+        let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
+        let heat = self.model.heat.rate_on(&self.model.fv, inputs, above);
+        ([dp.v, force * at.v_mtu, heat, force * v_ce], dp.dp)
     }
 
     /// Force cannot go negative (§6).

@@ -515,8 +515,8 @@ impl<const S: usize> Radau<S> {
 
     /// The stiff rate and its Jacobian at a state, on a branch.
     fn rate_and_jacobian<const N: usize, Y: System<N>>(sys: &Y, at: &Y::At<f64>, y0: f64, above: bool) -> (f64, f64) {
-        let fd = sys.rates(&Y::lift(at), Dual1::force(y0), above);
-        (fd[0].v, fd[0].dp)
+        let (f, j) = sys.rates_jac0(at, y0, above);
+        (f[0], j)
     }
 
     /// Limit the first step after a change of the right-hand side (a new piece, or a
@@ -605,9 +605,7 @@ impl<const S: usize> Radau<S> {
             if it == 0 {
                 let mut js = [0.0; S];
                 for i in 0..S {
-                    let fd = sys.rates(&Y::lift(&ats[i]), Dual1::force(y[0] + z[i]), above);
-                    f[i] = std::array::from_fn(|q| fd[q].v);
-                    js[i] = fd[0].dp;
+                    (f[i], js[i]) = sys.rates_jac0(&ats[i], y[0] + z[i], above);
                 }
                 lu = Some(factor_m(tab, h, &js)?);
             } else {

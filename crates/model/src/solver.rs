@@ -29,6 +29,11 @@ pub trait System<const N: usize> {
     fn value_of(at: &Self::At<Dual2>) -> Self::At<f64>;
     /// A time part as dual-number constants (for `∂f/∂y₀` alone).
     fn lift(at: &Self::At<f64>) -> Self::At<Dual1>;
+    /// The rates and `∂f₀/∂y₀` (systems may skip the quadratures' derivatives).
+    fn rates_jac0(&self, at: &Self::At<f64>, y0: f64, above: bool) -> ([f64; N], f64) {
+        let fd = self.rates(&Self::lift(at), Dual1::force(y0), above);
+        (std::array::from_fn(|i| fd[i].v), fd[0].dp)
+    }
     /// The rates at a time part and state `y₀`. `above` says on which side of
     /// [`System::switch_level`] the current step lies: the formulas of that side apply,
     /// continued across the level, so that the right-hand side is smooth over the step
