@@ -302,6 +302,9 @@ const KAPPA: f64 = 1e-4;
 /// The previous step's polynomial predicts the stages of a step at most this much
 /// longer (extrapolated further it is worse than no prediction).
 const PREDICT_RATIO: f64 = 8.0;
+/// Last Newton corrections (in units of the tolerance) above which an accepted step's
+/// quadratures are re-evaluated at the converged stages rather than linearised.
+const FINISH_ABOVE: f64 = 1e-3;
 /// Largest step growth after an accepted step.
 const MAX_GROWTH: f64 = 4.0;
 /// Newton iterations allowed per attempt.
@@ -341,6 +344,55 @@ struct Attempt<const N: usize, const S: usize, A> {
     stage: [[f64; N]; S],
     /// Time part at the end.
     end: A,
+    /// Time parts at the stages, the step, and the stiff stage increments.
+    ats: [A; S],
+    h: f64,
+    z: [f64; S],
+    /// Size of the last Newton correction, in units of the tolerance.
+    last_norm: f64,
+}
+
+impl<const N: usize, const S: usize, A> Attempt<N, S, A> {
+    /// The quadratures of an accepted step from their rates at the converged stages:
+    /// they depend on the stiff state through `P`, `V_CE` and `dP/dt`, so the
+    /// linearised rates of the estimate are not accurate enough to keep (their error
+    /// is the Newton correction times a stiff derivative).
+    fn finish<Y: System<N, At<f64> = A>>(
+        &mut self,
+        sys: &Y,
+        tab: &Tableau<S>,
+        y: &[f64; N],
+        above: bool,
+        stats: &mut Stats,
+    ) {
+        let f: [[f64; N]; S] = std::array::from_fn(|i| sys.rates(&self.ats[i], y[0] + self.z[i], above));
+        stats.evaluations += S;
+        self.stage = quadrature_stages(tab, self.h, y, &self.z, &f);
+        self.y = self.stage[S - 1];
+    }
+}
+
+/// Stage values of every component: the stiff one from its increments, the
+/// quadratures by the collocation weights on their stage rates.
+fn quadrature_stages<const N: usize, const S: usize>(
+    tab: &Tableau<S>,
+    h: f64,
+    y: &[f64; N],
+    z: &[f64; S],
+    f: &[[f64; N]; S],
+) -> [[f64; N]; S] {
+    let mut stage = [[0.0; N]; S];
+    for i in 0..S {
+        stage[i][0] = y[0] + z[i];
+        for q in 1..N {
+            let mut v = 0.0;
+            for j in 0..S {
+                v += tab.a[i][j] * f[j][q];
+            }
+            stage[i][q] = y[q] + h * v;
+        }
+    }
+    stage
 }
 
 impl<const S: usize> Radau<S> {
@@ -453,6 +505,21 @@ impl<const S: usize> Radau<S> {
                     failures += 1;
                     continue;
                 };
+                // A step that ends below the floor (a slack SEE begins) lands on it.
+                if let Some(fl) = sys.floor0()
+                    && relocations < 4
+                    && y[0] > fl
+                    && a.y[0] < fl
+                    && let Crossing::At(tr) = crossing(fl, &self.step(t, t_new, y, &a.stage, &a.y, false))
+                {
+                    self.stats.rejected += 1;
+                    target = Some((tr, above));
+                    relocations += 1;
+                    if a.err > 1.0 {
+                        self.h = self.factor(a.err).clamp(0.2, 1.0) * h;
+                    }
+                    continue;
+                }
                 if let Some(l) = level
                     && relocations < 4
                     && (a.y[0] > l) != above
@@ -478,6 +545,10 @@ impl<const S: usize> Radau<S> {
                     }
                 }
                 if a.err <= 1.0 {
+                    let mut a = a;
+                    if a.last_norm > FINISH_ABOVE {
+                        a.finish(sys, self.tab, y, above, &mut self.stats);
+                    }
                     self.stats.steps += 1;
                     let mut ynew = a.y;
                     ynew[0] = sys.project0(ynew[0]);
@@ -597,6 +668,7 @@ impl<const S: usize> Radau<S> {
             self.stats.evaluations += S;
             converged = f.iter().all(|fi| fi[0] <= 0.0);
         }
+        let mut last_norm = 0.0;
         let mut lu = None;
         for it in 0..if converged { 0 } else { MAX_NEWTON } {
             // The first pass also takes the stage-wise Jacobians at the predicted stages:
@@ -631,6 +703,7 @@ impl<const S: usize> Radau<S> {
                 sum += (dz[i] / sc[i]).powi(2);
             }
             let norm = (sum / S as f64).sqrt();
+            last_norm = norm;
             if norm_prev.is_finite() {
                 let theta = norm / norm_prev;
                 if theta >= 0.99 {
@@ -651,23 +724,14 @@ impl<const S: usize> Radau<S> {
             return None;
         }
         self.eta = eta;
-        // Quadrature rates at the converged stages (linearised in the last correction).
+        // Quadrature rates at the converged stages, linearised in the last correction,
+        // for the estimate; an accepted step re-evaluates them (`Attempt::finish`).
         for i in 0..S {
             for q in 1..N {
                 f[i][q] += jac[q] * dz[i];
             }
         }
-        let mut stage = [[0.0; N]; S];
-        for i in 0..S {
-            stage[i][0] = y[0] + z[i];
-            for q in 1..N {
-                let mut v = 0.0;
-                for j in 0..S {
-                    v += tab.a[i][j] * f[j][q];
-                }
-                stage[i][q] = y[q] + h * v;
-            }
-        }
+        let stage = quadrature_stages(tab, h, y, &z, &f);
         let ynew = stage[S - 1];
         // Filtered embedded estimate, from the rates `fs` at the start.
         let w_end = w[S - 1];
@@ -695,7 +759,7 @@ impl<const S: usize> Radau<S> {
             return None;
         }
         let end = ats[S - 1];
-        Some(Attempt { y: ynew, err, stage, end })
+        Some(Attempt { y: ynew, err, stage, end, ats, h, z, last_norm })
     }
 }
 
@@ -734,7 +798,8 @@ mod tests {
             let mut worst_dense = 0.0f64;
             r.integrate(&sys, 0.0, 10.0, &mut y, |s| {
                 let tm = 0.5 * (s.t0 + s.t1);
-                worst_dense = worst_dense.max((s.at(tm)[0] - tm.sin()).abs()).max((s.at(tm)[1] - (1.0 - tm.cos())).abs());
+                worst_dense =
+                    worst_dense.max((s.at(tm)[0] - tm.sin()).abs()).max((s.at(tm)[1] - (1.0 - tm.cos())).abs());
             })
             .unwrap();
             assert!((y[0] - 10f64.sin()).abs() < 1e-9, "λ = {lambda}: y error {:e}", y[0] - 10f64.sin());

@@ -93,3 +93,52 @@ proptest! {
         }
     }
 }
+
+/// Protocols across their ranges, with the bundled muscle and one of the Table 1
+/// activations: the default tolerances agree with a tight solve to the 1e-6 of the
+/// contract (heat and work relative to the run's total energy
+/// turnover, `|W| + |H|`, since either may nearly vanish; heat is negative when a run ends
+/// while force still rises, by the thermoelastic term).
+fn protocol_config() -> impl Strategy<Value = Config> {
+    (0.3f64..8.0, 0.0f64..0.2, -50.0f64..50.0, 0.02f64..1.0, 0usize..4, 1u32..4, any::<bool>(), any::<bool>()).prop_map(
+        |(f, amp, phase, duty, row, cycles, all, block)| {
+            let mut c = Config::default();
+            (c.activation.k, c.activation.n) = [(0.16, 2.2), (0.19, 2.8), (0.25, 6.0), (0.22, 2.69)][row];
+            c.activation.model = if block { GateModel::Block } else { GateModel::Twitch };
+            (c.protocol.frequency, c.protocol.amplitude_pp, c.protocol.phase, c.protocol.duty) = (f, amp, phase, duty);
+            c.protocol.cycles = cycles;
+            if all {
+                c.protocol.stimulated_cycles = StimulatedCycles::Keyword("all".into());
+            }
+            c
+        },
+    )
+}
+
+proptest! {
+    #![proptest_config(seeded(200))]
+
+    #[test]
+    fn default_tolerances_meet_the_contract_on_random_protocols(cfg in protocol_config()) {
+        use hillfit_model::params::Method;
+        use hillfit_model::simulate_summary;
+        // The default integrator; Rodas5P, without Radau's landing on a slack SEE, is
+        // off by up to ~4e-5 of the turnover where the MTU shortens faster than Vmax
+        // (README).
+        let method = Method::Radau5;
+        let mut c = cfg.clone();
+        c.solver.method = method;
+        let s = simulate_summary(&c).expect("default tolerances");
+        c.solver.rtol = 1e-12;
+        c.solver.atol = 1e-14;
+        let r = simulate_summary(&c).unwrap_or_else(|e| panic!("tight tolerances: {e:?} {:?}", c.protocol));
+        let turnover = r.work.abs() + r.heat.abs();
+        for (what, a, b, scale) in [
+            ("work", s.work, r.work, turnover),
+            ("heat", s.heat, r.heat, turnover),
+            ("peak force", s.peak_force, r.peak_force, r.peak_force),
+        ] {
+            prop_assert!((a - b).abs() <= 1e-6 * scale + 1e-14, "{what} {a} vs {b} (scale {scale}, {:?})", c.protocol);
+        }
+    }
+}
