@@ -499,7 +499,7 @@ impl<const S: usize> Radau<S> {
                     return Err(SimError::StepSizeTooSmall { time: t, step: h });
                 }
                 let t_new = if last { stop } else { t + h };
-                let Some(a) = self.attempt(sys, t, t_new, y, &f0, &jac, above, prev.as_ref()) else {
+                let Some(mut a) = self.attempt(sys, t, t_new, y, &f0, &jac, above, prev.as_ref()) else {
                     self.stats.rejected += 1;
                     self.h = if failures == 0 { 0.5 } else { 0.2 } * h;
                     failures += 1;
@@ -545,7 +545,6 @@ impl<const S: usize> Radau<S> {
                     }
                 }
                 if a.err <= 1.0 {
-                    let mut a = a;
                     if a.last_norm > FINISH_ABOVE {
                         a.finish(sys, self.tab, y, above, &mut self.stats);
                     }
@@ -553,8 +552,10 @@ impl<const S: usize> Radau<S> {
                     let mut ynew = a.y;
                     ynew[0] = sys.project0(ynew[0]);
                     let end_scale = (sys.scale0(&a.end), sys.scale0_rate(&a.end));
-                    let step = self.step(t, t_new, y, &a.stage, &ynew, self.dense_all);
-                    observe(&step.with_scales([start_scale.0, end_scale.0], [start_scale.1, end_scale.1]));
+                    let mut step = self.step(t, t_new, y, &a.stage, &ynew, self.dense_all);
+                    step.scale = [start_scale.0, end_scale.0];
+                    step.scale_rate = [start_scale.1, end_scale.1];
+                    observe(&step);
                     prev = Some(Prediction { t0: t, h, poly: step.poly0() });
                     *y = ynew;
                     t = t_new;
