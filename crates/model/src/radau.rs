@@ -24,7 +24,7 @@ use std::sync::OnceLock;
 
 use crate::error::SimError;
 use crate::real::Dual1;
-use crate::solver::{Crossing, LANDED, MAX_COEFFS, Stats, Step, System, crossing};
+use crate::solver::{Crossing, LANDED, MAX_COEFFS, Stats, Step, System, crossing, find_root};
 
 /// The coefficients of the `S`-stage method and its error estimate.
 #[derive(Clone, Debug)]
@@ -464,6 +464,14 @@ impl<const S: usize> Radau<S> {
                 (None, Some(l)) => y[0] > l,
                 (None, None) => false,
             };
+            // Within the landing tolerance of the floor is on it (a landing on a slack
+            // SEE stops a hair above).
+            if let Some(fl) = sys.floor0()
+                && y[0] > fl
+                && y[0] <= fl + LANDED * (1.0 + fl.abs())
+            {
+                y[0] = fl;
+            }
             let fd = sys.rates(&Y::lift(&start), Dual1::force(y[0]), above);
             self.stats.evaluations += 1;
             let f0: [f64; N] = std::array::from_fn(|i| fd[i].v);
@@ -520,11 +528,14 @@ impl<const S: usize> Radau<S> {
                     }
                     continue;
                 }
+                // A step whose stages left its branch's side (at the end, or inside and
+                // back: the collocation polynomial shows both): land on the first
+                // crossing, or switch branch when it is at the start.
                 if let Some(l) = level
                     && relocations < 4
-                    && (a.y[0] > l) != above
+                    && let Some(k) = self.first_off_side(l, &a.stage, above)
                 {
-                    match crossing(l, &self.step(t, t_new, y, &a.stage, &a.y, false)) {
+                    match self.crossing_before(l, k, t, t_new, y, &a.stage) {
                         Crossing::At(tr) => {
                             self.stats.rejected += 1;
                             target = Some((tr, !above));
@@ -583,6 +594,44 @@ impl<const S: usize> Radau<S> {
         }
         self.regime_end = Some(Self::rate_and_jacobian(sys, &start, y[0], last_above));
         Ok(())
+    }
+
+    /// The first stage on the other side of the switching level than the step's branch
+    /// (beyond the landing tolerance).
+    fn first_off_side<const N: usize>(&self, level: f64, stage: &[[f64; N]; S], above: bool) -> Option<usize> {
+        let tol = LANDED * (1.0 + level.abs());
+        (0..S).find(|&i| (stage[i][0] > level) != above && (stage[i][0] - level).abs() > tol)
+    }
+
+    /// The crossing of the switching level between the node before stage `k` (the
+    /// start, or stage `k − 1`) and stage `k`, on the step's polynomial.
+    fn crossing_before<const N: usize>(
+        &self,
+        level: f64,
+        k: usize,
+        t: f64,
+        t_new: f64,
+        y: &[f64; N],
+        stage: &[[f64; N]; S],
+    ) -> Crossing {
+        let h = t_new - t;
+        let (ta, va) = if k == 0 { (t, y[0]) } else { (t + self.tab.c[k - 1] * h, stage[k - 1][0]) };
+        let tb = if k == S - 1 { t_new } else { t + self.tab.c[k] * h };
+        let (ga, gb) = (va - level, stage[k][0] - level);
+        let tol = LANDED * (1.0 + level.abs());
+        if ga.abs() <= tol || (ga > 0.0) == (gb > 0.0) {
+            // The bracket starts on the level, or already across it.
+            return if k == 0 { Crossing::AtStart } else { self.crossing_before(level, k - 1, t, t_new, y, stage) };
+        }
+        let step = self.step(t, t_new, y, stage, &stage[S - 1], false);
+        let tr = find_root(|tt| step.at0(tt) - level, ta, tb, ga, gb, 1e-12 * h);
+        if tr - t <= 1e-6 * h {
+            Crossing::AtStart
+        } else if tr < t_new {
+            Crossing::At(tr)
+        } else {
+            Crossing::None
+        }
     }
 
     /// The stiff rate and its Jacobian at a state, on a branch.
