@@ -356,7 +356,7 @@ fn minimise(obj: &Objective, x: Vec<f64>, max_iters: u64, floor: f64) -> (Vec<f6
             converged = true;
             break;
         }
-        let tol = (1e-9 * f.abs()).max(0.1 * floor);
+        let tol = (1e-8 * f.abs()).max(0.1 * floor);
         let Ok(solver) = NelderMead::new(simplex(&x, step)).with_sd_tolerance(tol) else { break };
         let problem = Objective { ..*obj };
         let run = Executor::new(problem, solver).configure(|s| s.max_iters(max_iters - iters)).run();

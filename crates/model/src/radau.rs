@@ -305,6 +305,9 @@ const PREDICT_RATIO: f64 = 8.0;
 /// Last Newton corrections (in units of the tolerance) above which an accepted step's
 /// quadratures are re-evaluated at the converged stages rather than linearised.
 const FINISH_ABOVE: f64 = 1e-3;
+/// How far (relative) a stage inside a step must lie across the switching level for
+/// the step to land on that crossing (a step ending across always does).
+const EXCURSION: f64 = 1e-5;
 /// Largest step growth after an accepted step.
 const MAX_GROWTH: f64 = 4.0;
 /// Newton iterations allowed per attempt.
@@ -535,7 +538,7 @@ impl<const S: usize> Radau<S> {
                     && relocations < 4
                     && let Some(k) = self.first_off_side(l, &a.stage, above)
                 {
-                    match self.crossing_before(l, k, t, t_new, y, &a.stage) {
+                    match self.crossing_before(l, k, t, t_new, y, &a.stage, above) {
                         Crossing::At(tr) => {
                             self.stats.rejected += 1;
                             target = Some((tr, !above));
@@ -600,11 +603,19 @@ impl<const S: usize> Radau<S> {
     /// (beyond the landing tolerance).
     fn first_off_side<const N: usize>(&self, level: f64, stage: &[[f64; N]; S], above: bool) -> Option<usize> {
         let tol = LANDED * (1.0 + level.abs());
-        (0..S).find(|&i| (stage[i][0] > level) != above && (stage[i][0] - level).abs() > tol)
+        // Inside the step only an excursion that matters: a brush with the level costs
+        // less than landing on it (noisy measured lengths make many).
+        let inside = EXCURSION * (1.0 + level.abs());
+        (0..S).find(|&i| {
+            let off = (stage[i][0] - level).abs();
+            (stage[i][0] > level) != above && off > if i == S - 1 { tol } else { inside }
+        })
     }
 
     /// The crossing of the switching level between the node before stage `k` (the
-    /// start, or stage `k − 1`) and stage `k`, on the step's polynomial.
+    /// start, or stage `k − 1`) and stage `k`, on the step's polynomial; `AtStart` when
+    /// the step starts on the other side of its branch already.
+    #[allow(clippy::too_many_arguments)]
     fn crossing_before<const N: usize>(
         &self,
         level: f64,
@@ -613,15 +624,19 @@ impl<const S: usize> Radau<S> {
         t_new: f64,
         y: &[f64; N],
         stage: &[[f64; N]; S],
+        above: bool,
     ) -> Crossing {
         let h = t_new - t;
+        let tol = LANDED * (1.0 + level.abs());
+        if (y[0] > level) != above && (y[0] - level).abs() > tol {
+            return Crossing::AtStart;
+        }
         let (ta, va) = if k == 0 { (t, y[0]) } else { (t + self.tab.c[k - 1] * h, stage[k - 1][0]) };
         let tb = if k == S - 1 { t_new } else { t + self.tab.c[k] * h };
         let (ga, gb) = (va - level, stage[k][0] - level);
-        let tol = LANDED * (1.0 + level.abs());
         if ga.abs() <= tol || (ga > 0.0) == (gb > 0.0) {
-            // The bracket starts on the level, or already across it.
-            return if k == 0 { Crossing::AtStart } else { self.crossing_before(level, k - 1, t, t_new, y, stage) };
+            // The node before is on the level (within the tolerance): the crossing is there.
+            return if ta - t <= 1e-6 * h { Crossing::AtStart } else { Crossing::At(ta) };
         }
         let step = self.step(t, t_new, y, stage, &stage[S - 1], false);
         let tr = find_root(|tt| step.at0(tt) - level, ta, tb, ga, gb, 1e-12 * h);
