@@ -275,6 +275,21 @@ fn eliminate<const S: usize>(mut m: [[f64; S]; S], pivoting: bool) -> Option<([[
     Some((m, perm))
 }
 
+/// `M⁻¹` from the factors of [`factor_m`]: each Newton iteration is then a
+/// matrix–vector product, whose rows are independent (a triangular solve is a chain).
+fn inverse<const S: usize>(lu: &([[f64; S]; S], [usize; S])) -> [[f64; S]; S] {
+    let mut inv = [[0.0; S]; S];
+    for j in 0..S {
+        let mut e = [0.0; S];
+        e[j] = 1.0;
+        let col = lu_solve(lu, e);
+        for i in 0..S {
+            inv[i][j] = col[i];
+        }
+    }
+    inv
+}
+
 /// Solve with the factors of [`factor_m`].
 fn lu_solve<const S: usize>(lu: &([[f64; S]; S], [usize; S]), r: [f64; S]) -> [f64; S] {
     let (m, perm) = lu;
@@ -744,7 +759,7 @@ impl<const S: usize> Radau<S> {
                 for i in 0..S {
                     (f[i], js[i]) = sys.rates_jac0(&ats[i], y[0] + z[i], above);
                 }
-                lu = Some(factor_m(tab, h, &js)?);
+                lu = Some(inverse(&factor_m(tab, h, &js)?));
             } else {
                 for i in 0..S {
                     f[i] = sys.rates(&ats[i], y[0] + z[i], above);
@@ -761,7 +776,8 @@ impl<const S: usize> Radau<S> {
             if r.iter().any(|v| !v.is_finite()) {
                 return None;
             }
-            dz = lu_solve(lu.as_ref()?, r);
+            let minv = lu.as_ref()?;
+            dz = std::array::from_fn(|i| (0..S).map(|j| minv[i][j] * r[j]).sum::<f64>());
             let mut sum = 0.0;
             for i in 0..S {
                 z[i] += dz[i];
