@@ -3,19 +3,26 @@
 //!
 //! An `S`-stage Radau IIA method has order `2S − 1` and is L-stable and stiffly accurate.
 //! Its stage equations `Zᵢ = h·Σ aᵢⱼ·f₀(t + cⱼh, y₀ + Zⱼ)` are solved for the stiff
-//! component by simplified Newton with the scalar Jacobian `J = ∂f₀/∂y₀` at the step's
-//! start, so each iteration is `S` independent right-hand-side evaluations and one
-//! `S × S` solve; the time part of the right-hand side (activation, MTU velocity) is
-//! computed once per stage and shared by all iterations. The quadratures then follow
-//! from the stage rates by the collocation weights (the Radau quadrature, order
-//! `2S − 1`). The error estimate is Hairer & Wanner's embedded formula of order `S`,
-//! filtered by `(I − hγ₀J)⁻¹` so that stiff components do not inflate it (Hairer &
-//! Wanner, *Solving ODEs II*, §IV.8; Hairer & Wanner 1999, *J. Comput. Appl. Math.*
-//! 111:93). The collocation polynomial is the dense output and predicts the next
-//! step's stages.
+//! component by Newton with stage-wise Jacobians `Jᵢ = ∂f₀/∂y₀` taken once per attempt
+//! at the predicted stages (the stiffness follows `Act_e` and the state, which may both
+//! change severalfold over a step), so each iteration is `S` independent right-hand-side
+//! evaluations and a product with the inverse of `I − h·A·diag(J)`. The time part of the
+//! right-hand side (activation, MTU velocity, labile heat) is computed once per stage
+//! for all iterations. The quadratures follow from the stage rates by the collocation
+//! weights (the Radau quadrature, order `2S − 1`); an accepted step whose last Newton
+//! correction was not negligible re-evaluates those rates at the converged stages. The
+//! error estimate is Hairer & Wanner's embedded formula of order `S`, filtered by
+//! `(I − hγ₀J)⁻¹` so that stiff components do not inflate it (Hairer & Wanner, *Solving
+//! ODEs II*, §IV.8; Hairer & Wanner 1999, *J. Comput. Appl. Math.* 111:93). The
+//! collocation polynomial is the dense output and predicts the next step's stages.
 //!
-//! Like [`crate::solver::Rodas`], the integrator works on one smooth piece at a time,
-//! holds the branch of a switching level fixed over a step and lands on its crossings.
+//! Like [`crate::solver::Rodas`], the integrator works on one smooth piece at a time and
+//! holds the branch of a switching level fixed over a step; it lands on the first
+//! crossing any stage shows (a step may cross and come back), on the floor of the stiff
+//! component (a slack SEE), and keeps a state on the floor there without Newton
+//! iterations while its rate does not leave it. After a change of the right-hand side
+//! (a new piece, a landing) that starts a transient, the next step starts at one stiff
+//! time constant.
 
 // The small dense linear algebra below reads as the matrix formulas it implements.
 #![allow(clippy::needless_range_loop)]
