@@ -515,6 +515,8 @@ impl<const S: usize> Radau<S> {
             last_above = above;
             let mut target: Option<(f64, bool)> = None;
             let mut relocations = 0;
+            // Step cuts where both branches cross back at once (a tangency).
+            let mut tangent_cuts = 0;
             // Rejections of this step so far (Newton failures shrink faster when repeated).
             let mut failures = 0;
             loop {
@@ -576,6 +578,15 @@ impl<const S: usize> Radau<S> {
                             landed = Some(!above);
                             self.regime_end = Some((f0[0], jac[0]));
                             continue 'steps;
+                        }
+                        Crossing::AtStart if tangent_cuts < 8 => {
+                            // Both branches leave their side at once: the solution touches
+                            // the level here. Take shorter steps until one stays on its
+                            // side, rather than a long one on a branch that is wrong.
+                            self.stats.rejected += 1;
+                            tangent_cuts += 1;
+                            self.h = 0.25 * h;
+                            continue;
                         }
                         _ => {}
                     }
