@@ -347,6 +347,8 @@ pub struct Radau<const S: usize> {
     eta: f64,
     /// Stiff rate and Jacobian where the last regime (piece or branch) ended.
     regime_end: Option<(f64, f64)>,
+    /// The branch of the last step (which side of the switching level).
+    branch: Option<bool>,
     /// Whether accepted steps carry the interpolant of every component (for sampling);
     /// otherwise of component 0 only.
     pub dense_all: bool,
@@ -429,6 +431,7 @@ impl<const S: usize> Radau<S> {
             h: 0.0,
             eta: 1.0,
             regime_end: None,
+            branch: None,
             dense_all: true,
             stats: Stats::default(),
             tab,
@@ -486,9 +489,15 @@ impl<const S: usize> Radau<S> {
         'steps: while t < t1 {
             let above = match (landed.take(), level) {
                 (Some(side), _) => side,
-                (None, Some(l)) => y[0] > l,
+                // On the level (within the landing tolerance) the branch carries on, also
+                // into a new piece: only a crossing changes it.
+                (None, Some(l)) => match self.branch {
+                    Some(b) if (y[0] - l).abs() <= LANDED * (1.0 + l.abs()) => b,
+                    _ => y[0] > l,
+                },
                 (None, None) => false,
             };
+            self.branch = Some(above);
             // Within the landing tolerance of the floor is on it (a landing on a slack
             // SEE stops a hair above).
             if let Some(fl) = sys.floor0()

@@ -34,9 +34,10 @@ fn isometric_twitch_matches_an_independent_tight_solve() {
     let s = simulate_summary(&cfg).unwrap();
     let r = reference(&cfg, 1e-11);
     assert!(s.work.abs() < 1e-15 && r.work.abs() < 1e-15, "isometric: no work");
-    // Isometric relaxation ends with V_CE → 0⁻ as Act falls below act_min: the heat
-    // rate jumps by hL at V_CE = 0 (§7) and rounding decides the branch in that tail,
-    // so isometric heat is determined to ~1e-5 only, by any solver (README, limits).
+    // Isometric relaxation ends with V_CE → 0⁻ as Act falls below act_min, and the heat
+    // rate jumps by hL at V_CE = 0 (§7): the reference picks the branch from the sign
+    // of each evaluation, so rounding decides it in that tail, and it differs by ~6e-6
+    // from hillfit, which keeps the lengthening branch there (README, limits).
     assert!(rel(s.heat, r.heat) < 1e-4, "heat {} vs {}", s.heat, r.heat);
     assert!(rel(s.peak_force, r.peak_force) < 1e-7, "peak {} vs {}", s.peak_force, r.peak_force);
     // A twitch of three pulses at 22 Hz reaches a substantial fraction of P0.
@@ -149,4 +150,25 @@ fn steady_state_loops_repeat() {
     let w: Vec<f64> = s.cycles.iter().map(|c| c.work).collect();
     assert!(rel(w[7], w[6]) < 1e-3, "cycle work {w:?}");
     assert!(rel(s.power, s.work * cfg.protocol.frequency / 8.0) < 1e-12);
+}
+
+/// After an isometric twitch `V_CE → 0⁻` while `Act` falls through `act_min` (a cut):
+/// the branch carries on across the cut, so the heat of that tail is well defined and
+/// converges with the tolerance like everything else (it used to depend on which side
+/// rounding put `V_CE` at the start of the new piece, by ~1e-6).
+#[test]
+fn isometric_heat_converges_as_tolerances_tighten() {
+    let mut cfg = bundled("dogfish_1.25");
+    cfg.protocol.amplitude_pp = 0.0;
+    let heat = |rtol: f64| {
+        let mut c = cfg.clone();
+        c.solver.rtol = rtol;
+        c.solver.atol = rtol * 1e-2;
+        simulate_summary(&c).unwrap().heat
+    };
+    let tight = heat(1e-12);
+    for rtol in [1e-8, 1e-10] {
+        let e = rel(heat(rtol), tight);
+        assert!(e < 1e-8, "rtol {rtol}: isometric heat off by {e:e}");
+    }
 }
