@@ -30,8 +30,9 @@
 use std::sync::OnceLock;
 
 use crate::error::SimError;
+use crate::linalg::solve;
 use crate::real::Dual1;
-use crate::solver::{Crossing, LANDED, MAX_COEFFS, Stats, Step, System, crossing, find_root};
+use crate::solver::{Crossing, LANDED, MAX_COEFFS, Stats, Step, System, crossing, find_root, next_step};
 
 /// The coefficients of the `S`-stage method and its error estimate.
 #[derive(Clone, Debug)]
@@ -49,32 +50,6 @@ pub struct Tableau<const S: usize> {
     pub d: [f64; S],
     /// Interpolant through `θ = 0, c₁, …, c_S`: `coefficient_k = Σₘ basis[k][m]·valueₘ`.
     pub basis: [[f64; MAX_COEFFS]; MAX_COEFFS],
-}
-
-/// Gaussian elimination with partial pivoting; `None` if singular.
-fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
-    let n = b.len();
-    for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
-        if m[piv][col] == 0.0 {
-            return None;
-        }
-        m.swap(col, piv);
-        b.swap(col, piv);
-        for row in col + 1..n {
-            let f = m[row][col] / m[col][col];
-            for k in col..n {
-                m[row][k] -= f * m[col][k];
-            }
-            b[row] -= f * b[col];
-        }
-    }
-    let mut x = vec![0.0; n];
-    for row in (0..n).rev() {
-        let s: f64 = (row + 1..n).map(|k| m[row][k] * x[k]).sum();
-        x[row] = (b[row] - s) / m[row][row];
-    }
-    Some(x)
 }
 
 /// Determinant by elimination with partial pivoting.
@@ -529,20 +504,8 @@ impl<const S: usize> Radau<S> {
             // Rejections of this step so far (Newton failures shrink faster when repeated).
             let mut failures = 0;
             loop {
-                if self.stats.steps + self.stats.rejected >= self.max_steps {
-                    return Err(SimError::TooManySteps { time: t, max_steps: self.max_steps });
-                }
-                let stop = target.map_or(t1, |(tr, _)| tr);
-                let remaining = stop - t;
-                let mut h = self.h;
-                let last = h >= remaining * (1.0 - 1e-12);
-                if last {
-                    h = remaining;
-                }
-                if h <= 1e-14 * t.abs().max(1e-3) && !last {
-                    return Err(SimError::StepSizeTooSmall { time: t, step: h });
-                }
-                let t_new = if last { stop } else { t + h };
+                let (h, last, t_new) =
+                    next_step(&self.stats, self.max_steps, self.h, t, target.map_or(t1, |(tr, _)| tr))?;
                 let Some(mut a) = self.attempt(sys, t, t_new, y, &f0, &jac, above, prev.as_ref()) else {
                     self.stats.rejected += 1;
                     self.h = if failures == 0 { 0.5 } else { 0.2 } * h;

@@ -402,6 +402,28 @@ fn step_factor(err: f64) -> f64 {
     0.9 * (-0.2 * err.ln()).exp()
 }
 
+/// The next attempt from `t` towards `stop` with the proposed step `h`: the step, whether
+/// it reaches `stop` (then exactly), and its end; an error when the step budget is spent
+/// or the step has collapsed. Shared by the integrators.
+pub(crate) fn next_step(
+    stats: &Stats,
+    max_steps: usize,
+    h: f64,
+    t: f64,
+    stop: f64,
+) -> Result<(f64, bool, f64), SimError> {
+    if stats.steps + stats.rejected >= max_steps {
+        return Err(SimError::TooManySteps { time: t, max_steps });
+    }
+    let remaining = stop - t;
+    let last = h >= remaining * (1.0 - 1e-12);
+    let h = if last { remaining } else { h };
+    if h <= 1e-14 * t.abs().max(1e-3) && !last {
+        return Err(SimError::StepSizeTooSmall { time: t, step: h });
+    }
+    Ok((h, last, if last { stop } else { t + h }))
+}
+
 /// Counters of solver work.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stats {
@@ -489,20 +511,8 @@ impl Rodas {
             // Re-locations of the crossing on the (shorter, more accurate) landing step.
             let mut relocations = 0;
             loop {
-                if self.stats.steps + self.stats.rejected >= self.max_steps {
-                    return Err(SimError::TooManySteps { time: t, max_steps: self.max_steps });
-                }
-                let stop = target.map_or(t1, |(tr, _)| tr);
-                let remaining = stop - t;
-                let mut h = self.h;
-                let last = h >= remaining * (1.0 - 1e-12);
-                if last {
-                    h = remaining;
-                }
-                if h <= 1e-14 * t.abs().max(1e-3) && !last {
-                    return Err(SimError::StepSizeTooSmall { time: t, step: h });
-                }
-                let t_new = if last { stop } else { t + h };
+                let (h, last, t_new) =
+                    next_step(&self.stats, self.max_steps, self.h, t, target.map_or(t1, |(tr, _)| tr))?;
                 let Some(a) = self.attempt(sys, t, t_new, y, &f0, &jac, &ft, above) else {
                     self.stats.rejected += 1;
                     self.h = 0.2 * h;
