@@ -1,8 +1,12 @@
 //! `hillfit`: the command line of the hillfit toolkit (INTERFACE.md "Commands").
 
+#[macro_use]
+mod term;
+
 mod analyze;
 mod estimate;
 mod fit;
+mod input;
 mod output;
 mod plot;
 mod reproduce;
@@ -89,27 +93,49 @@ pub fn bad_input(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(BadInput(msg.into()))
 }
 
+/// Most worker threads per available core (`--threads`): more only adds overhead.
+pub const THREADS_PER_CORE: usize = 4;
+
+/// Check `--threads` against the machine: at least 1, at most [`THREADS_PER_CORE`] ×
+/// the cores available.
+fn check_threads(n: usize) -> Result<(), String> {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let max = THREADS_PER_CORE * cores;
+    if n == 0 {
+        Err("--threads must be at least 1".into())
+    } else if n > max {
+        Err(format!("--threads {n}: at most {max} ({THREADS_PER_CORE} × the {cores} core(s) available)"))
+    } else {
+        Ok(())
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // Help and version go to standard output; a closed pipe there is not an error.
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
     // An interrupted run leaves no output: remove the temporary folders and exit 130.
     if let Err(e) = ctrlc::set_handler(|| {
         output::remove_active();
-        eprintln!("interrupted: no output written");
+        warn!("interrupted: no output written");
         std::process::exit(130);
     }) {
-        eprintln!("warning: cannot handle interrupts: {e}");
+        warn!("warning: cannot handle interrupts: {e}");
     }
-    if let Some(n) = cli.global.threads
-        && n == 0
-    {
-        eprintln!("error: --threads must be at least 1");
-        return ExitCode::from(2);
-    }
-    if let Some(n) = cli.global.threads
-        && let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global()
-    {
-        eprintln!("error: --threads {n}: {e}");
-        return ExitCode::from(1);
+    if let Some(n) = cli.global.threads {
+        if let Err(msg) = check_threads(n) {
+            warn!("error: {msg}");
+            return ExitCode::from(2);
+        }
+        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global() {
+            warn!("error: --threads {n}: {e}");
+            return ExitCode::from(1);
+        }
     }
     let result = match &cli.command {
         Command::Simulate(args) => simulate::run(args, &cli.global),
@@ -121,10 +147,18 @@ fn main() -> ExitCode {
         Command::Merge(args) => sweep::merge(args, &cli.global),
         Command::Reproduce(args) => reproduce::run(args, &cli.global),
     };
+    let result = result.and_then(|()| term::flush().map_err(anyhow::Error::new));
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            if let Some(out) = e.chain().find_map(|c| c.downcast_ref::<term::StdoutError>()) {
+                if out.is_broken_pipe() {
+                    return ExitCode::SUCCESS;
+                }
+                warn!("error: {out}");
+                return ExitCode::from(1);
+            }
+            warn!("error: {e:#}");
             if e.chain().any(|c| c.is::<BadInput>()) { ExitCode::from(2) } else { ExitCode::from(1) }
         }
     }
