@@ -33,8 +33,13 @@ pub enum LengthArg {
 pub enum ForceArg {
     #[value(name = "mN")]
     MN,
+    #[value(name = "N")]
     N,
 }
+
+/// Fewest samples per cycle for a work-loop analysis: below it the loop is not resolved
+/// (and above the Nyquist limit it is noise).
+pub const MIN_SAMPLES_PER_CYCLE: f64 = 20.0;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -50,10 +55,10 @@ pub struct Args {
     #[arg(long)]
     frequency: Option<f64>,
     /// Length units of a CSV (a `.ddf` states its own).
-    #[arg(long, value_enum, default_value = "mm")]
+    #[arg(long, value_enum, default_value = "mm", ignore_case = true)]
     length_unit: LengthArg,
     /// Force units of a CSV.
-    #[arg(long, value_enum, default_value = "mN")]
+    #[arg(long, value_enum, default_value = "mN", ignore_case = true)]
     force_unit: ForceArg,
 }
 
@@ -80,7 +85,19 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             return Err(bad_input(format!("{src}: no sine-wave protocol; give the cycle frequency with --frequency")));
         }
     };
+    if tr.time_s.len() < 3 {
+        return Err(bad_input(format!("{src}: too few samples ({}) for a work-loop analysis", tr.time_s.len())));
+    }
     let dt = tr.uniform_dt().ok_or_else(|| bad_input(format!("{src}: samples are not uniformly spaced")))?;
+    let rate = 1.0 / dt;
+    if freq * MIN_SAMPLES_PER_CYCLE > rate {
+        return Err(bad_input(format!(
+            "{src}: a cycle frequency of {freq} Hz gives {:.3} samples per cycle at the file's {rate} Hz; \
+             at least {MIN_SAMPLES_PER_CYCLE} are needed (cycle frequency at most {} Hz)",
+            rate / freq,
+            rate / MIN_SAMPLES_PER_CYCLE
+        )));
+    }
     let (l, f) = tr.si(args.gear_ratio).map_err(|e| bad_input(e.to_string()))?;
     let def = match args.cycles {
         Cycles::Lo => CycleDef::Lo,
@@ -91,7 +108,17 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     if cycles.is_empty() {
         return Err(bad_input(format!("{src}: no length cycles found at {freq} Hz")));
     }
-    let stage = Staging::new(&global.out_dir("analyze"), global.force)?;
+    for c in &cycles {
+        crate::input::finite(
+            &src,
+            &[
+                (&format!("cycle {} work_j", c.cycle), c.work_j),
+                (&format!("cycle {} net_power_w", c.cycle), c.net_power_w),
+                (&format!("cycle {} mean_fv_power_w", c.cycle), c.mean_fv_power_w),
+            ],
+        )?;
+    }
+    let stage = Staging::new(&global.out_dir("analyze"), global.force, std::slice::from_ref(&args.data))?;
     let mut csv = String::from("cycle,t_start,t_end,work_j,net_power_w,mean_fv_power_w\n");
     for c in &cycles {
         writeln!(csv, "{},{},{},{},{},{}", c.cycle, c.t_start, c.t_end, c.work_j, c.net_power_w, c.mean_fv_power_w)?;
@@ -125,11 +152,11 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         },
     )?;
     let dir = stage.commit()?;
-    println!("{name}: {} cycle(s) at {freq} Hz ({:?} definition)", cycles.len(), args.cycles);
-    println!("  cycle   work (J)       net power (W)  mean F·v (W)");
+    say!("{name}: {} cycle(s) at {freq} Hz ({:?} definition)", cycles.len(), args.cycles)?;
+    say!("  cycle   work (J)       net power (W)  mean F·v (W)")?;
     for c in &cycles {
-        println!("  {:>5}   {:<13.6e}  {:<13.6e}  {:<13.6e}", c.cycle, c.work_j, c.net_power_w, c.mean_fv_power_w);
+        say!("  {:>5}   {:<13.6e}  {:<13.6e}  {:<13.6e}", c.cycle, c.work_j, c.net_power_w, c.mean_fv_power_w)?;
     }
-    println!("wrote {}/cycles.csv and workloop.svg/png", dir.display());
+    say!("wrote {}/cycles.csv and workloop.svg/png", dir.display())?;
     Ok(())
 }

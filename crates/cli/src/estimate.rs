@@ -46,7 +46,26 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
     let (rows, summary) =
         estimate(&model, &m, &cfg.estimate).map_err(|e| bad_input(format!("{}: {e}", args.data.display())))?;
-    let stage = Staging::new(&global.out_dir("estimate"), global.force)?;
+    let src = args.data.display().to_string();
+    for r in &rows {
+        let vals = [r.t, r.l_mtu, r.force, r.x_see, r.l_ce, r.v_ce, r.act, r.heat_rate, r.work, r.heat, r.energy];
+        if vals.iter().any(|v| !v.is_finite()) {
+            crate::input::finite(&src, &[(&format!("estimate.csv row at t = {} s", r.t), f64::NAN)])?;
+        }
+    }
+    let scale = cfg.muscle.p0 * cfg.muscle.l0 * 1e-3;
+    crate::input::finite(
+        &src,
+        &[
+            ("work", summary.work),
+            ("heat", summary.heat),
+            ("energy", summary.energy),
+            ("work_j", summary.work * scale),
+            ("heat_j", summary.heat * scale),
+            ("energy_j", summary.energy * scale),
+        ],
+    )?;
+    let stage = Staging::new(&global.out_dir("estimate"), global.force, &[args.data.clone(), args.config.clone()])?;
     let mut w = BufWriter::new(fs::File::create(stage.path("estimate.csv")).context("creating estimate.csv")?);
     writeln!(w, "t,l_mtu,force,x_see,l_ce,v_ce,act,heat_rate,work,heat,energy")?;
     for r in &rows {
@@ -57,7 +76,6 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         )?;
     }
     w.flush().context("writing estimate.csv")?;
-    let scale = cfg.muscle.p0 * cfg.muscle.l0 * 1e-3;
     let json = Json {
         summary: &summary,
         si: Si { work_j: summary.work * scale, heat_j: summary.heat * scale, energy_j: summary.energy * scale },
@@ -87,14 +105,14 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         },
     )?;
     let dir = stage.commit()?;
-    println!("{}: {} samples, {} clamped", args.data.display(), summary.samples, summary.clamped_samples);
-    println!("  work    {:>12.6} P0·L0  {:>12.6} mJ", summary.work, json.si.work_j * 1e3);
-    println!("  heat    {:>12.6} P0·L0  {:>12.6} mJ", summary.heat, json.si.heat_j * 1e3);
-    println!("  energy  {:>12.6} P0·L0  {:>12.6} mJ", summary.energy, json.si.energy_j * 1e3);
+    say!("{}: {} samples, {} clamped", args.data.display(), summary.samples, summary.clamped_samples)?;
+    say!("  work    {:>12.6} P0·L0  {:>12.6} mJ", summary.work, json.si.work_j * 1e3)?;
+    say!("  heat    {:>12.6} P0·L0  {:>12.6} mJ", summary.heat, json.si.heat_j * 1e3)?;
+    say!("  energy  {:>12.6} P0·L0  {:>12.6} mJ", summary.energy, json.si.energy_j * 1e3)?;
     match summary.efficiency {
-        Some(e) => println!("  efficiency {e:.4}"),
-        None => println!("  efficiency undefined (energy <= 0)"),
+        Some(e) => say!("  efficiency {e:.4}")?,
+        None => say!("  efficiency undefined (energy <= 0)")?,
     }
-    println!("wrote {}/estimate.csv, estimate.json and activation.svg/png", dir.display());
+    say!("wrote {}/estimate.csv, estimate.json and activation.svg/png", dir.display())?;
     Ok(())
 }

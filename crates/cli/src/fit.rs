@@ -180,8 +180,13 @@ struct GroupOut {
     joint: Option<FitResult>,
 }
 
+/// Most starts of a fit (`fit.starts`) and Nelder–Mead iterations per start
+/// (`fit.max_iters`): larger values are typing errors, not fits.
+pub const MAX_STARTS: usize = 1000;
+pub const MAX_ITERS: u64 = 10_000_000;
+
 fn parse_file(path: &Path) -> Result<FitFile> {
-    let text = fs::read_to_string(path).map_err(|e| bad_input(format!("{}: {e}", path.display())))?;
+    let text = crate::input::read_text(path)?;
     let file: FitFile =
         toml::from_str(&text).map_err(|e| bad_input(format!("{}: {}", path.display(), e.to_string().trim())))?;
     let at = |e: hillfit_model::ConfigError| bad_input(format!("{}: {e}", path.display()));
@@ -192,11 +197,15 @@ fn parse_file(path: &Path) -> Result<FitFile> {
         return Err(bad_input(format!("{}: no [[trial]] tables", path.display())));
     }
     let f = &file.fit;
-    if f.starts == 0 || f.max_iters == 0 || !(f.spread >= 0.0 && f.spread.is_finite()) {
-        return Err(bad_input(format!(
-            "{}: fit.starts and fit.max_iters must be >= 1, fit.spread >= 0",
-            path.display()
-        )));
+    let at = |key: &str, v: String, rule: &str| bad_input(format!("{}: fit.{key} = {v}: {rule}", path.display()));
+    if !(1..=MAX_STARTS).contains(&f.starts) {
+        return Err(at("starts", f.starts.to_string(), &format!("must be in 1..={MAX_STARTS}")));
+    }
+    if !(1..=MAX_ITERS).contains(&f.max_iters) {
+        return Err(at("max_iters", f.max_iters.to_string(), &format!("must be in 1..={MAX_ITERS}")));
+    }
+    if !(0.0..=5.0).contains(&f.spread) {
+        return Err(at("spread", f.spread.to_string(), "must be in [0, 5] (log units)"));
     }
     Ok(file)
 }
@@ -246,6 +255,11 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         .enumerate()
         .map(|(i, t)| read_trial(path, "predict", i, t, &base))
         .collect::<Result<_>>()?;
+    let mut inputs = vec![path.clone()];
+    for list in [&file.trial, &file.predict] {
+        inputs.extend(list.iter().map(|t| path.parent().unwrap_or(Path::new(".")).join(t.data.split().0)));
+    }
+    let stage_dir = Staging::new(&global.out_dir("fit"), global.force, &inputs)?;
     let mut groups: Vec<String> = Vec::new();
     for t in &trials {
         if !groups.contains(&t.group) {
@@ -289,6 +303,11 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
                         Ok(q) => q.set(&mut p, *v),
                         Err(e) => return Err(bad_input(format!("{}: fit.start.{g:?}: {e}", path.display()))),
                     }
+                }
+                // Starting values obey the same ranges as a config's.
+                let checked = p.muscle.validate().and_then(|()| p.activation.validate());
+                if let Err(e) = checked {
+                    return Err(bad_input(format!("{}: fit.start.{g:?}: {e}", path.display())));
                 }
             }
             Ok((g.clone(), p))
@@ -343,7 +362,12 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     pb.finish_and_clear();
     outputs.sort_by_key(|o| groups.iter().position(|g| *g == o.group));
 
-    let stage_dir = Staging::new(&global.out_dir("fit"), global.force)?;
+    for o in &outputs {
+        let mut vals: Vec<(String, f64)> = vec![("rmse".into(), o.rmse), ("r2".into(), o.r2), ("cost".into(), o.cost)];
+        vals.extend(o.values.iter().map(|(k, v)| (k.clone(), *v)));
+        let vals: Vec<(&str, f64)> = vals.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+        crate::input::finite(&format!("{}: group {}", path.display(), o.group), &vals)?;
+    }
     let last_free = stage_params.last().cloned().unwrap_or_default();
     write_tables(&stage_dir, &outputs, &last_free)?;
     for t in &trials {
@@ -377,14 +401,14 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     if global.nested {
         return Ok(());
     }
-    print!("{}", fs::read_to_string(out.join("table.md")).unwrap_or_default());
+    say!("{}", fs::read_to_string(out.join("table.md")).unwrap_or_default().trim_end_matches('\n'))?;
     for o in outputs.iter().filter(|o| !o.at_bounds.is_empty()) {
-        println!("warning: group {}: {} ended on a search bound", o.group, o.at_bounds.join(", "));
+        say!("warning: group {}: {} ended on a search bound", o.group, o.at_bounds.join(", "))?;
     }
     for p in &predictions {
-        println!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}", p.trial, p.group, p.rmse, p.r2);
+        say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}", p.trial, p.group, p.rmse, p.r2)?;
     }
-    println!("wrote {}/table.csv, table.md, fit.json and one plot per trial", out.display());
+    say!("wrote {}/table.csv, table.md, fit.json and one plot per trial", out.display())?;
     Ok(())
 }
 

@@ -21,7 +21,7 @@ pub struct Args {
 
 /// Read and validate a config; every failure is bad input naming the file.
 pub fn load_config(path: &Path) -> Result<Config> {
-    let text = fs::read_to_string(path).map_err(|e| bad_input(format!("{}: {e}", path.display())))?;
+    let text = crate::input::read_text(path)?;
     Config::from_toml_str(&text).map_err(|e| bad_input(format!("{}: {e}", path.display())))
 }
 
@@ -49,17 +49,28 @@ fn write_row(w: &mut impl Write, r: &TraceRow) -> std::io::Result<()> {
     )
 }
 
+fn row_is_finite(r: &TraceRow) -> bool {
+    [r.t, r.l_mtu, r.v_mtu, r.a, r.act, r.force, r.x_see, r.l_ce, r.v_ce, r.work_rate, r.heat_rate, r.work, r.heat]
+        .iter()
+        .all(|v| v.is_finite())
+}
+
 pub fn run(args: &Args, global: &Global) -> Result<()> {
     let cfg = load_config(&args.config)?;
-    let stage = Staging::new(&global.out_dir("simulate"), global.force)?;
+    let stage = Staging::new(&global.out_dir("simulate"), global.force, std::slice::from_ref(&args.config))?;
+    let source = args.config.display().to_string();
     let trace_path = stage.path("trace.csv");
     let mut trace = BufWriter::new(fs::File::create(&trace_path).context("creating trace.csv")?);
     writeln!(trace, "{TRACE_HEADER}")?;
     let mut io_err = None;
+    let mut bad_row = None;
     let mut kept: Vec<(f64, f64, f64, u8)> = Vec::new();
     let summary = simulate(&cfg, true, &mut |row| {
         if args.plot {
             kept.push((row.t, row.l_mtu, row.force, row.gate));
+        }
+        if bad_row.is_none() && !row_is_finite(row) {
+            bad_row = Some(row.t);
         }
         if io_err.is_none()
             && let Err(e) = write_row(&mut trace, row)
@@ -67,10 +78,28 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             io_err = Some(e);
         }
     })
-    .map_err(|e| bad_input(format!("{}: the model could not be solved: {e}", args.config.display())))?;
+    .map_err(|e| bad_input(format!("{source}: the model could not be solved: {e}")))?;
     if let Some(e) = io_err {
         return Err(e).context("writing trace.csv");
     }
+    if let Some(t) = bad_row {
+        crate::input::finite(&source, &[(&format!("trace.csv row at t = {t} s"), f64::NAN)])?;
+    }
+    let si = &summary.si;
+    crate::input::finite(
+        &source,
+        &[
+            ("work", summary.work),
+            ("heat", summary.heat),
+            ("power", summary.power),
+            ("peak_force", summary.peak_force),
+            ("si.work_j", si.work_j),
+            ("si.heat_j", si.heat_j),
+            ("si.energy_j", si.energy_j),
+            ("si.power_w", si.power_w),
+            ("peak force in N", summary.peak_force * cfg.muscle.p0),
+        ],
+    )?;
     trace.into_inner().map_err(|e| e.into_error()).context("writing trace.csv")?.sync_all()?;
     let json = serde_json::to_string_pretty(&summary)?;
     fs::write(stage.path("summary.json"), json + "\n").context("writing summary.json")?;
@@ -81,24 +110,27 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
 
     let name = if cfg.muscle.name.is_empty() { args.config.display().to_string() } else { cfg.muscle.name.clone() };
     let p = &cfg.protocol;
-    println!(
+    say!(
         "{name}: {} cycle(s) at {} Hz, {} pulse(s), {:?} activation",
-        p.cycles, p.frequency, summary.n_pulses, cfg.activation.model
-    );
-    println!("  work        {:>12.6} P0·L0     {:>12.6} mJ", summary.work, summary.si.work_j * 1e3);
-    println!("  heat        {:>12.6} P0·L0     {:>12.6} mJ", summary.heat, summary.si.heat_j * 1e3);
-    println!("  energy      {:>12.6} P0·L0     {:>12.6} mJ", summary.energy, summary.si.energy_j * 1e3);
+        p.cycles,
+        p.frequency,
+        summary.n_pulses,
+        cfg.activation.model
+    )?;
+    say!("  work        {:>12.6} P0·L0     {:>12.6} mJ", summary.work, summary.si.work_j * 1e3)?;
+    say!("  heat        {:>12.6} P0·L0     {:>12.6} mJ", summary.heat, summary.si.heat_j * 1e3)?;
+    say!("  energy      {:>12.6} P0·L0     {:>12.6} mJ", summary.energy, summary.si.energy_j * 1e3)?;
     match summary.efficiency {
-        Some(e) => println!("  efficiency  {e:>12.6}"),
-        None => println!("  efficiency     undefined (energy <= 0)"),
+        Some(e) => say!("  efficiency  {e:>12.6}")?,
+        None => say!("  efficiency     undefined (energy <= 0)")?,
     }
-    println!("  power       {:>12.6} P0·L0/s   {:>12.6} mW", summary.power, summary.si.power_w * 1e3);
-    println!("  peak force  {:>12.6} P0        {:>12.6} N", summary.peak_force, summary.peak_force * cfg.muscle.p0);
-    println!(
+    say!("  power       {:>12.6} P0·L0/s   {:>12.6} mW", summary.power, summary.si.power_w * 1e3)?;
+    say!("  peak force  {:>12.6} P0        {:>12.6} N", summary.peak_force, summary.peak_force * cfg.muscle.p0)?;
+    say!(
         "wrote {}/summary.json and trace.csv{}",
         dir.display(),
         if args.plot { ", time.svg/png, workloop.svg/png" } else { "" }
-    );
+    )?;
     Ok(())
 }
 

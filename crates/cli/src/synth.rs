@@ -62,7 +62,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let force_noise = Normal::new(0.0, args.noise).context("noise")?;
     let length_noise = Normal::new(0.0, args.length_noise).context("noise")?;
-    let stage = Staging::new(&global.out_dir("synth"), global.force)?;
+    let stage = Staging::new(&global.out_dir("synth"), global.force, std::slice::from_ref(&args.config))?;
+    let src = args.config.display().to_string();
     let mut w = BufWriter::new(fs::File::create(stage.path("synth.csv")).context("creating synth.csv")?);
     writeln!(w, "time,length,force,stim")?;
     let mut next = 0;
@@ -73,18 +74,21 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         }
         let l = l + if args.length_noise > 0.0 { length_noise.sample(&mut rng) } else { 0.0 };
         let f = f + if args.noise > 0.0 { force_noise.sample(&mut rng) } else { 0.0 };
+        if !(l.is_finite() && f.is_finite()) {
+            crate::input::finite(&src, &[(&format!("synth.csv row at t = {t} s (noise too large?)"), f64::NAN)])?;
+        }
         writeln!(w, "{t},{l},{f},{}", on as u8)?;
     }
     w.flush().context("writing synth.csv")?;
     fs::copy(&args.config, stage.path("config.toml")).context("copying the config")?;
     let dir = stage.commit()?;
-    println!(
+    say!(
         "{} samples every {dt} s, {} pulse(s), force noise SD {} P0, seed {}",
         rows.len(),
         pulses.len(),
         args.noise,
         args.seed
-    );
-    println!("wrote {}/synth.csv (time s, length L0, force P0, stim) and config.toml", dir.display());
+    )?;
+    say!("wrote {}/synth.csv (time s, length L0, force P0, stim) and config.toml", dir.display())?;
     Ok(())
 }

@@ -3,6 +3,7 @@
 
 mod data;
 mod fit;
+mod safety;
 mod simulate;
 mod sweep;
 

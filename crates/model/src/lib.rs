@@ -34,6 +34,7 @@ pub mod real;
 pub mod see;
 pub mod simulate;
 pub mod solver;
+pub mod whole;
 
 pub use error::{ConfigError, SimError};
 pub use ode::{Drive, Model, Outcome, Sampling, TraceRow};

@@ -97,7 +97,7 @@ impl Default for Activation {
 }
 
 /// Cycles that carry a stimulus train: a list of cycle indices or `"all"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum StimulatedCycles {
     List(Vec<u32>),
@@ -140,8 +140,10 @@ pub struct Protocol {
     /// Pulse frequency within a train, Hz. Range: > 0.
     pub stim_frequency: f64,
     /// Whole cycles simulated. Range: 1 ..= 100000.
+    #[serde(deserialize_with = "crate::whole::cycles")]
     pub cycles: u32,
     /// Cycles carrying a train. Range: non-empty, distinct, each `< cycles`; or `"all"`.
+    #[serde(deserialize_with = "crate::whole::stimulated")]
     pub stimulated_cycles: StimulatedCycles,
 }
 
@@ -196,7 +198,7 @@ impl Method {
 pub struct SolverOptions {
     /// Relative tolerance. Range: [1e-14, 1e-2].
     pub rtol: f64,
-    /// Absolute tolerance (in `P0`, `P0·L0`). Range: > 0.
+    /// Absolute tolerance (in `P0`, `P0·L0`). Range: [1e-16, 1e-2].
     pub atol: f64,
     /// `"radau5"` (default) or `"rodas5p"`.
     pub method: Method,
@@ -327,8 +329,10 @@ pub enum SeeExtension {
 pub struct EstimateOptions {
     pub see_extension: SeeExtension,
     /// Savitzky–Golay window, samples. Range: odd, ≥ 3, > `poly_order`.
+    #[serde(deserialize_with = "crate::whole::window")]
     pub window: u32,
     /// Savitzky–Golay polynomial order. Range: 1 ..= 8.
+    #[serde(deserialize_with = "crate::whole::poly_order")]
     pub poly_order: u32,
     /// Keep differentiation windows from straddling the gate edges implied by the
     /// pulses and `[activation]` (`delay`, `gate_width`, `model`), where `Act` has kinks.
@@ -467,7 +471,7 @@ impl Protocol {
             StimulatedCycles::Keyword(k) => Err(ConfigError::Invalid {
                 key: "protocol.stimulated_cycles".into(),
                 value: format!("{k:?}"),
-                rule: "must be a list of cycle indices or \"all\"".into(),
+                rule: "must be a list of cycle indices (0-based) or \"all\"".into(),
             }),
             StimulatedCycles::List(list) => {
                 let bad = |v: String, rule: &str| ConfigError::Invalid {
@@ -496,6 +500,6 @@ impl SolverOptions {
     /// Check every value against its documented range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check("solver.rtol", self.rtol, (1e-14..=1e-2).contains(&self.rtol), "must be in [1e-14, 1e-2]")?;
-        check("solver.atol", self.atol, self.atol > 0.0, "must be > 0")
+        check("solver.atol", self.atol, (1e-16..=1e-2).contains(&self.atol), "must be in [1e-16, 1e-2]")
     }
 }

@@ -1,0 +1,41 @@
+//! Reading the user's text files (configs, fit and sweep files) with bounds, and
+//! checking that what a run is about to write is finite.
+
+use std::io::Read;
+use std::path::Path;
+
+use anyhow::Result;
+
+use crate::bad_input;
+
+/// Largest config, fit or sweep file read (TOML files are a few kB).
+pub const MAX_CONFIG_BYTES: u64 = 16 << 20;
+
+/// The text of a TOML file: bad input naming the file when it cannot be read, is larger
+/// than [`MAX_CONFIG_BYTES`] (e.g. `/dev/zero`), or is not UTF-8 (naming the line of the
+/// first bad byte).
+pub fn read_text(path: &Path) -> Result<String> {
+    let shown = path.display();
+    let file = std::fs::File::open(path).map_err(|e| bad_input(format!("{shown}: {e}")))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_CONFIG_BYTES + 1).read_to_end(&mut bytes).map_err(|e| bad_input(format!("{shown}: {e}")))?;
+    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+        return Err(bad_input(format!("{shown}: larger than {} MiB; not a config file", MAX_CONFIG_BYTES >> 20)));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        bad_input(format!("{shown}, line {line}: not UTF-8 text (byte {at}); save the file as UTF-8"))
+    })
+}
+
+/// Bad input unless every `(name, value)` is finite: outputs never carry NaN or
+/// infinity. `source` names the input that produced them.
+pub fn finite(source: &str, values: &[(&str, f64)]) -> Result<()> {
+    match values.iter().find(|(_, v)| !v.is_finite()) {
+        None => Ok(()),
+        Some((name, v)) => Err(bad_input(format!(
+            "{source}: the result {name} is not finite ({v}); the input's values or units are out of a usable range"
+        ))),
+    }
+}
