@@ -99,6 +99,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         )));
     }
     let (l, f) = tr.si(args.gear_ratio).map_err(|e| bad_input(e.to_string()))?;
+    // Plotted in mm and mN: every value must stay finite there (and in the integrals).
+    if let Some(v) = l.iter().chain(&f).find(|v| !(**v * 1e3).is_finite() || v.abs() > 1e100) {
+        return Err(bad_input(format!("{src}: a length or force of {v:e} (SI units) is out of any usable range")));
+    }
     let def = match args.cycles {
         Cycles::Lo => CycleDef::Lo,
         Cycles::P2p => CycleDef::P2p,

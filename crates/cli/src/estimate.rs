@@ -67,13 +67,14 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     )?;
     let stage = Staging::new(&global.out_dir("estimate"), global.force, &[args.data.clone(), args.config.clone()])?;
     let mut w = BufWriter::new(fs::File::create(stage.path("estimate.csv")).context("creating estimate.csv")?);
-    writeln!(w, "t,l_mtu,force,x_see,l_ce,v_ce,act,heat_rate,work,heat,energy")?;
+    writeln!(w, "t,l_mtu,force,x_see,l_ce,v_ce,act,heat_rate,work,heat,energy").context("writing estimate.csv")?;
     for r in &rows {
         writeln!(
             w,
             "{},{},{},{},{},{},{},{},{},{},{}",
             r.t, r.l_mtu, r.force, r.x_see, r.l_ce, r.v_ce, r.act, r.heat_rate, r.work, r.heat, r.energy
-        )?;
+        )
+        .context("writing estimate.csv")?;
     }
     w.flush().context("writing estimate.csv")?;
     let json = Json {

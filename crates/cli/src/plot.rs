@@ -75,6 +75,16 @@ fn bounds(chart: &Chart) -> ((f64, f64), (f64, f64)) {
     (pad(x0, x1), pad(y0, y1))
 }
 
+/// Axis ranges plotters can draw: finite, with a finite span (the tick search of a
+/// range near ±f64::MAX never ends).
+fn drawable(what: &str, lo: f64, hi: f64) -> Result<()> {
+    if lo.is_finite() && hi.is_finite() && (hi - lo).is_finite() && hi - lo < 1e300 {
+        Ok(())
+    } else {
+        Err(crate::bad_input(format!("{what}: values from {lo:e} to {hi:e} are too large to plot")))
+    }
+}
+
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -82,6 +92,8 @@ where
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e:?}");
     root.fill(&WHITE).map_err(err)?;
     let ((x0, x1), (y0, y1)) = bounds(chart);
+    drawable(&chart.x_label, x0, x1)?;
+    drawable(&chart.y_label, y0, y1)?;
     let mut c = ChartBuilder::on(&root)
         .caption(&chart.title, ("sans-serif", 22))
         .margin(12)
@@ -182,6 +194,11 @@ where
     let vals: Vec<f64> = cells.iter().filter_map(|c| c.2).filter(|v| v.is_finite()).collect();
     let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     let span = if hi > lo { hi - lo } else { 1.0 };
+    drawable(title, xe[0], xe[xe.len() - 1])?;
+    drawable(title, ye[0], ye[ye.len() - 1])?;
+    if !vals.is_empty() {
+        drawable(title, lo, lo + span)?;
+    }
     let (plot_area, bar) = root.split_horizontally(780);
     let mut c = ChartBuilder::on(&plot_area)
         .caption(title, ("sans-serif", 22))

@@ -41,7 +41,7 @@ fn fig2(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
     for (a, b) in runs[0].1.iter().zip(&runs[1].1) {
         writeln!(csv, "{},{},{},{},{}", a.t, a.act, a.force, b.act, b.force)?;
     }
-    fs::write(stage.path("fig2.csv"), csv)?;
+    fs::write(stage.path("fig2.csv"), csv).context("writing fig2.csv")?;
     let window = |rows: &[TraceRow], f: fn(&TraceRow) -> f64| -> Vec<(f64, f64)> {
         rows.iter().filter(|r| r.t >= 0.4 && r.t <= 0.9).map(|r| (r.t, f(r))).collect()
     };
@@ -101,7 +101,7 @@ fn fig5(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
         }
         csv.push('\n');
     }
-    fs::write(stage.path("fig5.csv"), csv)?;
+    fs::write(stage.path("fig5.csv"), csv).context("writing fig5.csv")?;
     plot::write(
         &stage.path("fig5"),
         &Chart {
@@ -183,7 +183,7 @@ fn fig8b(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
         power.push((f, s.power));
         heat.push((f, hr));
     }
-    fs::write(stage.path("fig8b.csv"), csv)?;
+    fs::write(stage.path("fig8b.csv"), csv).context("writing fig8b.csv")?;
     plot::write(
         &stage.path("fig8b"),
         &Chart {

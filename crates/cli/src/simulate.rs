@@ -61,7 +61,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let source = args.config.display().to_string();
     let trace_path = stage.path("trace.csv");
     let mut trace = BufWriter::new(fs::File::create(&trace_path).context("creating trace.csv")?);
-    writeln!(trace, "{TRACE_HEADER}")?;
+    writeln!(trace, "{TRACE_HEADER}").context("writing trace.csv")?;
     let mut io_err = None;
     let mut bad_row = None;
     let mut kept: Vec<(f64, f64, f64, u8)> = Vec::new();

@@ -65,7 +65,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let stage = Staging::new(&global.out_dir("synth"), global.force, std::slice::from_ref(&args.config))?;
     let src = args.config.display().to_string();
     let mut w = BufWriter::new(fs::File::create(stage.path("synth.csv")).context("creating synth.csv")?);
-    writeln!(w, "time,length,force,stim")?;
+    writeln!(w, "time,length,force,stim").context("writing synth.csv")?;
     let mut next = 0;
     for &(t, l, f) in &rows {
         let on = next < pulses.len() && (pulses[next] - t).abs() < 1e-6 * dt;
@@ -77,7 +77,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         if !(l.is_finite() && f.is_finite()) {
             crate::input::finite(&src, &[(&format!("synth.csv row at t = {t} s (noise too large?)"), f64::NAN)])?;
         }
-        writeln!(w, "{t},{l},{f},{}", on as u8)?;
+        writeln!(w, "{t},{l},{f},{}", on as u8).context("writing synth.csv")?;
     }
     w.flush().context("writing synth.csv")?;
     fs::copy(&args.config, stage.path("config.toml")).context("copying the config")?;

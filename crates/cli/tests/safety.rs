@@ -420,5 +420,14 @@ fn non_finite_results_are_refused_naming_the_input() {
     }
     fs::write(dir.join("huge.csv"), csv).unwrap();
     refused(&run_limited(&dir, &["estimate", "huge.csv", "--config", &cfg], 60), "huge.csv");
+    // Forces near ±f64::MAX used to hang the work-loop plot.
+    let mut csv = String::from("time,length,force\n");
+    for i in 0..2000 {
+        let t = i as f64 * 1e-4;
+        csv += &format!("{t},{},{}\n", (t * 60.0).sin(), if i % 2 == 0 { 1.7e308 } else { -1.7e308 });
+    }
+    fs::write(dir.join("max.csv"), csv).unwrap();
+    refused(&run_limited(&dir, &["analyze", "max.csv", "--frequency", "9.5"], 60), "max.csv");
+    refused(&run_limited(&dir, &["estimate", "max.csv", "--config", &cfg], 60), "max.csv");
     assert!(!dir.join("hillfit-out").exists(), "nothing written");
 }
