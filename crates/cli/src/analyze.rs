@@ -10,8 +10,8 @@ use hillfit_data::workloop::{self, CycleDef};
 use hillfit_model::params::{ForceUnit, LengthUnit};
 
 use crate::output::Staging;
-use crate::plot::{self, Chart, Series, Style};
 use crate::{Global, bad_input};
+use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum Cycles {

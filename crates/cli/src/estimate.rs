@@ -12,9 +12,9 @@ use hillfit_model::Model;
 use serde::Serialize;
 
 use crate::output::Staging;
-use crate::plot::{self, Chart, Series, Style};
 use crate::simulate::load_config;
 use crate::{Global, bad_input};
+use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -17,8 +17,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::output::Staging;
-use crate::plot::{self, Chart, Series, Style};
 use crate::{Global, bad_input};
+use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -636,4 +636,5 @@ fn plot_trial(stage: &Staging, t: &Trial, p: &ModelParams, kind: &str, label: &s
             ],
         },
     )
+    .map_err(Into::into)
 }

@@ -8,7 +8,6 @@ mod estimate;
 mod fit;
 mod input;
 mod output;
-mod plot;
 mod reproduce;
 mod simulate;
 mod sweep;
@@ -159,7 +158,10 @@ fn main() -> ExitCode {
                 return ExitCode::from(1);
             }
             warn!("error: {e:#}");
-            if e.chain().any(|c| c.is::<BadInput>()) { ExitCode::from(2) } else { ExitCode::from(1) }
+            let input = |c: &(dyn std::error::Error + 'static)| {
+                c.is::<BadInput>() || c.downcast_ref::<hillfit_plot::PlotError>().is_some_and(|p| p.is_input())
+            };
+            if e.chain().any(input) { ExitCode::from(2) } else { ExitCode::from(1) }
         }
     }
 }

@@ -136,7 +136,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
 
 /// Force and length against time; force against length with the gate-open part marked.
 fn plots(stage: &Staging, cfg: &Config, rows: &[(f64, f64, f64, u8)]) -> Result<()> {
-    use crate::plot::{self, Chart, Series, Style};
+    use hillfit_plot::{self as plot, Chart, Series, Style};
     let name = if cfg.muscle.name.is_empty() { "simulation".to_owned() } else { cfg.muscle.name.clone() };
     plot::write(
         &stage.path("time"),
@@ -182,4 +182,5 @@ fn plots(stage: &Staging, cfg: &Config, rows: &[(f64, f64, f64, u8)]) -> Result<
             ],
         },
     )
+    .map_err(Into::into)
 }

@@ -15,8 +15,8 @@ use rayon::prelude::*;
 use serde::Deserialize;
 
 use crate::output::Staging;
-use crate::plot::{self, Chart, Series, Style};
 use crate::{Global, bad_input};
+use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -537,6 +537,7 @@ pub fn plots(stage: &Staging, points: &[Point], blocks: &[Block], freqs: &[f64])
             series: eff,
         },
     )
+    .map_err(Into::into)
 }
 
 fn progress(global: &Global, len: u64) -> ProgressBar {

@@ -1,12 +1,50 @@
-//! Plots with plotters and the embedded DejaVu Sans font (no system font libraries),
-//! written as SVG and PNG side by side.
+//! # hillfit-plot
+//!
+//! Figures of hillfit: line and point charts and heat maps drawn with plotters and the
+//! embedded DejaVu Sans font (no system font libraries), written as SVG and PNG side by
+//! side. Axis labels carry their units; the callers assemble the data.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use anyhow::{Context, Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+pub use plotters::style::RGBColor;
+use thiserror::Error;
+
+/// A figure that could not be drawn.
+#[derive(Debug, Error)]
+pub enum PlotError {
+    /// The data span a range no axis can show (e.g. forces near `f64::MAX`): the input's
+    /// fault, not the program's.
+    #[error("{what}: values from {lo:e} to {hi:e} are too large to plot")]
+    Range { what: String, lo: f64, hi: f64 },
+    /// The backend failed (a full disk, an unwritable folder).
+    #[error("writing {}: {msg}", path.display())]
+    Draw { path: PathBuf, msg: String },
+}
+
+impl PlotError {
+    /// Whether the input, not the program or the machine, is at fault.
+    pub fn is_input(&self) -> bool {
+        matches!(self, PlotError::Range { .. })
+    }
+}
+
+type Result<T> = std::result::Result<T, PlotError>;
+
+/// A drawing error as text (the backend's error types differ per backend).
+fn drawing<E: std::fmt::Debug>(e: E) -> String {
+    format!("drawing: {e:?}")
+}
+
+/// Name the file a backend failure happened in.
+fn at(path: &Path) -> impl FnOnce(PlotError) -> PlotError + '_ {
+    move |e| match e {
+        PlotError::Draw { msg, .. } => PlotError::Draw { path: path.to_path_buf(), msg },
+        other => other,
+    }
+}
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug)]
@@ -81,15 +119,12 @@ fn drawable(what: &str, lo: f64, hi: f64) -> Result<()> {
     if lo.is_finite() && hi.is_finite() && (hi - lo).is_finite() && hi - lo < 1e300 {
         Ok(())
     } else {
-        Err(crate::bad_input(format!("{what}: values from {lo:e} to {hi:e} are too large to plot")))
+        Err(PlotError::Range { what: what.to_owned(), lo, hi })
     }
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e:?}");
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<()> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Draw { path: PathBuf::new(), msg: drawing(e) };
     root.fill(&WHITE).map_err(err)?;
     let ((x0, x1), (y0, y1)) = bounds(chart);
     drawable(&chart.x_label, x0, x1)?;
@@ -138,10 +173,8 @@ pub fn write(stem: &Path, chart: &Chart) -> Result<()> {
     // Append (not replace) the extension: stems may contain dots ("dogfish_0.71").
     let svg = std::path::PathBuf::from(format!("{}.svg", stem.display()));
     let png = std::path::PathBuf::from(format!("{}.png", stem.display()));
-    draw(SVGBackend::new(&svg, (900, 600)).into_drawing_area(), chart)
-        .with_context(|| format!("writing {}", svg.display()))?;
-    draw(BitMapBackend::new(&png, (900, 600)).into_drawing_area(), chart)
-        .with_context(|| format!("writing {}", png.display()))?;
+    draw(SVGBackend::new(&svg, (900, 600)).into_drawing_area(), chart).map_err(at(&svg))?;
+    draw(BitMapBackend::new(&png, (900, 600)).into_drawing_area(), chart).map_err(at(&png))?;
     Ok(())
 }
 
@@ -182,11 +215,8 @@ fn draw_heatmap<DB: DrawingBackend>(
     x_label: &str,
     y_label: &str,
     cells: &[(f64, f64, Option<f64>)],
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e:?}");
+) -> Result<()> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Draw { path: PathBuf::new(), msg: drawing(e) };
     root.fill(&WHITE).map_err(err)?;
     let xs = unique_sorted(cells.iter().map(|c| c.0));
     let ys = unique_sorted(cells.iter().map(|c| c.1));
@@ -255,8 +285,8 @@ pub fn heatmap(
     let svg = std::path::PathBuf::from(format!("{}.svg", stem.display()));
     let png = std::path::PathBuf::from(format!("{}.png", stem.display()));
     draw_heatmap(SVGBackend::new(&svg, (900, 600)).into_drawing_area(), title, x_label, y_label, cells)
-        .with_context(|| format!("writing {}", svg.display()))?;
+        .map_err(at(&svg))?;
     draw_heatmap(BitMapBackend::new(&png, (900, 600)).into_drawing_area(), title, x_label, y_label, cells)
-        .with_context(|| format!("writing {}", png.display()))?;
+        .map_err(at(&png))?;
     Ok(())
 }
