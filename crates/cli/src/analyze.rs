@@ -9,8 +9,8 @@ use hillfit_data::read_trace;
 use hillfit_data::workloop::{self, CycleDef};
 use hillfit_model::params::{ForceUnit, LengthUnit};
 
-use crate::output::Staging;
 use crate::{Global, bad_input};
+use hillfit_data::outdir::Staging;
 use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]

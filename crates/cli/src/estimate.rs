@@ -11,9 +11,9 @@ use hillfit_inverse::estimate;
 use hillfit_model::Model;
 use serde::Serialize;
 
-use crate::output::Staging;
 use crate::simulate::load_config;
 use crate::{Global, bad_input};
+use hillfit_data::outdir::Staging;
 use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, clap::Args)]

@@ -7,7 +7,6 @@ mod analyze;
 mod estimate;
 mod fit;
 mod input;
-mod output;
 mod reproduce;
 mod simulate;
 mod sweep;
@@ -120,7 +119,7 @@ fn main() -> ExitCode {
     };
     // An interrupted run leaves no output: remove the temporary folders and exit 130.
     if let Err(e) = ctrlc::set_handler(|| {
-        output::remove_active();
+        hillfit_data::outdir::remove_active();
         warn!("interrupted: no output written");
         std::process::exit(130);
     }) {
@@ -159,7 +158,9 @@ fn main() -> ExitCode {
             }
             warn!("error: {e:#}");
             let input = |c: &(dyn std::error::Error + 'static)| {
-                c.is::<BadInput>() || c.downcast_ref::<hillfit_plot::PlotError>().is_some_and(|p| p.is_input())
+                c.is::<BadInput>()
+                    || c.downcast_ref::<hillfit_plot::PlotError>().is_some_and(|p| p.is_input())
+                    || matches!(c.downcast_ref(), Some(hillfit_data::outdir::OutError::Refused(_)))
             };
             if e.chain().any(input) { ExitCode::from(2) } else { ExitCode::from(1) }
         }

@@ -13,9 +13,9 @@ use hillfit_model::params::{Config, StimulatedCycles};
 use hillfit_model::{TraceRow, simulate, simulate_summary};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::output::Staging;
 use crate::simulate::load_config;
 use crate::{Global, bad_input, fit, sweep};
+use hillfit_data::outdir::Staging;
 use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, clap::Args)]

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use hillfit_model::{Config, TraceRow, simulate};
 
-use crate::output::Staging;
 use crate::{Global, bad_input};
+use hillfit_data::outdir::Staging;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -14,8 +14,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Deserialize;
 
-use crate::output::Staging;
 use crate::{Global, bad_input};
+use hillfit_data::outdir::Staging;
 use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, clap::Args)]

@@ -12,9 +12,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::output::Staging;
 use crate::simulate::load_config;
 use crate::{Global, bad_input};
+use hillfit_data::outdir::Staging;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -1,4 +1,4 @@
-//! Output folders that appear whole or not at all, and never at the cost of a user's
+//! Output folders (INTERFACE.md "Commands") that appear whole or not at all, and never at the cost of a user's
 //! files (README "Errors and limits", `--out` safety):
 //!
 //! * everything is written into a hidden temporary sibling folder, renamed into place
@@ -18,9 +18,28 @@ use std::path::{Component, Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use anyhow::{Context, Result};
+use thiserror::Error;
 
-use crate::bad_input;
+/// Why an output folder could not be written.
+#[derive(Debug, Error)]
+pub enum OutError {
+    /// The `--out` asked for would put a user's files at risk, or exists and may not be
+    /// replaced: the caller's fault (the CLI exits 2).
+    #[error("{0}")]
+    Refused(String),
+    /// The file system failed (a full disk, no permission).
+    #[error("{what}: {source}")]
+    Io { what: String, source: std::io::Error },
+}
+
+impl OutError {
+    fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> OutError {
+        let what = what.into();
+        move |source| OutError::Io { what, source }
+    }
+}
+
+type Result<T> = std::result::Result<T, OutError>;
 
 /// The file every hillfit output folder carries: `--force` replaces only such folders.
 pub const MARKER: &str = ".hillfit-output";
@@ -129,7 +148,7 @@ fn process_is_gone(pid: u32) -> bool {
 
 /// `p` made absolute with `.` and `..` resolved, following symbolic links where the path
 /// exists (the longest existing prefix is canonicalised, the rest appended lexically).
-pub fn resolve(p: &Path) -> Result<PathBuf> {
+pub fn resolve(p: &Path) -> std::io::Result<PathBuf> {
     let abs = if p.is_absolute() { p.to_path_buf() } else { std::env::current_dir()?.join(p) };
     let mut existing = abs.clone();
     let mut rest: Vec<std::ffi::OsString> = Vec::new();
@@ -172,30 +191,30 @@ pub fn resolve(p: &Path) -> Result<PathBuf> {
 /// `inputs` are the files and folders the command reads.
 pub fn check_target(target: &Path, inputs: &[PathBuf]) -> Result<()> {
     let shown = target.display();
-    let t = resolve(target).with_context(|| format!("resolving --out {shown}"))?;
+    let t = resolve(target).map_err(OutError::io(format!("resolving --out {shown}")))?;
     if t.parent().is_none() {
-        return Err(bad_input(format!("--out {shown} is the filesystem root: choose a folder of its own")));
+        return Err(OutError::Refused(format!("--out {shown} is the filesystem root: choose a folder of its own")));
     }
     if let Some(home) = std::env::var_os("HOME").filter(|h| !h.is_empty())
         && resolve(Path::new(&home)).is_ok_and(|h| h == t)
     {
-        return Err(bad_input(format!("--out {shown} is your home folder: choose a folder of its own")));
+        return Err(OutError::Refused(format!("--out {shown} is your home folder: choose a folder of its own")));
     }
-    let cwd = resolve(Path::new("."))?;
+    let cwd = resolve(Path::new(".")).map_err(OutError::io("finding the current folder"))?;
     if cwd.starts_with(&t) {
         let what = if cwd == t { "the current folder" } else { "an ancestor of the current folder" };
-        return Err(bad_input(format!("--out {shown} is {what}: choose a folder of its own")));
+        return Err(OutError::Refused(format!("--out {shown} is {what}: choose a folder of its own")));
     }
     for input in inputs {
         let Ok(i) = resolve(input) else { continue };
         if i == t {
-            return Err(bad_input(format!(
+            return Err(OutError::Refused(format!(
                 "--out {shown} is an input of this run ({}); choose another",
                 input.display()
             )));
         }
         if i.starts_with(&t) {
-            return Err(bad_input(format!(
+            return Err(OutError::Refused(format!(
                 "--out {shown} contains an input of this run ({}); choose another",
                 input.display()
             )));
@@ -211,25 +230,27 @@ fn check_replaceable(target: &Path, force: bool) -> Result<()> {
     let meta = match fs::symlink_metadata(target) {
         Ok(m) => m,
         Err(e) if e.kind() == ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(e).with_context(|| format!("inspecting --out {shown}")),
+        Err(e) => return Err(OutError::io(format!("inspecting --out {shown}"))(e)),
     };
     if !force {
-        return Err(bad_input(format!(
+        return Err(OutError::Refused(format!(
             "output folder {shown} exists; pass --force to overwrite it or --out to choose another"
         )));
     }
     if meta.file_type().is_symlink() {
-        return Err(bad_input(format!("--out {shown} is a symbolic link; hillfit replaces only folders it wrote")));
+        return Err(OutError::Refused(format!(
+            "--out {shown} is a symbolic link; hillfit replaces only folders it wrote"
+        )));
     }
     if !meta.is_dir() {
-        return Err(bad_input(format!(
+        return Err(OutError::Refused(format!(
             "--out {shown} is a file, not a folder; hillfit replaces only folders it wrote, even with --force"
         )));
     }
     let marked = target.join(MARKER).is_file();
     let empty = fs::read_dir(target).map(|mut d| d.next().is_none()).unwrap_or(false);
     if !marked && !empty {
-        return Err(bad_input(format!(
+        return Err(OutError::Refused(format!(
             "--out {shown} is a folder hillfit did not write (it has no {MARKER} file); \
              --force replaces only hillfit's own output folders: choose another --out"
         )));
@@ -284,7 +305,7 @@ fn create_dirs(dir: &Path) -> Result<Vec<PathBuf>> {
             None => break,
         }
     }
-    fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    fs::create_dir_all(dir).map_err(OutError::io(format!("creating {}", dir.display())))?;
     Ok(missing)
 }
 
@@ -305,14 +326,15 @@ impl Staging {
             match fs::create_dir(&tmp) {
                 Ok(()) => break tmp,
                 Err(e) if e.kind() == ErrorKind::AlreadyExists => continue,
-                Err(e) => return Err(e).with_context(|| format!("creating {}", tmp.display())),
+                Err(e) => return Err(OutError::io(format!("creating {}", tmp.display()))(e)),
             }
         };
         register(&tmp);
         let stage = Self { tmp, target: target.to_path_buf(), force, committed: false, created };
-        fs::write(stage.tmp.join(OWNER), me.text()).with_context(|| format!("writing {}", stage.tmp.display()))?;
+        fs::write(stage.tmp.join(OWNER), me.text())
+            .map_err(OutError::io(format!("writing {}", stage.tmp.display())))?;
         fs::write(stage.tmp.join(MARKER), "written by hillfit; `--force` may replace this folder\n")
-            .with_context(|| format!("writing {}", stage.tmp.display()))?;
+            .map_err(OutError::io(format!("writing {}", stage.tmp.display())))?;
         Ok(stage)
     }
 
@@ -331,7 +353,9 @@ impl Staging {
             let mut old = None;
             if fs::symlink_metadata(&self.target).is_ok() {
                 if !self.force {
-                    return Err(bad_input(format!("output folder {shown} appeared while running; not replaced")));
+                    return Err(OutError::Refused(format!(
+                        "output folder {shown} appeared while running; not replaced"
+                    )));
                 }
                 check_replaceable(&self.target, true)?;
                 // Move the old output aside in one step (others may be doing the same),
@@ -342,7 +366,7 @@ impl Staging {
                 match fs::rename(&self.target, &aside) {
                     Ok(()) => old = Some(aside),
                     Err(e) if e.kind() == ErrorKind::NotFound => {}
-                    Err(e) => return Err(e).with_context(|| format!("moving the old {shown} aside")),
+                    Err(e) => return Err(OutError::io(format!("moving the old {shown} aside"))(e)),
                 }
             }
             match fs::rename(&self.tmp, &self.target) {
@@ -362,10 +386,10 @@ impl Staging {
                     }
                     std::thread::sleep(std::time::Duration::from_millis(5));
                 }
-                Err(e) => return Err(e).with_context(|| format!("moving the output into {shown}")),
+                Err(e) => return Err(OutError::io(format!("moving the output into {shown}"))(e)),
             }
         }
-        Err(bad_input(format!(
+        Err(OutError::Refused(format!(
             "output folder {shown}: other hillfit runs kept replacing it at the same time; \
              their output is in place, this run's was not written"
         )))
