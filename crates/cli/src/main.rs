@@ -91,6 +91,12 @@ pub fn bad_input(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(BadInput(msg.into()))
 }
 
+/// A study's error, naming `source` (the file it came from): bad input unless the
+/// machine failed.
+pub fn study_error(source: &str, e: hillfit_study::StudyError) -> anyhow::Error {
+    if e.is_input() { bad_input(format!("{source}: {e}")) } else { anyhow::Error::new(e) }
+}
+
 /// Most worker threads per available core (`--threads`): more only adds overhead.
 pub const THREADS_PER_CORE: usize = 4;
 

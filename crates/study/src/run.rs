@@ -1,0 +1,96 @@
+//! Running a sweep: conditions in parallel, rows in grid order (INTERFACE.md
+//! `sweep.csv`), and the contiguous shards of `--shard I/N`.
+
+use std::fmt::Write as _;
+
+use hillfit_model::{Summary, simulate_summary};
+use rayon::prelude::*;
+
+use crate::StudyError;
+use crate::grid::Grid;
+
+/// The header of `sweep.csv`.
+pub const HEADER: &str = "frequency,duty,phase,work,heat,energy,efficiency,power,peak_force,n_pulses";
+
+/// One `sweep.csv` row of condition `i`.
+fn row(out: &mut String, g: &Grid, i: u64, s: &Summary) {
+    let (f, d, p) = g.index(i);
+    let eff = s.efficiency.map_or(String::new(), |e| e.to_string());
+    let _ = writeln!(
+        out,
+        "{},{},{},{},{},{},{},{},{},{}",
+        g.freqs.get(f),
+        g.duties.get(d),
+        g.phases.get(p),
+        s.work,
+        s.heat,
+        s.energy,
+        eff,
+        s.power,
+        s.peak_force,
+        s.n_pulses
+    );
+}
+
+/// Parse a shard spec `I/N` (0 ≤ I < N).
+pub fn parse_shard(spec: &str) -> Result<(u64, u64), StudyError> {
+    let bad = || StudyError::Input(format!("--shard {spec:?}: expected I/N with 0 <= I < N"));
+    let (i, n) = spec.split_once('/').ok_or_else(bad)?;
+    let (i, n): (u64, u64) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// Conditions `[start, end)` of shard `i` of `n`: contiguous blocks in grid order, so
+/// concatenating the shards in order is the unsharded file.
+pub fn shard_range(len: u64, i: u64, n: u64) -> (u64, u64) {
+    let at = |k: u64| (len as u128 * k as u128 / n as u128) as u64;
+    (at(i), at(i + 1))
+}
+
+/// Run conditions `[start, end)` in parallel, handing the rows in grid order to `write`
+/// in chunks (memory stays bounded whatever the grid size); `tick` is called once per
+/// finished condition (for a progress bar). A condition that fails or gives a
+/// non-finite value stops the run with an error naming it.
+pub fn run_range(
+    g: &Grid,
+    start: u64,
+    end: u64,
+    write: &mut dyn FnMut(&str) -> std::io::Result<()>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<(), StudyError> {
+    const CHUNK: u64 = 4096;
+    let mut at = start;
+    while at < end {
+        let stop = (at + CHUNK).min(end);
+        let results: Vec<Result<(u64, Summary), StudyError>> = (at..stop)
+            .into_par_iter()
+            .map(|i| {
+                let c = g.config(i)?;
+                let condition = || {
+                    format!("frequency {}, duty {}, phase {}", c.protocol.frequency, c.protocol.duty, c.protocol.phase)
+                };
+                let s = simulate_summary(&c).map_err(|source| StudyError::Solve { condition: condition(), source })?;
+                for (what, value) in
+                    [("work", s.work), ("heat", s.heat), ("power", s.power), ("peak_force", s.peak_force)]
+                {
+                    if !value.is_finite() {
+                        return Err(StudyError::NonFinite { condition: condition(), what, value });
+                    }
+                }
+                tick();
+                Ok((i, s))
+            })
+            .collect();
+        let mut text = String::new();
+        for r in results {
+            let (i, s) = r?;
+            row(&mut text, g, i, &s);
+        }
+        write(&text).map_err(|source| StudyError::Io { what: "writing sweep.csv".into(), source })?;
+        at = stop;
+    }
+    Ok(())
+}
