@@ -4,6 +4,7 @@
 //! INTERFACE.md, conversion to the model's normalised units, pulse and train detection
 //! (MODEL.md §8), and work-loop cycle analysis as workloopR does it.
 
+pub mod batch;
 pub mod ddf;
 pub mod error;
 pub mod isometric;
