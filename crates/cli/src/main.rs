@@ -3,6 +3,7 @@
 mod analyze;
 mod estimate;
 mod fit;
+mod isometric;
 mod output;
 mod plot;
 mod reproduce;
@@ -58,6 +59,8 @@ enum Command {
     Simulate(simulate::Args),
     /// Work-loop analysis of a measured trace (as workloopR): cycles.csv and a plot.
     Analyze(analyze::Args),
+    /// Twitch and tetanus kinetics (as workloopR's isometric_timing): isometric.csv and plots.
+    Isometric(isometric::Args),
     /// Activation and energy from a measured trace (MODEL.md §8).
     Estimate(estimate::Args),
     /// A synthetic measured trace from the forward model, with noise.
@@ -114,6 +117,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Simulate(args) => simulate::run(args, &cli.global),
         Command::Analyze(args) => analyze::run(args, &cli.global),
+        Command::Isometric(args) => isometric::run(args, &cli.global),
         Command::Estimate(args) => estimate::run(args, &cli.global),
         Command::Synth(args) => synth::run(args, &cli.global),
         Command::Fit(args) => fit::run(args, &cli.global),

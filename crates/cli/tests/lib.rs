@@ -3,6 +3,7 @@
 
 mod data;
 mod fit;
+mod isometric;
 mod simulate;
 mod sweep;
 
