@@ -38,7 +38,8 @@ pub enum ForceArg {
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A `.ddf` file or a CSV (time, length, force, stim).
+    /// A `.ddf` file or a CSV (time, length, force, stim), or a folder of them
+    /// (workloopR's `read_analyze_wl_dir` + `summarize_wl_trials`: trials.csv).
     data: PathBuf,
     /// Cycle definition.
     #[arg(long, value_enum, default_value = "lo")]
@@ -55,12 +56,44 @@ pub struct Args {
     /// Force units of a CSV.
     #[arg(long, value_enum, default_value = "mN")]
     force_unit: ForceArg,
+    #[command(flatten)]
+    dir: crate::batch::DirArgs,
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
     let src = args.data.display().to_string();
     if !(args.gear_ratio > 0.0 && args.gear_ratio.is_finite()) {
         return Err(bad_input(format!("--gear-ratio {} must be > 0", args.gear_ratio)));
+    }
+    let def = match args.cycles {
+        Cycles::Lo => CycleDef::Lo,
+        Cycles::P2p => CycleDef::P2p,
+        Cycles::T2t => CycleDef::T2t,
+    };
+    if args.data.is_dir() {
+        let common = crate::batch::Common {
+            dir: &args.data,
+            def,
+            def_name: match args.cycles {
+                Cycles::Lo => "lo",
+                Cycles::P2p => "p2p",
+                Cycles::T2t => "t2t",
+            },
+            gear_ratio: args.gear_ratio,
+            frequency: args.frequency,
+            length_unit: match args.length_unit {
+                LengthArg::Mm => LengthUnit::Mm,
+                LengthArg::M => LengthUnit::M,
+            },
+            force_unit: match args.force_unit {
+                ForceArg::MN => ForceUnit::MN,
+                ForceArg::N => ForceUnit::N,
+            },
+        };
+        return crate::batch::run(&common, &args.dir, global);
+    }
+    if let Some(flag) = args.dir.given() {
+        return Err(bad_input(format!("{flag} applies when DATA is a folder; {src} is a file")));
     }
     let mut tr = read_trace(&args.data).map_err(|e| bad_input(e.to_string()))?;
     if tr.length_unit.is_none() {
@@ -82,11 +115,6 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     };
     let dt = tr.uniform_dt().ok_or_else(|| bad_input(format!("{src}: samples are not uniformly spaced")))?;
     let (l, f) = tr.si(args.gear_ratio).map_err(|e| bad_input(e.to_string()))?;
-    let def = match args.cycles {
-        Cycles::Lo => CycleDef::Lo,
-        Cycles::P2p => CycleDef::P2p,
-        Cycles::T2t => CycleDef::T2t,
-    };
     let cycles = workloop::analyze(&tr.time_s, &l, &f, 1.0 / dt, freq, def);
     if cycles.is_empty() {
         return Err(bad_input(format!("{src}: no length cycles found at {freq} Hz")));

@@ -1,6 +1,7 @@
 //! `hillfit`: the command line of the hillfit toolkit (INTERFACE.md "Commands").
 
 mod analyze;
+mod batch;
 mod estimate;
 mod fit;
 mod isometric;
