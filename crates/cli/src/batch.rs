@@ -350,7 +350,7 @@ pub fn run(c: &Common, d: &DirArgs, global: &Global) -> Result<()> {
                 t.file_id,
                 opt(t.meta.stimulus_pulses),
                 t.meta.phase.map_or(String::new(), |p| format!("{p:.2}")),
-                t.mtime,
+                if t.mtime.fract() == 0.0 { format!("{:.0}", t.mtime) } else { format!("{:.3}", t.mtime) },
                 t.mean_work,
                 t.mean_power
             );
