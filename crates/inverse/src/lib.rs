@@ -6,6 +6,7 @@
 
 pub mod estimate;
 pub mod fit;
+pub mod plan;
 pub mod sg;
 
 pub use estimate::{EstimateError, EstimateRow, EstimateSummary, estimate};

@@ -1,0 +1,536 @@
+//! A fit plan (INTERFACE.md `hillfit fit`): the FIT.toml schema, its trials read and
+//! normalised (paths relative to the file, optional length smoothing), groups with
+//! their starting values, and stages run in order, each group's result carrying into
+//! the next stage; `mode = "per_trial_average"` fits each trial and averages per group
+//! (L&W's procedure). The CLI only writes what [`FitPlan::run`] returns.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use hillfit_data::{read_trace, workloop};
+use hillfit_model::params::{Activation, DataOptions, Energetics, Muscle, SolverOptions};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::fit::{self, FitOptions, FitResult, Loss, ModelParams, Param, Trial};
+
+/// A fit file that cannot be used or a fit that cannot be run; the message names the
+/// file and the key, trial or group.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("{0}")]
+pub struct PlanError(pub String);
+
+type Result<T> = std::result::Result<T, PlanError>;
+
+fn bad_input(msg: impl Into<String>) -> PlanError {
+    PlanError(msg.into())
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitFile {
+    #[serde(default)]
+    pub muscle: Muscle,
+    #[serde(default)]
+    pub activation: Activation,
+    #[serde(default)]
+    pub energetics: Energetics,
+    #[serde(default)]
+    pub solver: SolverOptions,
+    #[serde(default)]
+    pub fit: FitTable,
+    #[serde(default)]
+    pub trial: Vec<TrialTable>,
+    /// Trials not fitted but predicted with a fitted group's parameters.
+    #[serde(default)]
+    pub predict: Vec<TrialTable>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// One parameter set per group over all its trials.
+    #[default]
+    Joint,
+    /// L&W: fit each trial, average per group.
+    PerTrialAverage,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FitTable {
+    pub free: Vec<String>,
+    pub loss: String,
+    pub mode: Mode,
+    pub starts: usize,
+    pub seed: u64,
+    pub max_iters: u64,
+    /// Half-width of the random start perturbation in log units.
+    pub spread: f64,
+    /// Per-group starting values: `[fit.start."1.25"] k = 0.2`.
+    pub start: BTreeMap<String, BTreeMap<String, f64>>,
+    /// Successive stages; each fixes what the previous stages fitted.
+    pub stage: Vec<StageTable>,
+}
+
+impl Default for FitTable {
+    fn default() -> Self {
+        Self {
+            free: vec!["tau1".into(), "tau2".into(), "k".into(), "n".into()],
+            loss: "sse".into(),
+            mode: Mode::Joint,
+            starts: 4,
+            seed: 1,
+            max_iters: 4000,
+            spread: 0.3,
+            start: BTreeMap::new(),
+            stage: Vec::new(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageTable {
+    pub free: Vec<String>,
+    /// Groups this stage fits (default: all).
+    pub groups: Option<Vec<String>>,
+    pub mode: Option<Mode>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialTable {
+    /// A path, or a `[trial.data]` table with `path` and the units of INTERFACE.md.
+    pub data: DataSpec,
+    pub frequency: f64,
+    /// The group it belongs to (`[[trial]]`) or whose parameters predict it
+    /// (`[[predict]]`); default: the frequency.
+    pub group: Option<String>,
+    pub name: Option<String>,
+    /// Low-pass the measured length before it drives the model: Butterworth order 2,
+    /// zero phase, cutoff as a fraction of the Nyquist frequency (workloopR uses 0.05).
+    /// Position transducers are noisy and the model differentiates length.
+    pub smooth_length: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum DataSpec {
+    Path(PathBuf),
+    Table(DataTable),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataTable {
+    pub path: PathBuf,
+    pub length_unit: Option<hillfit_model::params::LengthUnit>,
+    pub force_unit: Option<hillfit_model::params::ForceUnit>,
+    pub gear_ratio: Option<f64>,
+    #[serde(default)]
+    pub force_offset: hillfit_model::params::Offset,
+    #[serde(default)]
+    pub length_offset: hillfit_model::params::Offset,
+    pub train_gap: Option<f64>,
+}
+
+impl DataSpec {
+    pub fn split(&self) -> (PathBuf, DataOptions) {
+        match self {
+            DataSpec::Path(p) => (p.clone(), DataOptions::default()),
+            DataSpec::Table(t) => (
+                t.path.clone(),
+                DataOptions {
+                    length_unit: t.length_unit,
+                    force_unit: t.force_unit,
+                    gear_ratio: t.gear_ratio,
+                    force_offset: t.force_offset.clone(),
+                    length_offset: t.length_offset.clone(),
+                    train_gap: t.train_gap,
+                },
+            ),
+        }
+    }
+}
+
+/// One stage's result for one group.
+#[derive(Serialize)]
+pub struct GroupOut {
+    pub group: String,
+    pub frequency: f64,
+    pub stage: usize,
+    pub mode: Mode,
+    pub trials: Vec<String>,
+    pub values: BTreeMap<String, f64>,
+    pub se: BTreeMap<String, Option<f64>>,
+    pub corr_k_n: Option<f64>,
+    pub cost: f64,
+    pub rmse: f64,
+    pub r2: f64,
+    pub evaluations: u64,
+    pub converged: bool,
+    /// Parameters that ended on a search bound (the fit is then not an interior optimum).
+    pub at_bounds: Vec<String>,
+    #[serde(skip)]
+    pub params: ModelParams,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub per_trial: Vec<FitResult>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint: Option<FitResult>,
+}
+
+/// Most starts of a fit (`fit.starts`) and Nelder–Mead iterations per start
+/// (`fit.max_iters`): larger values are typing errors, not fits.
+pub const MAX_STARTS: usize = 1000;
+pub const MAX_ITERS: u64 = 10_000_000;
+
+fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
+    let file: FitFile =
+        toml::from_str(text).map_err(|e| bad_input(format!("{}: {}", path.display(), e.to_string().trim())))?;
+    let at = |e: hillfit_model::ConfigError| bad_input(format!("{}: {e}", path.display()));
+    file.muscle.validate().map_err(at)?;
+    file.activation.validate().map_err(at)?;
+    file.solver.validate().map_err(at)?;
+    if file.trial.is_empty() {
+        return Err(bad_input(format!("{}: no [[trial]] tables", path.display())));
+    }
+    let f = &file.fit;
+    let at = |key: &str, v: String, rule: &str| bad_input(format!("{}: fit.{key} = {v}: {rule}", path.display()));
+    if !(1..=MAX_STARTS).contains(&f.starts) {
+        return Err(at("starts", f.starts.to_string(), &format!("must be in 1..={MAX_STARTS}")));
+    }
+    if !(1..=MAX_ITERS).contains(&f.max_iters) {
+        return Err(at("max_iters", f.max_iters.to_string(), &format!("must be in 1..={MAX_ITERS}")));
+    }
+    if !(0.0..=5.0).contains(&f.spread) {
+        return Err(at("spread", f.spread.to_string(), "must be in [0, 5] (log units)"));
+    }
+    Ok(file)
+}
+
+fn params_of(names: &[String], path: &Path) -> Result<Vec<Param>> {
+    if names.is_empty() {
+        return Err(bad_input(format!("{}: fit.free is empty", path.display())));
+    }
+    names.iter().map(|n| Param::parse(n).map_err(|e| bad_input(format!("{}: fit.free: {e}", path.display())))).collect()
+}
+
+/// A checked fit file with its trials read: everything [`FitPlan::run`] needs.
+#[derive(Debug)]
+pub struct FitPlan {
+    /// The fit file, for messages (`fit.json`'s `config`).
+    pub path: PathBuf,
+    pub loss: Loss,
+    pub base: ModelParams,
+    /// Stages in order: free parameters, the groups fitted (`None`: all), the mode.
+    pub stages: Vec<(Vec<Param>, Option<Vec<String>>, Mode)>,
+    /// Fitted trials, and `[[predict]]` trials predicted with a group's result.
+    pub trials: Vec<Trial>,
+    pub predicted: Vec<Trial>,
+    /// Groups in order of first appearance among the trials.
+    pub groups: Vec<String>,
+    /// Each group's starting parameters (`[fit.start."GROUP"]` over the base).
+    pub starts: BTreeMap<String, ModelParams>,
+    /// Every file the plan reads (the fit file, each trial's data).
+    pub inputs: Vec<PathBuf>,
+    table: FitTable,
+}
+
+impl FitPlan {
+    /// Parse and check the text of the fit file at `path` and read its trials (paths
+    /// relative to the file). Every fault is a [`PlanError`] naming the file and key.
+    pub fn from_file(path: &Path, text: &str) -> Result<FitPlan> {
+        let file = parse_file(path, text)?;
+        let loss = match file.fit.loss.as_str() {
+            "sse" => Loss::Sse,
+            "sae" => Loss::Sae,
+            other => {
+                return Err(bad_input(format!("{}: fit.loss = {other:?}: must be \"sse\" or \"sae\"", path.display())));
+            }
+        };
+        let tables: Vec<StageTable> = if file.fit.stage.is_empty() {
+            vec![StageTable { free: file.fit.free.clone(), groups: None, mode: Some(file.fit.mode) }]
+        } else {
+            file.fit.stage.clone()
+        };
+        let mut stages = Vec::with_capacity(tables.len());
+        for s in &tables {
+            stages.push((params_of(&s.free, path)?, s.groups.clone(), s.mode.unwrap_or(file.fit.mode)));
+        }
+        let base = ModelParams {
+            muscle: file.muscle.clone(),
+            activation: file.activation.clone(),
+            energetics: file.energetics.clone(),
+            solver: file.solver.clone(),
+        };
+        let read = |kind: &str, list: &[TrialTable]| -> Result<Vec<Trial>> {
+            list.iter().enumerate().map(|(i, t)| read_trial(path, kind, i, t, &base)).collect()
+        };
+        let trials = read("trial", &file.trial)?;
+        let predicted = read("predict", &file.predict)?;
+        let mut inputs = vec![path.to_path_buf()];
+        for list in [&file.trial, &file.predict] {
+            inputs.extend(list.iter().map(|t| path.parent().unwrap_or(Path::new(".")).join(t.data.split().0)));
+        }
+        let mut groups: Vec<String> = Vec::new();
+        for t in &trials {
+            if !groups.contains(&t.group) {
+                groups.push(t.group.clone());
+            }
+        }
+        for g in file.fit.start.keys() {
+            if !groups.contains(g) {
+                return Err(bad_input(format!(
+                    "{}: fit.start.{g:?} names no group (groups: {})",
+                    path.display(),
+                    groups.join(", ")
+                )));
+            }
+        }
+        for (si, (_, chosen, _)) in stages.iter().enumerate() {
+            if let Some(g) = chosen.iter().flatten().find(|g| !groups.contains(g)) {
+                return Err(bad_input(format!("{}: stage {}: unknown group {g:?}", path.display(), si + 1)));
+            }
+        }
+        let mut starts = BTreeMap::new();
+        for g in &groups {
+            starts.insert(g.clone(), start_of(path, g, &base, file.fit.start.get(g))?);
+        }
+        for t in &predicted {
+            if !groups.contains(&t.group) {
+                return Err(bad_input(format!(
+                    "{}: predict {:?}: no fitted group {:?}",
+                    path.display(),
+                    t.name,
+                    t.group
+                )));
+            }
+        }
+        Ok(FitPlan {
+            path: path.to_path_buf(),
+            loss,
+            base,
+            stages,
+            trials,
+            predicted,
+            groups,
+            starts,
+            inputs,
+            table: file.fit,
+        })
+    }
+
+    /// The free parameters of the last stage (the columns of the table's SEs).
+    pub fn last_free(&self) -> &[Param] {
+        self.stages.last().map_or(&[], |s| &s.0)
+    }
+
+    /// Run the stages in order; a stage that fitted one group hands its values to every
+    /// group, otherwise each group carries its own. Returns one result per group, in
+    /// group order (the last stage that fitted it). `progress` gets every cost evaluated.
+    pub fn run(&self, progress: &(dyn Fn(f64) + Sync)) -> Result<Vec<GroupOut>> {
+        let mut current = self.starts.clone();
+        let mut outputs: Vec<GroupOut> = Vec::new();
+        for (si, (free, chosen, mode)) in self.stages.iter().enumerate() {
+            let chosen = chosen.clone().unwrap_or_else(|| self.groups.clone());
+            let opts = FitOptions {
+                free: free.clone(),
+                loss: self.loss,
+                starts: self.table.starts,
+                seed: self.table.seed,
+                max_iters: self.table.max_iters,
+                spread: self.table.spread,
+            };
+            let results: Vec<Result<GroupOut>> = chosen
+                .par_iter()
+                .map(|g| {
+                    let members: Vec<&Trial> = self.trials.iter().filter(|t| &t.group == g).collect();
+                    fit_group(g, si, *mode, &current[g], &opts, &members, progress)
+                })
+                .collect();
+            let results: Vec<GroupOut> = results.into_iter().collect::<Result<_>>()?;
+            if results.len() == 1 && self.groups.len() > 1 {
+                for p in current.values_mut() {
+                    for &q in free {
+                        q.set(p, q.get(&results[0].params));
+                    }
+                }
+            } else {
+                for r in &results {
+                    current.insert(r.group.clone(), r.params.clone());
+                }
+            }
+            outputs.retain(|o| !results.iter().any(|r| r.group == o.group));
+            outputs.extend(results);
+        }
+        outputs.sort_by_key(|o| self.groups.iter().position(|g| *g == o.group));
+        for o in &outputs {
+            let named = [("rmse", o.rmse), ("r2", o.r2), ("cost", o.cost)];
+            let values = o.values.iter().map(|(k, v)| (k.as_str(), *v));
+            if let Some((what, v)) = named.into_iter().chain(values).find(|(_, v)| !v.is_finite()) {
+                return Err(bad_input(format!(
+                    "{}: group {}: the result {what} is not finite ({v}); the model could not be solved on every trial",
+                    self.path.display(),
+                    o.group
+                )));
+            }
+        }
+        Ok(outputs)
+    }
+
+    /// The `[[predict]]` trials predicted with their group's fitted parameters.
+    pub fn predict(&self, outputs: &[GroupOut]) -> Vec<(Prediction, ModelParams)> {
+        self.predicted
+            .iter()
+            .filter_map(|t| {
+                let o = outputs.iter().find(|o| o.group == t.group)?;
+                let (rmse, r2, _) = fit::goodness(&o.params, &[t]);
+                Some((Prediction { trial: t.name.clone(), group: t.group.clone(), rmse, r2 }, o.params.clone()))
+            })
+            .collect()
+    }
+}
+
+/// A group's starting parameters: the base with `[fit.start."GROUP"]` set, checked
+/// against the same ranges as a config's.
+fn start_of(path: &Path, g: &str, base: &ModelParams, start: Option<&BTreeMap<String, f64>>) -> Result<ModelParams> {
+    let mut p = base.clone();
+    let Some(start) = start else { return Ok(p) };
+    for (k, v) in start {
+        match Param::parse(k) {
+            Ok(q) => q.set(&mut p, *v),
+            Err(e) => return Err(bad_input(format!("{}: fit.start.{g:?}: {e}", path.display()))),
+        }
+    }
+    let checked = p.muscle.validate().and_then(|()| p.activation.validate());
+    checked.map_err(|e| bad_input(format!("{}: fit.start.{g:?}: {e}", path.display())))?;
+    Ok(p)
+}
+
+fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelParams) -> Result<Trial> {
+    let at = |msg: String| bad_input(format!("{}: {kind} {}: {msg}", path.display(), i + 1));
+    if !(t.frequency > 0.0 && t.frequency.is_finite()) {
+        return Err(at("frequency must be > 0".into()));
+    }
+    let (rel, opts) = t.data.split();
+    let p = path.parent().unwrap_or(Path::new(".")).join(rel);
+    opts.validate().map_err(|e| at(e.to_string()))?;
+    let tr = read_trace(&p).map_err(|e| bad_input(e.to_string()))?;
+    let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
+    if let Some(w) = t.smooth_length {
+        if !(w > 0.0 && w < 1.0) {
+            return Err(at(format!("smooth_length = {w}: must be in (0, 1)")));
+        }
+        m.length_l0 = workloop::filtfilt(&workloop::butter2(w), &m.length_l0);
+    }
+    let name = t
+        .name
+        .clone()
+        .unwrap_or_else(|| p.file_stem().map_or(format!("{kind}{}", i + 1), |s| s.to_string_lossy().into_owned()));
+    let group = t.group.clone().unwrap_or_else(|| format!("{}", t.frequency));
+    Trial::new(&name, &group, t.frequency, &m).map_err(|e| bad_input(e.to_string()))
+}
+
+/// How well fitted parameters predict a trial that was not fitted.
+#[derive(Serialize)]
+pub struct Prediction {
+    pub trial: String,
+    pub group: String,
+    pub rmse: f64,
+    pub r2: f64,
+}
+
+/// Fit one group in the given mode.
+fn fit_group(
+    group: &str,
+    stage: usize,
+    mode: Mode,
+    start: &ModelParams,
+    opts: &FitOptions,
+    members: &[&Trial],
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<GroupOut> {
+    let trials: Vec<String> = members.iter().map(|t| t.name.clone()).collect();
+    let frequency = members.first().map_or(f64::NAN, |t| t.frequency);
+    let (r, per_trial) = match mode {
+        Mode::Joint => {
+            let r = fit::fit(start, opts, members, progress).map_err(|e| bad_input(format!("group {group}: {e}")))?;
+            (r, Vec::new())
+        }
+        Mode::PerTrialAverage => {
+            let fits: Vec<FitResult> = members
+                .iter()
+                .map(|t| {
+                    fit::fit(start, opts, &[*t], progress).map_err(|e| bad_input(format!("trial {}: {e}", t.name)))
+                })
+                .collect::<Result<_>>()?;
+            (average(start, opts, members, &fits), fits)
+        }
+    };
+    let name = |q: &Param| q.name().to_owned();
+    Ok(GroupOut {
+        group: group.to_owned(),
+        frequency,
+        stage: stage + 1,
+        mode,
+        trials,
+        values: opts.free.iter().map(name).zip(r.values.iter().copied()).collect(),
+        se: opts.free.iter().map(name).zip(r.se.iter().copied()).collect(),
+        corr_k_n: r.corr_k_n,
+        cost: r.cost,
+        rmse: r.rmse,
+        r2: r.r2,
+        evaluations: r.evaluations,
+        converged: r.converged,
+        at_bounds: r.at_bounds.iter().map(name).collect(),
+        params: start.with(&opts.free, &r.values),
+        joint: (mode == Mode::Joint).then(|| r.clone()),
+        per_trial,
+    })
+}
+
+/// L&W's per-trial average as one result: the mean of the trials' values, the standard
+/// error of that mean (one trial: its own Gauss–Newton SE), and the fit statistics of the
+/// mean over the group.
+fn average(start: &ModelParams, opts: &FitOptions, members: &[&Trial], fits: &[FitResult]) -> FitResult {
+    let n = fits.len() as f64;
+    let k = opts.free.len();
+    let mean: Vec<f64> = (0..k).map(|i| fits.iter().map(|f| f.values[i]).sum::<f64>() / n).collect();
+    let se: Vec<Option<f64>> = (0..k)
+        .map(|i| {
+            if fits.len() > 1 {
+                let var = fits.iter().map(|f| (f.values[i] - mean[i]).powi(2)).sum::<f64>() / (n - 1.0);
+                Some((var / n).sqrt())
+            } else {
+                fits.first().and_then(|f| f.se[i])
+            }
+        })
+        .collect();
+    let p = start.with(&opts.free, &mean);
+    let (rmse, r2, sse) = fit::goodness(&p, members);
+    let cost = match opts.loss {
+        Loss::Sse => sse,
+        Loss::Sae => members.iter().map(|t| fit::trial_cost(&p, t, Loss::Sae)).sum(),
+    };
+    let mut at_bounds: Vec<Param> = Vec::new();
+    for q in fits.iter().flat_map(|f| &f.at_bounds) {
+        if !at_bounds.contains(q) {
+            at_bounds.push(*q);
+        }
+    }
+    FitResult {
+        free: opts.free.clone(),
+        values: mean,
+        se,
+        corr_k_n: None,
+        cost,
+        rmse,
+        r2,
+        evaluations: fits.iter().map(|f| f.evaluations).sum(),
+        converged: fits.iter().all(|f| f.converged),
+        at_bounds,
+        starts: Vec::new(),
+    }
+}
