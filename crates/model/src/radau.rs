@@ -27,10 +27,7 @@
 // The small dense linear algebra below reads as the matrix formulas it implements.
 #![allow(clippy::needless_range_loop)]
 
-use std::sync::OnceLock;
-
 use crate::error::SimError;
-use crate::linalg::solve;
 use crate::real::Dual1;
 use crate::solver::{Crossing, LANDED, MAX_COEFFS, Stats, Step, System, crossing, find_root, next_step};
 
@@ -52,161 +49,95 @@ pub struct Tableau<const S: usize> {
     pub basis: [[f64; MAX_COEFFS]; MAX_COEFFS],
 }
 
-/// Determinant by elimination with partial pivoting.
-fn det(mut m: Vec<Vec<f64>>) -> f64 {
-    let n = m.len();
-    let mut d = 1.0;
-    for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs())).unwrap_or(col);
-        if m[piv][col] == 0.0 {
-            return 0.0;
-        }
-        if piv != col {
-            m.swap(col, piv);
-            d = -d;
-        }
-        d *= m[col][col];
-        for row in col + 1..n {
-            let f = m[row][col] / m[col][col];
-            for k in col..n {
-                m[row][k] -= f * m[col][k];
-            }
-        }
-    }
-    d
-}
+/// The five-stage tableau (order 9). Computed once by the code in this module's tests
+/// (`tests::compute`, which checks these against it) and printed with `{:?}`, the shortest
+/// decimal that reads back to the same `f64`, so the constants are that computation's
+/// values bit for bit. The interpolation basis carries that computation's rounding
+/// (e.g. `basis[0][1]` ≈ −6e-14 where the exact value is 0).
+pub static TABLEAU5: Tableau<5> = Tableau {
+    c: [0.0571041961145177, 0.2768430136381238, 0.5835904323689167, 0.8602401356562195, 1.0],
+    a: [
+        [
+            0.07299886431790334,
+            -0.026735331107945588,
+            0.018676929763984357,
+            -0.012879106093306437,
+            0.0050428392338820165,
+        ],
+        [0.15377523147918243, 0.14621486784749338, -0.036444568905128066, 0.021233063119304688, -0.007935579902728768],
+        [0.14006304568480984, 0.2989671294912834, 0.16758507013524884, -0.03396910168661769, 0.01094428874419225],
+        [0.1448943081095347, 0.2765000687601592, 0.32579792291042103, 0.1287567532549098, -0.015708917378805365],
+        [0.14371356079122585, 0.281356015149462, 0.3118265229757413, 0.22310390108357084, 0.039999999999999855],
+    ],
+    gamma0: 0.15906584442746918,
+    e: [-4.4189977167963645, 0.5792348522566612, -0.1992375609534625, 0.09416748369194097, -0.03181316888549165],
+    d: [-0.2523433122495462, 0.1603571221029692, -0.11627313434096201, 0.08100664894556328, -0.031813168885493445],
+    basis: [
+        [1.0, -5.684341886080802e-14, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [
+            -25.00000000000054,
+            27.780933944065453,
+            -3.64147849804948,
+            1.252547721169293,
+            -0.5920031671846573,
+            0.20000000000004903,
+            0.0,
+            0.0,
+        ],
+        [
+            150.00000000000546,
+            -208.0278573009094,
+            77.8833760551217,
+            -29.16741431783176,
+            14.111895563614423,
+            -4.80000000000046,
+            0.0,
+            0.0,
+        ],
+        [
+            -350.00000000001666,
+            524.1878839695166,
+            -264.89491356823874,
+            137.90290440414145,
+            -72.39587480540413,
+            25.20000000000143,
+            0.0,
+            0.0,
+        ],
+        [
+            350.00000000001955,
+            -543.8283560361617,
+            317.67586907996747,
+            -202.09087094361547,
+            123.04335789979181,
+            -44.8000000000017,
+            0.0,
+            0.0,
+        ],
+        [
+            -126.00000000000782,
+            199.88739542348907,
+            -127.02285306880094,
+            92.10283313613648,
+            -64.16737549081745,
+            25.20000000000068,
+            0.0,
+            0.0,
+        ],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ],
+};
 
-/// Bisection of `g` on `[a, b]` (opposite signs at the ends) to machine precision.
-fn bisect(g: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
-    let ga = g(a);
-    for _ in 0..200 {
-        let m = 0.5 * (a + b);
-        if m <= a || m >= b {
-            break;
-        }
-        if (g(m) > 0.0) == (ga > 0.0) {
-            a = m;
-        } else {
-            b = m;
-        }
-    }
-    0.5 * (a + b)
-}
-
-/// Nodes and weights of `n`-point Gauss–Legendre quadrature on `[−1, 1]`.
-fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut x = Vec::with_capacity(n);
-    let mut w = Vec::with_capacity(n);
-    for i in 0..n {
-        // Newton from the Chebyshev-like first guess.
-        let mut u = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-        for _ in 0..100 {
-            let d = n as f64 * (u * legendre(n, u) - legendre(n - 1, u)) / (u * u - 1.0);
-            let step = legendre(n, u) / d;
-            u -= step;
-            if step.abs() < 1e-16 {
-                break;
-            }
-        }
-        let d = n as f64 * (u * legendre(n, u) - legendre(n - 1, u)) / (u * u - 1.0);
-        x.push(u);
-        w.push(2.0 / ((1.0 - u * u) * d * d));
-    }
-    (x, w)
+/// The five-stage tableau (order 9).
+pub fn tableau5() -> &'static Tableau<5> {
+    &TABLEAU5
 }
 
 /// `xᵏ` by repeated multiplication: `powi` may round differently between builds, and
 /// results must not depend on the optimisation level.
 fn ipow(x: f64, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, _| acc * x)
-}
-
-fn legendre(k: usize, u: f64) -> f64 {
-    let (mut p0, mut p1) = (1.0, u);
-    if k == 0 {
-        return 1.0;
-    }
-    for j in 1..k {
-        let p2 = ((2 * j + 1) as f64 * u * p1 - j as f64 * p0) / (j + 1) as f64;
-        p0 = p1;
-        p1 = p2;
-    }
-    p1
-}
-
-impl<const S: usize> Tableau<S> {
-    /// Compute the tableau (S odd, `1 ≤ S < MAX_COEFFS`).
-    pub fn compute() -> Self {
-        assert!(S % 2 == 1 && S < MAX_COEFFS, "Radau IIA tableau for odd S < {MAX_COEFFS}");
-        // Nodes.
-        let g = |x: f64| legendre(S, 2.0 * x - 1.0) - legendre(S - 1, 2.0 * x - 1.0);
-        let mut c = Vec::with_capacity(S);
-        let grid = 20_000;
-        let mut prev = (1e-7, g(1e-7));
-        for i in 1..=grid {
-            let x = 1e-7 + (0.999 - 1e-7) * i as f64 / grid as f64;
-            let gx = g(x);
-            if (gx > 0.0) != (prev.1 > 0.0) {
-                c.push(bisect(g, prev.0, x));
-            }
-            prev = (x, gx);
-        }
-        c.push(1.0);
-        assert_eq!(c.len(), S, "Radau IIA nodes");
-        // A from the Lagrange basis in product form, integrated exactly by S-point
-        // Gauss–Legendre quadrature (no Vandermonde system, so no lost digits).
-        let (gx, gw) = gauss_legendre(S);
-        let lagrange =
-            |j: usize, x: f64| (0..S).filter(|&m| m != j).map(|m| (x - c[m]) / (c[j] - c[m])).product::<f64>();
-        let mut a = [[0.0; S]; S];
-        for i in 0..S {
-            for j in 0..S {
-                let half = 0.5 * c[i];
-                a[i][j] = half * gx.iter().zip(&gw).map(|(&u, &w)| w * lagrange(j, half * (u + 1.0))).sum::<f64>();
-            }
-        }
-        // γ₀: the real eigenvalue of A.
-        let char_poly =
-            |l: f64| det((0..S).map(|i| (0..S).map(|j| a[i][j] - if i == j { l } else { 0.0 }).collect()).collect());
-        let mut gamma0 = f64::NAN;
-        let mut prev = (1e-4, char_poly(1e-4));
-        for i in 1..=4000 {
-            let l = 1e-4 + i as f64 * (1.0 / 4000.0);
-            let v = char_poly(l);
-            if (v > 0.0) != (prev.1 > 0.0) {
-                gamma0 = bisect(char_poly, prev.0, l);
-                break;
-            }
-            prev = (l, v);
-        }
-        assert!(gamma0.is_finite(), "real eigenvalue of A");
-        // Embedded weights b̂ of order S with b̂₀ = γ₀: Σ b̂ᵢ cᵢᵏ = 1/(k+1) − γ₀·[k = 0].
-        let vt: Vec<Vec<f64>> = (0..S).map(|k| (0..S).map(|i| ipow(c[i], k)).collect()).collect();
-        let rhs = (0..S).map(|k| 1.0 / (k + 1) as f64 - if k == 0 { gamma0 } else { 0.0 }).collect();
-        let bhat = solve(vt, rhs).expect("embedded weights");
-        let d: [f64; S] = std::array::from_fn(|i| bhat[i] - a[S - 1][i]);
-        // e = dᵀA⁻¹: Aᵀe = d.
-        let at: Vec<Vec<f64>> = (0..S).map(|i| (0..S).map(|j| a[j][i]).collect()).collect();
-        let ev = solve(at, d.to_vec()).expect("A regular");
-        let e = std::array::from_fn(|i| ev[i]);
-        // Interpolant through θ = 0, c₁, …, c_S.
-        let nodes: Vec<f64> = std::iter::once(0.0).chain(c.iter().copied()).collect();
-        let v: Vec<Vec<f64>> = (0..=S).map(|m| (0..=S).map(|k| ipow(nodes[m], k)).collect()).collect();
-        let mut basis = [[0.0; MAX_COEFFS]; MAX_COEFFS];
-        for m in 0..=S {
-            let col = solve(v.clone(), (0..=S).map(|r| if r == m { 1.0 } else { 0.0 }).collect()).expect("nodes");
-            for k in 0..=S {
-                basis[k][m] = col[k];
-            }
-        }
-        Self { c: std::array::from_fn(|i| c[i]), a, gamma0, e, d, basis }
-    }
-}
-
-/// The five-stage tableau (order 9), computed once.
-pub fn tableau5() -> &'static Tableau<5> {
-    static T: OnceLock<Tableau<5>> = OnceLock::new();
-    T.get_or_init(Tableau::compute)
 }
 
 /// LU factors of `M = I − h·A·diag(J)`, `J` the stiff Jacobian at each stage: `L` below
@@ -836,6 +767,8 @@ impl<const S: usize> Radau<S> {
 
 #[cfg(test)]
 mod tests {
+    use nalgebra::{DMatrix, DVector};
+
     use super::*;
     use crate::real::Real;
 
@@ -881,26 +814,188 @@ mod tests {
         }
     }
 
-    #[test]
-    fn tableaus_satisfy_their_order_conditions() {
-        fn check<const S: usize>(t: &Tableau<S>, tol: f64) {
-            // B(2S−1): Σ bᵢ cᵢ^(k−1) = 1/k; C(S): Σⱼ aᵢⱼ cⱼ^(k−1) = cᵢᵏ/k.
-            for k in 1..=2 * S - 1 {
-                let s: f64 = (0..S).map(|i| t.a[S - 1][i] * t.c[i].powi(k as i32 - 1)).sum();
-                assert!((s - 1.0 / k as f64).abs() < tol, "S = {S}: B({k}) off by {}", s - 1.0 / k as f64);
+    /// Bisection of `g` on `[a, b]` (opposite signs at the ends) to machine precision.
+    fn bisect(g: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+        let ga = g(a);
+        for _ in 0..200 {
+            let m = 0.5 * (a + b);
+            if m <= a || m >= b {
+                break;
             }
-            for i in 0..S {
-                for k in 1..=S {
-                    let s: f64 = (0..S).map(|j| t.a[i][j] * t.c[j].powi(k as i32 - 1)).sum();
-                    assert!((s - t.c[i].powi(k as i32) / k as f64).abs() < tol, "S = {S}: C({k}) at node {i}");
-                }
+            if (g(m) > 0.0) == (ga > 0.0) {
+                a = m;
+            } else {
+                b = m;
             }
         }
-        let t3 = Tableau::<3>::compute();
-        check(&t3, 1e-14);
-        check(tableau5(), 1e-14);
-        check(&Tableau::<7>::compute(), 1e-14);
+        0.5 * (a + b)
+    }
+
+    /// Nodes and weights of `n`-point Gauss–Legendre quadrature on `[−1, 1]`.
+    fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+        let mut x = Vec::with_capacity(n);
+        let mut w = Vec::with_capacity(n);
+        for i in 0..n {
+            // Newton from the Chebyshev-like first guess.
+            let mut u = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+            for _ in 0..100 {
+                let d = n as f64 * (u * legendre(n, u) - legendre(n - 1, u)) / (u * u - 1.0);
+                let step = legendre(n, u) / d;
+                u -= step;
+                if step.abs() < 1e-16 {
+                    break;
+                }
+            }
+            let d = n as f64 * (u * legendre(n, u) - legendre(n - 1, u)) / (u * u - 1.0);
+            x.push(u);
+            w.push(2.0 / ((1.0 - u * u) * d * d));
+        }
+        (x, w)
+    }
+
+    fn legendre(k: usize, u: f64) -> f64 {
+        let (mut p0, mut p1) = (1.0, u);
+        if k == 0 {
+            return 1.0;
+        }
+        for j in 1..k {
+            let p2 = ((2 * j + 1) as f64 * u * p1 - j as f64 * p0) / (j + 1) as f64;
+            p0 = p1;
+            p1 = p2;
+        }
+        p1
+    }
+
+    /// A dense solve for the tableau's small systems.
+    fn solve(rows: Vec<Vec<f64>>, rhs: Vec<f64>) -> Vec<f64> {
+        let n = rhs.len();
+        let m = DMatrix::from_fn(n, n, |i, j| rows[i][j]);
+        m.lu().solve(&DVector::from_vec(rhs)).expect("regular").as_slice().to_vec()
+    }
+
+    /// The `S`-stage Radau IIA tableau (S odd, `1 ≤ S < MAX_COEFFS`): the code that
+    /// computed [`TABLEAU5`].
+    fn compute<const S: usize>() -> Tableau<S> {
+        assert!(S % 2 == 1 && S < MAX_COEFFS, "Radau IIA tableau for odd S < {MAX_COEFFS}");
+        // Nodes.
+        let g = |x: f64| legendre(S, 2.0 * x - 1.0) - legendre(S - 1, 2.0 * x - 1.0);
+        let mut c = Vec::with_capacity(S);
+        let grid = 20_000;
+        let mut prev = (1e-7, g(1e-7));
+        for i in 1..=grid {
+            let x = 1e-7 + (0.999 - 1e-7) * i as f64 / grid as f64;
+            let gx = g(x);
+            if (gx > 0.0) != (prev.1 > 0.0) {
+                c.push(bisect(g, prev.0, x));
+            }
+            prev = (x, gx);
+        }
+        c.push(1.0);
+        assert_eq!(c.len(), S, "Radau IIA nodes");
+        // A from the Lagrange basis in product form, integrated exactly by S-point
+        // Gauss–Legendre quadrature (no Vandermonde system, so no lost digits).
+        let (gx, gw) = gauss_legendre(S);
+        let lagrange =
+            |j: usize, x: f64| (0..S).filter(|&m| m != j).map(|m| (x - c[m]) / (c[j] - c[m])).product::<f64>();
+        let mut a = [[0.0; S]; S];
+        for i in 0..S {
+            for j in 0..S {
+                let half = 0.5 * c[i];
+                a[i][j] = half * gx.iter().zip(&gw).map(|(&u, &w)| w * lagrange(j, half * (u + 1.0))).sum::<f64>();
+            }
+        }
+        // γ₀: the real eigenvalue of A.
+        let char_poly = |l: f64| DMatrix::from_fn(S, S, |i, j| a[i][j] - if i == j { l } else { 0.0 }).determinant();
+        let mut gamma0 = f64::NAN;
+        let mut prev = (1e-4, char_poly(1e-4));
+        for i in 1..=4000 {
+            let l = 1e-4 + i as f64 * (1.0 / 4000.0);
+            let v = char_poly(l);
+            if (v > 0.0) != (prev.1 > 0.0) {
+                gamma0 = bisect(char_poly, prev.0, l);
+                break;
+            }
+            prev = (l, v);
+        }
+        assert!(gamma0.is_finite(), "real eigenvalue of A");
+        // Embedded weights b̂ of order S with b̂₀ = γ₀: Σ b̂ᵢ cᵢᵏ = 1/(k+1) − γ₀·[k = 0].
+        let vt: Vec<Vec<f64>> = (0..S).map(|k| (0..S).map(|i| ipow(c[i], k)).collect()).collect();
+        let rhs = (0..S).map(|k| 1.0 / (k + 1) as f64 - if k == 0 { gamma0 } else { 0.0 }).collect();
+        let bhat = solve(vt, rhs);
+        let d: [f64; S] = std::array::from_fn(|i| bhat[i] - a[S - 1][i]);
+        // e = dᵀA⁻¹: Aᵀe = d.
+        let at: Vec<Vec<f64>> = (0..S).map(|i| (0..S).map(|j| a[j][i]).collect()).collect();
+        let ev = solve(at, d.to_vec());
+        let e = std::array::from_fn(|i| ev[i]);
+        // Interpolant through θ = 0, c₁, …, c_S.
+        let nodes: Vec<f64> = std::iter::once(0.0).chain(c.iter().copied()).collect();
+        let v: Vec<Vec<f64>> = (0..=S).map(|m| (0..=S).map(|k| ipow(nodes[m], k)).collect()).collect();
+        let mut basis = [[0.0; MAX_COEFFS]; MAX_COEFFS];
+        for m in 0..=S {
+            let col = solve(v.clone(), (0..=S).map(|r| if r == m { 1.0 } else { 0.0 }).collect());
+            for k in 0..=S {
+                basis[k][m] = col[k];
+            }
+        }
+        Tableau { c: std::array::from_fn(|i| c[i]), a, gamma0, e, d, basis }
+    }
+
+    /// B(2S−1): Σ bᵢ cᵢ^(k−1) = 1/k; C(S): Σⱼ aᵢⱼ cⱼ^(k−1) = cᵢᵏ/k; and the interpolation
+    /// basis reproduces the nodes.
+    fn check_order_conditions<const S: usize>(t: &Tableau<S>, tol: f64) {
+        for k in 1..=2 * S - 1 {
+            let s: f64 = (0..S).map(|i| t.a[S - 1][i] * t.c[i].powi(k as i32 - 1)).sum();
+            assert!((s - 1.0 / k as f64).abs() < tol, "S = {S}: B({k}) off by {}", s - 1.0 / k as f64);
+        }
+        for i in 0..S {
+            for k in 1..=S {
+                let s: f64 = (0..S).map(|j| t.a[i][j] * t.c[j].powi(k as i32 - 1)).sum();
+                assert!((s - t.c[i].powi(k as i32) / k as f64).abs() < tol, "S = {S}: C({k}) at node {i}");
+            }
+        }
+        let nodes: Vec<f64> = std::iter::once(0.0).chain(t.c.iter().copied()).collect();
+        for (n, &th) in nodes.iter().enumerate() {
+            for m in 0..=S {
+                let p: f64 = (0..=S).map(|k| t.basis[k][m] * ipow(th, k)).sum();
+                let want = if m == n { 1.0 } else { 0.0 };
+                assert!((p - want).abs() < 1e3 * tol, "S = {S}: basis {m} at node {n}: {p}");
+            }
+        }
+    }
+
+    #[test]
+    fn tableaus_satisfy_their_order_conditions() {
+        check_order_conditions(&TABLEAU5, 1e-14);
+        let t3 = compute::<3>();
+        check_order_conditions(&t3, 1e-14);
+        check_order_conditions(&compute::<5>(), 1e-14);
+        check_order_conditions(&compute::<7>(), 1e-14);
         // Hairer's RADAU5: 1/γ₀ = 3.637834252744496 for S = 3.
         assert!((1.0 / t3.gamma0 - 3.637_834_252_744_496).abs() < 1e-11);
+    }
+
+    #[test]
+    fn the_constant_tableau_is_the_computed_one() {
+        let t = compute::<5>();
+        let close = |what: &str, x: f64, y: f64, scale: f64| {
+            assert!((x - y).abs() <= 1e-13 * scale.max(1.0), "{what}: constant {x} vs computed {y}");
+        };
+        for i in 0..5 {
+            close("c", TABLEAU5.c[i], t.c[i], 1.0);
+            close("e", TABLEAU5.e[i], t.e[i], 1.0);
+            close("d", TABLEAU5.d[i], t.d[i], 1.0);
+            for j in 0..5 {
+                close("a", TABLEAU5.a[i][j], t.a[i][j], 1.0);
+            }
+        }
+        close("gamma0", TABLEAU5.gamma0, t.gamma0, 1.0);
+        // The basis solves a Vandermonde system with entries up to ~500: its rounding
+        // is relative to the row's size.
+        for k in 0..MAX_COEFFS {
+            let row = TABLEAU5.basis[k].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for m in 0..MAX_COEFFS {
+                close("basis", TABLEAU5.basis[k][m], t.basis[k][m], 10.0 * row);
+            }
+        }
     }
 }
