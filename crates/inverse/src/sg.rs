@@ -1,19 +1,68 @@
 //! Savitzky–Golay smoothing differentiation: the derivative at each sample of a
 //! least-squares polynomial fitted to the window around it (shifted windows at the ends).
 
-use hillfit_model::linalg::solve;
+use nalgebra::{DMatrix, DVector};
 
-/// Weights `w` such that `Σ wᵢ·y(uᵢ)` is the derivative at `e` of the degree-`k`
-/// least-squares polynomial through the points at abscissae `u`.
-fn derivative_weights(u: &[f64], e: f64, k: usize) -> Option<Vec<f64>> {
-    // Normal equations G c = Vᵀ y; the derivative is dᵀc with d_j = j e^{j−1}; so the
-    // weights are V G⁻¹ d.
-    let m = k + 1;
-    let g: Vec<Vec<f64>> =
-        (0..m).map(|i| (0..m).map(|j| u.iter().map(|&x| x.powi((i + j) as i32)).sum()).collect()).collect();
-    let d: Vec<f64> = (0..m).map(|j| if j == 0 { 0.0 } else { j as f64 * e.powi(j as i32 - 1) }).collect();
-    let z = solve(g, d)?;
-    Some(u.iter().map(|&x| (0..m).map(|j| z[j] * x.powi(j as i32)).sum()).collect())
+/// The least-squares fit of a degree-`k` polynomial at abscissae `u`, by QR of the
+/// Vandermonde matrix in `x = u/s` with `s = max|u|` (so `|x| ≤ 1`): normal equations
+/// would square its condition number, which grows fast with the order and the window.
+struct PolyFit {
+    /// Orthonormal columns spanning the polynomials at the abscissae (rows × `k + 1`).
+    q: DMatrix<f64>,
+    /// `V = Q·R`.
+    r: DMatrix<f64>,
+    /// The abscissae's scale.
+    s: f64,
+}
+
+impl PolyFit {
+    /// `None` when the abscissae cannot pin a degree-`k` polynomial.
+    fn new(u: &[f64], k: usize) -> Option<Self> {
+        let m = k + 1;
+        let s = u.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+        if u.len() < m || !(s > 0.0 && s.is_finite()) {
+            return None;
+        }
+        // Powers by repeated multiplication, column by column.
+        let mut v = DMatrix::zeros(u.len(), m);
+        for (i, &x) in u.iter().enumerate() {
+            let x = x / s;
+            let mut p = 1.0;
+            for j in 0..m {
+                v[(i, j)] = p;
+                p *= x;
+            }
+        }
+        let qr = v.qr();
+        let r = qr.r();
+        // A numerically rank-deficient fit has a negligible diagonal in R.
+        let big = r.diagonal().iter().fold(0.0f64, |a, d| a.max(d.abs()));
+        if !big.is_finite() || r.diagonal().iter().any(|d| !d.is_finite() || d.abs() <= 1e-12 * big) {
+            return None;
+        }
+        Some(Self { q: qr.q(), r, s })
+    }
+
+    /// `z` with `Q·z` the weights of the derivative at `e` (in the units of `u`): the
+    /// derivative is `dᵀc` with `c = R⁻¹Qᵀy` and `d_j = j·(e/s)^(j−1)/s`, so
+    /// `z = R⁻ᵀd`.
+    fn derivative_z(&self, e: f64) -> Option<DVector<f64>> {
+        let m = self.r.nrows();
+        let x = e / self.s;
+        let mut d = DVector::zeros(m);
+        let mut p = 1.0 / self.s;
+        for j in 1..m {
+            d[j] = j as f64 * p;
+            p *= x;
+        }
+        self.r.tr_solve_upper_triangular(&d)
+    }
+
+    /// Weights `w` such that `Σ wᵢ·y(uᵢ)` is the derivative at `e` of the fitted
+    /// polynomial.
+    fn derivative_weights(&self, e: f64) -> Option<Vec<f64>> {
+        Some((&self.q * self.derivative_z(e)?).as_slice().to_vec())
+    }
 }
 
 /// `dy/dt` at every sample by Savitzky–Golay with an odd `window` and polynomial order
@@ -40,13 +89,18 @@ pub fn derivative_with_cuts(t: &[f64], y: &[f64], window: usize, order: usize, c
     bounds.extend(cuts.iter().map(|&c| t.partition_point(|&x| x < c)).filter(|&b| b > 0 && b < n));
     bounds.push(n);
     bounds.dedup();
-    // Precomputed weights for the full window at each evaluation position (uniform).
-    let full: Option<Vec<Vec<f64>>> = if uniform {
+    // Uniform sampling: one fit of the full window (abscissae in samples from its
+    // centre) and its centre weights; off-centre positions (the shifted windows at the
+    // ends) use the window's projection `Qᵀy`, computed once per window.
+    let full = if uniform {
         let u: Vec<f64> = (0..window).map(|i| i as f64 - m as f64).collect();
-        (0..window).map(|e| derivative_weights(&u, e as f64 - m as f64, order)).collect()
+        let fit = PolyFit::new(&u, order)?;
+        let centre = fit.derivative_weights(0.0)?;
+        Some((fit, centre))
     } else {
         None
     };
+    let mut projected: Option<(usize, DVector<f64>)> = None;
     let mut out = vec![0.0; n];
     for piece in bounds.windows(2) {
         let (lo, hi) = (piece[0], piece[1]);
@@ -61,12 +115,21 @@ pub fn derivative_with_cuts(t: &[f64], y: &[f64], window: usize, order: usize, c
             };
             let ys = &y[start..start + w];
             out[i] = match (&full, w == window) {
-                (Some(full), true) => full[i - start].iter().zip(ys).map(|(a, b)| a * b).sum::<f64>() / dt,
+                (Some((_, centre)), true) if i - start == m => {
+                    centre.iter().zip(ys).map(|(a, b)| a * b).sum::<f64>() / dt
+                }
+                (Some((fit, _)), true) => {
+                    if projected.as_ref().is_none_or(|(s, _)| *s != start) {
+                        projected = Some((start, fit.q.tr_mul(&DVector::from_column_slice(ys))));
+                    }
+                    let qty = &projected.as_ref()?.1;
+                    fit.derivative_z((i - start) as f64 - m as f64)?.dot(qty) / dt
+                }
                 _ => {
                     let span = &t[start..start + w];
                     let scale = (span[w - 1] - span[0]) / (w - 1) as f64;
                     let u: Vec<f64> = span.iter().map(|&x| (x - t[i]) / scale).collect();
-                    let wts = derivative_weights(&u, 0.0, order)?;
+                    let wts = PolyFit::new(&u, order)?.derivative_weights(0.0)?;
                     wts.iter().zip(ys).map(|(a, b)| a * b).sum::<f64>() / scale
                 }
             };
@@ -123,5 +186,44 @@ mod tests {
         let (a, b) = (err(0.01), err(0.005));
         // O(h⁴) inside, O(h³) in the shifted end windows, which set the maximum.
         assert!(b < a / 5.0, "{a} {b}");
+    }
+
+    /// `n` samples on `[0, 1]` (uniform, or jittered) of a degree-`k` polynomial with
+    /// roots spread over the interval, and its derivative.
+    fn poly_samples(n: usize, k: usize, jitter: bool) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let roots: Vec<f64> = (0..k).map(|j| (j as f64 + 0.5) / k as f64).collect();
+        let p = |x: f64| roots.iter().map(|r| x - r).product::<f64>();
+        let dp = |x: f64| {
+            (0..k).map(|i| roots.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, r)| x - r).product::<f64>()).sum()
+        };
+        let dt = 1.0 / (n - 1) as f64;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * dt + if jitter && i % 3 == 1 { 0.3 * dt } else { 0.0 }).collect();
+        let y = t.iter().map(|&x| p(x)).collect();
+        let dy = t.iter().map(|&x| dp(x)).collect();
+        (t, y, dy)
+    }
+
+    #[test]
+    fn exact_for_a_degree_8_polynomial_over_a_window_of_100_001() {
+        // The largest window and order the config allows: the QR of the scaled
+        // Vandermonde matrix keeps the weights accurate (normal equations in raw sample
+        // offsets would have entries up to 5e4^16).
+        let (window, order) = (100_001, 8);
+        let (t, y, dy) = poly_samples(window + 200, order, false);
+        let d = derivative(&t, &y, window, order).unwrap();
+        let big = dy.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = d.iter().zip(&dy).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / big;
+        assert!(worst < 1e-12, "largest error {worst:e} of the largest derivative");
+    }
+
+    #[test]
+    fn exact_for_high_orders_on_jittered_times() {
+        for (window, order) in [(9, 8), (51, 8), (1001, 8), (201, 5)] {
+            let (t, y, dy) = poly_samples(window + 100, order, true);
+            let d = derivative(&t, &y, window, order).unwrap();
+            let big = dy.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let worst = d.iter().zip(&dy).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / big;
+            assert!(worst < 1e-10, "window {window}, order {order}: largest error {worst:e} of the largest derivative");
+        }
     }
 }

@@ -24,7 +24,6 @@ pub mod activation;
 pub mod energetics;
 pub mod error;
 pub mod force_velocity;
-pub mod linalg;
 pub mod ode;
 pub mod params;
 pub mod protocol;
