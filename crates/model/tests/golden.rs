@@ -1,6 +1,7 @@
 //! Golden outputs, held byte for byte: the `summary.json` of every bundled simulate
 //! config (as `hillfit simulate` writes it) and the `sweep.csv` of
-//! `configs/sweep_dogfish.toml` (as `hillfit sweep` writes it), under `fixtures/golden/`.
+//! `configs/sweep_dogfish.toml` (as `hillfit sweep` writes it), under `fixtures/golden/`;
+//! and the summaries with `[solver] method = "rodas5p"`, which no bundled config uses.
 //!
 //! A change that is meant to move these numbers regenerates them in the same commit and
 //! says what moved:
@@ -93,6 +94,18 @@ fn golden_summaries_of_the_bundled_configs() {
         // As `hillfit simulate` writes summary.json.
         let json = serde_json::to_string_pretty(&s).unwrap() + "\n";
         hold(&format!("summary_{name}.json"), &json);
+    }
+}
+
+/// The same configs with the second integrator (no bundled config selects it).
+#[test]
+fn golden_summaries_with_rodas5p() {
+    for name in SIMULATE {
+        let mut cfg = bundled(name);
+        cfg.solver.method = hillfit_model::params::Method::Rodas5p;
+        let s = simulate_summary(&cfg).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let json = serde_json::to_string_pretty(&s).unwrap() + "\n";
+        hold(&format!("summary_{name}_rodas5p.json"), &json);
     }
 }
 
