@@ -336,11 +336,11 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
     /// Dual numbers for the stiff rate only; the quadratures' rates from its values.
     #[inline(always)]
     fn rates_jac0(&self, at: &PieceAt<f64>, p: f64, above: bool) -> ([f64; N], f64) {
-        let (force, v_ce, dforce, dp) = self.stiff(&Self::lift(at), Dual1::force(p), above);
+        let (force, v_ce, dforce, dp) = self.stiff(&Self::lift(at), Dual1::variable(p, 0), above);
         let (force, v_ce, dforce) = (force.v, v_ce.v, dforce.v);
         let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
         let heat = self.model.heat.rate_on(&self.model.fv, inputs, above);
-        ([dp.v, force * at.v_mtu, heat, force * v_ce], dp.dp)
+        ([dp.v, force * at.v_mtu, heat, force * v_ce], dp.d[0])
     }
 
     /// Force cannot go negative (§6).

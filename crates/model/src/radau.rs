@@ -412,10 +412,10 @@ impl<const S: usize> Radau<S> {
             {
                 y[0] = fl;
             }
-            let fd = sys.rates(&Y::lift(&start), Dual1::force(y[0]), above);
+            let fd = sys.rates(&Y::lift(&start), Dual1::variable(y[0], 0), above);
             self.stats.evaluations += 1;
             let f0: [f64; N] = std::array::from_fn(|i| fd[i].v);
-            let jac: [f64; N] = std::array::from_fn(|i| fd[i].dp);
+            let jac: [f64; N] = std::array::from_fn(|i| fd[i].d[0]);
             if f0.iter().chain(&jac).any(|v| !v.is_finite()) {
                 return Err(SimError::NonFinite { time: t });
             }

@@ -1,7 +1,7 @@
 //! A small scalar abstraction so that the model's right-hand side is written once and
-//! evaluated either on plain `f64` (every solver stage) or on [`Dual2`] numbers, which
-//! carry exact first derivatives with respect to force and time (the Rosenbrock
-//! solver's Jacobian `∂f/∂P` and `∂f/∂t`, MODEL.md §6).
+//! evaluated either on plain `f64` (every solver stage) or on [`Dual`] numbers, which
+//! carry exact first derivatives in `N` seeded directions (the solvers seed the stiff
+//! state and time: the Jacobians `∂f/∂y₀` and `∂f/∂t`, MODEL.md §6).
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -88,8 +88,6 @@ impl Real for f64 {
     }
 }
 
-/// A forward-mode dual number with two derivative directions: `dp` (with respect to the
-/// state, force `P`) and `dt` (with respect to time).
 /// `eˣ` for `|x| ≤ 0.35`: the Taylor polynomial to degree 13 (remainder below 1e-17
 /// relative), by Estrin's scheme.
 #[inline(always)]
@@ -117,87 +115,97 @@ fn exp_taylor8(x: f64) -> f64 {
     lo + x4 * (hi + x4 * (1.0 / 40_320.0))
 }
 
+/// A forward-mode dual number: a value `v` and its derivatives `d` in `N` directions.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Dual2 {
+pub struct Dual<const N: usize> {
     pub v: f64,
-    pub dp: f64,
-    pub dt: f64,
+    pub d: [f64; N],
 }
 
-impl Dual2 {
-    /// A variable seeded in the force direction.
-    pub fn force(v: f64) -> Self {
-        Self { v, dp: 1.0, dt: 0.0 }
+/// One derivative direction.
+pub type Dual1 = Dual<1>;
+/// Two derivative directions.
+pub type Dual2 = Dual<2>;
+
+impl<const N: usize> Dual<N> {
+    /// The variable `i` (of `N`) at `v`: derivative 1 in direction `i`, 0 in the others.
+    #[inline(always)]
+    pub fn variable(v: f64, i: usize) -> Self {
+        let mut d = [0.0; N];
+        d[i] = 1.0;
+        Self { v, d }
     }
-    /// A variable seeded in the time direction.
-    pub fn time(v: f64) -> Self {
-        Self { v, dp: 0.0, dt: 1.0 }
+    /// `g(self)` from `g`'s value `v` and derivative `dg` there.
+    #[inline(always)]
+    fn chain(self, v: f64, dg: f64) -> Self {
+        Self { v, d: self.d.map(|x| dg * x) }
     }
     #[inline(always)]
-    fn chain(self, v: f64, d: f64) -> Self {
-        Self { v, dp: d * self.dp, dt: d * self.dt }
+    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> [f64; N] {
+        std::array::from_fn(|i| f(self.d[i], o.d[i]))
     }
 }
 
-impl Add for Dual2 {
+impl<const N: usize> Add for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: Self) -> Self {
-        Self { v: self.v + o.v, dp: self.dp + o.dp, dt: self.dt + o.dt }
+        Self { v: self.v + o.v, d: self.zip(o, |a, b| a + b) }
     }
 }
-impl Sub for Dual2 {
+impl<const N: usize> Sub for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn sub(self, o: Self) -> Self {
-        Self { v: self.v - o.v, dp: self.dp - o.dp, dt: self.dt - o.dt }
+        Self { v: self.v - o.v, d: self.zip(o, |a, b| a - b) }
     }
 }
-impl Mul for Dual2 {
+impl<const N: usize> Mul for Dual<N> {
     type Output = Self;
     #[inline(always)]
+    #[allow(clippy::suspicious_arithmetic_impl)] // the product rule
     fn mul(self, o: Self) -> Self {
-        Self { v: self.v * o.v, dp: self.dp * o.v + self.v * o.dp, dt: self.dt * o.v + self.v * o.dt }
+        Self { v: self.v * o.v, d: self.zip(o, |a, b| a * o.v + self.v * b) }
     }
 }
-impl Div for Dual2 {
+impl<const N: usize> Div for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: Self) -> Self {
         let inv = 1.0 / o.v;
         let v = self.v * inv;
-        Self { v, dp: (self.dp - v * o.dp) * inv, dt: (self.dt - v * o.dt) * inv }
+        Self { v, d: self.zip(o, |a, b| (a - v * b) * inv) }
     }
 }
-impl Neg for Dual2 {
+impl<const N: usize> Neg for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
-        Self { v: -self.v, dp: -self.dp, dt: -self.dt }
+        Self { v: -self.v, d: self.d.map(|x| -x) }
     }
 }
-impl Add<f64> for Dual2 {
+impl<const N: usize> Add<f64> for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: f64) -> Self {
         Self { v: self.v + o, ..self }
     }
 }
-impl Sub<f64> for Dual2 {
+impl<const N: usize> Sub<f64> for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn sub(self, o: f64) -> Self {
         Self { v: self.v - o, ..self }
     }
 }
-impl Mul<f64> for Dual2 {
+impl<const N: usize> Mul<f64> for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn mul(self, o: f64) -> Self {
-        Self { v: self.v * o, dp: self.dp * o, dt: self.dt * o }
+        Self { v: self.v * o, d: self.d.map(|x| x * o) }
     }
 }
-impl Div<f64> for Dual2 {
+impl<const N: usize> Div<f64> for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: f64) -> Self {
@@ -205,125 +213,10 @@ impl Div<f64> for Dual2 {
     }
 }
 
-impl Real for Dual2 {
-    fn cst(x: f64) -> Self {
-        Self { v: x, dp: 0.0, dt: 0.0 }
-    }
-    fn value(self) -> f64 {
-        self.v
-    }
-    fn exp(self) -> Self {
-        let e = self.v.exp();
-        self.chain(e, e)
-    }
-    fn exp_near(self) -> Self {
-        let e = self.v.exp_near();
-        self.chain(e, e)
-    }
-    fn ln(self) -> Self {
-        self.chain(self.v.ln(), 1.0 / self.v)
-    }
-    fn sin(self) -> Self {
-        self.chain(self.v.sin(), self.v.cos())
-    }
-    fn cos(self) -> Self {
-        self.chain(self.v.cos(), -self.v.sin())
-    }
-    fn powf(self, n: f64) -> Self {
-        let p = (n * self.v.ln()).exp();
-        self.chain(p, n * p / self.v)
-    }
-}
-
-/// A number with its derivative with respect to force alone: the stage Jacobians of the
-/// implicit solver, where the time part is fixed ([`Dual2`] without the time lane).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Dual1 {
-    pub v: f64,
-    pub dp: f64,
-}
-
-impl Dual1 {
-    /// The force variable.
-    pub fn force(v: f64) -> Self {
-        Self { v, dp: 1.0 }
-    }
-    #[inline(always)]
-    fn chain(self, v: f64, d: f64) -> Self {
-        Self { v, dp: d * self.dp }
-    }
-}
-
-impl Add for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn add(self, o: Self) -> Self {
-        Self { v: self.v + o.v, dp: self.dp + o.dp }
-    }
-}
-impl Sub for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn sub(self, o: Self) -> Self {
-        Self { v: self.v - o.v, dp: self.dp - o.dp }
-    }
-}
-impl Mul for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn mul(self, o: Self) -> Self {
-        Self { v: self.v * o.v, dp: self.dp * o.v + self.v * o.dp }
-    }
-}
-impl Div for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn div(self, o: Self) -> Self {
-        let inv = 1.0 / o.v;
-        let v = self.v * inv;
-        Self { v, dp: (self.dp - v * o.dp) * inv }
-    }
-}
-impl Neg for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn neg(self) -> Self {
-        Self { v: -self.v, dp: -self.dp }
-    }
-}
-impl Add<f64> for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn add(self, o: f64) -> Self {
-        Self { v: self.v + o, ..self }
-    }
-}
-impl Sub<f64> for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn sub(self, o: f64) -> Self {
-        Self { v: self.v - o, ..self }
-    }
-}
-impl Mul<f64> for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn mul(self, o: f64) -> Self {
-        Self { v: self.v * o, dp: self.dp * o }
-    }
-}
-impl Div<f64> for Dual1 {
-    type Output = Self;
-    #[inline(always)]
-    fn div(self, o: f64) -> Self {
-        self * (1.0 / o)
-    }
-}
-
-impl Real for Dual1 {
+impl<const N: usize> Real for Dual<N> {
     #[inline(always)]
     fn cst(x: f64) -> Self {
-        Self { v: x, dp: 0.0 }
+        Self { v: x, d: [0.0; N] }
     }
     #[inline(always)]
     fn value(self) -> f64 {
@@ -369,24 +262,24 @@ mod tests {
             let (a, b) = (x.exp_near(), x.exp());
             assert!((a - b).abs() <= 2.0 * f64::EPSILON * b, "x = {x}: {a} vs {b}");
         }
-        let d = Dual2::time(0.01).exp_near();
-        assert!((d.v - 0.01f64.exp()).abs() < 1e-16 && (d.dt - d.v).abs() < 1e-16);
+        let d = Dual2::variable(0.01, 1).exp_near();
+        assert!((d.v - 0.01f64.exp()).abs() < 1e-16 && (d.d[1] - d.v).abs() < 1e-16 && d.d[0] == 0.0);
     }
 
     #[test]
     fn dual_derivatives_match_finite_differences() {
         let f = |p: Dual2, t: Dual2| (p * t.sin()).exp() / (p.powf(2.5) + t.cos() * 3.0).ln();
         let (p0, t0) = (0.7, 0.3);
-        let d = f(Dual2::force(p0), Dual2::cst(t0));
-        let e = f(Dual2::cst(p0), Dual2::time(t0));
+        let d = f(Dual2::variable(p0, 0), Dual2::cst(t0));
+        let e = f(Dual2::cst(p0), Dual2::variable(t0, 1));
         let g = |p: f64, t: f64| f(Dual2::cst(p), Dual2::cst(t)).v;
         let h = 1e-6;
         let dp = (g(p0 + h, t0) - g(p0 - h, t0)) / (2.0 * h);
         let dt = (g(p0, t0 + h) - g(p0, t0 - h)) / (2.0 * h);
-        assert!((d.dp - dp).abs() < 1e-8, "{} vs {}", d.dp, dp);
-        assert!((e.dt - dt).abs() < 1e-8, "{} vs {}", e.dt, dt);
+        assert!((d.d[0] - dp).abs() < 1e-8, "{} vs {}", d.d[0], dp);
+        assert!((e.d[1] - dt).abs() < 1e-8, "{} vs {}", e.d[1], dt);
         let f1 = |p: Dual1| (p * 0.3f64.sin()).exp() / (p.powf(2.5) + Dual1::cst(0.3f64.cos() * 3.0)).ln();
-        let d1 = f1(Dual1::force(p0));
-        assert!((d1.v - d.v).abs() < 1e-15 && (d1.dp - d.dp).abs() < 1e-12, "{d1:?} vs {d:?}");
+        let d1 = f1(Dual1::variable(p0, 0));
+        assert!((d1.v - d.v).abs() < 1e-15 && (d1.d[0] - d.d[0]).abs() < 1e-12, "{d1:?} vs {d:?}");
     }
 }

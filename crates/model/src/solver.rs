@@ -19,6 +19,11 @@
 use crate::error::SimError;
 use crate::real::{Dual1, Dual2, Real};
 
+/// The derivative directions of the dual numbers the solvers seed: the stiff state
+/// `y₀` and time (the Rosenbrock method's `∂f/∂y₀` and `∂f/∂t`).
+const STATE: usize = 0;
+const TIME: usize = 1;
+
 /// A system `y' = f(t, y₀)` of `N` components, component 0 stiff.
 pub trait System<const N: usize> {
     /// Everything the rates need that depends on time alone.
@@ -31,8 +36,8 @@ pub trait System<const N: usize> {
     fn lift(at: &Self::At<f64>) -> Self::At<Dual1>;
     /// The rates and `∂f₀/∂y₀` (systems may skip the quadratures' derivatives).
     fn rates_jac0(&self, at: &Self::At<f64>, y0: f64, above: bool) -> ([f64; N], f64) {
-        let fd = self.rates(&Self::lift(at), Dual1::force(y0), above);
-        (std::array::from_fn(|i| fd[i].v), fd[0].dp)
+        let fd = self.rates(&Self::lift(at), Dual1::variable(y0, 0), above);
+        (std::array::from_fn(|i| fd[i].v), fd[0].d[0])
     }
     /// The rates at a time part and state `y₀`. `above` says on which side of
     /// [`System::switch_level`] the current step lies: the formulas of that side apply,
@@ -479,7 +484,7 @@ impl Rodas {
         if self.h <= 0.0 {
             self.h = 1e-5_f64.min(t1 - t0);
         }
-        let mut start = sys.at(Dual2::time(t));
+        let mut start = sys.at(Dual2::variable(t, TIME));
         let level = sys.switch_level();
         let ends = |at: &S::At<Dual2>| {
             let v = S::value_of(at);
@@ -497,11 +502,11 @@ impl Rodas {
                 (None, None) => false,
             };
             // Jacobian column and ∂f/∂t at (t, y₀), exact, by dual numbers.
-            let fd = sys.rates(&start, Dual2::force(y[0]), above);
+            let fd = sys.rates(&start, Dual2::variable(y[0], STATE), above);
             self.stats.evaluations += 1;
             let f0: [f64; N] = std::array::from_fn(|i| fd[i].v);
-            let jac: [f64; N] = std::array::from_fn(|i| fd[i].dp);
-            let ft: [f64; N] = std::array::from_fn(|i| fd[i].dt);
+            let jac: [f64; N] = std::array::from_fn(|i| fd[i].d[STATE]);
+            let ft: [f64; N] = std::array::from_fn(|i| fd[i].d[TIME]);
             if f0.iter().chain(&jac).chain(&ft).any(|v| !v.is_finite()) {
                 return Err(SimError::NonFinite { time: t });
             }
@@ -598,7 +603,7 @@ impl Rodas {
         // (I/(hγ) − J)·k = r with J = [jac, 0, …]: the stiff stage is κ = r₀/denom; the
         // quadratures follow from their stage terms Gᵢ by fixed weights (QuadWeights).
         let inv_denom = 1.0 / denom;
-        let end = sys.at(Dual2::time(t_new));
+        let end = sys.at(Dual2::variable(t_new, TIME));
         let end_value = S::value_of(&end);
         let inv_h = 1.0 / h;
         let mut kappa = [0.0; STAGES];
@@ -714,10 +719,10 @@ mod tests {
         let mut y = [0.0, 0.0];
         let mut t = 0.0;
         for _ in 0..(1.0 / h).round() as usize {
-            let fd = sys.rates(&Dual2::time(t), Dual2::force(y[0]), false);
+            let fd = sys.rates(&Dual2::variable(t, TIME), Dual2::variable(y[0], STATE), false);
             let f0 = [fd[0].v, fd[1].v];
-            let jac = [fd[0].dp, fd[1].dp];
-            let ft = [fd[0].dt, fd[1].dt];
+            let jac = [fd[0].d[STATE], fd[1].d[STATE]];
+            let ft = [fd[0].d[TIME], fd[1].d[TIME]];
             y = r.attempt(sys, t, t + h, &y, &f0, &jac, &ft, false).map(|a| a.y).unwrap_or([f64::NAN; 2]);
             t += h;
         }
