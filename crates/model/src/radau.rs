@@ -145,6 +145,13 @@ fn ipow(x: f64, k: usize) -> f64 {
 /// the row order. Elimination runs without row exchanges when every pivot is healthy
 /// (the usual case: `M` is the identity plus a stable matrix), else with partial
 /// pivoting; `None` if singular.
+///
+/// Hand-written rather than nalgebra's fixed-size LU because this is the solver's hot
+/// loop, and there nalgebra is slower: `Matrix5::lu().try_inverse()` in place of
+/// `inverse(&factor_m(..))` took 157.0 µs against 139.8 µs here for dogfish_1.25
+/// (`cargo bench -p hillfit-model --bench simulate -- dogfish_1.25`, divan, medians of 7
+/// alternating runs in one session), and its always-pivoting arithmetic moved the
+/// outputs by up to 1.3e-12 relative.
 fn factor_m<const S: usize>(tab: &Tableau<S>, h: f64, jac: &[f64; S]) -> Option<([[f64; S]; S], [usize; S])> {
     let mut m = [[0.0; S]; S];
     for i in 0..S {
