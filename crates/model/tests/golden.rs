@@ -74,7 +74,12 @@ fn hold(file: &str, text: &str) {
     if want == text {
         return;
     }
-    let line = want.lines().zip(text.lines()).position(|(a, b)| a != b).unwrap_or(0);
+    // The first differing line, or the first line one text has and the other lacks.
+    let line = want
+        .lines()
+        .zip(text.lines())
+        .position(|(a, b)| a != b)
+        .unwrap_or(want.lines().count().min(text.lines().count()));
     let moved = match largest_move(&want, text) {
         Some((r, a, b)) => format!("largest relative move {r:e} ({a} → {b})"),
         None => "the shapes differ".to_owned(),
