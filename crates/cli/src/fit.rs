@@ -5,13 +5,13 @@
 
 use std::fmt::Write as _;
 use std::fs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use hillfit_data::outdir::Staging;
 use hillfit_inverse::fit::{self, ModelParams, Param, Trial};
-use hillfit_inverse::plan::{FitPlan, GroupOut};
+use hillfit_inverse::plan::{FitPlan, GroupOut, Prediction};
 use hillfit_plot::{self as plot, Chart, Series, Style};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -23,11 +23,34 @@ pub struct Args {
     config: PathBuf,
 }
 
-impl Args {
-    /// The arguments of `hillfit fit CONFIG`.
-    pub fn for_config(config: PathBuf) -> Self {
-        Self { config }
+/// Write a fit's outputs into `dir`: `table.csv`, `table.md`, `fit.json`,
+/// `predictions.csv` and a plot per trial; returns the Markdown table and the predictions.
+pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(String, Vec<Prediction>)> {
+    let md = write_tables(dir, outputs, plan.last_free())?;
+    for t in &plan.trials {
+        let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| &o.params);
+        plot_trial(dir, t, p, "trial", "fitted model")?;
     }
+    let predictions = plan.predict(outputs);
+    for (t, (_, p)) in plan.predicted.iter().zip(&predictions) {
+        plot_trial(dir, t, p, "predict", "predicted by the fit")?;
+    }
+    let predictions: Vec<_> = predictions.into_iter().map(|(p, _)| p).collect();
+    if !predictions.is_empty() {
+        let mut csv = String::from("trial,group,rmse,r2\n");
+        for p in &predictions {
+            writeln!(csv, "{},{},{},{}", p.trial, p.group, p.rmse, p.r2)?;
+        }
+        fs::write(dir.join("predictions.csv"), csv).context("writing predictions.csv")?;
+    }
+    let json = serde_json::json!({
+        "config": plan.path.display().to_string(),
+        "loss": plan.loss,
+        "groups": outputs,
+        "predictions": predictions,
+    });
+    fs::write(dir.join("fit.json"), serde_json::to_string_pretty(&json)? + "\n").context("writing fit.json")?;
+    Ok((md, predictions))
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
@@ -53,35 +76,12 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let outputs = plan.run(&progress).map_err(|e| bad_input(e.0))?;
     pb.finish_and_clear();
 
-    write_tables(&stage_dir, &outputs, plan.last_free())?;
-    for t in &plan.trials {
-        let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| &o.params);
-        plot_trial(&stage_dir, t, p, "trial", "fitted model")?;
-    }
-    let predictions = plan.predict(&outputs);
-    for (t, (_, p)) in plan.predicted.iter().zip(&predictions) {
-        plot_trial(&stage_dir, t, p, "predict", "predicted by the fit")?;
-    }
-    let predictions: Vec<_> = predictions.into_iter().map(|(p, _)| p).collect();
-    if !predictions.is_empty() {
-        let mut csv = String::from("trial,group,rmse,r2\n");
-        for p in &predictions {
-            writeln!(csv, "{},{},{},{}", p.trial, p.group, p.rmse, p.r2)?;
-        }
-        fs::write(stage_dir.path("predictions.csv"), csv).context("writing predictions.csv")?;
-    }
-    let json = serde_json::json!({
-        "config": path.display().to_string(),
-        "loss": plan.loss,
-        "groups": outputs,
-        "predictions": predictions,
-    });
-    fs::write(stage_dir.path("fit.json"), serde_json::to_string_pretty(&json)? + "\n").context("writing fit.json")?;
+    let (md, predictions) = write_fit(stage_dir.dir(), &plan, &outputs)?;
     let out = stage_dir.commit()?;
     if global.nested {
         return Ok(());
     }
-    say!("{}", fs::read_to_string(out.join("table.md")).unwrap_or_default().trim_end_matches('\n'))?;
+    say!("{}", md.trim_end_matches('\n'))?;
     for o in outputs.iter().filter(|o| !o.at_bounds.is_empty()) {
         say!("warning: group {}: {} ended on a search bound", o.group, o.at_bounds.join(", "))?;
     }
@@ -95,7 +95,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
 const COLUMNS: [&str; 13] =
     ["group", "frequency", "p0", "l0", "vmax", "g", "s_l", "s_h", "x0", "tau1", "tau2", "k", "n"];
 
-fn write_tables(stage: &Staging, outputs: &[GroupOut], free: &[Param]) -> Result<()> {
+fn write_tables(dir: &Path, outputs: &[GroupOut], free: &[Param]) -> Result<String> {
     let mut csv = COLUMNS.join(",");
     csv.push_str(",rmse,r2,cost,evaluations,converged");
     for q in free {
@@ -159,17 +159,17 @@ fn write_tables(stage: &Staging, outputs: &[GroupOut], free: &[Param]) -> Result
             o.converged
         )?;
     }
-    fs::write(stage.path("table.csv"), csv).context("writing table.csv")?;
-    fs::write(stage.path("table.md"), md).context("writing table.md")?;
-    Ok(())
+    fs::write(dir.join("table.csv"), csv).context("writing table.csv")?;
+    fs::write(dir.join("table.md"), &md).context("writing table.md")?;
+    Ok(md)
 }
 
-fn plot_trial(stage: &Staging, t: &Trial, p: &ModelParams, kind: &str, label: &str) -> Result<()> {
+fn plot_trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) -> Result<()> {
     let model = fit::model_force(p, t).unwrap_or_default();
     let safe: String =
         t.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect();
     plot::write(
-        &stage.path(&format!("{kind}_{safe}")),
+        &dir.join(format!("{kind}_{safe}")),
         &Chart {
             title: format!("{} (group {}): measured and fitted force", t.name, t.group),
             x_label: "Time (s)".into(),

@@ -41,7 +41,7 @@ pub fn load(path: &Path, max_conditions: u64) -> Result<Grid> {
 }
 
 /// Heat maps and Fig. 7-style curves from the rows of a sweep.
-pub fn plots(stage: &Staging, points: &[Point], blocks: &[Block], freqs: &[f64]) -> Result<()> {
+pub fn plots(dir: &Path, points: &[Point], blocks: &[Block], freqs: &[f64]) -> Result<()> {
     for &f in freqs {
         let pts: Vec<&Point> = points.iter().filter(|p| p.frequency == f).collect();
         for (what, unit, get) in [
@@ -50,7 +50,7 @@ pub fn plots(stage: &Staging, points: &[Point], blocks: &[Block], freqs: &[f64])
         ] {
             let cells: Vec<(f64, f64, Option<f64>)> = pts.iter().map(|p| (p.phase, p.duty, get(p))).collect();
             plot::heatmap(
-                &stage.path(&format!("heatmap_{what}_{f}Hz")),
+                &dir.join(&format!("heatmap_{what}_{f}Hz")),
                 &format!("{what} at {f} Hz{}", if unit.is_empty() { String::new() } else { format!(" ({unit})") }),
                 "Phase (% of cycle)",
                 "Duty (fraction of cycle)",
@@ -80,7 +80,7 @@ pub fn plots(stage: &Staging, points: &[Point], blocks: &[Block], freqs: &[f64])
         });
     }
     plot::write(
-        &stage.path("fig7_power"),
+        &dir.join("fig7_power"),
         &Chart {
             title: "Maximum power against duty (best phase)".into(),
             x_label: "Duty (fraction of cycle)".into(),
@@ -89,7 +89,7 @@ pub fn plots(stage: &Staging, points: &[Point], blocks: &[Block], freqs: &[f64])
         },
     )?;
     plot::write(
-        &stage.path("fig7_efficiency"),
+        &dir.join("fig7_efficiency"),
         &Chart {
             title: "Maximum efficiency against duty (best phase)".into(),
             x_label: "Duty (fraction of cycle)".into(),
@@ -115,16 +115,16 @@ fn progress(global: &Global, len: u64) -> ProgressBar {
 /// Grids this large keep their CSVs only: no plots, and nothing held in memory.
 const PLOT_LIMIT: usize = 200_000;
 
-/// Write optima and plots from a finished `sweep.csv` in `stage`: the optima stream
+/// Write optima and plots from a finished `sweep.csv` in `dir`: the optima stream
 /// (memory stays bounded for any grid); points are kept for the plots of small grids.
 /// Returns the row count and the first blocks (all of them for a plotted grid).
-fn finish(stage: &Staging) -> Result<(u64, Vec<Block>)> {
+pub fn finish(dir: &Path) -> Result<(u64, Vec<Block>)> {
     let mut points = Vec::new();
     let mut blocks: Vec<Block> = Vec::new();
     let mut freqs: Vec<f64> = Vec::new();
-    let mut w = BufWriter::new(fs::File::create(stage.path("optima.csv")).context("creating optima.csv")?);
+    let mut w = BufWriter::new(fs::File::create(dir.join("optima.csv")).context("creating optima.csv")?);
     writeln!(w, "{OPTIMA_HEADER}").context("writing optima.csv")?;
-    let path = stage.path("sweep.csv");
+    let path = dir.join("sweep.csv");
     let file = fs::File::open(&path).context("reading sweep.csv")?;
     let rows = optima::scan(
         BufReader::new(file),
@@ -147,16 +147,19 @@ fn finish(stage: &Staging) -> Result<(u64, Vec<Block>)> {
     .map_err(|e| study_error("sweep.csv", e))?;
     w.flush().context("writing optima.csv")?;
     if rows < PLOT_LIMIT as u64 {
-        plots(stage, &points, &blocks, &freqs)?;
+        plots(dir, &points, &blocks, &freqs)?;
     }
     Ok((rows, blocks))
 }
 
-impl Args {
-    /// The arguments of `hillfit sweep CONFIG` (unsharded).
-    pub fn for_config(config: PathBuf) -> Self {
-        Self { config, shard: None, max_conditions: MAX_CONDITIONS }
-    }
+/// Run conditions `[start, end)` of `g` into `dir/sweep.csv` (`src` names the sweep
+/// file in messages).
+pub fn write_sweep(dir: &Path, g: &Grid, (start, end): (u64, u64), src: &str, pb: &ProgressBar) -> Result<()> {
+    let mut w = BufWriter::new(fs::File::create(dir.join("sweep.csv")).context("creating sweep.csv")?);
+    writeln!(w, "{HEADER}").context("writing sweep.csv")?;
+    run_range(g, start, end, &mut |text| w.write_all(text.as_bytes()), &|| pb.inc(1))
+        .map_err(|e| study_error(src, e))?;
+    w.flush().context("writing sweep.csv")
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
@@ -171,19 +174,13 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     };
     let stage = Staging::new(&global.out_dir("sweep"), global.force, std::slice::from_ref(&args.config))?;
     let pb = progress(global, end - start);
-    {
-        let mut w = BufWriter::new(fs::File::create(stage.path("sweep.csv")).context("creating sweep.csv")?);
-        writeln!(w, "{HEADER}").context("writing sweep.csv")?;
-        run_range(&g, start, end, &mut |text| w.write_all(text.as_bytes()), &|| pb.inc(1))
-            .map_err(|e| study_error(&src, e))?;
-        w.flush().context("writing sweep.csv")?;
-    }
+    write_sweep(stage.dir(), &g, (start, end), &src, &pb)?;
     pb.finish_and_clear();
     if let Some(s) = &args.shard {
         fs::write(stage.path("shard.txt"), format!("{s}\n{start}\n{end}\n{}\n", g.len()))
             .context("writing shard.txt")?;
     }
-    let (n, blocks) = finish(&stage)?;
+    let (n, blocks) = finish(stage.dir())?;
     let dir = stage.commit()?;
     if global.nested {
         return Ok(());
@@ -247,7 +244,7 @@ pub fn merge(args: &MergeArgs, global: &Global) -> Result<()> {
         }
         w.flush().context("writing sweep.csv")?;
     }
-    let (rows, _) = finish(&stage)?;
+    let (rows, _) = finish(stage.dir())?;
     if Some(rows) != total {
         return Err(bad_input(format!("merge: {rows} rows, the grid has {}", total.unwrap_or(0))));
     }

@@ -343,6 +343,11 @@ impl Staging {
         self.tmp.join(file)
     }
 
+    /// The temporary folder itself (to write a whole sub-output into).
+    pub fn dir(&self) -> &Path {
+        &self.tmp
+    }
+
     /// Move the finished folder into place, replacing an old hillfit output only with
     /// `--force`. A concurrent writer into the same folder may win a race: then this
     /// run replaces its output in turn (a few tries), so some whole output is in place.
