@@ -50,7 +50,7 @@ pub fn plots(dir: &Path, points: &[Point], blocks: &[Block], freqs: &[f64]) -> R
         ] {
             let cells: Vec<(f64, f64, Option<f64>)> = pts.iter().map(|p| (p.phase, p.duty, get(p))).collect();
             plot::heatmap(
-                &dir.join(&format!("heatmap_{what}_{f}Hz")),
+                &dir.join(format!("heatmap_{what}_{f}Hz")),
                 &format!("{what} at {f} Hz{}", if unit.is_empty() { String::new() } else { format!(" ({unit})") }),
                 "Phase (% of cycle)",
                 "Duty (fraction of cycle)",
