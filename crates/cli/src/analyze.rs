@@ -157,19 +157,23 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     fs::write(stage.path("cycles.csv"), csv).context("writing cycles.csv")?;
     let stim = |i: usize| tr.stim.get(i).copied().unwrap_or(false);
+    // Axes in mm and mN, switching to m and N for large values.
+    let big = |v: &[f64], k: f64| v.iter().any(|x| (x * k).abs() >= 1e4);
+    let (lk, lu) = if big(&l, 1e3) { (1.0, "m") } else { (1e3, "mm") };
+    let (fk, fu) = if big(&f, 1e3) { (1.0, "N") } else { (1e3, "mN") };
     let mut series: Vec<Series> = cycles
         .iter()
         .enumerate()
         .map(|(k, c)| Series {
             name: format!("cycle {}", c.cycle),
-            points: (c.first..=c.last).map(|i| (l[i] * 1e3, f[i] * 1e3)).collect(),
-            style: Style::Line,
+            points: (c.first..=c.last).map(|i| (l[i] * lk, f[i] * fk)).collect(),
+            style: Style::Arrows,
             color: plot::PALETTE[k % (plot::PALETTE.len() - 1)],
         })
         .collect();
     series.push(Series {
         name: "stimulus".into(),
-        points: (0..l.len()).filter(|&i| stim(i)).map(|i| (l[i] * 1e3, f[i] * 1e3)).collect(),
+        points: (0..l.len()).filter(|&i| stim(i)).map(|i| (l[i] * lk, f[i] * fk)).collect(),
         style: Style::Points,
         color: plot::MARK,
     });
@@ -178,8 +182,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         &stage.path("workloop"),
         &Chart {
             title: format!("Work loops: {name} (gear ratio {})", args.gear_ratio),
-            x_label: "Length (mm)".into(),
-            y_label: "Force (mN)".into(),
+            x_label: format!("Length ({lu})"),
+            y_label: format!("Force ({fu})"),
             series,
         },
     )?;

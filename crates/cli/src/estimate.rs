@@ -83,28 +83,49 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     };
     fs::write(stage.path("estimate.json"), serde_json::to_string_pretty(&json)? + "\n")
         .context("writing estimate.json")?;
-    plot::write(
-        &stage.path("activation"),
-        &Chart {
-            title: format!("Estimated activation: {}", args.data.display()),
-            x_label: "Time (s)".into(),
-            y_label: "Force (P0), activation (0–1)".into(),
-            series: vec![
-                Series {
-                    name: "force P/P0".into(),
-                    points: rows.iter().map(|r| (r.t, r.force)).collect(),
-                    style: Style::Line,
-                    color: plot::PALETTE[0],
-                },
-                Series {
-                    name: "Act = P/P′".into(),
-                    points: rows.iter().map(|r| (r.t, r.act)).collect(),
-                    style: Style::Line,
-                    color: plot::PALETTE[1],
-                },
-            ],
-        },
-    )?;
+    let name = args.data.file_name().map_or(args.data.display().to_string(), |n| n.to_string_lossy().into_owned());
+    // Where force is negative (baseline removal) is shaded; Act clamped at 1 is marked.
+    let mut spans: Vec<plot::Span> = Vec::new();
+    for w in rows.windows(2) {
+        if w[0].force < 0.0 {
+            match spans.last_mut() {
+                Some(s) if s.to == w[0].t => s.to = w[1].t,
+                _ => spans.push(plot::Span {
+                    name: if spans.is_empty() { "force < 0".into() } else { String::new() },
+                    from: w[0].t,
+                    to: w[1].t,
+                    color: plot::PALETTE[3],
+                }),
+            }
+        }
+    }
+    Chart {
+        title: format!("Estimated activation: {name}"),
+        x_label: "Time (s)".into(),
+        y_label: "Force (P0), activation (0–1)".into(),
+        series: vec![
+            Series {
+                name: "force P/P0".into(),
+                points: rows.iter().map(|r| (r.t, r.force)).collect(),
+                style: Style::Line,
+                color: plot::PALETTE[0],
+            },
+            Series {
+                name: "Act = P/P′".into(),
+                points: rows.iter().map(|r| (r.t, r.act)).collect(),
+                style: Style::Line,
+                color: plot::PALETTE[1],
+            },
+            Series {
+                name: format!("Act clamped at 1 ({} of {} clamped)", summary.clamped_samples, summary.samples),
+                points: rows.iter().filter(|r| r.act >= 1.0).map(|r| (r.t, r.act)).collect(),
+                style: Style::Points,
+                color: plot::MARK,
+            },
+        ],
+    }
+    .with_spans(spans)
+    .write(&stage.path("activation"))?;
     let dir = stage.commit()?;
     say!("{}: {} samples, {} clamped", args.data.display(), summary.samples, summary.clamped_samples)?;
     say!("  work    {:>12.6} P0·L0  {:>12.6} mJ", summary.work, json.si.work_j * 1e3)?;

@@ -36,20 +36,24 @@ fn fig2(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
         let cfg = load_config(&dir.join(format!("{name}.toml")))?;
         let mut rows: Vec<TraceRow> = Vec::new();
         let s = simulate(&cfg, true, &mut |r| rows.push(*r)).map_err(|e| bad_input(format!("{name}: {e}")))?;
-        runs.push((name, rows, s));
+        runs.push((name, rows, s, cfg.activation.clone()));
     }
     let mut csv = String::from("t,act_twitch,force_twitch,act_block,force_block\n");
     for (a, b) in runs[0].1.iter().zip(&runs[1].1) {
         writeln!(csv, "{},{},{},{},{}", a.t, a.act, a.force, b.act, b.force)?;
     }
     fs::write(stage.path("fig2.csv"), csv).context("writing fig2.csv")?;
+    let a = runs[0].3.clone();
     let window = |rows: &[TraceRow], f: fn(&TraceRow) -> f64| -> Vec<(f64, f64)> {
         rows.iter().filter(|r| r.t >= 0.4 && r.t <= 0.9).map(|r| (r.t, f(r))).collect()
     };
     plot::write(
         &stage.path("fig2"),
         &Chart {
-            title: "Fig. 2: twitch and block activation (τ1 0.03 s, τ2 0.1 s, K 0.19, n 2.8)".into(),
+            title: format!(
+                "Fig. 2: twitch and block activation (τ1 {} s, τ2 {} s, K {}, n {})",
+                a.tau1, a.tau2, a.k, a.n
+            ),
             x_label: "Time (s)".into(),
             y_label: "Act (0–1); force (P0)".into(),
             series: vec![
@@ -62,7 +66,7 @@ fn fig2(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
     )?;
     writeln!(md, "## Fig. 2 — twitch and block activation\n\n![Fig. 2](fig2.png)\n")?;
     writeln!(md, "| gate | work (P0·L0) | heat (P0·L0) | efficiency | peak force (P0) |\n|---|---|---|---|---|")?;
-    for (name, _, s) in &runs {
+    for (name, _, s, _) in &runs {
         writeln!(
             md,
             "| {} | {:.5} | {:.5} | {} | {:.4} |",

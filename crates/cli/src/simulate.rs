@@ -170,7 +170,7 @@ fn plots(stage: &Staging, cfg: &Config, rows: &[(f64, f64, f64, u8)]) -> Result<
                 Series {
                     name: "force".into(),
                     points: rows.iter().map(|r| (r.1, r.2)).collect(),
-                    style: Style::Line,
+                    style: Style::Arrows,
                     color: plot::PALETTE[0],
                 },
                 Series {

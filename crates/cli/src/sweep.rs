@@ -40,23 +40,57 @@ pub fn load(path: &Path, max_conditions: u64) -> Result<Grid> {
     hillfit_study::load_str(&text, max_conditions).map_err(|e| study_error(&path.display().to_string(), e))
 }
 
-/// Heat maps and Fig. 7-style curves from the rows of a sweep.
+/// Share of the largest energy below which a condition's efficiency is not shown: `W/E`
+/// of a run that hardly spent energy is noise (−406 at 5 Hz with `E` = 1.2e-4).
+pub const NEGLIGIBLE_ENERGY: f64 = 0.01;
+
+/// Heat maps (power on a diverging scale with its zero contour; efficiency where it is
+/// meaningful) with the best phase per duty and the maximum marked, and Fig. 7-style
+/// curves, from the rows of a sweep.
 pub fn plots(dir: &Path, points: &[Point], blocks: &[Block], freqs: &[f64]) -> Result<()> {
     for &f in freqs {
         let pts: Vec<&Point> = points.iter().filter(|p| p.frequency == f).collect();
-        for (what, unit, get) in [
-            ("power", "P0·L0/s", (|p: &Point| Some(p.power)) as fn(&Point) -> Option<f64>),
-            ("efficiency", "", |p: &Point| p.efficiency),
-        ] {
-            let cells: Vec<(f64, f64, Option<f64>)> = pts.iter().map(|p| (p.phase, p.duty, get(p))).collect();
-            plot::heatmap(
-                &dir.join(format!("heatmap_{what}_{f}Hz")),
-                &format!("{what} at {f} Hz{}", if unit.is_empty() { String::new() } else { format!(" ({unit})") }),
-                "Phase (% of cycle)",
-                "Duty (fraction of cycle)",
-                &cells,
-            )?;
-        }
+        let here: Vec<&Block> = blocks.iter().filter(|b| b.frequency == f).collect();
+        let marks = |pick: fn(&Optimum) -> Option<f64>| -> Vec<(f64, f64)> {
+            here.iter().filter_map(|b| pick(&b.optimum).map(|ph| (ph, b.duty))).collect()
+        };
+        let best = |v: &dyn Fn(&Point) -> Option<f64>| {
+            pts.iter().filter_map(|p| v(p).map(|x| (x, (p.phase, p.duty)))).max_by(|a, b| a.0.total_cmp(&b.0))
+        };
+        let limit = pts.iter().map(|p| p.power.abs()).fold(0.0, f64::max);
+        let cells: Vec<(f64, f64, Option<f64>)> = pts.iter().map(|p| (p.phase, p.duty, Some(p.power))).collect();
+        plot::heatmap(
+            &dir.join(format!("heatmap_power_{f}Hz")),
+            &plot::HeatMap {
+                title: &format!("Power at {f} Hz"),
+                x_label: "Phase (% of cycle)",
+                y_label: "Duty (fraction of cycle)",
+                value_label: "Power (P0·L0/s)",
+                cells: &cells,
+                scale: plot::Scale::Diverging { limit },
+                mask_label: "no result",
+                marks: &marks(|o| o.best_power.map(|b| b.0)),
+                star: best(&|p| Some(p.power)).map(|b| b.1),
+            },
+        )?;
+        let e_max = pts.iter().map(|p| p.energy).fold(0.0, f64::max);
+        let shown = |p: &Point| p.efficiency.filter(|_| p.work > 0.0 && p.energy > NEGLIGIBLE_ENERGY * e_max);
+        let cells: Vec<(f64, f64, Option<f64>)> = pts.iter().map(|p| (p.phase, p.duty, shown(p))).collect();
+        let hi = pts.iter().filter_map(|p| shown(p)).fold(0.0, f64::max);
+        plot::heatmap(
+            &dir.join(format!("heatmap_efficiency_{f}Hz")),
+            &plot::HeatMap {
+                title: &format!("Efficiency at {f} Hz"),
+                x_label: "Phase (% of cycle)",
+                y_label: "Duty (fraction of cycle)",
+                value_label: "Efficiency (W/E)",
+                cells: &cells,
+                scale: plot::Scale::Sequential { lo: 0.0, hi },
+                mask_label: "undefined: work <= 0 or energy < 1 % of max",
+                marks: &marks(|o| o.best_eff.map(|b| b.0)),
+                star: best(&|p| shown(p)).map(|b| b.1),
+            },
+        )?;
     }
     // Fig. 7: at each duty, the best phase; one line per frequency.
     let mut power = Vec::new();

@@ -1,16 +1,24 @@
 //! # hillfit-plot
 //!
-//! Figures of hillfit: line and point charts and heat maps drawn with plotters and the
-//! embedded DejaVu Sans font (no system font libraries), written as SVG and PNG side by
-//! side. Axis labels carry their units; the callers assemble the data.
+//! Figures of hillfit: line and point charts ([`Chart`]) and heat maps ([`HeatMap`])
+//! drawn with plotters and the embedded DejaVu Sans font (no system font libraries),
+//! written as SVG (vector) and PNG side by side. One look for every figure: a journal
+//! column at 300 dpi (3.5 × 2.33 in, 1050 × 700 px), the same fonts, line widths and
+//! colour set; axis labels carry their units; legends sit in the emptiest corner; tick
+//! labels never read `-0`. The callers assemble the data.
+
+mod chart;
+mod heatmap;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use plotters::coord::Shift;
 use plotters::prelude::*;
 pub use plotters::style::RGBColor;
 use thiserror::Error;
+
+pub use chart::{Chart, Series, Span, Style, write};
+pub use heatmap::{HeatMap, Scale, heatmap};
 
 /// A figure that could not be drawn.
 #[derive(Debug, Error)]
@@ -33,52 +41,27 @@ impl PlotError {
 
 type Result<T> = std::result::Result<T, PlotError>;
 
-/// A drawing error as text (the backend's error types differ per backend).
-fn drawing<E: std::fmt::Debug>(e: E) -> String {
-    format!("drawing: {e:?}")
-}
+/// Figure size in pixels: 3.5 × 2.33 in at 300 dpi (a journal column).
+pub const SIZE: (u32, u32) = (1050, 700);
+/// Font sizes (px at [`SIZE`]): title, tick labels, axis descriptions, legend.
+const TITLE: u32 = 26;
+const TICKS: u32 = 18;
+const AXIS: u32 = 20;
+const LEGEND: u32 = 17;
+/// Line width of data, px.
+const LINE: u32 = 3;
 
-/// Name the file a backend failure happened in.
-fn at(path: &Path) -> impl FnOnce(PlotError) -> PlotError + '_ {
-    move |e| match e {
-        PlotError::Draw { msg, .. } => PlotError::Draw { path: path.to_path_buf(), msg },
-        other => other,
-    }
-}
-
-/// How a series is drawn.
-#[derive(Clone, Copy, Debug)]
-pub enum Style {
-    Line,
-    Points,
-}
-
-/// One named series of `(x, y)` points.
-pub struct Series {
-    pub name: String,
-    pub points: Vec<(f64, f64)>,
-    pub style: Style,
-    pub color: RGBColor,
-}
-
-/// A two-axis chart; labels carry units.
-pub struct Chart {
-    pub title: String,
-    pub x_label: String,
-    pub y_label: String,
-    pub series: Vec<Series>,
-}
-
-/// Colours for successive series (the last, near-black, is kept for markers).
+/// Colours for successive series (colour-blind-safe set of Wong 2011; the last,
+/// near-black, is kept for markers).
 pub const PALETTE: [RGBColor; 9] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(23, 190, 207),
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(230, 159, 0),
+    RGBColor(204, 121, 167),
+    RGBColor(86, 180, 233),
+    RGBColor(240, 228, 66),
+    RGBColor(120, 120, 120),
     RGBColor(23, 23, 23),
 ];
 
@@ -94,23 +77,22 @@ fn fonts() {
     });
 }
 
-fn bounds(chart: &Chart) -> ((f64, f64), (f64, f64)) {
-    let pts = chart.series.iter().flat_map(|s| s.points.iter()).filter(|(x, y)| x.is_finite() && y.is_finite());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, y) in pts {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
+/// A drawing error as text (the backend's error types differ per backend).
+fn drawing<E: std::fmt::Debug>(e: E) -> PlotError {
+    PlotError::Draw { path: PathBuf::new(), msg: format!("drawing: {e:?}") }
+}
+
+/// Name the file a backend failure happened in.
+fn at(path: &Path) -> impl FnOnce(PlotError) -> PlotError + '_ {
+    move |e| match e {
+        PlotError::Draw { msg, .. } => PlotError::Draw { path: path.to_path_buf(), msg },
+        other => other,
     }
-    if !x0.is_finite() {
-        return ((0.0, 1.0), (0.0, 1.0));
-    }
-    let pad = |a: f64, b: f64| {
-        let d = if b > a { 0.05 * (b - a) } else { 0.5 * a.abs().max(1e-12) };
-        (a - d, b + d)
-    };
-    (pad(x0, x1), pad(y0, y1))
+}
+
+/// `stem.svg` and `stem.png` (the extension is appended: stems may hold dots).
+fn files(stem: &Path) -> (PathBuf, PathBuf) {
+    (PathBuf::from(format!("{}.svg", stem.display())), PathBuf::from(format!("{}.png", stem.display())))
 }
 
 /// Axis ranges plotters can draw: finite, with a finite span (the tick search of a
@@ -123,170 +105,113 @@ fn drawable(what: &str, lo: f64, hi: f64) -> Result<()> {
     }
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<()> {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Draw { path: PathBuf::new(), msg: drawing(e) };
-    root.fill(&WHITE).map_err(err)?;
-    let ((x0, x1), (y0, y1)) = bounds(chart);
-    drawable(&chart.x_label, x0, x1)?;
-    drawable(&chart.y_label, y0, y1)?;
-    let mut c = ChartBuilder::on(&root)
-        .caption(&chart.title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(48)
-        .y_label_area_size(72)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(err)?;
-    c.configure_mesh()
-        .x_desc(&chart.x_label)
-        .y_desc(&chart.y_label)
-        .label_style(("sans-serif", 14))
-        .axis_desc_style(("sans-serif", 16))
-        .draw()
-        .map_err(err)?;
-    for s in &chart.series {
-        let color = s.color;
-        let pts = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite());
-        let anno = match s.style {
-            Style::Line => c.draw_series(LineSeries::new(pts, color.stroke_width(2))).map_err(err)?,
-            Style::Points => c.draw_series(pts.map(|p| Circle::new(p, 2, color.filled()))).map_err(err)?,
+/// A tick label: as few digits as the axis' span needs, and never `-0`.
+pub fn tick(v: f64, span: f64) -> String {
+    let span = if span > 0.0 && span.is_finite() { span } else { v.abs().max(1.0) };
+    if v.abs() <= 1e-9 * span {
+        return "0".into();
+    }
+    let mag = v.abs().max(span / 10.0);
+    if !(1e-3..1e5).contains(&mag) {
+        return format!("{v:.1e}");
+    }
+    let decimals = (1.0 - span.log10().floor()).clamp(0.0, 6.0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') { "0".into() } else { s }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("hillfit-plot-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn tick_labels_never_read_minus_zero() {
+        for (v, span) in [(-0.0, 1.0), (-1e-17, 0.6), (1e-18, 80.0), (-0.00001, 0.6)] {
+            assert_eq!(tick(v, span), "0", "{v} over {span}");
+        }
+        assert_eq!(tick(-40.0, 80.0), "-40");
+        assert_eq!(tick(0.45, 0.6), "0.45");
+        assert_eq!(tick(2.5e-5, 1e-4), "2.5e-5");
+    }
+
+    #[test]
+    fn every_plot_kind_renders_without_non_finite_data() {
+        let dir = scratch("kinds");
+        let line = Chart {
+            title: "t".into(),
+            x_label: "Time (s)".into(),
+            y_label: "Force (P0)".into(),
+            series: vec![
+                Series {
+                    name: "a".into(),
+                    points: vec![(0.0, 1.0), (1.0, f64::NAN), (2.0, 0.5)],
+                    style: Style::Line,
+                    color: PALETTE[0],
+                },
+                Series {
+                    name: "b".into(),
+                    points: vec![(0.0, 0.0), (1.0, 1.0), (0.0, 1.0)],
+                    style: Style::Arrows,
+                    color: PALETTE[1],
+                },
+                Series { name: String::new(), points: vec![(1.0, 0.2)], style: Style::Points, color: MARK },
+            ],
         };
-        if !s.name.is_empty() {
-            anno.label(s.name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(3)));
+        write(&dir.join("line"), &line).unwrap();
+        line.with_spans(vec![Span { name: "band".into(), from: 0.5, to: 1.5, color: PALETTE[3] }])
+            .write(&dir.join("spans"))
+            .unwrap();
+        let cells: Vec<(f64, f64, Option<f64>)> = (0..6)
+            .flat_map(|i| (0..4).map(move |j| (i as f64, j as f64 * 0.1, (i != 2).then_some(i as f64 - 2.5))))
+            .collect();
+        for (name, scale) in
+            [("div", Scale::Diverging { limit: 2.5 }), ("seq", Scale::Sequential { lo: -2.5, hi: 2.5 })]
+        {
+            let m = HeatMap {
+                title: "h",
+                x_label: "Phase (%)",
+                y_label: "Duty",
+                value_label: "Power (P0·L0/s)",
+                cells: &cells,
+                scale,
+                mask_label: "masked",
+                marks: &[(3.0, 0.1)],
+                star: Some((5.0, 0.3)),
+            };
+            heatmap(&dir.join(name), &m).unwrap();
+            let svg = std::fs::read_to_string(dir.join(format!("{name}.svg"))).unwrap();
+            assert!(!svg.contains("NaN") && !svg.contains("inf"), "{name}: non-finite coordinates");
+            assert!(svg.to_ascii_uppercase().contains("#BEBEBE"), "{name}: masked cells are grey");
+            assert!(std::fs::metadata(dir.join(format!("{name}.png"))).unwrap().len() > 10_000);
+        }
+        for f in ["line.svg", "spans.svg"] {
+            let svg = std::fs::read_to_string(dir.join(f)).unwrap();
+            assert!(!svg.contains("NaN"), "{f}");
         }
     }
-    if chart.series.iter().any(|s| !s.name.is_empty()) {
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(err)?;
-    }
-    root.present().map_err(err)?;
-    Ok(())
-}
 
-/// Write `stem.svg` and `stem.png`.
-pub fn write(stem: &Path, chart: &Chart) -> Result<()> {
-    fonts();
-    // Append (not replace) the extension: stems may contain dots ("dogfish_0.71").
-    let svg = std::path::PathBuf::from(format!("{}.svg", stem.display()));
-    let png = std::path::PathBuf::from(format!("{}.png", stem.display()));
-    draw(SVGBackend::new(&svg, (900, 600)).into_drawing_area(), chart).map_err(at(&svg))?;
-    draw(BitMapBackend::new(&png, (900, 600)).into_drawing_area(), chart).map_err(at(&png))?;
-    Ok(())
-}
-
-/// A colour from a perceptual ramp (dark blue → teal → yellow) for `t ∈ [0, 1]`.
-fn ramp(t: f64) -> RGBColor {
-    const STOPS: [(f64, f64, f64); 5] =
-        [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
-    let t = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
-    let i = (t.floor() as usize).min(STOPS.len() - 2);
-    let f = t - i as f64;
-    let (a, b) = (STOPS[i], STOPS[i + 1]);
-    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
-    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
-}
-
-fn unique_sorted(v: impl Iterator<Item = f64>) -> Vec<f64> {
-    let mut u: Vec<f64> = v.collect();
-    u.sort_by(f64::total_cmp);
-    u.dedup();
-    u
-}
-
-/// Cell edges around sorted centres (half-way between neighbours).
-fn edges(c: &[f64]) -> Vec<f64> {
-    let n = c.len();
-    if n == 1 {
-        return vec![c[0] - 0.5, c[0] + 0.5];
-    }
-    let mut e = vec![c[0] - 0.5 * (c[1] - c[0])];
-    e.extend(c.windows(2).map(|w| 0.5 * (w[0] + w[1])));
-    e.push(c[n - 1] + 0.5 * (c[n - 1] - c[n - 2]));
-    e
-}
-
-fn draw_heatmap<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    cells: &[(f64, f64, Option<f64>)],
-) -> Result<()> {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Draw { path: PathBuf::new(), msg: drawing(e) };
-    root.fill(&WHITE).map_err(err)?;
-    let xs = unique_sorted(cells.iter().map(|c| c.0));
-    let ys = unique_sorted(cells.iter().map(|c| c.1));
-    let (xe, ye) = (edges(&xs), edges(&ys));
-    let vals: Vec<f64> = cells.iter().filter_map(|c| c.2).filter(|v| v.is_finite()).collect();
-    let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-    let span = if hi > lo { hi - lo } else { 1.0 };
-    drawable(title, xe[0], xe[xe.len() - 1])?;
-    drawable(title, ye[0], ye[ye.len() - 1])?;
-    if !vals.is_empty() {
-        drawable(title, lo, lo + span)?;
-    }
-    let (plot_area, bar) = root.split_horizontally(780);
-    let mut c = ChartBuilder::on(&plot_area)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(48)
-        .y_label_area_size(72)
-        .build_cartesian_2d(xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1])
-        .map_err(err)?;
-    c.configure_mesh()
-        .disable_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .label_style(("sans-serif", 14))
-        .axis_desc_style(("sans-serif", 16))
-        .draw()
-        .map_err(err)?;
-    c.draw_series(cells.iter().map(|&(x, y, v)| {
-        let i = xs.partition_point(|&u| u < x);
-        let j = ys.partition_point(|&u| u < y);
-        let color = match v {
-            Some(v) if v.is_finite() => ramp((v - lo) / span).filled(),
-            _ => RGBColor(200, 200, 200).filled(),
+    #[test]
+    fn ranges_that_cannot_be_drawn_are_the_inputs_fault() {
+        let dir = scratch("range");
+        let c = Chart {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series: vec![Series {
+                name: "a".into(),
+                points: vec![(0.0, -1.7e308), (1.0, 1.7e308)],
+                style: Style::Line,
+                color: PALETTE[0],
+            }],
         };
-        Rectangle::new([(xe[i], ye[j]), (xe[i + 1], ye[j + 1])], color)
-    }))
-    .map_err(err)?;
-    // Colour bar with its range.
-    let mut b = ChartBuilder::on(&bar)
-        .margin_top(52)
-        .margin_bottom(60)
-        .margin_right(8)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..1.0, lo..(lo + span))
-        .map_err(err)?;
-    b.configure_mesh().disable_mesh().disable_x_axis().label_style(("sans-serif", 12)).draw().map_err(err)?;
-    b.draw_series((0..100).map(|k| {
-        let (v0, v1) = (lo + span * k as f64 / 100.0, lo + span * (k + 1) as f64 / 100.0);
-        Rectangle::new([(0.0, v0), (1.0, v1)], ramp(k as f64 / 99.0).filled())
-    }))
-    .map_err(err)?;
-    root.present().map_err(err)?;
-    Ok(())
-}
-
-/// A heat map of `(x, y, value)` cells on a grid; missing values are grey.
-pub fn heatmap(
-    stem: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    cells: &[(f64, f64, Option<f64>)],
-) -> Result<()> {
-    fonts();
-    let svg = std::path::PathBuf::from(format!("{}.svg", stem.display()));
-    let png = std::path::PathBuf::from(format!("{}.png", stem.display()));
-    draw_heatmap(SVGBackend::new(&svg, (900, 600)).into_drawing_area(), title, x_label, y_label, cells)
-        .map_err(at(&svg))?;
-    draw_heatmap(BitMapBackend::new(&png, (900, 600)).into_drawing_area(), title, x_label, y_label, cells)
-        .map_err(at(&png))?;
-    Ok(())
+        let e = write(&dir.join("x"), &c).unwrap_err();
+        assert!(e.is_input(), "{e}");
+    }
 }

@@ -14,6 +14,10 @@ pub struct Point {
     pub frequency: f64,
     pub duty: f64,
     pub phase: f64,
+    /// Net work, `P0·L0`.
+    pub work: f64,
+    /// `E = W + H`, `P0·L0`.
+    pub energy: f64,
     pub efficiency: Option<f64>,
     pub power: f64,
 }
@@ -110,6 +114,8 @@ fn parse_point(line: &str) -> Result<Point, String> {
         frequency: num(0)?,
         duty: num(1)?,
         phase: num(2)?,
+        work: num(3)?,
+        energy: num(5)?,
         efficiency: if c[6].is_empty() { None } else { Some(num(6)?) },
         power: num(7)?,
     })
