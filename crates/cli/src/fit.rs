@@ -23,6 +23,21 @@ pub struct Args {
     config: PathBuf,
 }
 
+/// A number for people: four significant digits, in exponent form only when very large
+/// or small (`0.1679`, `1.234e-7`, not `1.6794e0`).
+pub fn readable(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return x.to_string();
+    }
+    let mag = x.abs().log10().floor();
+    if (-3.0..5.0).contains(&mag) {
+        let decimals = (3.0 - mag).max(0.0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
 /// Write a fit's outputs into `dir`: `table.csv`, `table.md`, `fit.json`,
 /// `predictions.csv` and a plot per trial; returns the Markdown table and the predictions.
 pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(String, Vec<Prediction>)> {
@@ -58,22 +73,39 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let text = crate::input::read_text(path)?;
     let plan = FitPlan::from_file(path, &text).map_err(|e| bad_input(e.0))?;
     let stage_dir = Staging::new(&global.out_dir("fit"), global.force, &plan.inputs)?;
-    let pb = if global.quiet { ProgressBar::hidden() } else { ProgressBar::new_spinner() };
+    // A bar over the group fits of every stage, the evaluations so far, and a line per
+    // group as it finishes.
+    let pb = if global.quiet { ProgressBar::hidden() } else { ProgressBar::new(plan.fits_total() as u64) };
     pb.set_style(
-        ProgressStyle::with_template("{spinner} fitting: {pos} evaluations, {msg} [{elapsed}]")
-            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        ProgressStyle::with_template("{bar:30} {pos}/{len} group fits, {msg} [{elapsed} < {eta}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let best = Mutex::new(f64::INFINITY);
+    let stats = Mutex::new((0u64, f64::INFINITY));
     let progress = |c: f64| {
-        pb.inc(1);
-        if let Ok(mut b) = best.lock()
-            && c < *b
-        {
-            *b = c;
-            pb.set_message(format!("best cost {c:.6e}"));
+        if let Ok(mut s) = stats.lock() {
+            s.0 += 1;
+            s.1 = s.1.min(c);
+            if s.0 % 16 == 0 {
+                pb.set_message(format!("{} evaluations, best cost {}", s.0, readable(s.1)));
+            }
         }
     };
-    let outputs = plan.run(&progress).map_err(|e| bad_input(e.0))?;
+    let starts = plan.stages.len();
+    let done = |o: &GroupOut| {
+        pb.inc(1);
+        let values: Vec<String> = o.values.iter().map(|(k, v)| format!("{k} {}", readable(*v))).collect();
+        pb.println(format!(
+            "  group {}{}: {}; RMSE {} P0, cost {}, {} evaluations{}",
+            o.group,
+            if starts > 1 { format!(" (stage {})", o.stage) } else { String::new() },
+            values.join(", "),
+            readable(o.rmse),
+            readable(o.cost),
+            o.evaluations,
+            if o.converged { "" } else { ", not converged" }
+        ));
+    };
+    let outputs = plan.run_observed(&progress, &done).map_err(|e| bad_input(e.0))?;
     pb.finish_and_clear();
 
     let (md, predictions) = write_fit(stage_dir.dir(), &plan, &outputs)?;
@@ -145,7 +177,7 @@ fn write_tables(dir: &Path, outputs: &[GroupOut], free: &[Param]) -> Result<Stri
         };
         writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:.4e} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} | {} |",
             o.group,
             o.frequency,
             cell(Param::Tau1, a.tau1),
@@ -154,7 +186,7 @@ fn write_tables(dir: &Path, outputs: &[GroupOut], free: &[Param]) -> Result<Stri
             cell(Param::N, a.n),
             o.rmse,
             o.r2,
-            o.cost,
+            readable(o.cost),
             o.evaluations,
             o.converged
         )?;

@@ -127,27 +127,7 @@ fn fig7(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
     let cfg = dir.join("sweep_dogfish.toml");
     let g = sweep::load(&cfg, hillfit_study::MAX_CONDITIONS)?;
     sweep::write_sweep(&out, &g, (0, g.len()), &cfg.display().to_string(), &indicatif::ProgressBar::hidden())?;
-    let (_, blocks) = sweep::finish(&out)?;
-    // Per frequency: the duty of maximum power and of maximum efficiency (best phases).
-    // (frequency, (duty, max power, phase), (duty, max efficiency, phase))
-    type Best = (f64, (f64, f64, f64), (f64, f64, f64));
-    let mut best: Vec<Best> = Vec::new();
-    for b in &blocks {
-        let (f, d) = (b.frequency, b.duty);
-        let (pp, pw) = b.optimum.best_power.map_or((f64::NAN, f64::NAN), |(p, w, _)| (p, w));
-        let (ep, ee) = b.optimum.best_eff.map_or((f64::NAN, f64::NAN), |(p, e, _)| (p, e));
-        match best.iter_mut().find(|x| x.0 == f) {
-            Some(x) => {
-                if pw > x.1.1 {
-                    x.1 = (d, pw, pp);
-                }
-                if ee > x.2.1 {
-                    x.2 = (d, ee, ep);
-                }
-            }
-            None => best.push((f, (d, pw, pp), (d, ee, ep))),
-        }
-    }
+    let (_, best) = sweep::finish(&out)?;
     for f in ["fig7_power", "fig7_efficiency"] {
         for ext in ["png", "svg"] {
             fs::copy(out.join(format!("{f}.{ext}")), stage.path(&format!("{f}.{ext}")))?;
@@ -160,8 +140,10 @@ fn fig7(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
         md,
         "| frequency (Hz) | duty of max power | max power (P0·L0/s) | its phase (%) | duty of max efficiency | max efficiency | its phase (%) |\n|---|---|---|---|---|---|---|"
     )?;
-    for (f, (pd, pw, pp), (ed, ee, ep)) in &best {
-        writeln!(md, "| {f} | {pd:.3} | {pw:.5} | {pp} | {ed:.3} | {ee:.4} | {ep} |")?;
+    for b in &best {
+        let nan = (f64::NAN, f64::NAN, f64::NAN);
+        let ((pw, pd, pp), (ee, ed, ep)) = (b.power.unwrap_or(nan), b.efficiency.unwrap_or(nan));
+        writeln!(md, "| {} | {pd:.3} | {pw:.5} | {pp} | {ed:.3} | {ee:.4} | {ep} |", b.frequency)?;
     }
     md.push('\n');
     Ok(())

@@ -151,10 +151,11 @@ const PLOT_LIMIT: usize = 200_000;
 
 /// Write optima and plots from a finished `sweep.csv` in `dir`: the optima stream
 /// (memory stays bounded for any grid); points are kept for the plots of small grids.
-/// Returns the row count and the first blocks (all of them for a plotted grid).
-pub fn finish(dir: &Path) -> Result<(u64, Vec<Block>)> {
+/// Returns the row count and the best condition of each frequency.
+pub fn finish(dir: &Path) -> Result<(u64, Vec<optima::FrequencyBest>)> {
     let mut points = Vec::new();
     let mut blocks: Vec<Block> = Vec::new();
+    let mut best: Vec<optima::FrequencyBest> = Vec::new();
     let mut freqs: Vec<f64> = Vec::new();
     let mut w = BufWriter::new(fs::File::create(dir.join("optima.csv")).context("creating optima.csv")?);
     writeln!(w, "{OPTIMA_HEADER}").context("writing optima.csv")?;
@@ -175,6 +176,9 @@ pub fn finish(dir: &Path) -> Result<(u64, Vec<Block>)> {
             if blocks.len() < PLOT_LIMIT {
                 blocks.push(*b);
             }
+            if best.len() < PLOT_LIMIT {
+                optima::add_best(&mut best, b);
+            }
             optima::optima_row(&mut w, b)
         },
     )
@@ -183,7 +187,7 @@ pub fn finish(dir: &Path) -> Result<(u64, Vec<Block>)> {
     if rows < PLOT_LIMIT as u64 {
         plots(dir, &points, &blocks, &freqs)?;
     }
-    Ok((rows, blocks))
+    Ok((rows, best))
 }
 
 /// Run conditions `[start, end)` of `g` into `dir/sweep.csv` (`src` names the sweep
@@ -214,7 +218,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         fs::write(stage.path("shard.txt"), format!("{s}\n{start}\n{end}\n{}\n", g.len()))
             .context("writing shard.txt")?;
     }
-    let (n, blocks) = finish(stage.dir())?;
+    let (n, best) = finish(stage.dir())?;
     let dir = stage.commit()?;
     if global.nested {
         return Ok(());
@@ -226,11 +230,14 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         g.duties.len(),
         g.phases.len()
     )?;
-    for b in blocks.iter().take(12) {
-        let (f, d, m) = (b.frequency, b.duty, &b.optimum);
-        if let (Some((pp, pw, _)), Some((ep, ee, _))) = (m.best_power, m.best_eff) {
-            say!("  {f} Hz, duty {d}: max power {pw:.5} at phase {pp}; max efficiency {ee:.4} at phase {ep}")?;
-        }
+    for b in &best {
+        let at = |(v, d, p): (f64, f64, f64), unit: &str| format!("{v:.4}{unit} at duty {d:.3}, phase {p:.1} %");
+        say!(
+            "  {} Hz: max power {}; max efficiency {}",
+            b.frequency,
+            b.power.map_or("—".into(), |x| at(x, " P0·L0/s")),
+            b.efficiency.map_or("—".into(), |x| at(x, ""))
+        )?;
     }
     say!("wrote {}/sweep.csv, optima.csv and plots", dir.display())?;
     Ok(())

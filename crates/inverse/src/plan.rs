@@ -331,6 +331,20 @@ impl FitPlan {
     /// group, otherwise each group carries its own. Returns one result per group, in
     /// group order (the last stage that fitted it). `progress` gets every cost evaluated.
     pub fn run(&self, progress: &(dyn Fn(f64) + Sync)) -> Result<Vec<GroupOut>> {
+        self.run_observed(progress, &|_| {})
+    }
+
+    /// How many group fits the stages hold (for progress reports).
+    pub fn fits_total(&self) -> usize {
+        self.stages.iter().map(|(_, chosen, _)| chosen.as_ref().map_or(self.groups.len(), Vec::len)).sum()
+    }
+
+    /// [`FitPlan::run`], calling `done` as each group's fit of a stage finishes.
+    pub fn run_observed(
+        &self,
+        progress: &(dyn Fn(f64) + Sync),
+        done: &(dyn Fn(&GroupOut) + Sync),
+    ) -> Result<Vec<GroupOut>> {
         let mut current = self.starts.clone();
         let mut outputs: Vec<GroupOut> = Vec::new();
         for (si, (free, chosen, mode)) in self.stages.iter().enumerate() {
@@ -347,7 +361,9 @@ impl FitPlan {
                 .par_iter()
                 .map(|g| {
                     let members: Vec<&Trial> = self.trials.iter().filter(|t| &t.group == g).collect();
-                    fit_group(g, si, *mode, &current[g], &opts, &members, progress)
+                    let r = fit_group(g, si, *mode, &current[g], &opts, &members, progress)?;
+                    done(&r);
+                    Ok(r)
                 })
                 .collect();
             let results: Vec<GroupOut> = results.into_iter().collect::<Result<_>>()?;

@@ -120,3 +120,36 @@ fn parse_point(line: &str) -> Result<Point, String> {
         power: num(7)?,
     })
 }
+
+/// The best condition of one frequency over all its duties and phases.
+#[derive(Clone, Copy, Debug)]
+pub struct FrequencyBest {
+    pub frequency: f64,
+    /// `(power, duty, phase)` of maximum power.
+    pub power: Option<(f64, f64, f64)>,
+    /// `(efficiency, duty, phase)` of maximum efficiency.
+    pub efficiency: Option<(f64, f64, f64)>,
+}
+
+/// Fold a finished block into the per-frequency bests (frequencies in order of first
+/// appearance; on ties the earlier duty stays).
+pub fn add_best(best: &mut Vec<FrequencyBest>, b: &Block) {
+    let i = match best.iter().position(|x| x.frequency == b.frequency) {
+        Some(i) => i,
+        None => {
+            best.push(FrequencyBest { frequency: b.frequency, power: None, efficiency: None });
+            best.len() - 1
+        }
+    };
+    let x = &mut best[i];
+    if let Some((phase, p, _)) = b.optimum.best_power
+        && x.power.is_none_or(|(q, _, _)| p > q)
+    {
+        x.power = Some((p, b.duty, phase));
+    }
+    if let Some((phase, e, _)) = b.optimum.best_eff
+        && x.efficiency.is_none_or(|(q, _, _)| e > q)
+    {
+        x.efficiency = Some((e, b.duty, phase));
+    }
+}
