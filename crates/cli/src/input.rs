@@ -39,3 +39,10 @@ pub fn finite(source: &str, values: &[(&str, f64)]) -> Result<()> {
         ))),
     }
 }
+
+/// The SHA-256 of a file's bytes, in hex (provenance of the configs a run used).
+pub fn sha256_file(path: &Path) -> Result<String> {
+    use sha2::{Digest, Sha256};
+    let bytes = std::fs::read(path).map_err(|e| bad_input(format!("{}: {e}", path.display())))?;
+    Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
+}

@@ -21,9 +21,33 @@ use hillfit_plot::{self as plot, Chart, Series, Style};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The folder of bundled configs.
-    #[arg(long, default_value = "configs")]
-    configs: PathBuf,
+    /// The folder of bundled configs (default: `./configs`, else the checkout this
+    /// binary was built from).
+    #[arg(long)]
+    configs: Option<PathBuf>,
+}
+
+/// The bundled configs: `--configs`, else `./configs`, else the `configs/` folder of the
+/// source tree this binary was built from (so `reproduce` works from any folder).
+fn configs_dir(given: Option<&Path>) -> Result<PathBuf> {
+    let is_bundle = |d: &Path| d.join("fig2_twitch.toml").is_file();
+    if let Some(d) = given {
+        return if is_bundle(d) {
+            Ok(d.to_path_buf())
+        } else {
+            Err(bad_input(format!(
+                "--configs {}: not the bundled configs folder (no fig2_twitch.toml); name hillfit's configs/ folder",
+                d.display()
+            )))
+        };
+    }
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    [PathBuf::from("configs"), built].into_iter().find(|d| is_bundle(d)).ok_or_else(|| {
+        bad_input(
+            "no bundled configs here (./configs) or in the source tree this binary was built from; \
+             name the folder with --configs PATH/TO/hillfit/configs",
+        )
+    })
 }
 
 fn line(name: &str, points: Vec<(f64, f64)>, k: usize) -> Series {
@@ -64,7 +88,10 @@ fn fig2(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
             ],
         },
     )?;
-    writeln!(md, "## Fig. 2 — twitch and block activation\n\n![Fig. 2](fig2.png)\n")?;
+    writeln!(
+        md,
+        "## Fig. 2 — twitch and block activation\n\n![Act and force against time with L&W's twitch-by-twitch gate and Curtin et al.'s (1998) block gate, the Fig. 2 parameter set on the dogfish 1.25 Hz protocol (analogue of L&W Fig. 2).](fig2.png)\n\nRegenerate: `hillfit simulate configs/fig2_twitch.toml --plot` and `configs/fig2_block.toml`; values in `fig2.csv`.\n"
+    )?;
     writeln!(md, "| gate | work (P0·L0) | heat (P0·L0) | efficiency | peak force (P0) |\n|---|---|---|---|---|")?;
     for (name, _, s, _) in &runs {
         writeln!(
@@ -116,7 +143,10 @@ fn fig5(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
             series,
         },
     )?;
-    writeln!(md, "## Fig. 5 — Act against a per frequency\n\n![Fig. 5](fig5.png)\n")?;
+    writeln!(
+        md,
+        "## Fig. 5 — Act against a per frequency\n\n![Crossbridge activation Act = aⁿ/(aⁿ + Kⁿ) against the activator a for each L&W Table 1 row: K and n rise with cycle frequency (analogue of L&W Fig. 5).](fig5.png)\n\nValues in `fig5.csv`.\n"
+    )?;
     Ok(())
 }
 
@@ -135,7 +165,18 @@ fn fig7(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
     }
     writeln!(md, "## Fig. 7 — power and efficiency against duty at the best phase\n")?;
     writeln!(md, "From `configs/sweep_dogfish.toml` (3 × 20 × 40 conditions; full grid in `fig7/sweep.csv`).\n")?;
-    writeln!(md, "![Fig. 7 power](fig7_power.png)\n![Fig. 7 efficiency](fig7_efficiency.png)\n")?;
+    writeln!(
+        md,
+        "![Maximum power against duty at the best phase of each duty, one line per frequency (analogue of L&W Fig. 7A).](fig7_power.png)\n\n![Maximum efficiency (W/E) against duty at the best phase (analogue of L&W Fig. 7B).](fig7_efficiency.png)\n"
+    )?;
+    for b in &best {
+        let f = b.frequency;
+        writeln!(
+            md,
+            "![Power over phase × duty at {f} Hz on a diverging scale, zero contour in black; dots mark the best phase of each duty, the cross the maximum.](fig7/heatmap_power_{f}Hz.png)\n\n![Efficiency over phase × duty at {f} Hz; grey where it is undefined (work ≤ 0 or energy below 1 % of the map's largest).](fig7/heatmap_efficiency_{f}Hz.png)\n"
+        )?;
+    }
+    writeln!(md, "Regenerate: `hillfit sweep configs/sweep_dogfish.toml`.\n")?;
     writeln!(
         md,
         "| frequency (Hz) | duty of max power | max power (P0·L0/s) | its phase (%) | duty of max efficiency | max efficiency | its phase (%) |\n|---|---|---|---|---|---|---|"
@@ -183,7 +224,10 @@ fn fig8b(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
             series: vec![line("power", power, 0), line("heat rate", heat, 1)],
         },
     )?;
-    writeln!(md, "## Fig. 8B — mouse soleus: power and heat rate against frequency\n\n![Fig. 8B](fig8b.png)\n")?;
+    writeln!(
+        md,
+        "## Fig. 8B — mouse soleus: power and heat rate against frequency\n\n![Mouse soleus (L&W Table 1, 3 Hz constants) with every cycle stimulated: net power and heat rate against cycle frequency (analogue of L&W Fig. 8B).](fig8b.png)\n"
+    )?;
     writeln!(md, "Every cycle stimulated (duty and phase of `configs/mouse_3.toml`); values in `fig8b.csv`.\n")?;
     Ok(())
 }
@@ -202,75 +246,41 @@ fn table1(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
     )?;
     md.push_str(&table);
     md.push('\n');
+    // Beside each fitted value, the value of L&W Table 1 (the truth of the synthetic traces).
+    writeln!(md, "| group | parameter | hillfit | ± SE | L&W Table 1 |\n|---|---|---|---|---|")?;
+    for o in &outputs {
+        let lw = LW_TABLE1.iter().find(|(g, _)| *g == o.group).map(|(_, v)| v);
+        for (k, v) in &o.values {
+            let truth = lw.and_then(|t| t.iter().find(|(n, _)| n == k)).map_or("—".into(), |(_, x)| x.to_string());
+            let se = o.se.get(k).copied().flatten().map_or("—".into(), fit::readable);
+            writeln!(md, "| {} | {k} | {} | {se} | {truth} |", o.group, fit::readable(*v))?;
+        }
+    }
+    md.push('\n');
+    for t in &plan.trials {
+        let safe: String =
+            t.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect();
+        writeln!(
+            md,
+            "![Measured (synthetic, noise SD 0.01 P0) and fitted force of {} (group {} Hz).](table1/trial_{safe}.png)\n",
+            t.name, t.group
+        )?;
+    }
+    writeln!(md, "Regenerate: `hillfit fit configs/fit_dogfish.toml`.\n")?;
     Ok(())
 }
 
-/// A static HTML page of the markdown report: headings, paragraphs, images and tables.
-fn html(md: &str) -> String {
-    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
-    let inline = |s: &str| {
-        let mut out = String::new();
-        let mut rest = s;
-        while let Some(i) = rest.find("![") {
-            out += &esc(&rest[..i]).replace('`', "");
-            let Some(j) = rest[i..].find("](") else { break };
-            let Some(k) = rest[i + j..].find(')') else { break };
-            let alt = &rest[i + 2..i + j];
-            let src = &rest[i + j + 2..i + j + k];
-            write!(out, "<img src=\"{}\" alt=\"{}\">", esc(src), esc(alt)).ok();
-            rest = &rest[i + j + k + 1..];
-        }
-        out + &esc(rest).replace('`', "")
-    };
-    let mut body = String::new();
-    let mut in_table = false;
-    for l in md.lines() {
-        if l.starts_with('|') {
-            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
-            if cells.iter().all(|c| c.chars().all(|ch| ch == '-')) {
-                continue;
-            }
-            if !in_table {
-                body.push_str("<table>\n");
-                in_table = true;
-            }
-            body += "<tr>";
-            for c in cells {
-                write!(body, "<td>{}</td>", inline(c)).ok();
-            }
-            body += "</tr>\n";
-            continue;
-        }
-        if in_table {
-            body.push_str("</table>\n");
-            in_table = false;
-        }
-        if let Some(h) = l.strip_prefix("## ") {
-            writeln!(body, "<h2>{}</h2>", esc(h)).ok();
-        } else if let Some(h) = l.strip_prefix("# ") {
-            writeln!(body, "<h1>{}</h1>", esc(h)).ok();
-        } else if !l.trim().is_empty() {
-            writeln!(body, "<p>{}</p>", inline(l)).ok();
-        }
-    }
-    if in_table {
-        body.push_str("</table>\n");
-    }
-    format!(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>hillfit: Lichtwark & Wilson (2005) analogues</title>\n<style>body{{font-family:sans-serif;max-width:960px;margin:2em auto}}img{{max-width:100%}}table{{border-collapse:collapse}}td{{border:1px solid #999;padding:2px 6px}}</style></head>\n<body>\n{body}</body></html>\n"
-    )
-}
+/// L&W Table 1's dogfish activation constants per frequency (MODEL.md §4).
+const LW_TABLE1: [(&str, [(&str, f64); 4]); 3] = [
+    ("0.71", [("tau1", 0.035), ("tau2", 0.1), ("k", 0.16), ("n", 2.2)]),
+    ("1.25", [("tau1", 0.035), ("tau2", 0.1), ("k", 0.19), ("n", 2.8)]),
+    ("5", [("tau1", 0.035), ("tau2", 0.1), ("k", 0.25), ("n", 6.0)]),
+];
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
-    let dir = &args.configs;
-    if !dir.join("fig2_twitch.toml").exists() {
-        return Err(bad_input(format!(
-            "{}: not the bundled configs folder (no fig2_twitch.toml); run from the hillfit checkout or name the \
-             folder with --configs PATH/TO/hillfit/configs",
-            dir.display()
-        )));
-    }
+    let dir = &configs_dir(args.configs.as_deref())?;
     let stage = Staging::new(&global.out_dir("reproduce"), global.force, std::slice::from_ref(dir))?;
+    let started = std::time::Instant::now();
     let mut md = String::from(
         "# hillfit: Lichtwark & Wilson (2005) analogues\n\nRegenerated by `hillfit reproduce` from the bundled configs. Units are normalised (P0, L0, s) unless stated.\n\n",
     );
@@ -295,7 +305,26 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     table1(&stage, dir, &mut md)?;
     pb.finish_and_clear();
     fs::write(stage.path("report.md"), &md).context("writing report.md")?;
-    fs::write(stage.path("report.html"), html(&md)).context("writing report.html")?;
+    let mut summary = vec![
+        format!("Made by `hillfit reproduce` (hillfit {}) from the bundled configs in `{}`.", env!("CARGO_PKG_VERSION"), dir.display()),
+        format!("Run time {:.1} s on {} thread(s).", started.elapsed().as_secs_f64(), rayon::current_num_threads()),
+        "Units are normalised (P0, L0, s) unless stated; every figure links to its full-size PNG (an SVG lies beside it).".into(),
+    ];
+    for name in [
+        "fig2_twitch",
+        "fig2_block",
+        "dogfish_0.71",
+        "dogfish_1.25",
+        "dogfish_5",
+        "mouse_3",
+        "sweep_dogfish",
+        "fit_dogfish",
+    ] {
+        let path = dir.join(format!("{name}.toml"));
+        summary.push(format!("`configs/{name}.toml`: SHA-256 `{}`", crate::input::sha256_file(&path)?));
+    }
+    let html = hillfit_plot::report::html("hillfit: Lichtwark & Wilson (2005) analogues", &summary, &md);
+    fs::write(stage.path("report.html"), html).context("writing report.html")?;
     let out = stage.commit()?;
     say!("wrote {}/report.md and report.html with Fig. 2, 5, 7, 8B and Table 1", out.display())?;
     Ok(())

@@ -135,6 +135,7 @@ fn per_trial_average_mode_and_bad_fit_files() {
         (base.replace("dogfish_5_c1.csv", "missing.csv"), "missing.csv"),
         (base.replace("[fit.start.\"5\"]", "[fit.start.\"7\"]"), "\"7\""),
         (base.replace("starts = 2", "starts = 0"), "fit.starts"),
+        (base.replace("frequency = 5\n", "frequency = 5\n[trial.data]\npath = \"x.csv\"\n"), "not both"),
     ] {
         fs::write(dir.join("bad.toml"), edit).unwrap();
         let o = hillfit(&dir, &["fit", "bad.toml", "--quiet"]);

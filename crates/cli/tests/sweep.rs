@@ -85,7 +85,8 @@ fn bad_sweeps_exit_2() {
 #[test]
 fn reproduce_writes_every_figure_and_the_report() {
     let dir = scratch("reproduce");
-    let o = hillfit(&dir, &["reproduce", "--configs", &workspace("configs"), "--quiet"]);
+    // From a folder without configs/: the bundled configs of the source tree are found.
+    let o = hillfit(&dir, &["reproduce", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = dir.join("hillfit-out/reproduce");
     for f in [
@@ -110,7 +111,10 @@ fn reproduce_writes_every_figure_and_the_report() {
     for img in ["fig2.png", "fig5.png", "fig7_power.png", "fig8b.png"] {
         assert!(html.contains(&format!("src=\"{img}\"")), "report.html lacks {img}");
     }
-    assert!(html.contains("<table>") && html.contains("Table 1"));
+    assert!(html.contains("<table") && html.contains("Table 1"));
+    let o = hillfit(&dir, &["reproduce", "--configs", ".", "--quiet", "--out", "elsewhere"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--configs"), "{}", stderr(&o));
 }
 
 #[test]

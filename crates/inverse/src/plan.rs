@@ -115,11 +115,35 @@ pub struct TrialTable {
     pub smooth_length: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
+/// `data = "file.csv"`, or a `[trial.data]` table with `path` and the units of
+/// INTERFACE.md — one or the other, never both (TOML forbids the key twice).
+#[derive(Debug)]
 pub enum DataSpec {
     Path(PathBuf),
     Table(DataTable),
+}
+
+impl<'de> Deserialize<'de> for DataSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        use serde::de::{Error, MapAccess, Visitor, value::MapAccessDeserializer};
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = DataSpec;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "data = \"file.csv\" (a path), or a [trial.data] table with path = \"file.csv\" and units — \
+                     one of the two forms, not both",
+                )
+            }
+            fn visit_str<E: Error>(self, v: &str) -> std::result::Result<DataSpec, E> {
+                Ok(DataSpec::Path(PathBuf::from(v)))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> std::result::Result<DataSpec, A::Error> {
+                DataTable::deserialize(MapAccessDeserializer::new(map)).map(DataSpec::Table)
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -187,8 +211,16 @@ pub const MAX_STARTS: usize = 1000;
 pub const MAX_ITERS: u64 = 10_000_000;
 
 fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
-    let file: FitFile =
-        toml::from_str(text).map_err(|e| bad_input(format!("{}: {}", path.display(), e.to_string().trim())))?;
+    let file: FitFile = toml::from_str(text).map_err(|e| {
+        let msg = e.to_string();
+        let hint = if msg.contains("duplicate key") && msg.contains("data") {
+            "\n(a trial's data is either `data = \"file.csv\"` or a `[trial.data]` table with `path = \"file.csv\"` \
+                 and its units, not both)"
+        } else {
+            ""
+        };
+        bad_input(format!("{}: {}{hint}", path.display(), msg.trim()))
+    })?;
     let at = |e: hillfit_model::ConfigError| bad_input(format!("{}: {e}", path.display()));
     file.muscle.validate().map_err(at)?;
     file.activation.validate().map_err(at)?;

@@ -9,6 +9,7 @@
 
 mod chart;
 mod heatmap;
+pub mod report;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
