@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use hillfit_data::outdir::Staging;
 use hillfit_plot::{self as plot, Chart, Series, Style};
 use hillfit_study::optima::{self, Block, OPTIMA_HEADER, Optimum, Point};
-use hillfit_study::run::{HEADER, parse_shard, run_range, shard_range};
+use hillfit_study::run::{HEADER, parse_shard, run_chunks, run_range, shard_range};
 use hillfit_study::{Grid, MAX_CONDITIONS};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -26,6 +26,10 @@ pub struct Args {
     /// Refuse grids with more conditions than this (frequency × duty × phase).
     #[arg(long, default_value_t = MAX_CONDITIONS)]
     max_conditions: u64,
+    /// Keep finished chunks when interrupted, and continue from those an interrupted
+    /// run of the same sweep file (same SHA-256) left.
+    #[arg(long)]
+    resume: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -195,9 +199,33 @@ pub fn finish(dir: &Path) -> Result<(u64, Vec<optima::FrequencyBest>)> {
 pub fn write_sweep(dir: &Path, g: &Grid, (start, end): (u64, u64), src: &str, pb: &ProgressBar) -> Result<()> {
     let mut w = BufWriter::new(fs::File::create(dir.join("sweep.csv")).context("creating sweep.csv")?);
     writeln!(w, "{HEADER}").context("writing sweep.csv")?;
-    run_range(g, start, end, &mut |text| w.write_all(text.as_bytes()), &|| pb.inc(1))
+    run_range(g, start, end, &mut |text| w.write_all(text.as_bytes()), &|n| pb.inc(n))
         .map_err(|e| study_error(src, e))?;
     w.flush().context("writing sweep.csv")
+}
+
+/// [`write_sweep`] through chunk files (`chunks/K.csv`, each renamed into place when
+/// whole), skipping those already there, then joined into `sweep.csv`: byte for byte the
+/// file of an uninterrupted run.
+fn write_chunked(dir: &Path, g: &Grid, (start, end): (u64, u64), src: &str, pb: &ProgressBar) -> Result<()> {
+    let chunks = dir.join("chunks");
+    fs::create_dir_all(&chunks).context("creating chunks")?;
+    let file = |k: u64| chunks.join(format!("{k:010}.csv"));
+    let have = |k: u64| file(k).is_file();
+    let mut write = |k: u64, text: &str| -> std::io::Result<()> {
+        let part = chunks.join(format!("{k:010}.part"));
+        fs::write(&part, text)?;
+        fs::rename(&part, file(k))
+    };
+    run_chunks(g, start, end, &have, &mut write, &|n| pb.inc(n)).map_err(|e| study_error(src, e))?;
+    let mut w = BufWriter::new(fs::File::create(dir.join("sweep.csv")).context("creating sweep.csv")?);
+    writeln!(w, "{HEADER}").context("writing sweep.csv")?;
+    for k in 0..(end - start).div_ceil(hillfit_study::run::CHUNK) {
+        let mut r = fs::File::open(file(k)).with_context(|| format!("reading chunk {k}"))?;
+        std::io::copy(&mut r, &mut w).context("writing sweep.csv")?;
+    }
+    w.flush().context("writing sweep.csv")?;
+    fs::remove_dir_all(&chunks).context("removing chunks")
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
@@ -210,9 +238,21 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         }
         None => (0, g.len()),
     };
-    let stage = Staging::new(&global.out_dir("sweep"), global.force, std::slice::from_ref(&args.config))?;
+    let inputs = std::slice::from_ref(&args.config);
     let pb = progress(global, end - start);
-    write_sweep(stage.dir(), &g, (start, end), &src, &pb)?;
+    let stage = if args.resume {
+        let key = format!("{}|{}", crate::input::sha256_file(&args.config)?, args.shard.as_deref().unwrap_or("all"));
+        let (stage, resumed) = Staging::resumable(&global.out_dir("sweep"), global.force, inputs, &key)?;
+        if resumed {
+            pb.println("resuming from the chunks an interrupted run of this sweep left");
+        }
+        write_chunked(stage.dir(), &g, (start, end), &src, &pb)?;
+        stage
+    } else {
+        let stage = Staging::new(&global.out_dir("sweep"), global.force, inputs)?;
+        write_sweep(stage.dir(), &g, (start, end), &src, &pb)?;
+        stage
+    };
     pb.finish_and_clear();
     if let Some(s) = &args.shard {
         fs::write(stage.path("shard.txt"), format!("{s}\n{start}\n{end}\n{}\n", g.len()))

@@ -431,3 +431,47 @@ fn non_finite_results_are_refused_naming_the_input() {
     refused(&run_limited(&dir, &["estimate", "max.csv", "--config", &cfg], 60), "max.csv");
     assert!(!dir.join("hillfit-out").exists(), "nothing written");
 }
+
+#[test]
+#[cfg(target_os = "linux")]
+fn an_interrupted_sweep_resumes_to_the_same_file() {
+    let dir = scratch("safety-resume");
+    // 5 × 4096-condition chunks and a bit of quick, isometric conditions.
+    fs::write(
+        dir.join("r.toml"),
+        "[protocol]\ncycles = 1\namplitude_pp = 0.0\n[sweep]\nfrequency = [10.0]\nduty = { from = 0.05, to = 0.5, steps = 21 }\nphase = { from = -40.0, to = 40.0, steps = 1000 }\n",
+    )
+    .unwrap();
+    let whole = run_limited(&dir, &["sweep", "r.toml", "--quiet", "--out", "whole"], 300);
+    assert!(whole.status.success(), "{}", stderr(&whole));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hillfit"))
+        .args(["sweep", "r.toml", "--quiet", "--resume", "--out", "out/s"])
+        .current_dir(&dir)
+        .spawn()
+        .unwrap();
+    let chunks = || -> usize {
+        fs::read_dir(dir.join("out"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| fs::read_dir(e.path().join("chunks")).ok())
+            .map(|d| d.flatten().filter(|f| f.file_name().to_string_lossy().ends_with(".csv")).count())
+            .sum()
+    };
+    let start = Instant::now();
+    while chunks() < 2 {
+        assert!(start.elapsed() < Duration::from_secs(120), "no chunk written");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(!child.wait().unwrap().success());
+    let kept = chunks();
+    assert!(kept >= 2, "the finished chunks are kept for --resume");
+    // The same sweep with --resume takes the kept folder over and finishes it.
+    let o = run_limited(&dir, &["sweep", "r.toml", "--quiet", "--resume", "--out", "out/s"], 300);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(fs::read(dir.join("out/s/sweep.csv")).unwrap(), fs::read(dir.join("whole/sweep.csv")).unwrap());
+    assert_eq!(fs::read(dir.join("out/s/optima.csv")).unwrap(), fs::read(dir.join("whole/optima.csv")).unwrap());
+    assert_eq!(listing(&dir.join("out")), vec!["s"], "the resumed folder was taken over, not copied");
+    assert!(!dir.join("out/s/chunks").exists());
+}

@@ -50,20 +50,21 @@ const OLD_PREFIX: &str = ".hillfit-old-";
 /// The owner file inside a temporary folder.
 const OWNER: &str = ".hillfit-owner";
 
-/// Temporary folders of this process not yet committed: removed on interrupt.
-static ACTIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+/// Temporary folders of this process not yet committed, and whether one is kept on an
+/// interrupt (`--resume`): the others are removed then.
+static ACTIVE: Mutex<Vec<(PathBuf, bool)>> = Mutex::new(Vec::new());
 /// Distinguishes the temporary folders of one process.
 static SERIAL: AtomicU64 = AtomicU64::new(0);
 
-fn register(p: &Path) {
+fn register(p: &Path, keep: bool) {
     if let Ok(mut a) = ACTIVE.lock() {
-        a.push(p.to_path_buf());
+        a.push((p.to_path_buf(), keep));
     }
 }
 
 fn unregister(p: &Path) {
     if let Ok(mut a) = ACTIVE.lock() {
-        a.retain(|q| q != p);
+        a.retain(|q| q.0 != p);
     }
 }
 
@@ -71,7 +72,7 @@ fn unregister(p: &Path) {
 /// writing into them, so removal is retried.
 pub fn remove_active() {
     let dirs = ACTIVE.lock().map(|a| a.clone()).unwrap_or_default();
-    for d in dirs {
+    for (d, _) in dirs.into_iter().filter(|(_, keep)| !keep) {
         for _ in 0..20 {
             if fs::remove_dir_all(&d).is_ok() || !d.exists() {
                 break;
@@ -89,15 +90,19 @@ struct Owner {
     pid: u32,
     /// Kept for `sweep --resume`: never removed as stale.
     resume: bool,
+    /// What a resumable folder holds (the output's name and the config's hash): taken
+    /// over only by a run with the same key.
+    key: String,
 }
 
 impl Owner {
     fn me() -> Self {
-        Owner { host: host_name(), boot_id: boot_id(), pid: std::process::id(), resume: false }
+        Owner { host: host_name(), boot_id: boot_id(), pid: std::process::id(), resume: false, key: String::new() }
     }
 
     fn text(&self) -> String {
-        format!("host={}\nboot_id={}\npid={}\nresume={}\n", self.host, self.boot_id, self.pid, self.resume as u8)
+        let (h, b, p, r, k) = (&self.host, &self.boot_id, self.pid, self.resume as u8, &self.key);
+        format!("host={h}\nboot_id={b}\npid={p}\nresume={r}\nkey={k}\n")
     }
 
     fn parse(text: &str) -> Option<Self> {
@@ -107,14 +112,19 @@ impl Owner {
             boot_id: field("boot_id")?,
             pid: field("pid")?.parse().ok()?,
             resume: field("resume").is_some_and(|v| v == "1"),
+            key: field("key").unwrap_or_default(),
         })
     }
 
     /// Whether this owner's process is certainly gone: same host, and either another boot
     /// or no such process now. Anything uncertain (another host, no way to look up
-    /// processes) counts as alive.
+    /// processes) counts as alive; so does a folder kept for `--resume`.
     fn is_gone(&self, me: &Owner) -> bool {
-        if self.resume || self.host != me.host || self.host.is_empty() {
+        !self.resume && self.process_gone(me)
+    }
+
+    fn process_gone(&self, me: &Owner) -> bool {
+        if self.host != me.host || self.host.is_empty() {
             return false;
         }
         if !self.boot_id.is_empty() && !me.boot_id.is_empty() && self.boot_id != me.boot_id {
@@ -283,6 +293,17 @@ fn sweep_stale(parent: &Path, me: &Owner) {
     }
 }
 
+/// A kept temporary folder in `parent` that `me` may take over: resumable, the same key,
+/// of this host, its process gone.
+fn find_resumable(parent: &Path, me: &Owner) -> Option<PathBuf> {
+    let entries = fs::read_dir(parent).ok()?;
+    entries.flatten().map(|e| e.path()).find(|dir| {
+        let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let owner = fs::read_to_string(dir.join(OWNER)).ok().and_then(|t| Owner::parse(&t));
+        name.starts_with(TMP_PREFIX) && owner.is_some_and(|o| o.resume && o.key == me.key && o.process_gone(me))
+    })
+}
+
 /// A temporary output folder, removed on drop unless committed.
 pub struct Staging {
     tmp: PathBuf,
@@ -314,28 +335,49 @@ impl Staging {
     /// safe to write (see [`check_target`]), or exists and `force` is off or it is not
     /// a folder hillfit wrote.
     pub fn new(target: &Path, force: bool, inputs: &[PathBuf]) -> Result<Self> {
+        Ok(Self::open(target, force, inputs, None)?.0)
+    }
+
+    /// [`Staging::new`] for a run that may be resumed: its temporary folder is kept on an
+    /// interrupt, and a later run with the same `key` (e.g. the config's hash) takes over
+    /// a kept folder of this host whose process is gone. Returns whether it resumed.
+    pub fn resumable(target: &Path, force: bool, inputs: &[PathBuf], key: &str) -> Result<(Self, bool)> {
+        Self::open(target, force, inputs, Some(key))
+    }
+
+    fn open(target: &Path, force: bool, inputs: &[PathBuf], key: Option<&str>) -> Result<(Self, bool)> {
         check_target(target, inputs)?;
         check_replaceable(target, force)?;
         let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let created = create_dirs(parent)?;
-        let me = Owner::me();
+        let mut me = Owner::me();
         sweep_stale(parent, &me);
-        let tmp = loop {
-            let n = SERIAL.fetch_add(1, Ordering::Relaxed);
-            let tmp = parent.join(format!("{TMP_PREFIX}{}-{n}", me.pid));
-            match fs::create_dir(&tmp) {
-                Ok(()) => break tmp,
-                Err(e) if e.kind() == ErrorKind::AlreadyExists => continue,
-                Err(e) => return Err(OutError::io(format!("creating {}", tmp.display()))(e)),
-            }
+        let name = target.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        let resumed = key.and_then(|k| {
+            me.resume = true;
+            me.key = format!("{name}|{k}");
+            find_resumable(parent, &me)
+        });
+        let was_resumed = resumed.is_some();
+        let tmp = match resumed {
+            Some(t) => t,
+            None => loop {
+                let n = SERIAL.fetch_add(1, Ordering::Relaxed);
+                let tmp = parent.join(format!("{TMP_PREFIX}{}-{n}", me.pid));
+                match fs::create_dir(&tmp) {
+                    Ok(()) => break tmp,
+                    Err(e) if e.kind() == ErrorKind::AlreadyExists => continue,
+                    Err(e) => return Err(OutError::io(format!("creating {}", tmp.display()))(e)),
+                }
+            },
         };
-        register(&tmp);
+        register(&tmp, key.is_some());
         let stage = Self { tmp, target: target.to_path_buf(), force, committed: false, created };
         fs::write(stage.tmp.join(OWNER), me.text())
             .map_err(OutError::io(format!("writing {}", stage.tmp.display())))?;
         fs::write(stage.tmp.join(MARKER), "written by hillfit; `--force` may replace this folder\n")
             .map_err(OutError::io(format!("writing {}", stage.tmp.display())))?;
-        Ok(stage)
+        Ok((stage, was_resumed))
     }
 
     /// Path of `file` inside the temporary folder.
@@ -425,7 +467,7 @@ mod tests {
         assert!(!me.is_gone(&me), "this process is alive");
         let other_host = Owner { host: format!("{}-elsewhere", me.host), pid: u32::MAX, ..me.clone() };
         assert!(!other_host.is_gone(&me), "another host's folder is never taken as stale");
-        let resumable = Owner { pid: u32::MAX, resume: true, ..me.clone() };
+        let resumable = Owner { pid: u32::MAX, resume: true, key: "k".into(), ..me.clone() };
         assert!(!resumable.is_gone(&me), "a folder kept for --resume is never stale");
         if Path::new("/proc/self").exists() {
             let dead = Owner { pid: u32::MAX, ..me.clone() };

@@ -50,21 +50,43 @@ pub fn shard_range(len: u64, i: u64, n: u64) -> (u64, u64) {
     (at(i), at(i + 1))
 }
 
+/// Conditions per chunk of [`run_chunks`].
+pub const CHUNK: u64 = 4096;
+
 /// Run conditions `[start, end)` in parallel, handing the rows in grid order to `write`
-/// in chunks (memory stays bounded whatever the grid size); `tick` is called once per
-/// finished condition (for a progress bar). A condition that fails or gives a
+/// in chunks (memory stays bounded whatever the grid size); `tick` is called with the
+/// number of conditions finished (for a progress bar). A condition that fails or gives a
 /// non-finite value stops the run with an error naming it.
 pub fn run_range(
     g: &Grid,
     start: u64,
     end: u64,
     write: &mut dyn FnMut(&str) -> std::io::Result<()>,
-    tick: &(dyn Fn() + Sync),
+    tick: &(dyn Fn(u64) + Sync),
 ) -> Result<(), StudyError> {
-    const CHUNK: u64 = 4096;
+    run_chunks(g, start, end, &|_| false, &mut |_, text| write(text), tick)
+}
+
+/// [`run_range`] chunk by chunk: chunk `k` holds conditions `start + k·CHUNK …`; chunks
+/// for which `have(k)` is true are skipped (already written by an interrupted run), the
+/// others are handed to `write(k, rows)`.
+pub fn run_chunks(
+    g: &Grid,
+    start: u64,
+    end: u64,
+    have: &dyn Fn(u64) -> bool,
+    write: &mut dyn FnMut(u64, &str) -> std::io::Result<()>,
+    tick: &(dyn Fn(u64) + Sync),
+) -> Result<(), StudyError> {
     let mut at = start;
     while at < end {
         let stop = (at + CHUNK).min(end);
+        let k = (at - start) / CHUNK;
+        if have(k) {
+            tick(stop - at);
+            at = stop;
+            continue;
+        }
         let results: Vec<Result<(u64, Summary), StudyError>> = (at..stop)
             .into_par_iter()
             .map(|i| {
@@ -80,7 +102,7 @@ pub fn run_range(
                         return Err(StudyError::NonFinite { condition: condition(), what, value });
                     }
                 }
-                tick();
+                tick(1);
                 Ok((i, s))
             })
             .collect();
@@ -89,7 +111,7 @@ pub fn run_range(
             let (i, s) = r?;
             row(&mut text, g, i, &s);
         }
-        write(&text).map_err(|source| StudyError::Io { what: "writing sweep.csv".into(), source })?;
+        write(k, &text).map_err(|source| StudyError::Io { what: "writing sweep.csv".into(), source })?;
         at = stop;
     }
     Ok(())
