@@ -5,11 +5,13 @@
 //! `Sample AI0 … Stim`. Value = (volts + offset) × scale; time = sample / rate.
 //! Files may be Latin-1 (µ in units): bytes are decoded as ISO-8859-1.
 
+use std::io::Read;
 use std::path::Path;
 
 use hillfit_model::params::{ForceUnit, LengthUnit};
 
 use crate::error::ReadError;
+use crate::lines::{LineReader, quote_text};
 use crate::trace::Trace;
 
 /// One protocol action with its parameters.
@@ -53,21 +55,26 @@ pub struct ProtocolStep {
     pub port: String,
 }
 
-struct Lines<'a> {
+/// The lines of a `.ddf` file, decoded as ISO-8859-1 (a file) or taken as UTF-8 text
+/// ([`parse_ddf`]'s argument), within the bounds of [`crate::lines`].
+struct Lines<'a, R> {
     path: &'a str,
-    lines: Vec<&'a str>,
-    at: usize,
+    r: LineReader<'a, R>,
+    latin1: bool,
 }
 
-impl<'a> Lines<'a> {
-    fn next(&mut self) -> Option<(u64, &'a str)> {
-        let l = self.lines.get(self.at)?;
-        self.at += 1;
-        Some((self.at as u64, l.trim_end_matches('\r')))
+impl<'a, R: Read> Lines<'a, R> {
+    fn next(&mut self) -> Result<Option<(u64, String)>, ReadError> {
+        let latin1 = self.latin1;
+        Ok(self.r.next_line()?.map(|(n, b)| {
+            let text =
+                if latin1 { b.iter().map(|&c| c as char).collect() } else { String::from_utf8_lossy(b).into_owned() };
+            (n, text)
+        }))
     }
     /// Advance to the line starting with `marker`; error if the file ends first.
     fn seek(&mut self, marker: &str) -> Result<u64, ReadError> {
-        while let Some((n, l)) = self.next() {
+        while let Some((n, l)) = self.next()? {
             if l.trim_start().starts_with(marker) {
                 return Ok(n);
             }
@@ -77,9 +84,14 @@ impl<'a> Lines<'a> {
 }
 
 fn number(path: &str, line: u64, what: &str, s: &str) -> Result<f64, ReadError> {
+    let s = s.trim();
     let v: f64 =
-        s.trim().parse().map_err(|_| ReadError::line(path, line, format!("{what}: {:?} is not a number", s.trim())))?;
-    if v.is_finite() { Ok(v) } else { Err(ReadError::line(path, line, format!("{what}: {s} is not finite"))) }
+        s.parse().map_err(|_| ReadError::line(path, line, format!("{what}: {} is not a number", quote_text(s))))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(ReadError::line(path, line, format!("{what}: {} is not a finite number", quote_text(s))))
+    }
 }
 
 fn params(path: &str, line: u64, action: &str, text: &str, want: usize) -> Result<Vec<f64>, ReadError> {
@@ -120,7 +132,8 @@ fn parse_action(path: &str, line: u64, name: &str, text: &str) -> Result<Action,
                 path,
                 line,
                 format!(
-                    "unknown protocol action {other:?} (known: Stimulus-Train, Sine Wave, Stimulus-Twitch, Stimulus-Tetanus, Stop)"
+                    "unknown protocol action {} (known: Stimulus-Train, Sine Wave, Stimulus-Twitch, Stimulus-Tetanus, Stop)",
+                    quote_text(other)
                 ),
             ));
         }
@@ -128,25 +141,44 @@ fn parse_action(path: &str, line: u64, name: &str, text: &str) -> Result<Action,
 }
 
 /// Read a `.ddf` file: position from the first channel with length units, force from
-/// the first with force units, stimulus from the `Stim` column.
+/// the first with force units, stimulus from the `Stim` column. The file is read as a
+/// stream of bounded lines (INTERFACE.md "Measured data"; [`crate::lines`]): the first
+/// line is checked before anything else is read, so a file that is not a DMC data file
+/// fails at once whatever its size.
 pub fn read_ddf(path: &Path) -> Result<Trace, ReadError> {
     let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| ReadError::Io { path: name.clone(), msg: e.to_string() })?;
-    let text: String = bytes.iter().map(|&b| b as char).collect();
-    parse_ddf(&name, &text)
+    let file = crate::lines::open(path, &name)?;
+    parse(&name, Lines { path: &name, r: LineReader::new(&name, file, 1 << 16), latin1: true })
 }
 
 /// Parse the text of a `.ddf` file (see [`read_ddf`]); `name` is used in messages.
 pub fn parse_ddf(name: &str, text: &str) -> Result<Trace, ReadError> {
-    let mut ls = Lines { path: name, lines: text.split('\n').collect(), at: 0 };
-    match ls.next() {
+    parse(name, Lines { path: name, r: LineReader::new(name, text.as_bytes(), 1 << 16), latin1: false })
+}
+
+/// `(volts + offset) × scale` for a data cell, finite or an error naming file, line and column.
+fn scaled(name: &str, line: u64, column: &str, volts: f64, offset: f64, scale: f64) -> Result<f64, ReadError> {
+    let v = (volts + offset) * scale;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(ReadError::line(
+            name,
+            line,
+            format!("{}: ({volts} V + offset {offset} V) × scale {scale} is not a finite number", quote_text(column)),
+        ))
+    }
+}
+
+fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> {
+    match ls.next()? {
         Some((_, l)) if l.starts_with("DMC") && l.contains("Data File") => {}
         _ => return Err(ReadError::line(name, 1, "not a DMC data file: the first line must match \"DMC… Data File\"")),
     }
     // Header up to the calibration table.
     let mut rate = None;
     let cal_line = loop {
-        let Some((n, l)) = ls.next() else {
+        let Some((n, l)) = ls.next()? else {
             return Err(ReadError::file(name, "no \"Calibration Data:\" section"));
         };
         if let Some(v) = l.strip_prefix("Sample Frequency (Hz):") {
@@ -162,23 +194,29 @@ pub fn parse_ddf(name: &str, text: &str) -> Result<Trace, ReadError> {
     };
     let rate = rate.ok_or_else(|| ReadError::file(name, "no \"Sample Frequency (Hz):\" line"))?;
     // Calibration rows.
-    let mut table: Vec<(u64, Vec<&str>)> = Vec::new();
+    let mut table: Vec<(u64, Vec<String>)> = Vec::new();
     for _ in 0..5 {
-        let (n, l) = ls.next().ok_or_else(|| ReadError::line(name, cal_line, "calibration table is cut short"))?;
-        table.push((n, l.split('\t').collect()));
+        let (n, l) = ls.next()?.ok_or_else(|| ReadError::line(name, cal_line, "calibration table is cut short"))?;
+        table.push((n, l.split('\t').map(str::to_owned).collect()));
     }
     let row = |label: &str| {
         table
             .iter()
             .find(|(_, r)| r.first().is_some_and(|c| c.trim() == label))
+            .map(|(n, r)| (*n, r.as_slice()))
             .ok_or_else(|| ReadError::line(name, cal_line, format!("calibration table has no {label:?} row")))
     };
     let (_, channels) = row("Channel")?;
     let (_, units) = row("Units")?;
     let (sl, scales) = row("Scale (units/V)")?;
     let (ol, offsets) = row("Offset (volts)")?;
-    let cal = |i: usize, r: &[&str], line: u64, what: &str| -> Result<f64, ReadError> {
-        number(name, line, &format!("{what} of {}", channels[i]), r.get(i).copied().unwrap_or(""))
+    let cal = |i: usize, r: &[String], line: u64, what: &str| -> Result<f64, ReadError> {
+        number(
+            name,
+            line,
+            &format!("{what} of {}", quote_text(channels[i].trim())),
+            r.get(i).map_or("", |s| s.as_str()),
+        )
     };
     // Position and force channels by their units.
     let mut pos = None;
@@ -200,26 +238,31 @@ pub fn parse_ddf(name: &str, text: &str) -> Result<Trace, ReadError> {
         if pos.is_none()
             && let Some((unit, k)) = lu
         {
-            pos = Some((i, unit, k * cal(i, scales, *sl, "scale")?, cal(i, offsets, *ol, "offset")?));
+            pos = Some((i, unit, k * cal(i, scales, sl, "scale")?, cal(i, offsets, ol, "offset")?));
         }
         if force.is_none()
             && let Some(unit) = fu
         {
-            force = Some((i, unit, cal(i, scales, *sl, "scale")?, cal(i, offsets, *ol, "offset")?));
+            force = Some((i, unit, cal(i, scales, sl, "scale")?, cal(i, offsets, ol, "offset")?));
         }
     }
-    let found: Vec<&str> = units.iter().skip(1).map(|u| u.trim()).filter(|u| !u.is_empty()).collect();
+    let found = || {
+        let u: Vec<String> =
+            units.iter().skip(1).map(|u| u.trim()).filter(|u| !u.is_empty()).take(12).map(quote_text).collect();
+        u.join(", ")
+    };
     let (pi, lunit, pscale, poff) = pos.ok_or_else(|| {
-        ReadError::file(name, format!("no channel with length units (mm, m, µm); units found: {}", found.join(", ")))
+        ReadError::file(name, format!("no channel with length units (mm, m, µm); units found: {}", found()))
     })?;
     let (fi, funit, fscale, foff) = force.ok_or_else(|| {
-        ReadError::file(name, format!("no channel with force units (mN, N); units found: {}", found.join(", ")))
+        ReadError::file(name, format!("no channel with force units (mN, N); units found: {}", found()))
     })?;
+    let (pname, fname) = (channels[pi].trim().to_owned(), channels[fi].trim().to_owned());
     // Protocol array: rows until an empty line.
     ls.seek("Protocol Array:")?;
     let mut protocol = Vec::new();
     let mut started = false;
-    while let Some((n, l)) = ls.next() {
+    while let Some((n, l)) = ls.next()? {
         if l.trim().is_empty() {
             if started {
                 break;
@@ -238,19 +281,19 @@ pub fn parse_ddf(name: &str, text: &str) -> Result<Trace, ReadError> {
     // Data.
     ls.seek("Test Data in Volts:")?;
     let (hl, header) = loop {
-        let (n, l) = ls.next().ok_or_else(|| ReadError::file(name, "no data header after \"Test Data in Volts:\""))?;
+        let (n, l) = ls.next()?.ok_or_else(|| ReadError::file(name, "no data header after \"Test Data in Volts:\""))?;
         if !l.trim().is_empty() {
-            break (n, l.split('\t').map(str::trim).collect::<Vec<_>>());
+            break (n, l.split('\t').map(|h| h.trim().to_owned()).collect::<Vec<_>>());
         }
     };
     let col = |c: &str| {
         header
             .iter()
-            .position(|h| *h == c)
-            .ok_or_else(|| ReadError::line(name, hl, format!("data header has no {c:?} column")))
+            .position(|h| h == c)
+            .ok_or_else(|| ReadError::line(name, hl, format!("data header has no {} column", quote_text(c))))
     };
-    let (si, pc, fc) = (col("Sample")?, col(channels[pi].trim())?, col(channels[fi].trim())?);
-    let stim_col = header.iter().position(|h| *h == "Stim");
+    let (si, pc, fc) = (col("Sample")?, col(&pname)?, col(&fname)?);
+    let stim_col = header.iter().position(|h| h == "Stim");
     let mut tr = Trace {
         source: name.to_owned(),
         length_unit: Some(lunit),
@@ -258,7 +301,7 @@ pub fn parse_ddf(name: &str, text: &str) -> Result<Trace, ReadError> {
         protocol,
         ..Default::default()
     };
-    while let Some((n, l)) = ls.next() {
+    while let Some((n, l)) = ls.next()? {
         if l.trim().is_empty() {
             continue;
         }
@@ -273,18 +316,25 @@ pub fn parse_ddf(name: &str, text: &str) -> Result<Trace, ReadError> {
         // Every cell must be a number, used or not: a text cell means a corrupt row.
         for (c, cell) in f.iter().enumerate() {
             if !matches!(cell.trim().parse::<f64>(), Ok(v) if v.is_finite()) {
-                return Err(ReadError::line(name, n, format!("{}: {:?} is not a number", header[c], cell.trim())));
+                return Err(ReadError::line(
+                    name,
+                    n,
+                    format!("{}: {} is not a number", quote_text(&header[c]), quote_text(cell.trim())),
+                ));
             }
         }
         let t = number(name, n, "Sample", f[si])? / rate;
+        if !t.is_finite() {
+            return Err(ReadError::line(name, n, format!("sample time {} / {rate} Hz is not finite", f[si].trim())));
+        }
         if let Some(&last) = tr.time_s.last()
             && t <= last
         {
             return Err(ReadError::line(name, n, format!("sample time {t} s does not increase")));
         }
         tr.time_s.push(t);
-        tr.length.push((number(name, n, header[pc], f[pc])? + poff) * pscale);
-        tr.force.push((number(name, n, header[fc], f[fc])? + foff) * fscale);
+        tr.length.push(scaled(name, n, &header[pc], number(name, n, &header[pc], f[pc])?, poff, pscale)?);
+        tr.force.push(scaled(name, n, &header[fc], number(name, n, &header[fc], f[fc])?, foff, fscale)?);
         if let Some(c) = stim_col {
             tr.stim.push(number(name, n, "Stim", f[c])? != 0.0);
         }

@@ -6,6 +6,7 @@
 
 pub mod ddf;
 pub mod error;
+pub mod lines;
 pub mod pulses;
 pub mod table;
 pub mod trace;

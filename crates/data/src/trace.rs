@@ -48,9 +48,9 @@ impl Trace {
     pub fn pulse_times(&self) -> Vec<f64> {
         let mut out = Vec::new();
         let mut prev = false;
-        for (i, &s) in self.stim.iter().enumerate() {
+        for (&s, &t) in self.stim.iter().zip(&self.time_s) {
             if s && !prev {
-                out.push(self.time_s[i]);
+                out.push(t);
             }
             prev = s;
         }
@@ -73,14 +73,49 @@ impl Trace {
         })
     }
 
-    /// Sampling interval, s, if the samples are uniformly spaced (to 1e-6 relative).
+    /// Sampling interval, s, if the samples are uniformly spaced (to 1e-6 relative);
+    /// `None` also for fewer than two samples: [`Trace::sample_interval`] tells the two
+    /// apart.
     pub fn uniform_dt(&self) -> Option<f64> {
+        self.sample_interval().ok()
+    }
+
+    /// Sampling interval, s, of uniformly spaced samples (to 1e-6 relative). Errors,
+    /// naming the file: "too few samples (N)" for fewer than two, or "samples are not
+    /// uniformly spaced" with the first interval that is off (issue #10).
+    pub fn sample_interval(&self) -> Result<f64, ReadError> {
         let n = self.time_s.len();
         if n < 2 {
-            return None;
+            return Err(ReadError::file(
+                &self.source,
+                format!("too few samples ({n}): a sampling interval needs at least 2"),
+            ));
         }
         let dt = (self.time_s[n - 1] - self.time_s[0]) / (n - 1) as f64;
-        self.time_s.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt).then_some(dt)
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ReadError::file(
+                &self.source,
+                format!(
+                    "samples are not uniformly spaced: times from {} s to {} s",
+                    self.time_s[0],
+                    self.time_s[n - 1]
+                ),
+            ));
+        }
+        match self.time_s.windows(2).position(|w| ((w[1] - w[0]) - dt).abs() > 1e-6 * dt || w[1].is_nan()) {
+            None => Ok(dt),
+            Some(i) => Err(ReadError::file(
+                &self.source,
+                format!(
+                    "samples are not uniformly spaced: samples {} and {} (t = {} s, {} s) are {} s apart, the mean interval is {dt} s",
+                    i + 1,
+                    i + 2,
+                    self.time_s[i],
+                    self.time_s[i + 1],
+                    self.time_s[i + 1] - self.time_s[i]
+                ),
+            )),
+        }
     }
 
     /// Length in metres and force in newtons after the gear ratio (position ÷ ratio,
@@ -96,14 +131,33 @@ impl Trace {
             Some(ForceUnit::N) => 1.0,
             _ => return Err(ReadError::file(&self.source, "force units must be mN or N for work in joules")),
         };
-        Ok((
-            self.length.iter().map(|x| x * lu / gear_ratio).collect(),
-            self.force.iter().map(|f| f * fu * gear_ratio).collect(),
-        ))
+        let length: Vec<f64> = self.length.iter().map(|x| x * lu / gear_ratio).collect();
+        let force: Vec<f64> = self.force.iter().map(|f| f * fu * gear_ratio).collect();
+        self.check_finite("length", &length, &format!("× {lu} ÷ gear ratio {gear_ratio}"))?;
+        self.check_finite("force", &force, &format!("× {fu} × gear ratio {gear_ratio}"))?;
+        Ok((length, force))
+    }
+
+    /// An error naming the file and the first sample of `values` that is not finite.
+    fn check_finite(&self, what: &str, values: &[f64], how: &str) -> Result<(), ReadError> {
+        match values.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(i) => Err(ReadError::file(
+                &self.source,
+                format!(
+                    "{what} of sample {} (t = {} s) is not a finite number after conversion ({} {how} gives {})",
+                    i + 1,
+                    self.time_s.get(i).copied().unwrap_or(f64::NAN),
+                    if what == "length" { self.length.get(i) } else { self.force.get(i) }.copied().unwrap_or(f64::NAN),
+                    values[i]
+                ),
+            )),
+        }
     }
 
     /// Convert to the model's units with `[data]` options and the muscle's `p0` (N) and
-    /// `l0` (mm). Units given in `opts` override the file's; without either, CSV columns
+    /// `l0` (mm). Every converted value must be finite: an error names the file and the
+    /// first sample that is not (issue #10; INTERFACE.md "Measured data"). Units given in `opts` override the file's; without either, CSV columns
     /// are taken as already normalised. Offsets are in the column's units as recorded
     /// (before the gear ratio), or the keywords `"baseline"` and `"mean"`.
     pub fn normalise(&self, opts: &DataOptions, muscle: &Muscle, gate_width_s: f64) -> Result<Measured, ReadError> {
@@ -148,12 +202,13 @@ impl Trace {
         let gap = opts.train_gap;
         let trains =
             pulses::group_trains(&pulses, gap, if gap.is_some() { None } else { self.train_frequency() }, gate_width_s);
-        Ok(Measured {
-            time_s: self.time_s.clone(),
-            length_l0: self.length.iter().map(|x| (x - l_off) * l_scale).collect(),
-            force_p0: self.force.iter().map(|f| (f - f_off) * f_scale).collect(),
-            pulses,
-            trains,
-        })
+        let length_l0: Vec<f64> = self.length.iter().map(|x| (x - l_off) * l_scale).collect();
+        let force_p0: Vec<f64> = self.force.iter().map(|f| (f - f_off) * f_scale).collect();
+        self.check_finite("length", &length_l0, &format!("− offset {l_off}, × {l_scale}"))?;
+        self.check_finite("force", &force_p0, &format!("− offset {f_off}, × {f_scale}"))?;
+        if let Some(i) = self.time_s.iter().position(|t| !t.is_finite()) {
+            return Err(ReadError::file(&self.source, format!("time of sample {} is not a finite number", i + 1)));
+        }
+        Ok(Measured { time_s: self.time_s.clone(), length_l0, force_p0, pulses, trains })
     }
 }

@@ -2,6 +2,12 @@
 //! it (Baliga & Senthivasan 2019): cycles from the Butterworth-smoothed position
 //! (peaks for `p2p`, troughs for `t2t`, mid-rise crossings for `lo`), work per cycle
 //! `−∮F dL` by the trapezoid rule.
+//!
+//! No loop here depends on a float value for its end: every loop runs over indices
+//! (a NaN compares as neither up nor down in [`find_peaks`]), so NaN, infinite or huge
+//! input gives NaN or empty results, never a hang or a panic (issue #10). Keeping
+//! values finite is the callers' part: the readers and [`crate::Trace::normalise`]
+//! refuse non-finite values.
 
 /// A second-order IIR filter `b`, `a` (`a[0] = 1`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -148,7 +154,7 @@ pub fn mean_fv_power(length_m: &[f64], force_n: &[f64], sample_hz: f64) -> f64 {
     }
     let v: Vec<f64> = length_m.windows(2).map(|w| -(w[1] - w[0]) * sample_hz).collect();
     let vf = filtfilt(&butter2(0.05), &v);
-    let p: f64 = force_n[1..].iter().zip(&vf).map(|(f, v)| f * v).sum();
+    let p: f64 = force_n.get(1..).unwrap_or(&[]).iter().zip(&vf).map(|(f, v)| f * v).sum();
     p / vf.len() as f64
 }
 
@@ -169,7 +175,8 @@ pub struct CycleResult {
     pub mean_fv_power_w: f64,
 }
 
-/// Analyse every cycle of a trace in SI units.
+/// Analyse every cycle of a trace in SI units. Slices of unequal length are cut to the
+/// shortest.
 pub fn analyze(
     time_s: &[f64],
     length_m: &[f64],
@@ -178,6 +185,8 @@ pub fn analyze(
     cycle_hz: f64,
     def: CycleDef,
 ) -> Vec<CycleResult> {
+    let n = time_s.len().min(length_m.len()).min(force_n.len());
+    let (time_s, length_m, force_n) = (&time_s[..n], &length_m[..n], &force_n[..n]);
     cycle_bounds(length_m, sample_hz, cycle_hz, def)
         .into_iter()
         .enumerate()

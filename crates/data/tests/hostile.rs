@@ -1,0 +1,260 @@
+//! Hostile and careless input (issue #10): devices, sparse files, enormous lines, binary
+//! data and non-finite or huge numbers are errors that name the file and line, found
+//! at once and in bounded memory; nothing loops or panics on NaN, infinity or huge values.
+
+use std::fs;
+use std::path::PathBuf;
+
+use hillfit_data::workloop::{self, CycleDef};
+use hillfit_data::{ReadError, Trace, read_csv, read_ddf, read_trace, scan_csv};
+use hillfit_model::params::{DataOptions, ForceUnit, LengthUnit, Muscle, Offset};
+
+use crate::fixture;
+
+fn scratch(name: &str, text: &[u8]) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hillfit-hostile-{}", std::process::id()));
+    fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    fs::write(&p, text).unwrap();
+    p
+}
+
+fn err<T>(r: Result<T, ReadError>) -> String {
+    match r {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("accepted"),
+    }
+}
+
+/// Peak resident memory of this process so far, bytes (Linux).
+fn peak_rss() -> Option<u64> {
+    let s = fs::read_to_string("/proc/self/status").ok()?;
+    let kb: u64 = s.lines().find(|l| l.starts_with("VmHWM:"))?.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+const MB: u64 = 1 << 20;
+
+#[cfg(target_os = "linux")]
+#[test]
+fn dev_zero_is_binary_data_at_line_1() {
+    let before = peak_rss();
+    let z = std::path::Path::new("/dev/zero");
+    let e = err(read_csv(z));
+    assert!(e.contains("/dev/zero") && e.contains("line 1") && e.contains("binary"), "{e}");
+    let e = err(read_ddf(z));
+    assert!(e.contains("/dev/zero") && e.contains("line 1") && e.contains("binary"), "{e}");
+    let e = err(scan_csv(z, |_| {}));
+    assert!(e.contains("binary"), "{e}");
+    if let (Some(b), Some(a)) = (before, peak_rss()) {
+        assert!(a.saturating_sub(b) < 64 * MB, "peak memory grew by {} bytes", a - b);
+    }
+}
+
+#[test]
+fn a_folder_is_refused() {
+    let dir = std::env::temp_dir();
+    let e = err(read_csv(&dir));
+    assert!(e.contains("folder"), "{e}");
+    assert!(read_ddf(&dir).is_err());
+}
+
+#[test]
+fn sparse_2_gb_files_fail_at_line_1_in_bounded_memory() {
+    let dir = std::env::temp_dir().join(format!("hillfit-sparse-{}", std::process::id()));
+    fs::create_dir_all(&dir).unwrap();
+    for name in ["sparse.csv", "sparse.ddf"] {
+        let p = dir.join(name);
+        let f = fs::File::create(&p).unwrap();
+        if f.set_len(2 << 30).is_err() {
+            continue; // a filesystem without sparse files
+        }
+        drop(f);
+        let before = peak_rss();
+        let e = err(read_trace(&p));
+        let grew = peak_rss().zip(before).map(|(a, b)| a.saturating_sub(b));
+        fs::remove_file(&p).unwrap();
+        assert!(e.contains(name) && e.contains("line 1") && e.contains("binary"), "{e}");
+        if let Some(g) = grew {
+            assert!(g < 64 * MB, "{name}: peak memory grew by {g} bytes");
+        }
+    }
+    // A sparse tail after a good start fails at the first line of zeros.
+    let p = dir.join("tail.csv");
+    fs::write(&p, "time,length,force\n0,1,2\n").unwrap();
+    fs::OpenOptions::new().write(true).open(&p).unwrap().set_len(1 << 30).unwrap();
+    let e = err(read_csv(&p));
+    fs::remove_file(&p).unwrap();
+    assert!(e.contains("line 3") && e.contains("binary"), "{e}");
+}
+
+#[test]
+fn a_10_mb_line_is_a_short_error() {
+    let mut long = b"time,length,force\n0,1,2\n".to_vec();
+    long.extend(std::iter::repeat_n(b'9', 10_000_000));
+    long.extend_from_slice(b",1,2\n");
+    let e = err(read_csv(&scratch("long.csv", &long)));
+    assert!(e.contains("line 3") && e.contains("longer") && e.len() < 300, "{} bytes: {e}", e.len());
+    // The same as the first line, and in a .ddf.
+    let e = err(read_csv(&scratch("longhead.csv", &long[24..])));
+    assert!(e.contains("line 1") && e.len() < 300, "{e}");
+    let mut ddf = fs::read(fixture("workloopR/twitch.ddf")).unwrap();
+    ddf.extend_from_slice(&long[24..]);
+    let e = err(read_ddf(&scratch("long.ddf", &ddf)));
+    assert!(e.contains("longer") && e.len() < 300, "{e}");
+    let e = err(read_ddf(&scratch("longfirst.ddf", &long[24..])));
+    assert!(e.contains("line 1") && e.len() < 300, "{e}");
+}
+
+#[test]
+fn bad_input_is_quoted_in_at_most_80_characters() {
+    // Under the line limit, a 500 kB cell or column name is quoted short.
+    let cell = "x".repeat(500_000);
+    let e = err(read_csv(&scratch("cell.csv", format!("time,length,force\n0,{cell},2\n").as_bytes())));
+    assert!(e.contains("line 2") && e.contains('…') && e.len() < 300, "{e}");
+    let e = err(read_csv(&scratch("head.csv", format!("time,length,{cell}\n0,1,2\n").as_bytes())));
+    assert!(e.contains("force") && e.len() < 400, "{} bytes: {e}", e.len());
+    let wide = vec!["c"; 100_000].join(",");
+    let e = err(read_csv(&scratch("wide.csv", format!("{wide}\n").as_bytes())));
+    assert!(e.contains("more") && e.len() < 400, "{} bytes: {e}", e.len());
+    let good = fs::read_to_string(fixture("workloopR/workloop.ddf")).unwrap();
+    let bad = good.replacen("1.000000\t500.000000", &format!("{cell}\t500.000000"), 1);
+    let e = err(read_ddf(&scratch("cell.ddf", bad.as_bytes())));
+    assert!(e.contains("line 9") && e.len() < 300, "{e}");
+}
+
+#[test]
+fn nul_bytes_are_binary_data_at_their_line() {
+    let e = err(read_csv(&scratch("nul.csv", b"time,length,force\n0,1,2\n0.1,1\0,2\n")));
+    assert!(e.contains("line 3") && e.contains("binary"), "{e}");
+    let mut ddf = fs::read(fixture("workloopR/twitch.ddf")).unwrap();
+    ddf[5] = 0;
+    let e = err(read_ddf(&scratch("nul.ddf", &ddf)));
+    assert!(e.contains("binary") && e.contains("line 1"), "{e}");
+}
+
+#[test]
+fn non_finite_values_are_errors_naming_file_line_and_column() {
+    for (name, text, needle) in [
+        ("inf.csv", "time,length,force\n0,1,2\n0.1,1,1.8e308\n", "line 3"),
+        ("ninf.csv", "time,length,force\n0,1,-1e309\n", "line 2"),
+        ("nan.csv", "time,length,force\n0,1,2\n0.1,1,NaN\n", "line 3"),
+        ("inft.csv", "time,length,force\n0,1,2\ninf,1,2\n", "line 3"),
+        ("stim.csv", "time,length,force,stim\n0,1,2,nan\n", "line 2"),
+    ] {
+        let e = err(read_csv(&scratch(name, text.as_bytes())));
+        assert!(e.contains(name) && e.contains(needle) && e.contains("finite"), "{name}: {e}");
+    }
+    // A .ddf force scale of 1e308: (volts + offset) × scale overflows.
+    let good = fs::read_to_string(fixture("workloopR/workloop.ddf")).unwrap();
+    let bad = good.replacen("1.000000\t500.000000", "1.000000\t1e308", 1);
+    let e = err(read_ddf(&scratch("scale.ddf", bad.as_bytes())));
+    assert!(e.contains("scale.ddf") && e.contains("line") && e.contains("AI1") && e.contains("finite"), "{e}");
+    let bad = good.replacen("1.000000\t500.000000", "1.000000\tinf", 1);
+    assert!(err(read_ddf(&scratch("infscale.ddf", bad.as_bytes()))).contains("line 9"));
+}
+
+fn huge_trace() -> Trace {
+    // Forces of ±1.7e308 are finite and read as they are; what follows must not hang.
+    let mut text = String::from("time,length,force,stim\n");
+    for i in 0..2000 {
+        let f = if i % 2 == 0 { "1.7e308" } else { "-1.7e308" };
+        text += &format!("{},{},{f},{}\n", i as f64 * 1e-3, (i as f64 * 0.05).sin(), (i % 100 == 5) as u8);
+    }
+    read_csv(&scratch("huge.csv", text.as_bytes())).unwrap()
+}
+
+#[test]
+fn huge_values_make_conversion_fail_by_name_not_hang() {
+    let tr = huge_trace();
+    assert_eq!(tr.force[0], 1.7e308);
+    let muscle = Muscle { l0: 10.0, p0: 2.0, ..Default::default() };
+    // In P0 with gear ratio 10, force × 10 overflows.
+    let opts = DataOptions { gear_ratio: Some(10.0), ..Default::default() };
+    let e = err(tr.normalise(&opts, &muscle, 0.0075));
+    assert!(e.contains("huge.csv") && e.contains("force") && e.contains("sample 1"), "{e}");
+    // The baseline mean of ±1.7e308 overflows while summing.
+    let opts = DataOptions { force_offset: Offset::Keyword("baseline".into()), ..Default::default() };
+    let r = tr.normalise(&opts, &muscle, 0.0075);
+    if let Ok(m) = &r {
+        assert!(m.force_p0.iter().all(|f| f.is_finite()));
+    }
+    // Units that shrink the values keep them finite.
+    let opts = DataOptions { force_unit: Some(ForceUnit::MN), length_unit: Some(LengthUnit::Mm), ..Default::default() };
+    let m = tr.normalise(&opts, &muscle, 0.0075).unwrap();
+    assert!(m.force_p0.iter().all(|f| f.is_finite()));
+    let mut t2 = tr.clone();
+    t2.length_unit = Some(LengthUnit::Mm);
+    t2.force_unit = Some(ForceUnit::N);
+    let e = err(t2.si(2.0));
+    assert!(e.contains("huge.csv") && e.contains("finite"), "{e}");
+    // The work-loop analysis on huge forces ends.
+    let (l, f) = (&tr.length, &tr.force);
+    let _ = workloop::analyze(&tr.time_s, l, f, 1000.0, 8.0, CycleDef::Lo);
+    let _ = workloop::mean_fv_power(l, f, 1000.0);
+}
+
+#[test]
+fn analysis_functions_end_on_nan_infinity_and_huge_input() {
+    let n = 3000;
+    let sine: Vec<f64> = (0..n).map(|i| (i as f64 * 0.01).sin()).collect();
+    let nan = vec![f64::NAN; n];
+    let inf: Vec<f64> = (0..n).map(|i| if i % 3 == 0 { f64::INFINITY } else { f64::NEG_INFINITY }).collect();
+    let huge: Vec<f64> = sine.iter().map(|x| x * f64::MAX).collect();
+    let mut mixed = sine.clone();
+    mixed[100] = f64::NAN;
+    mixed[200] = f64::INFINITY;
+    let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+    for x in [&sine, &nan, &inf, &huge, &mixed] {
+        let _ = workloop::filtfilt(&workloop::butter2(0.05), x);
+        for nups in [0, 1, 10, usize::MAX] {
+            let _ = workloop::find_peaks(x, nups);
+        }
+        for (fs, fc) in
+            [(1000.0, 1.6), (1000.0, 0.0), (f64::NAN, 1.0), (1000.0, f64::NAN), (f64::INFINITY, 1.0), (1e300, 1e-300)]
+        {
+            for def in [CycleDef::Lo, CycleDef::P2p, CycleDef::T2t] {
+                let _ = workloop::cycle_bounds(x, fs, fc, def);
+                let _ = workloop::analyze(&t, x, x, fs, fc, def);
+            }
+        }
+        let _ = workloop::mean_fv_power(x, x, 1000.0);
+        let _ = workloop::cycle_work(x, x);
+    }
+    // Unequal or empty slices.
+    let _ = workloop::mean_fv_power(&sine, &[], 1000.0);
+    let _ = workloop::analyze(&t[..10], &sine, &sine[..20], 1000.0, 1.0, CycleDef::P2p);
+    let _ = workloop::find_peaks(&[], 3);
+    // Pulse grouping on NaN, infinite and huge times and frequencies.
+    let pulses = [f64::NAN, 0.0, f64::INFINITY, 1e308, -1e308, f64::NEG_INFINITY, 0.1];
+    for gap in [None, Some(f64::NAN), Some(0.0), Some(f64::INFINITY)] {
+        for f in [None, Some(0.0), Some(f64::NAN), Some(f64::INFINITY), Some(-5.0), Some(1e-308)] {
+            let _ = hillfit_data::pulses::group_trains(&pulses, gap, f, f64::NAN);
+            let _ = hillfit_data::pulses::group_trains(&pulses[1..2], gap, f, 0.0);
+        }
+    }
+}
+
+#[test]
+fn non_finite_conversions_are_refused_by_normalise() {
+    let tr = read_csv(&scratch("ok.csv", b"time,length,force\n0,1,2\n0.1,1,3\n")).unwrap();
+    // A zero l0 makes the length scale infinite.
+    let muscle = Muscle { l0: 0.0, p0: 2.0, ..Default::default() };
+    let opts = DataOptions { length_unit: Some(LengthUnit::Mm), ..Default::default() };
+    let e = err(tr.normalise(&opts, &muscle, 0.0075));
+    assert!(e.contains("ok.csv") && e.contains("length") && e.contains("finite"), "{e}");
+}
+
+#[test]
+fn one_sample_is_too_few_not_unevenly_spaced() {
+    let tr = read_csv(&scratch("one.csv", b"time,length,force\n0,1,2\n")).unwrap();
+    assert_eq!(tr.uniform_dt(), None);
+    let e = err(tr.sample_interval());
+    assert!(e.contains("one.csv") && e.contains("too few samples (1)"), "{e}");
+    let tr = read_csv(&scratch("uneven.csv", b"time,length,force\n0,1,2\n0.1,1,2\n0.3,1,2\n")).unwrap();
+    let e = err(tr.sample_interval());
+    assert!(e.contains("uneven.csv") && e.contains("not uniformly spaced"), "{e}");
+    let tr = read_csv(&scratch("even.csv", b"time,length,force\n0,1,2\n0.1,1,2\n0.2,1,2\n")).unwrap();
+    assert!((tr.sample_interval().unwrap() - 0.1).abs() < 1e-15);
+    assert_eq!(Trace::default().sample_interval().map_err(|e| e.to_string().contains("(0)")), Err(true));
+}
