@@ -1,5 +1,7 @@
-//! CSV reading speed: a 1-million-row, 4-column file (about 40 MB). Run with
-//! `scripts/bench.sh read`.
+//! CSV reading speed: a 1-million-row, 4-column file (about 36 MB). Run with
+//! `scripts/bench.sh read` or `cargo bench -p hillfit-data --bench read`. The `old_*`
+//! benches run the reader as it was before issue #13 (module `old`), in the same
+//! process on the same file, as the baseline.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -45,6 +47,21 @@ fn read_csv_1m_rows() -> usize {
 fn scan_csv_1m_rows() -> u64 {
     let mut s = 0.0;
     let n = hillfit_data::scan_csv(file(), |r| s += r.force).unwrap();
+    divan::black_box(s);
+    n
+}
+
+mod old_reader;
+
+#[divan::bench(sample_count = 10)]
+fn old_read_csv_1m_rows() -> usize {
+    old_reader::read_csv(file()).unwrap().time_s.len()
+}
+
+#[divan::bench(sample_count = 10)]
+fn old_scan_csv_1m_rows() -> u64 {
+    let mut s = 0.0;
+    let n = old_reader::scan_csv(file(), |r| s += r.force).unwrap();
     divan::black_box(s);
     n
 }

@@ -63,6 +63,8 @@ pub(crate) struct LineReader<'p, R> {
     /// Index in `buf` of the first NUL byte not yet reported.
     nul: Option<usize>,
     chunk: usize,
+    /// Bytes dropped from the front of `buf` so far.
+    dropped: u64,
 }
 
 impl<'p, R: Read> LineReader<'p, R> {
@@ -78,12 +80,18 @@ impl<'p, R: Read> LineReader<'p, R> {
             line: 0,
             nul: None,
             chunk: chunk.max(64),
+            dropped: 0,
         }
     }
 
     /// Number of the last line returned.
     pub(crate) fn line_number(&self) -> u64 {
         self.line
+    }
+
+    /// Bytes consumed so far (lines returned and their terminators).
+    pub(crate) fn consumed(&self) -> u64 {
+        self.dropped + self.start as u64
     }
 
     /// The next line without its terminator, with its 1-based number; `None` at the end.
@@ -159,6 +167,7 @@ impl<'p, R: Read> LineReader<'p, R> {
     /// Read one more chunk, keeping the unconsumed bytes.
     fn fill(&mut self) -> Result<(), ReadError> {
         if self.start > 0 {
+            self.dropped += self.start as u64;
             self.buf.copy_within(self.start..self.end, 0);
             self.nul = self.nul.map(|p| p - self.start);
             self.end -= self.start;

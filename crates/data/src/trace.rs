@@ -21,11 +21,16 @@ pub struct Trace {
     pub force: Vec<f64>,
     /// Stimulus channel (empty when the file has none); each rising edge is a pulse.
     pub stim: Vec<bool>,
-    /// Units the file states (`.ddf`), if any.
+    /// Units the file states (`.ddf` channels, CSV header units such as `Force (mN)`),
+    /// if any.
     pub length_unit: Option<LengthUnit>,
     pub force_unit: Option<ForceUnit>,
     /// The `.ddf` protocol array, if any.
     pub protocol: Vec<ProtocolStep>,
+    /// How the file was read, for the caller to tell the user (e.g. "decimal commas
+    /// read as decimal points"; INTERFACE.md "Additions (second round)"). Empty for a
+    /// plain file.
+    pub notes: Vec<String>,
 }
 
 /// A trace in the model's units: `L0`, `P0`, s, with its pulses grouped into trains.
@@ -157,8 +162,9 @@ impl Trace {
 
     /// Convert to the model's units with `[data]` options and the muscle's `p0` (N) and
     /// `l0` (mm). Every converted value must be finite: an error names the file and the
-    /// first sample that is not (issue #10; INTERFACE.md "Measured data"). Units given in `opts` override the file's; without either, CSV columns
-    /// are taken as already normalised. Offsets are in the column's units as recorded
+    /// first sample that is not (issue #10; INTERFACE.md "Measured data"). Units given in `opts` override the file's
+    /// (a `.ddf`'s channels, a CSV header's `Force (mN)`); without either, columns are
+    /// taken as already normalised. Offsets are in the column's units as recorded
     /// (before the gear ratio), or the keywords `"baseline"` and `"mean"`.
     pub fn normalise(&self, opts: &DataOptions, muscle: &Muscle, gate_width_s: f64) -> Result<Measured, ReadError> {
         let gear = opts.gear();
