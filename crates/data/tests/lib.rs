@@ -1,5 +1,6 @@
 //! Integration tests of the readers and the work-loop analysis on the workloopR files.
 
+mod dialects;
 mod hostile;
 mod readers;
 mod workloop;
