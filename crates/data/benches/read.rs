@@ -43,6 +43,12 @@ fn read_csv_1m_rows() -> usize {
     hillfit_data::read_csv(file()).unwrap().time_s.len()
 }
 
+/// The new reader on the calling thread only.
+#[divan::bench(sample_count = 10)]
+fn read_csv_1thread_1m_rows() -> usize {
+    hillfit_data::read_csv_threads(file(), 1).unwrap().time_s.len()
+}
+
 #[divan::bench(sample_count = 10)]
 fn scan_csv_1m_rows() -> u64 {
     let mut s = 0.0;

@@ -14,5 +14,5 @@ pub mod workloop;
 
 pub use ddf::{read_ddf, read_trace};
 pub use error::ReadError;
-pub use table::{CsvLayout, Row, read_csv, scan_csv, scan_csv_layout};
+pub use table::{CsvLayout, Row, read_csv, read_csv_threads, scan_csv, scan_csv_layout};
 pub use trace::{Measured, Trace};

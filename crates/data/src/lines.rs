@@ -65,6 +65,7 @@ pub(crate) struct LineReader<'p, R> {
     chunk: usize,
     /// Bytes dropped from the front of `buf` so far.
     dropped: u64,
+    lone_cr: bool,
 }
 
 impl<'p, R: Read> LineReader<'p, R> {
@@ -81,6 +82,7 @@ impl<'p, R: Read> LineReader<'p, R> {
             nul: None,
             chunk: chunk.max(64),
             dropped: 0,
+            lone_cr: false,
         }
     }
 
@@ -104,8 +106,14 @@ impl<'p, R: Read> LineReader<'p, R> {
                 let term = at + i;
                 let next = if self.buf[term] == b'\r' {
                     if term + 1 < self.end {
-                        if self.buf[term + 1] == b'\n' { term + 2 } else { term + 1 }
+                        if self.buf[term + 1] == b'\n' {
+                            term + 2
+                        } else {
+                            self.lone_cr = true;
+                            term + 1
+                        }
                     } else if self.eof {
+                        self.lone_cr = true;
                         term + 1
                     } else {
                         // A `\r` at the end of the buffer: is a `\n` next?
@@ -140,6 +148,60 @@ impl<'p, R: Read> LineReader<'p, R> {
         }
     }
 
+    /// The next block of whole lines, unchecked: the unconsumed bytes up to and
+    /// including the last `\n` among the first `max` of them, or, when there is none, up
+    /// to the end of the line that runs past them (everything left at the end of the
+    /// input). A line over [`MAX_LINE`] bytes is cut after that many, for the caller's own
+    /// reader of the block to report. Lines are not counted: the caller reads each block
+    /// with a reader of its own, and must not mix this with [`LineReader::next_line`].
+    /// Memory: about `max` plus [`MAX_LINE`] plus one chunk.
+    pub(crate) fn take_block(&mut self, max: usize) -> Result<Option<Vec<u8>>, ReadError> {
+        while self.end - self.start < max && !self.eof {
+            self.fill()?;
+        }
+        if self.start == self.end {
+            return Ok(None);
+        }
+        let window = (self.end - self.start).min(max);
+        let cut = if self.eof && self.end - self.start <= max {
+            window
+        } else if let Some(i) = memchr::memrchr(b'\n', &self.buf[self.start..self.start + window]) {
+            i + 1
+        } else {
+            // One line longer than the window: on to its end.
+            let mut from = window;
+            loop {
+                if let Some(i) = memchr::memchr2(b'\n', b'\r', &self.buf[self.start + from..self.end]) {
+                    let at = self.start + from + i;
+                    if self.buf[at] == b'\n' {
+                        break at + 1 - self.start;
+                    }
+                    // A lone `\r` ends a line too; `\r\n` ends at the `\n`.
+                    if at + 1 < self.end {
+                        if self.buf[at + 1] != b'\n' {
+                            break at + 1 - self.start;
+                        }
+                        from = at + 1 - self.start;
+                        continue;
+                    }
+                }
+                if self.eof || self.end - self.start > max + MAX_LINE {
+                    break self.end - self.start;
+                }
+                from = (self.end - self.start).saturating_sub(1);
+                self.fill()?;
+            }
+        };
+        let block = self.buf[self.start..self.start + cut].to_vec();
+        self.start += cut;
+        Ok(Some(block))
+    }
+
+    /// Whether a line so far ended in a lone `\r` (old Mac files).
+    pub(crate) fn saw_lone_cr(&self) -> bool {
+        self.lone_cr
+    }
+
     /// The line `buf[s..e]` (the next one, number `line + 1`) is text within bounds.
     fn check(&mut self, s: usize, e: usize) -> Result<(), ReadError> {
         let n = self.line + 1;
@@ -169,7 +231,7 @@ impl<'p, R: Read> LineReader<'p, R> {
         if self.start > 0 {
             self.dropped += self.start as u64;
             self.buf.copy_within(self.start..self.end, 0);
-            self.nul = self.nul.map(|p| p - self.start);
+            self.nul = self.nul.and_then(|p| p.checked_sub(self.start));
             self.end -= self.start;
             self.start = 0;
         }

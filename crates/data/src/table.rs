@@ -304,6 +304,7 @@ enum Decimal {
     Comma(u64),
 }
 
+#[derive(Clone, Copy)]
 struct Numbers<'a> {
     path: &'a str,
     decimal: Decimal,
@@ -400,28 +401,11 @@ fn fast_number(s: &[u8], p: &mut usize, dec: u8) -> Option<f64> {
         _ => false,
     };
     let mut m: u64 = 0;
-    let mut nd = 0usize;
-    while let Some(&c) = s.get(i) {
-        let d = c.wrapping_sub(b'0');
-        if d > 9 {
-            break;
-        }
-        m = m.wrapping_mul(10).wrapping_add(u64::from(d));
-        nd += 1;
-        i += 1;
-    }
+    let mut nd = digits(s, &mut i, &mut m);
     let mut frac = 0usize;
     if s.get(i) == Some(&dec) {
         i += 1;
-        while let Some(&c) = s.get(i) {
-            let d = c.wrapping_sub(b'0');
-            if d > 9 {
-                break;
-            }
-            m = m.wrapping_mul(10).wrapping_add(u64::from(d));
-            frac += 1;
-            i += 1;
-        }
+        frac = digits(s, &mut i, &mut m);
         nd += frac;
     }
     if nd == 0 || nd > 19 || frac > 22 || m > (1u64 << 53) {
@@ -430,6 +414,57 @@ fn fast_number(s: &[u8], p: &mut usize, dec: u8) -> Option<f64> {
     let v = m as f64 / POW10[frac];
     *p = i;
     Some(if neg { -v } else { v })
+}
+
+/// The run of ASCII digits at `s[i..]`, up to eight, read from one 8-byte word (the
+/// SWAR method of fast_float: three multiplications instead of one per digit): its
+/// value and length. `None` when fewer than eight bytes are left.
+#[inline]
+fn digit_run(s: &[u8], i: usize) -> Option<(u64, usize)> {
+    let b: [u8; 8] = s.get(i..i + 8)?.try_into().ok()?;
+    let v = u64::from_le_bytes(b);
+    let digits = v.wrapping_sub(0x3030_3030_3030_3030);
+    // The lowest flagged byte is the first that is not a digit (borrows and carries
+    // only run upwards from a flagged byte).
+    let other = (v.wrapping_add(0x4646_4646_4646_4646) | digits) & 0x8080_8080_8080_8080;
+    let n = (other.trailing_zeros() / 8) as usize;
+    if n == 0 {
+        return Some((0, 0));
+    }
+    // The n digits into the top bytes, zeros below: the value of "00…0ddd".
+    let d = digits << (8 * (8 - n));
+    let d = d.wrapping_mul(10).wrapping_add(d >> 8);
+    const MASK: u64 = 0x0000_00FF_0000_00FF;
+    let d = (d & MASK)
+        .wrapping_mul(0x000F_4240_0000_0064)
+        .wrapping_add(((d >> 16) & MASK).wrapping_mul(0x0000_2710_0000_0001))
+        >> 32;
+    Some((d, n))
+}
+
+/// Exact powers of ten up to 1e8.
+const POW10_U64: [u64; 9] = [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
+
+/// Read the digits at `s[*i..]` into `m`; returns how many.
+#[inline]
+fn digits(s: &[u8], i: &mut usize, m: &mut u64) -> usize {
+    let start = *i;
+    while let Some((d, n)) = digit_run(s, *i) {
+        *m = m.wrapping_mul(POW10_U64[n]).wrapping_add(d);
+        *i += n;
+        if n < 8 {
+            return *i - start;
+        }
+    }
+    while let Some(&c) = s.get(*i) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        *m = m.wrapping_mul(10).wrapping_add(u64::from(d));
+        *i += 1;
+    }
+    *i - start
 }
 
 /// Column slot of a row: time, length, force, stim, or not read.
@@ -505,7 +540,7 @@ pub fn scan_csv_layout<F: FnMut(Row)>(path: &Path, each: F) -> Result<CsvLayout,
             (self.0)(r)
         }
     }
-    scan(path, &mut Each(each))
+    scan(path, &mut Each(each), 1, PAR)
 }
 
 /// Where [`scan`] puts rows.
@@ -514,6 +549,13 @@ trait Sink {
     /// Called once, after the first data row, with about how many rows are still to come
     /// (from the file's size and that row's length).
     fn reserve(&mut self, _rows: usize) {}
+    /// Rows parsed by another thread, in order (only sinks that [`scan`] is asked to
+    /// read in parallel need it).
+    fn append(&mut self, b: &Block) {
+        for i in 0..b.time.len() {
+            self.row(Row { time: b.time[i], length: b.length[i], force: b.force[i], stim: b.stim.get(i).copied() });
+        }
+    }
 }
 
 struct Columns<'a>(&'a mut Trace);
@@ -536,13 +578,254 @@ impl Sink for Columns<'_> {
             self.0.stim.reserve(rows);
         }
     }
+    fn append(&mut self, b: &Block) {
+        self.0.time_s.extend_from_slice(&b.time);
+        self.0.length.extend_from_slice(&b.length);
+        self.0.force.extend_from_slice(&b.force);
+        self.0.stim.extend_from_slice(&b.stim);
+    }
 }
 
-fn scan<S: Sink>(path: &Path, sink: &mut S) -> Result<CsvLayout, ReadError> {
+/// How the data rows of a file are read: the header's columns, units and delimiter,
+/// and the decimal separator found so far.
+#[derive(Clone)]
+struct RowParser<'a> {
+    name: &'a str,
+    delim: u8,
+    slots: Vec<u8>,
+    /// Columns of time, length, force.
+    cols: [usize; 3],
+    stim: Option<usize>,
+    time_div: f64,
+    length_div: f64,
+    nums: Numbers<'a>,
+    ranges: Vec<(usize, usize)>,
+    last_t: f64,
+}
+
+impl RowParser<'_> {
+    /// The data row `l` at `line`; `None` for a blank line.
+    #[inline]
+    fn row(&mut self, line: u64, l: &[u8]) -> Result<Option<Row>, ReadError> {
+        let dec = match self.nums.decimal {
+            Decimal::Point(_) => b'.',
+            Decimal::Comma(_) => b',',
+            Decimal::Unknown => 0,
+        };
+        let (mut time, mut length, force, stim) = match fast_row(l, self.delim, &self.slots, dec).filter(|_| dec != 0) {
+            Some(v) => (v[0], v[1], v[2], self.stim.map(|_| v[3] != 0.0)),
+            None => {
+                // The general path: quotes, blanks, exponents, text, errors.
+                if is_blank(l) {
+                    return Ok(None);
+                }
+                split_fields(l, self.delim, &mut self.ranges).map_err(|m| ReadError::line(self.name, line, m))?;
+                if self.ranges.len() != self.slots.len() {
+                    return Err(ReadError::line(
+                        self.name,
+                        line,
+                        format!("row has {} fields, the header has {}", self.ranges.len(), self.slots.len()),
+                    ));
+                }
+                let ranges = &self.ranges;
+                let cell = |i: usize| &l[ranges[i].0..ranges[i].1];
+                let [ti, li, fi] = self.cols;
+                let time = self.nums.parse(line, "time", cell(ti))?;
+                let length = self.nums.parse(line, "length", cell(li))?;
+                let force = self.nums.parse(line, "force", cell(fi))?;
+                let stim = match self.stim {
+                    Some(i) => Some(match cell(i).trim_ascii() {
+                        b"0" => false,
+                        b"1" => true,
+                        c => self.nums.parse(line, "stim", c)? != 0.0,
+                    }),
+                    None => None,
+                };
+                (time, length, force, stim)
+            }
+        };
+        if self.time_div != 1.0 {
+            time /= self.time_div;
+        }
+        if time <= self.last_t {
+            return Err(ReadError::line(
+                self.name,
+                line,
+                format!("time {time} s does not increase (previous {} s)", self.last_t),
+            ));
+        }
+        self.last_t = time;
+        if self.length_div != 1.0 {
+            length /= self.length_div;
+        }
+        Ok(Some(Row { time, length, force, stim }))
+    }
+}
+
+/// The rows of a block of lines read by a worker of [`parallel`], line numbers counted
+/// from the block's start.
+#[derive(Default)]
+struct Block {
+    time: Vec<f64>,
+    length: Vec<f64>,
+    force: Vec<f64>,
+    stim: Vec<bool>,
+    /// Lines in the block, and the line of its first data row (0: none).
+    lines: u64,
+    first_row_line: u64,
+    /// The first fault, if any (rows before it are kept).
+    fault: Option<ReadError>,
+}
+
+fn parse_block(parser: &RowParser<'_>, bytes: &[u8]) -> Block {
+    let mut p = parser.clone();
+    p.last_t = f64::NEG_INFINITY;
+    let mut b = Block::default();
+    let rows = bytes.len() / 16 + 1;
+    b.time.reserve(rows);
+    b.length.reserve(rows);
+    b.force.reserve(rows);
+    if p.stim.is_some() {
+        b.stim.reserve(rows);
+    }
+    let mut rd = LineReader::new(p.name, bytes, bytes.len() + 1);
+    loop {
+        let r = match rd.next_line() {
+            Ok(None) => break,
+            Ok(Some((line, l))) => p.row(line, l).map(|r| (line, r)),
+            Err(e) => Err(e),
+        };
+        match r {
+            Ok((line, Some(r))) => {
+                if b.first_row_line == 0 {
+                    b.first_row_line = line;
+                }
+                b.time.push(r.time);
+                b.length.push(r.length);
+                b.force.push(r.force);
+                if let Some(s) = r.stim {
+                    b.stim.push(s);
+                }
+            }
+            Ok((_, None)) => {}
+            Err(e) => {
+                b.fault = Some(e);
+                break;
+            }
+        }
+    }
+    b.lines = rd.line_number();
+    b
+}
+
+/// `e` with its line number moved on by `by`.
+fn shifted(e: ReadError, by: u64) -> ReadError {
+    match e {
+        ReadError::Line { path, line, msg } => ReadError::Line { path, line: line + by, msg },
+        e => e,
+    }
+}
+
+/// Read the rest of `rd` in blocks of whole lines parsed by `threads` workers, merged
+/// into `sink` in order; the same rows, checks and errors (the first in file order) as
+/// reading line by line. Returns the rows read.
+fn parallel<R: std::io::Read, S: Sink>(
+    rd: &mut LineReader<'_, R>,
+    parser: &mut RowParser<'_>,
+    sink: &mut S,
+    threads: usize,
+    block_size: usize,
+) -> Result<u64, ReadError> {
+    use std::sync::{Mutex, mpsc};
+    let mut base = rd.line_number();
+    let mut rows = 0u64;
+    let template: &RowParser<'_> = parser;
+    let mut last_t = parser.last_t;
+    let (job_tx, job_rx) = mpsc::sync_channel::<(usize, Vec<u8>)>(threads);
+    let job_rx = Mutex::new(job_rx);
+    let result = std::thread::scope(|scope| -> Result<(), ReadError> {
+        // Owned here: returning drops it, and the workers stop.
+        let job_tx = job_tx;
+        let (res_tx, res_rx) = mpsc::channel::<(usize, Block)>();
+        for _ in 0..threads {
+            let (job_rx, res_tx) = (&job_rx, res_tx.clone());
+            scope.spawn(move || {
+                loop {
+                    let job = match job_rx.lock() {
+                        Ok(rx) => rx.recv(),
+                        Err(_) => return,
+                    };
+                    let Ok((i, bytes)) = job else { return };
+                    if res_tx.send((i, parse_block(template, &bytes))).is_err() {
+                        return;
+                    }
+                }
+            });
+        }
+        drop(res_tx);
+        let (mut sent, mut merged, mut done) = (0usize, 0usize, false);
+        let mut pending = std::collections::BTreeMap::new();
+        loop {
+            while !done && sent - merged < 2 * threads {
+                match rd.take_block(block_size)? {
+                    Some(bytes) => {
+                        if job_tx.send((sent, bytes)).is_err() {
+                            return Err(ReadError::file(parser.name, "a reading thread stopped"));
+                        }
+                        sent += 1;
+                    }
+                    None => done = true,
+                }
+            }
+            if merged == sent {
+                return Ok(());
+            }
+            let Ok((i, b)) = res_rx.recv() else {
+                return Err(ReadError::file(parser.name, "a reading thread stopped"));
+            };
+            pending.insert(i, b);
+            while let Some(b) = pending.remove(&merged) {
+                if let Some(&t) = b.time.first()
+                    && t <= last_t
+                {
+                    return Err(ReadError::line(
+                        parser.name,
+                        base + b.first_row_line,
+                        format!("time {t} s does not increase (previous {last_t} s)"),
+                    ));
+                }
+                sink.append(&b);
+                rows += b.time.len() as u64;
+                if let Some(&t) = b.time.last() {
+                    last_t = t;
+                }
+                if let Some(e) = b.fault {
+                    return Err(shifted(e, base));
+                }
+                base += b.lines;
+                merged += 1;
+            }
+        }
+    });
+    parser.last_t = last_t;
+    result.map(|()| rows)
+}
+
+/// When [`scan`] reads in parallel: from this many bytes of data left after the first
+/// 64 rows, in blocks of this size (`None`: an eighth of the rest per thread, 64 KiB to
+/// 4 MiB).
+#[derive(Clone, Copy)]
+struct Par {
+    min_bytes: u64,
+    block: Option<usize>,
+}
+
+const PAR: Par = Par { min_bytes: 1 << 20, block: None };
+
+fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<CsvLayout, ReadError> {
     let name = path.display().to_string();
     let file = lines::open(path, &name)?;
     let size = file.metadata().ok().filter(|m| m.is_file()).map_or(0, |m| m.len());
-    let mut reserved = false;
     let mut rd = LineReader::new(&name, file, 1 << 20);
     // The header: the first line that is neither blank nor a `#` comment.
     let (hl, header) = loop {
@@ -587,65 +870,38 @@ fn scan<S: Sink>(path: &Path, sink: &mut S) -> Result<CsvLayout, ReadError> {
     };
     let delim = header.delim;
     let width = header.columns.len();
-    let mut nums = Numbers { path: &name, decimal: if delim == b',' { Decimal::Point(hl) } else { Decimal::Unknown } };
-    let mut ranges = Vec::with_capacity(width);
     let slot = |i: usize| [Some(ti), Some(li), Some(fi), si].iter().position(|&c| c == Some(i));
-    let slots: Vec<u8> = (0..width).map(|i| slot(i).map_or(SKIP, |k| k as u8)).collect();
+    let mut p = RowParser {
+        name: &name,
+        delim,
+        slots: (0..width).map(|i| slot(i).map_or(SKIP, |k| k as u8)).collect(),
+        cols: [ti, li, fi],
+        stim: si,
+        time_div,
+        length_div,
+        nums: Numbers { path: &name, decimal: if delim == b',' { Decimal::Point(hl) } else { Decimal::Unknown } },
+        ranges: Vec::with_capacity(width),
+        last_t: f64::NEG_INFINITY,
+    };
     let mut n = 0u64;
-    let mut last_t = f64::NEG_INFINITY;
     while let Some((line, l)) = rd.next_line()? {
         let line_len = l.len();
-        let dec = match nums.decimal {
-            Decimal::Point(_) => b'.',
-            Decimal::Comma(_) => b',',
-            Decimal::Unknown => 0,
-        };
-        let (mut time, mut length, force, stim) = match fast_row(l, delim, &slots, dec).filter(|_| dec != 0) {
-            Some(v) => (v[0], v[1], v[2], si.map(|_| v[3] != 0.0)),
-            None => {
-                // The general path: quotes, blanks, exponents, text, errors.
-                if is_blank(l) {
-                    continue;
-                }
-                split_fields(l, delim, &mut ranges).map_err(|m| ReadError::line(&name, line, m))?;
-                if ranges.len() != width {
-                    return Err(ReadError::line(
-                        &name,
-                        line,
-                        format!("row has {} fields, the header has {width}", ranges.len()),
-                    ));
-                }
-                let cell = |i: usize| &l[ranges[i].0..ranges[i].1];
-                let time = nums.parse(line, "time", cell(ti))?;
-                let length = nums.parse(line, "length", cell(li))?;
-                let force = nums.parse(line, "force", cell(fi))?;
-                let stim = match si {
-                    Some(i) => Some(match cell(i).trim_ascii() {
-                        b"0" => false,
-                        b"1" => true,
-                        c => nums.parse(line, "stim", c)? != 0.0,
-                    }),
-                    None => None,
-                };
-                (time, length, force, stim)
-            }
-        };
-        if time_div != 1.0 {
-            time /= time_div;
-        }
-        if time <= last_t {
-            return Err(ReadError::line(&name, line, format!("time {time} s does not increase (previous {last_t} s)")));
-        }
-        last_t = time;
-        if length_div != 1.0 {
-            length /= length_div;
-        }
-        sink.row(Row { time, length, force, stim });
+        let Some(r) = p.row(line, l)? else { continue };
+        sink.row(r);
         n += 1;
-        if !reserved {
-            reserved = true;
+        if n == 1 {
             let rest = size.saturating_sub(rd.consumed()) / (line_len as u64 + 1);
             sink.reserve(rest.min(1 << 26) as usize);
+        }
+        // With the decimal separator known, the rest of a large file may be read in
+        // blocks by several threads.
+        if n == 64 && threads > 1 && p.nums.decimal != Decimal::Unknown && !rd.saw_lone_cr() {
+            let rest = size.saturating_sub(rd.consumed());
+            if rest >= par.min_bytes {
+                let block = par.block.unwrap_or((rest / (8 * threads as u64)).clamp(64 << 10, 4 << 20) as usize);
+                n += parallel(&mut rd, &mut p, sink, threads, block)?;
+                break;
+            }
         }
     }
     if n == 0 {
@@ -657,7 +913,7 @@ fn scan<S: Sink>(path: &Path, sink: &mut S) -> Result<CsvLayout, ReadError> {
         b'\t' => "tab",
         _ => "comma",
     };
-    if let Decimal::Comma(l) = nums.decimal {
+    if let Decimal::Comma(l) = p.nums.decimal {
         notes.push(format!(
             "{name}: decimal commas read as decimal points ({delim_name}-delimited file, from line {l})"
         ));
@@ -675,7 +931,7 @@ fn scan<S: Sink>(path: &Path, sink: &mut S) -> Result<CsvLayout, ReadError> {
         length_unit,
         force_unit,
         has_stim: si.is_some(),
-        decimal_comma: matches!(nums.decimal, Decimal::Comma(_)),
+        decimal_comma: matches!(p.nums.decimal, Decimal::Comma(_)),
         rows: n,
         notes,
     })
@@ -683,10 +939,18 @@ fn scan<S: Sink>(path: &Path, sink: &mut S) -> Result<CsvLayout, ReadError> {
 
 /// Read a whole CSV file into a [`Trace`]: time in s, length and force in the units the
 /// header names (`length_unit`, `force_unit`; `None` where it names none: the `[data]`
-/// table says), with the layout's `notes`.
+/// table says), with the layout's `notes`. A large file is parsed by up to two threads
+/// ([`read_csv_threads`]).
 pub fn read_csv(path: &Path) -> Result<Trace, ReadError> {
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get()).min(2);
+    read_csv_threads(path, n)
+}
+
+/// [`read_csv`] with `threads` parsing threads (`0` or `1`: the calling thread only).
+/// The result, errors included, is the same for any number.
+pub fn read_csv_threads(path: &Path, threads: usize) -> Result<Trace, ReadError> {
     let mut tr = Trace { source: path.display().to_string(), ..Default::default() };
-    let layout = scan(path, &mut Columns(&mut tr))?;
+    let layout = scan(path, &mut Columns(&mut tr), threads.min(64), PAR)?;
     tr.length_unit = layout.length_unit;
     tr.force_unit = layout.force_unit;
     tr.notes = layout.notes;
@@ -701,6 +965,83 @@ mod tests {
         let mut r = Vec::new();
         split_fields(line.as_bytes(), b',', &mut r)?;
         Ok(r.iter().map(|&(a, b)| line[a..b].to_owned()).collect())
+    }
+
+    fn read_with(path: &Path, threads: usize, block: usize) -> Result<Trace, String> {
+        let mut tr = Trace { source: path.display().to_string(), ..Default::default() };
+        let par = Par { min_bytes: 0, block: Some(block) };
+        let layout = scan(path, &mut Columns(&mut tr), threads, par).map_err(|e| e.to_string())?;
+        tr.notes = layout.notes;
+        Ok(tr)
+    }
+
+    #[test]
+    fn parallel_reading_gives_the_same_rows_and_errors() {
+        let dir = std::env::temp_dir().join(format!("hillfit-par-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut base: Vec<String> = vec!["time;x;length;force;stim".into()];
+        for i in 0..400 {
+            let row = match i % 9 {
+                0 => format!("{};\"q;r\";{};{:e};1", i, i as f64 * 0.5, i as f64 * 3.0),
+                4 => String::new(),
+                _ => format!("{};{};{};{};0", i, i % 5, (i as f64 * 0.1).sin(), i * 7),
+            };
+            base.push(row);
+        }
+        let faults: [&str; 9] = [
+            "1;2;3;4;0",
+            "x;1;2;3;0",
+            "500;1;2\0;3;0",
+            "600;1;2;3",
+            "",
+            "  ",
+            "700;1;nan;3;0",
+            "800;1;2;3;0;9",
+            "5,5;1;2;3;0",
+        ];
+        let mut state = 99u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 33) as usize
+        };
+        for case in 0..120 {
+            let mut lines = base.clone();
+            let k = 60 + next() % 340;
+            if case > 0 {
+                lines[k] = faults[case % faults.len()].to_owned();
+            }
+            if case % 10 == 7 {
+                lines[k + 1] = "9".repeat(MAX_LINE_FOR_TEST);
+            }
+            let eol = if case % 3 == 0 { "\r\n" } else { "\n" };
+            let p = dir.join(format!("par{case}.csv"));
+            std::fs::write(&p, lines.join(eol) + eol).unwrap();
+            let want = read_with(&p, 1, 1 << 20);
+            for (threads, block) in [(2, 1), (2, 7), (3, 64), (2, 1000), (4, 333)] {
+                let got = read_with(&p, threads, block);
+                assert_eq!(got, want, "case {case}, line {k}, {threads} threads, blocks of {block}");
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    const MAX_LINE_FOR_TEST: usize = crate::lines::MAX_LINE + 5;
+
+    #[test]
+    fn digit_runs() {
+        for text in ["", "1", "12345678", "123456789012", "0000000001", "12a45678", "9.5", "99999999999999999999x"] {
+            let b = format!("{text};;;;;;;;;");
+            let (mut i, mut m) = (0, 0u64);
+            let n = digits(b.as_bytes(), &mut i, &mut m);
+            let want = text.bytes().take_while(u8::is_ascii_digit).count();
+            assert_eq!((n, i), (want, want), "{text}");
+            if want <= 19 {
+                assert_eq!(m, text[..want].parse::<u64>().unwrap_or(0), "{text}");
+            }
+        }
+        let mut p = 0;
+        assert_eq!(fast_number(b"-12.5", &mut p, b'.'), Some(-12.5));
+        assert_eq!(p, 5);
     }
 
     #[test]

@@ -182,6 +182,41 @@ fn scanning_streams_in_bounded_memory() {
     assert!(grew < size / 4, "peak memory grew by {grew} bytes reading a {size}-byte file");
 }
 
+#[test]
+fn threads_do_not_change_what_is_read() {
+    // 3 MB: read_csv parses it in blocks on several threads; the trace and the errors
+    // are those of one thread.
+    use std::fmt::Write;
+    let mut text = String::from("# rig\nTime (ms);Length (mm);Force (mN);stim\n");
+    for i in 0..100_000u64 {
+        let _ = writeln!(
+            text,
+            "{};{:.6};{:.4};{}",
+            i,
+            (i as f64 * 0.01).sin(),
+            1e3 + (i as f64).cos(),
+            (i % 50 == 0) as u8
+        );
+    }
+    let p = scratch("threads.csv", text.as_bytes());
+    let one = hillfit_data::read_csv_threads(&p, 1).unwrap();
+    assert_eq!(one.time_s.len(), 100_000);
+    for n in [0, 2, 3, 8] {
+        assert!(hillfit_data::read_csv_threads(&p, n).unwrap() == one, "{n} threads");
+    }
+    assert!(read_csv(&p).unwrap() == one);
+    for (at, bad) in [(70_000, "x"), (99_990, "1;2;3;0"), (250, "7;1;2;0")] {
+        let mut t = text.clone();
+        let line = t.lines().nth(at).unwrap().to_owned();
+        t = t.replacen(&format!("\n{line}\n"), &format!("\n{bad}\n"), 1);
+        let p = scratch("threads-bad.csv", t.as_bytes());
+        let e1 = hillfit_data::read_csv_threads(&p, 1).unwrap_err();
+        let e2 = hillfit_data::read_csv_threads(&p, 2).unwrap_err();
+        assert_eq!(e1, e2);
+        assert!(e1.to_string().contains(&format!("line {}", at + 1)), "{e1}");
+    }
+}
+
 mod properties {
     use std::fs;
 
