@@ -68,6 +68,23 @@ pub(crate) struct LineReader<'p, R> {
     lone_cr: bool,
 }
 
+impl<'p> LineReader<'p, std::io::Empty> {
+    /// A reader of the lines in `bytes`, without copying them.
+    pub(crate) fn from_vec(path: &'p str, bytes: Vec<u8>) -> Self {
+        let mut r = LineReader::new(path, std::io::empty(), 64);
+        r.nul = memchr::memchr(0, &bytes);
+        r.end = bytes.len();
+        r.buf = bytes;
+        r.eof = true;
+        r
+    }
+
+    /// The bytes back, for reuse.
+    pub(crate) fn into_vec(self) -> Vec<u8> {
+        self.buf
+    }
+}
+
 impl<'p, R: Read> LineReader<'p, R> {
     /// `chunk` bytes are read at a time.
     pub(crate) fn new(path: &'p str, src: R, chunk: usize) -> Self {
@@ -148,19 +165,22 @@ impl<'p, R: Read> LineReader<'p, R> {
         }
     }
 
-    /// The next block of whole lines, unchecked: the unconsumed bytes up to and
+    /// The next block of whole lines, unchecked, into `block` (false at the end of the
+    /// input): the unconsumed bytes up to and
     /// including the last `\n` among the first `max` of them, or, when there is none, up
     /// to the end of the line that runs past them (everything left at the end of the
     /// input). A line over [`MAX_LINE`] bytes is cut after that many, for the caller's own
     /// reader of the block to report. Lines are not counted: the caller reads each block
     /// with a reader of its own, and must not mix this with [`LineReader::next_line`].
     /// Memory: about `max` plus [`MAX_LINE`] plus one chunk.
-    pub(crate) fn take_block(&mut self, max: usize) -> Result<Option<Vec<u8>>, ReadError> {
+    pub(crate) fn take_block(&mut self, max: usize, block: &mut Vec<u8>) -> Result<bool, ReadError> {
+        // Whole blocks at a time from here on.
+        self.chunk = self.chunk.max(max);
         while self.end - self.start < max && !self.eof {
             self.fill()?;
         }
         if self.start == self.end {
-            return Ok(None);
+            return Ok(false);
         }
         let window = (self.end - self.start).min(max);
         let cut = if self.eof && self.end - self.start <= max {
@@ -192,9 +212,10 @@ impl<'p, R: Read> LineReader<'p, R> {
                 self.fill()?;
             }
         };
-        let block = self.buf[self.start..self.start + cut].to_vec();
+        block.clear();
+        block.extend_from_slice(&self.buf[self.start..self.start + cut]);
         self.start += cut;
-        Ok(Some(block))
+        Ok(true)
     }
 
     /// Whether a line so far ended in a lone `\r` (old Mac files).

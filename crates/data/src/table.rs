@@ -677,18 +677,18 @@ struct Block {
     fault: Option<ReadError>,
 }
 
-fn parse_block(parser: &RowParser<'_>, bytes: &[u8]) -> Block {
+/// Parse the lines of `bytes` into `b` (emptied first); the bytes are handed back.
+fn parse_block(parser: &RowParser<'_>, bytes: Vec<u8>, b: &mut Block) -> Vec<u8> {
     let mut p = parser.clone();
     p.last_t = f64::NEG_INFINITY;
-    let mut b = Block::default();
-    let rows = bytes.len() / 16 + 1;
-    b.time.reserve(rows);
-    b.length.reserve(rows);
-    b.force.reserve(rows);
-    if p.stim.is_some() {
-        b.stim.reserve(rows);
-    }
-    let mut rd = LineReader::new(p.name, bytes, bytes.len() + 1);
+    b.time.clear();
+    b.length.clear();
+    b.force.clear();
+    b.stim.clear();
+    b.lines = 0;
+    b.first_row_line = 0;
+    b.fault = None;
+    let mut rd = LineReader::from_vec(p.name, bytes);
     loop {
         let r = match rd.next_line() {
             Ok(None) => break,
@@ -715,7 +715,7 @@ fn parse_block(parser: &RowParser<'_>, bytes: &[u8]) -> Block {
         }
     }
     b.lines = rd.line_number();
-    b
+    rd.into_vec()
 }
 
 /// `e` with its line number moved on by `by`.
@@ -743,12 +743,15 @@ fn parallel<R: std::io::Read, S: Sink>(
     let mut last_t = parser.last_t;
     let (job_tx, job_rx) = mpsc::sync_channel::<(usize, Vec<u8>)>(threads);
     let job_rx = Mutex::new(job_rx);
+    // Buffers and blocks go round and round: no fresh memory per block.
+    let spare_bytes: Mutex<Vec<Vec<u8>>> = Mutex::new(Vec::new());
+    let spare_blocks: Mutex<Vec<Block>> = Mutex::new(Vec::new());
     let result = std::thread::scope(|scope| -> Result<(), ReadError> {
         // Owned here: returning drops it, and the workers stop.
         let job_tx = job_tx;
         let (res_tx, res_rx) = mpsc::channel::<(usize, Block)>();
         for _ in 0..threads {
-            let (job_rx, res_tx) = (&job_rx, res_tx.clone());
+            let (job_rx, res_tx, spare_bytes, spare_blocks) = (&job_rx, res_tx.clone(), &spare_bytes, &spare_blocks);
             scope.spawn(move || {
                 loop {
                     let job = match job_rx.lock() {
@@ -756,7 +759,12 @@ fn parallel<R: std::io::Read, S: Sink>(
                         Err(_) => return,
                     };
                     let Ok((i, bytes)) = job else { return };
-                    if res_tx.send((i, parse_block(template, &bytes))).is_err() {
+                    let mut b = spare_blocks.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+                    let bytes = parse_block(template, bytes, &mut b);
+                    if let Ok(mut v) = spare_bytes.lock() {
+                        v.push(bytes);
+                    }
+                    if res_tx.send((i, b)).is_err() {
                         return;
                     }
                 }
@@ -767,14 +775,14 @@ fn parallel<R: std::io::Read, S: Sink>(
         let mut pending = std::collections::BTreeMap::new();
         loop {
             while !done && sent - merged < 2 * threads {
-                match rd.take_block(block_size)? {
-                    Some(bytes) => {
-                        if job_tx.send((sent, bytes)).is_err() {
-                            return Err(ReadError::file(parser.name, "a reading thread stopped"));
-                        }
-                        sent += 1;
+                let mut bytes = spare_bytes.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+                if rd.take_block(block_size, &mut bytes)? {
+                    if job_tx.send((sent, bytes)).is_err() {
+                        return Err(ReadError::file(parser.name, "a reading thread stopped"));
                     }
-                    None => done = true,
+                    sent += 1;
+                } else {
+                    done = true;
                 }
             }
             if merged == sent {
@@ -804,6 +812,9 @@ fn parallel<R: std::io::Read, S: Sink>(
                 }
                 base += b.lines;
                 merged += 1;
+                if let Ok(mut v) = spare_blocks.lock() {
+                    v.push(b);
+                }
             }
         }
     });
@@ -826,7 +837,7 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
     let name = path.display().to_string();
     let file = lines::open(path, &name)?;
     let size = file.metadata().ok().filter(|m| m.is_file()).map_or(0, |m| m.len());
-    let mut rd = LineReader::new(&name, file, 1 << 20);
+    let mut rd = LineReader::new(&name, file, 1 << 17);
     // The header: the first line that is neither blank nor a `#` comment.
     let (hl, header) = loop {
         match rd.next_line()? {
