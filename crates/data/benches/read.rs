@@ -1,13 +1,17 @@
 //! CSV reading speed: a 1-million-row, 4-column file (about 36 MB). Run with
 //! `scripts/bench.sh read` or `cargo bench -p hillfit-data --bench read`. The `old_*`
-//! benches run the reader as it was before issue #13 (module `old`), in the same
-//! process on the same file, as the baseline.
+//! benches run the reader as it was before issue #13 (`benches/old_reader.rs`: the
+//! `csv` crate and `str::parse`) on the same file, as the baseline; run one bench per
+//! process, alternating, e.g. `cargo bench -p hillfit-data --bench read -- old_read_csv`
+//! then `-- read_csv_1m`, to compare them under the same load.
 
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
 fn main() {
+    // Written before timing starts, so that no sample includes it.
+    file();
     divan::main();
     if let Some(p) = FILE.get() {
         let _ = std::fs::remove_file(p);
