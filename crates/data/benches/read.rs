@@ -47,10 +47,10 @@ fn read_csv_1m_rows() -> usize {
     hillfit_data::read_csv(file()).unwrap().time_s.len()
 }
 
-/// The new reader on the calling thread only.
+/// The new reader with two parsing threads.
 #[divan::bench(sample_count = 10)]
-fn read_csv_1thread_1m_rows() -> usize {
-    hillfit_data::read_csv_threads(file(), 1).unwrap().time_s.len()
+fn read_csv_2threads_1m_rows() -> usize {
+    hillfit_data::read_csv_threads(file(), 2).unwrap().time_s.len()
 }
 
 #[divan::bench(sample_count = 10)]

@@ -24,8 +24,13 @@
 //! Read in one pass over the bytes as a stream of bounded lines ([`crate::lines`]):
 //! rows are handed to a callback one at a time, so memory is bounded by what the caller
 //! keeps, and a file that is not text (a NUL byte) or has a line over 1 MiB fails at
-//! that line, before the rest is read. Numbers are parsed by `fast-float2` from the
-//! bytes in place (no `String` per field).
+//! that line, before the rest is read (issue #10). Numbers are parsed from the bytes in
+//! place, no `String` per field: a plain row (`[-+]digits.digits` fields, no quotes or
+//! blanks) by an exact fast path (Clinger's, digits eight at a time), anything else by
+//! `fast-float2`, with the same values. [`read_csv_threads`] can hand the rest of a
+//! large file, once its first 64 rows have fixed the decimal separator, to several
+//! threads in blocks of whole lines; [`read_csv`] and [`scan_csv`] stay on the calling
+//! thread.
 
 use std::path::Path;
 
@@ -950,15 +955,16 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
 
 /// Read a whole CSV file into a [`Trace`]: time in s, length and force in the units the
 /// header names (`length_unit`, `force_unit`; `None` where it names none: the `[data]`
-/// table says), with the layout's `notes`. A large file is parsed by up to two threads
-/// ([`read_csv_threads`]).
+/// table says), with the layout's `notes`. Read on the calling thread: on this
+/// project's shared 2-core machines a second thread cost more than it saved (issue #13
+/// bench figures); [`read_csv_threads`] uses more.
 pub fn read_csv(path: &Path) -> Result<Trace, ReadError> {
-    let n = std::thread::available_parallelism().map_or(1, |n| n.get()).min(2);
-    read_csv_threads(path, n)
+    read_csv_threads(path, 1)
 }
 
-/// [`read_csv`] with `threads` parsing threads (`0` or `1`: the calling thread only).
-/// The result, errors included, is the same for any number.
+/// [`read_csv`] with `threads` parsing threads (`0` or `1`: the calling thread only),
+/// for callers with idle cores (e.g. the CLI's `--threads`). The result, errors
+/// included, is the same for any number.
 pub fn read_csv_threads(path: &Path, threads: usize) -> Result<Trace, ReadError> {
     let mut tr = Trace { source: path.display().to_string(), ..Default::default() };
     let layout = scan(path, &mut Columns(&mut tr), threads.min(64), PAR)?;
