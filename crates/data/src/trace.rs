@@ -162,10 +162,11 @@ impl Trace {
 
     /// Convert to the model's units with `[data]` options and the muscle's `p0` (N) and
     /// `l0` (mm). Every converted value must be finite: an error names the file and the
-    /// first sample that is not (issue #10; INTERFACE.md "Measured data"). Units given in `opts` override the file's
-    /// (a `.ddf`'s channels, a CSV header's `Force (mN)`); without either, columns are
-    /// taken as already normalised. Offsets are in the column's units as recorded
-    /// (before the gear ratio), or the keywords `"baseline"` and `"mean"`.
+    /// first sample that is not (issue #10; INTERFACE.md "Measured data"). Units given
+    /// in `opts` override the file's (a `.ddf`'s channels, a CSV header's `Force (mN)`;
+    /// INTERFACE.md "Additions (second round)"); without either, columns are taken as
+    /// already normalised. Offsets are in the column's units as recorded (before the
+    /// gear ratio), or the keywords `"baseline"` and `"mean"`.
     pub fn normalise(&self, opts: &DataOptions, muscle: &Muscle, gate_width_s: f64) -> Result<Measured, ReadError> {
         let gear = opts.gear();
         let lu = opts.length_unit.or(self.length_unit).unwrap_or(LengthUnit::L0);
