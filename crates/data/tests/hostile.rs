@@ -258,3 +258,37 @@ fn one_sample_is_too_few_not_unevenly_spaced() {
     assert!((tr.sample_interval().unwrap() - 0.1).abs() < 1e-15);
     assert_eq!(Trace::default().sample_interval().map_err(|e| e.to_string().contains("(0)")), Err(true));
 }
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_fifo_is_read_with_the_same_bounds() {
+    // A named pipe: good data reads as from a file; zeros fail at their line.
+    let dir = std::env::temp_dir().join(format!("hillfit-fifo-{}", std::process::id()));
+    fs::create_dir_all(&dir).unwrap();
+    for (name, body, ok) in
+        [("good.csv", &b"time,length,force\n0,1,2\n0.1,1,3\n"[..], true), ("zero.csv", &[0u8; 4096][..], false)]
+    {
+        let p = dir.join(name);
+        let made = std::process::Command::new("mkfifo").arg(&p).status().is_ok_and(|s| s.success());
+        if !made {
+            return; // no mkfifo here
+        }
+        let writer = {
+            let (p, body) = (p.clone(), body.to_vec());
+            std::thread::spawn(move || {
+                use std::io::Write;
+                if let Ok(mut f) = fs::OpenOptions::new().write(true).open(&p) {
+                    let _ = f.write_all(&body);
+                }
+            })
+        };
+        let r = read_csv(&p);
+        writer.join().unwrap();
+        fs::remove_file(&p).unwrap();
+        match (r, ok) {
+            (Ok(tr), true) => assert_eq!(tr.force, vec![2.0, 3.0]),
+            (Err(e), false) => assert!(e.to_string().contains("line 1") && e.to_string().contains("binary"), "{e}"),
+            (r, _) => panic!("{name}: {r:?}"),
+        }
+    }
+}
