@@ -101,16 +101,15 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         return Err(bad_input(format!("{flag} applies when DATA is a folder; {src} is a file")));
     }
     let mut tr = read_trace(&args.data).map_err(|e| bad_input(e.to_string()))?;
-    if tr.length_unit.is_none() {
-        tr.length_unit = Some(match args.length_unit {
-            LengthArg::Mm => LengthUnit::Mm,
-            LengthArg::M => LengthUnit::M,
-        });
-        tr.force_unit = Some(match args.force_unit {
-            ForceArg::MN => ForceUnit::MN,
-            ForceArg::N => ForceUnit::N,
-        });
-    }
+    // A unit the file states (a .ddf, a CSV header) wins over the flags' defaults.
+    tr.length_unit.get_or_insert(match args.length_unit {
+        LengthArg::Mm => LengthUnit::Mm,
+        LengthArg::M => LengthUnit::M,
+    });
+    tr.force_unit.get_or_insert(match args.force_unit {
+        ForceArg::MN => ForceUnit::MN,
+        ForceArg::N => ForceUnit::N,
+    });
     let freq = match args.frequency.or(tr.cycle_frequency()) {
         Some(f) if f > 0.0 && f.is_finite() => f,
         Some(f) => return Err(bad_input(format!("--frequency {f} must be > 0"))),
@@ -118,10 +117,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             return Err(bad_input(format!("{src}: no sine-wave protocol; give the cycle frequency with --frequency")));
         }
     };
-    if tr.time_s.len() < 3 {
-        return Err(bad_input(format!("{src}: too few samples ({}) for a work-loop analysis", tr.time_s.len())));
-    }
-    let dt = tr.uniform_dt().ok_or_else(|| bad_input(format!("{src}: samples are not uniformly spaced")))?;
+    let dt = tr.sample_interval().map_err(|e| bad_input(e.to_string()))?;
     let rate = 1.0 / dt;
     if freq * MIN_SAMPLES_PER_CYCLE > rate {
         return Err(bad_input(format!(
@@ -189,6 +185,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     )?;
     let dir = stage.commit()?;
     say!("{name}: {} cycle(s) at {freq} Hz ({:?} definition)", cycles.len(), args.cycles)?;
+    for n in &tr.notes {
+        say!("  note: {n}")?;
+    }
     say!("  cycle   work (J)       net power (W)  mean F·v (W)")?;
     for c in &cycles {
         say!("  {:>5}   {:<13.6e}  {:<13.6e}  {:<13.6e}", c.cycle, c.work_j, c.net_power_w, c.mean_fv_power_w)?;

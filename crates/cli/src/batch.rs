@@ -119,11 +119,9 @@ fn one(
     let file_id = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let mut tr = read_trace(path).map_err(|e| e.to_string())?;
     batch::check_workloop(&tr)?;
-    if tr.length_unit.is_none() {
-        tr.length_unit = Some(c.length_unit);
-        tr.force_unit = Some(c.force_unit);
-    }
-    let dt = tr.uniform_dt().ok_or("samples are not uniformly spaced")?;
+    tr.length_unit.get_or_insert(c.length_unit);
+    tr.force_unit.get_or_insert(c.force_unit);
+    let dt = tr.sample_interval().map_err(|e| e.to_string())?;
     let meta = batch::trial_meta(&tr, 1.0 / dt, c.gear_ratio, phase_from_peak);
     let freq = match c.frequency.or(meta.cycle_frequency) {
         Some(f) if f > 0.0 && f.is_finite() => f,

@@ -128,6 +128,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     .write(&stage.path("activation"))?;
     let dir = stage.commit()?;
     say!("{}: {} samples, {} clamped", args.data.display(), summary.samples, summary.clamped_samples)?;
+    for n in &tr.notes {
+        say!("  note: {n}")?;
+    }
     say!("  work    {:>12.6} P0·L0  {:>12.6} mJ", summary.work, json.si.work_j * 1e3)?;
     say!("  heat    {:>12.6} P0·L0  {:>12.6} mJ", summary.heat, json.si.heat_j * 1e3)?;
     say!("  energy  {:>12.6} P0·L0  {:>12.6} mJ", summary.energy, json.si.energy_j * 1e3)?;

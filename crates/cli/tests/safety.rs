@@ -395,6 +395,17 @@ fn bad_values_that_used_to_pass_are_refused() {
     if Path::new("/dev/zero").exists() {
         refused(&run_limited(&dir, &["simulate", "/dev/zero"], 20), "not a config file");
     }
+    // Devices and binary files as data fail at once (bounded lines, NUL bytes).
+    #[cfg(unix)]
+    if Path::new("/dev/zero").exists() {
+        refused(&run_limited(&dir, &["analyze", "/dev/zero", "--frequency", "1"], 20), "/dev/zero");
+        let cfg = workspace("configs/dogfish_1.25.toml");
+        refused(&run_limited(&dir, &["estimate", "/dev/zero", "--config", &cfg], 20), "/dev/zero");
+    }
+    // A CSV as a spreadsheet writes it: units in the header, semicolons, a comment.
+    fs::write(dir.join("rig.csv"), "# rig 3\nTime (s);Length [mm];Force (mN)\n0;1;2\n0,001;1;2\n").unwrap();
+    let o = run_limited(&dir, &["analyze", "rig.csv", "--frequency", "1"], 20);
+    assert!(!stderr(&o).contains("header has no"), "{}", stderr(&o));
     // A cycle frequency the sampling cannot resolve.
     let ddf = workspace("fixtures/workloopR/workloop.ddf");
     refused(&run_limited(&dir, &["analyze", &ddf, "--frequency", "1e6"], 30), "samples per cycle");

@@ -1,11 +1,17 @@
-//! CSV reading speed: a 1-million-row, 4-column file (about 40 MB). Run with
-//! `scripts/bench.sh read`.
+//! CSV reading speed: a 1-million-row, 4-column file (about 36 MB). Run with
+//! `scripts/bench.sh read` or `cargo bench -p hillfit-data --bench read`. The `old_*`
+//! benches run the reader as it was before issue #13 (`benches/old_reader.rs`: the
+//! `csv` crate and `str::parse`) on the same file, as the baseline; run one bench per
+//! process, alternating, e.g. `cargo bench -p hillfit-data --bench read -- old_read_csv`
+//! then `-- read_csv_1m`, to compare them under the same load.
 
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
 fn main() {
+    // Written before timing starts, so that no sample includes it.
+    file();
     divan::main();
     if let Some(p) = FILE.get() {
         let _ = std::fs::remove_file(p);
@@ -41,10 +47,31 @@ fn read_csv_1m_rows() -> usize {
     hillfit_data::read_csv(file()).unwrap().time_s.len()
 }
 
+/// The new reader with two parsing threads.
+#[divan::bench(sample_count = 10)]
+fn read_csv_2threads_1m_rows() -> usize {
+    hillfit_data::read_csv_threads(file(), 2).unwrap().time_s.len()
+}
+
 #[divan::bench(sample_count = 10)]
 fn scan_csv_1m_rows() -> u64 {
     let mut s = 0.0;
     let n = hillfit_data::scan_csv(file(), |r| s += r.force).unwrap();
+    divan::black_box(s);
+    n
+}
+
+mod old_reader;
+
+#[divan::bench(sample_count = 10)]
+fn old_read_csv_1m_rows() -> usize {
+    old_reader::read_csv(file()).unwrap().time_s.len()
+}
+
+#[divan::bench(sample_count = 10)]
+fn old_scan_csv_1m_rows() -> u64 {
+    let mut s = 0.0;
+    let n = old_reader::scan_csv(file(), |r| s += r.force).unwrap();
     divan::black_box(s);
     n
 }

@@ -8,6 +8,7 @@ pub mod batch;
 pub mod ddf;
 pub mod error;
 pub mod isometric;
+pub mod lines;
 pub mod outdir;
 pub mod pulses;
 pub mod table;
@@ -16,5 +17,5 @@ pub mod workloop;
 
 pub use ddf::{read_ddf, read_trace};
 pub use error::ReadError;
-pub use table::{read_csv, scan_csv};
+pub use table::{CsvLayout, Row, read_csv, read_csv_threads, scan_csv, scan_csv_layout};
 pub use trace::{Measured, Trace};

@@ -1,15 +1,44 @@
-//! The CSV format of INTERFACE.md: a header row naming `time` (s), `length`, `force`
-//! and optionally `stim` (0/1), in any order and case; other columns are ignored.
-//! `position` is accepted for `length` (workloopR's name). Read as a stream: rows are
-//! handed to a callback one at a time, so memory is bounded by what the caller keeps.
+//! The CSV format of INTERFACE.md ("Measured data", and "Additions (second round)" for
+//! units, delimiters and comments): a header row naming `time`, `length`, `force` and
+//! optionally `stim` (0/1), in any order and case; other columns are ignored.
+//! `t` is accepted for `time` and `position` for `length` (workloopR's name).
+//!
+//! As rigs and spreadsheets write it (issue #13 §3):
+//! * a column name may carry its unit: `Time (s)`, `Length [mm]`, `Force (mN)`,
+//!   `force_N`, `length/mm`, `t ms`; unit names are case-insensitive: time `s`, `ms`
+//!   (converted to s); length `mm`, `m`, `µm`/`um` (read as mm ÷ 1000), `L0`; force `N`,
+//!   `mN`, `P0`; any unit in brackets on `stim`. A known column with an unknown unit in
+//!   brackets (`Force (lbf)`) is an error. Header units are the file's units: they
+//!   stand where `[data]` gives none (see [`Trace::normalise`]).
+//! * the delimiter (comma, semicolon or tab) is the one that splits the header into
+//!   the columns needed; a UTF-8 byte-order mark, blank lines, and lines starting with
+//!   `#` before the header are skipped; a header that is not UTF-8 is read as Latin-1.
+//! * decimal commas are **parsed** in `;`- and tab-delimited files: the first number
+//!   with a `,` or a `.` sets the file's decimal separator, a later number with the
+//!   other one is an error (so `1,234` after `0.5` is never misread as 1.234); the
+//!   layout's `notes` and [`Trace::notes`] say that commas were read, for the caller to
+//!   print. A comma-delimited file has decimal points.
+//! * a header that matches nothing is an error listing the columns found and the names
+//!   accepted.
+//!
+//! Read in one pass over the bytes as a stream of bounded lines ([`crate::lines`]):
+//! rows are handed to a callback one at a time, so memory is bounded by what the caller
+//! keeps, and a file that is not text (a NUL byte) or has a line over 1 MiB fails at
+//! that line, before the rest is read (issue #10). Numbers are parsed from the bytes in
+//! place, no `String` per field: a plain row (`[-+]digits.digits` fields, no quotes or
+//! blanks) by an exact fast path (Clinger's, digits eight at a time), anything else by
+//! `fast-float2`, with the same values. [`read_csv_threads`] can hand the rest of a
+//! large file, once its first 64 rows have fixed the decimal separator, to several
+//! threads in blocks of whole lines; [`read_csv`] and [`scan_csv`] stay on the calling
+//! thread.
 
-use std::fs::File;
-use std::io::BufReader;
 use std::path::Path;
 
-use crate::error::ReadError;
-use crate::trace::Trace;
+use hillfit_model::params::{ForceUnit, LengthUnit};
 
+use crate::error::ReadError;
+use crate::lines::{self, LineReader, quote, quote_text};
+use crate::trace::Trace;
 /// One data row.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Row {
@@ -20,92 +49,1024 @@ pub struct Row {
     pub stim: Option<bool>,
 }
 
-fn parse(path: &str, line: u64, name: &str, cell: &[u8]) -> Result<f64, ReadError> {
-    let text = std::str::from_utf8(cell).map_err(|_| ReadError::line(path, line, format!("{name}: not text")))?;
-    let v: f64 = text.trim().parse().map_err(|_| {
-        ReadError::line(path, line, format!("{name}: {:?} is not a number", String::from_utf8_lossy(cell)))
-    })?;
-    if !v.is_finite() {
-        return Err(ReadError::line(path, line, format!("{name}: {text} is not a finite number")));
+/// Field ranges of `line` split at `delim` into `out`; a field in double quotes has
+/// them removed (`""` inside is kept as it is: no number contains one). Errors on a
+/// quote left open.
+fn split_fields(line: &[u8], delim: u8, out: &mut Vec<(usize, usize)>) -> Result<(), &'static str> {
+    out.clear();
+    if memchr::memchr(b'"', line).is_none() {
+        let mut s = 0;
+        for i in memchr::memchr_iter(delim, line) {
+            out.push((s, i));
+            s = i + 1;
+        }
+        out.push((s, line.len()));
+        return Ok(());
     }
-    Ok(v)
+    let mut i = 0;
+    loop {
+        // Leading blanks before an opening quote.
+        let mut j = i;
+        while j < line.len() && (line[j] == b' ' || line[j] == b'\t') && line[j] != delim {
+            j += 1;
+        }
+        if j < line.len() && line[j] == b'"' {
+            let open = j + 1;
+            let mut k = open;
+            let close = loop {
+                match memchr::memchr(b'"', &line[k..]) {
+                    None => return Err("a quoted field is not closed"),
+                    Some(q) if line.get(k + q + 1) == Some(&b'"') => k += q + 2,
+                    Some(q) => break k + q,
+                }
+            };
+            out.push((open, close));
+            // Up to the next delimiter (blanks only).
+            let rest = close + 1;
+            match memchr::memchr(delim, &line[rest..]) {
+                Some(d) => {
+                    if !line[rest..rest + d].iter().all(u8::is_ascii_whitespace) {
+                        return Err("text after a closing quote");
+                    }
+                    i = rest + d + 1;
+                }
+                None => {
+                    if !line[rest..].iter().all(u8::is_ascii_whitespace) {
+                        return Err("text after a closing quote");
+                    }
+                    return Ok(());
+                }
+            }
+        } else {
+            match memchr::memchr(delim, &line[i..]) {
+                Some(d) => {
+                    out.push((i, i + d));
+                    i += d + 1;
+                }
+                None => {
+                    out.push((i, line.len()));
+                    return Ok(());
+                }
+            }
+        }
+    }
 }
 
-/// Stream the rows of a CSV file to `each`; returns the number of rows. Errors name
-/// the file and line: missing columns, ragged rows, non-numeric or non-finite cells,
-/// time not strictly increasing, no rows.
-pub fn scan_csv<F: FnMut(Row)>(path: &Path, mut each: F) -> Result<u64, ReadError> {
-    let name = path.display().to_string();
-    let file = File::open(path).map_err(|e| ReadError::Io { path: name.clone(), msg: e.to_string() })?;
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .flexible(false)
-        .buffer_capacity(1 << 20)
-        .from_reader(BufReader::with_capacity(1 << 20, file));
-    let headers = rdr.byte_headers().map_err(|e| csv_error(&name, e))?.clone();
-    let find = |names: &[&str]| {
-        headers.iter().position(|h| {
-            let h = String::from_utf8_lossy(h).trim().trim_start_matches('\u{feff}').to_ascii_lowercase();
-            names.contains(&h.as_str())
+fn is_blank(line: &[u8]) -> bool {
+    line.iter().all(u8::is_ascii_whitespace)
+}
+
+/// The columns the reader uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Time,
+    Length,
+    Force,
+    Stim,
+}
+
+impl Kind {
+    fn of(name: &str) -> Option<Kind> {
+        Some(match name.to_ascii_lowercase().as_str() {
+            "time" | "t" => Kind::Time,
+            "length" | "position" => Kind::Length,
+            "force" => Kind::Force,
+            "stim" => Kind::Stim,
+            _ => return None,
         })
-    };
-    let col = |names: &[&str], what: &str| {
-        find(names).ok_or_else(|| ReadError::line(&name, 1, format!("header has no {what} column")))
-    };
-    let (ti, li, fi) =
-        (col(&["time", "t"], "time")?, col(&["length", "position"], "length")?, col(&["force"], "force")?);
-    let si = find(&["stim"]);
-    let mut rec = csv::ByteRecord::new();
-    let mut n = 0u64;
-    let mut last_t = f64::NEG_INFINITY;
-    while rdr.read_byte_record(&mut rec).map_err(|e| csv_error(&name, e))? {
-        let line = rec.position().map_or(n + 2, |p| p.line());
-        let time = parse(&name, line, "time", &rec[ti])?;
-        if time <= last_t {
-            return Err(ReadError::line(&name, line, format!("time {time} does not increase (previous {last_t})")));
+    }
+    fn name(self) -> &'static str {
+        match self {
+            Kind::Time => "time",
+            Kind::Length => "length",
+            Kind::Force => "force",
+            Kind::Stim => "stim",
         }
-        last_t = time;
-        let length = parse(&name, line, "length", &rec[li])?;
-        let force = parse(&name, line, "force", &rec[fi])?;
-        let stim = match si {
-            Some(i) => Some(parse(&name, line, "stim", &rec[i])? != 0.0),
-            None => None,
+    }
+    fn units(self) -> &'static str {
+        match self {
+            Kind::Time => "s, ms",
+            Kind::Length => "mm, m, µm, L0",
+            Kind::Force => "N, mN, P0",
+            Kind::Stim => "any",
+        }
+    }
+}
+
+/// A unit from the header: the unit stored in the [`Trace`] and the divisor that
+/// brings a value to it (ms → s: 1000; µm → mm: 1000).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Unit {
+    Time(f64),
+    Length(LengthUnit, f64),
+    Force(ForceUnit),
+    Any,
+}
+
+fn unit_of(kind: Kind, unit: &str) -> Option<Unit> {
+    let u = unit.trim().to_lowercase();
+    Some(match (kind, u.as_str()) {
+        (Kind::Time, "s") => Unit::Time(1.0),
+        (Kind::Time, "ms") => Unit::Time(1000.0),
+        (Kind::Length, "mm") => Unit::Length(LengthUnit::Mm, 1.0),
+        (Kind::Length, "m") => Unit::Length(LengthUnit::M, 1.0),
+        (Kind::Length, "l0") => Unit::Length(LengthUnit::L0, 1.0),
+        (Kind::Length, "um" | "\u{b5}m" | "\u{3bc}m") => Unit::Length(LengthUnit::Mm, 1000.0),
+        (Kind::Force, "n") => Unit::Force(ForceUnit::N),
+        (Kind::Force, "mn") => Unit::Force(ForceUnit::MN),
+        (Kind::Force, "p0") => Unit::Force(ForceUnit::P0),
+        (Kind::Stim, _) => Unit::Any,
+        _ => return None,
+    })
+}
+
+/// What a header cell names: `Ok(None)` for a column the reader does not use, an error
+/// for one of its columns with a unit in brackets that it does not know.
+fn classify(cell: &str) -> Result<Option<(Kind, Option<Unit>)>, String> {
+    let c = cell.trim();
+    if let Some(k) = Kind::of(c) {
+        return Ok(Some((k, None)));
+    }
+    for (open, close) in [('(', ')'), ('[', ']')] {
+        if let Some(inner) = c.strip_suffix(close)
+            && let Some(i) = inner.rfind(open)
+            && let Some(k) = Kind::of(inner[..i].trim())
+        {
+            let unit = &inner[i + 1..];
+            return match unit_of(k, unit) {
+                Some(u) => Ok(Some((k, Some(u)))),
+                None => Err(format!(
+                    "column {}: unknown {} unit {} (accepted, in any case: {})",
+                    quote_text(c),
+                    k.name(),
+                    quote_text(unit.trim()),
+                    k.units()
+                )),
+            };
+        }
+    }
+    if let Some(i) = c.rfind(['_', '/', ' '])
+        && let Some(k) = Kind::of(c[..i].trim())
+        && k != Kind::Stim
+        && let Some(u) = unit_of(k, &c[i + 1..])
+    {
+        return Ok(Some((k, Some(u))));
+    }
+    Ok(None)
+}
+
+const ACCEPTED: &str = "accepted (any case): time or t, length or position, force, stim; \
+a unit may follow as in \"Time (s)\", \"Length [mm]\", \"force_N\" (time s, ms; length mm, m, µm, L0; force N, mN, P0)";
+
+/// The header as understood, for one delimiter.
+#[derive(Clone, Debug)]
+struct Header {
+    delim: u8,
+    columns: Vec<String>,
+    /// Column index and unit of time, length, force and stim (first match of each).
+    found: [Option<(usize, Option<Unit>)>; 4],
+    /// The first column of ours with an unknown unit.
+    bad_unit: Option<String>,
+}
+
+impl Header {
+    fn parse(line: &str, delim: u8, ranges: &mut Vec<(usize, usize)>) -> Result<Header, &'static str> {
+        split_fields(line.as_bytes(), delim, ranges)?;
+        let columns: Vec<String> = ranges.iter().map(|&(a, b)| line[a..b].trim().to_owned()).collect();
+        let mut found = [None; 4];
+        let mut bad_unit = None;
+        for (i, c) in columns.iter().enumerate() {
+            match classify(c) {
+                Ok(Some((k, u))) => {
+                    let slot = &mut found[k as usize];
+                    if slot.is_none() {
+                        *slot = Some((i, u));
+                    }
+                }
+                Ok(None) => {}
+                Err(m) => {
+                    bad_unit.get_or_insert(m);
+                }
+            }
+        }
+        Ok(Header { delim, columns, found, bad_unit })
+    }
+    fn complete(&self) -> bool {
+        self.found[..3].iter().all(Option::is_some)
+    }
+}
+
+/// Split a header line at the delimiter that gives the needed columns.
+fn sniff(path: &str, line_no: u64, line: &str) -> Result<Header, ReadError> {
+    let mut ranges = Vec::new();
+    let mut best: Option<Header> = None;
+    let mut fault = None;
+    for delim in [b',', b';', b'\t'] {
+        let h = match Header::parse(line, delim, &mut ranges) {
+            Ok(h) => h,
+            Err(m) => {
+                fault.get_or_insert(m);
+                continue;
+            }
         };
-        each(Row { time, length, force, stim });
+        let better = match &best {
+            None => true,
+            Some(b) => (h.complete(), h.columns.len()) > (b.complete(), b.columns.len()),
+        };
+        if better {
+            best = Some(h);
+        }
+    }
+    let Some(h) = best else {
+        return Err(ReadError::line(path, line_no, fault.unwrap_or("header cannot be split")));
+    };
+    if h.complete() {
+        return Ok(h);
+    }
+    if let Some(m) = &h.bad_unit {
+        return Err(ReadError::line(path, line_no, m.clone()));
+    }
+    let missing = [Kind::Time, Kind::Length, Kind::Force].into_iter().find(|&k| h.found[k as usize].is_none());
+    let found: Vec<String> = h.columns.iter().take(12).map(|c| quote_text(c)).collect();
+    let more = if h.columns.len() > 12 { format!(" and {} more", h.columns.len() - 12) } else { String::new() };
+    Err(ReadError::line(
+        path,
+        line_no,
+        format!(
+            "header has no {} column; columns found: {}{more}; {ACCEPTED}",
+            missing.map_or("time", Kind::name),
+            found.join(", ")
+        ),
+    ))
+}
+
+/// The decimal separator of a `;`- or tab-delimited file, set by its first number
+/// with a `.` or a `,` (at line `.1`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Decimal {
+    Unknown,
+    Point(u64),
+    Comma(u64),
+}
+
+#[derive(Clone, Copy)]
+struct Numbers<'a> {
+    path: &'a str,
+    decimal: Decimal,
+}
+
+impl Numbers<'_> {
+    #[inline]
+    fn parse(&mut self, line: u64, name: &str, cell: &[u8]) -> Result<f64, ReadError> {
+        let cell = cell.trim_ascii();
+        let v = match self.decimal {
+            Decimal::Point(_) => fast_float2::parse::<f64, _>(cell).ok(),
+            Decimal::Comma(_) => self.comma(cell),
+            Decimal::Unknown => match memchr::memchr2(b'.', b',', cell).map(|i| cell[i]) {
+                Some(b',') if !cell.contains(&b'.') => {
+                    let v = self.comma(cell);
+                    if v.is_some() {
+                        self.decimal = Decimal::Comma(line);
+                    }
+                    v
+                }
+                Some(b'.') => {
+                    let v = fast_float2::parse::<f64, _>(cell).ok();
+                    if v.is_some() {
+                        self.decimal = Decimal::Point(line);
+                    }
+                    v
+                }
+                _ => fast_float2::parse::<f64, _>(cell).ok(),
+            },
+        };
+        match v {
+            Some(v) if v.is_finite() => Ok(v),
+            Some(_) => Err(ReadError::line(self.path, line, format!("{name}: {} is not a finite number", quote(cell)))),
+            None => Err(ReadError::line(
+                self.path,
+                line,
+                format!("{name}: {} is not a number{}", quote(cell), self.why(cell)),
+            )),
+        }
+    }
+
+    /// A number with a decimal comma: `,` read as `.`; a `.` is refused.
+    fn comma(&self, cell: &[u8]) -> Option<f64> {
+        let mut buf = [0u8; 64];
+        if cell.len() > buf.len() || cell.contains(&b'.') {
+            return None;
+        }
+        for (b, &c) in buf.iter_mut().zip(cell) {
+            *b = if c == b',' { b'.' } else { c };
+        }
+        fast_float2::parse::<f64, _>(&buf[..cell.len()]).ok()
+    }
+
+    fn why(&self, cell: &[u8]) -> String {
+        match self.decimal {
+            Decimal::Point(l) if cell.contains(&b',') => {
+                format!(
+                    " (the file uses decimal points, as at line {l}; decimal commas are read only in a file without them)"
+                )
+            }
+            Decimal::Comma(l) if cell.contains(&b'.') => {
+                format!(
+                    " (the file uses decimal commas, as at line {l}; a decimal point or thousands separator is not read)"
+                )
+            }
+            _ => String::new(),
+        }
+    }
+}
+
+/// Powers of ten exact in `f64`.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
+];
+
+/// The common number `[-+]digits[<dec>digits]` at `s[*p..]`, read by Clinger's fast
+/// path: at most 2^53 as an integer mantissa and at most 22 decimals, so mantissa and
+/// power of ten are exact and the one division rounds correctly (the value a full
+/// parser gives). `None` for anything else (exponents, more digits, text), which the
+/// caller hands to `fast-float2`.
+#[inline]
+fn fast_number(s: &[u8], p: &mut usize, dec: u8) -> Option<f64> {
+    let mut i = *p;
+    let neg = match s.get(i) {
+        Some(b'-') => {
+            i += 1;
+            true
+        }
+        Some(b'+') => {
+            i += 1;
+            false
+        }
+        _ => false,
+    };
+    let mut m: u64 = 0;
+    let mut nd = digits(s, &mut i, &mut m);
+    let mut frac = 0usize;
+    if s.get(i) == Some(&dec) {
+        i += 1;
+        frac = digits(s, &mut i, &mut m);
+        nd += frac;
+    }
+    if nd == 0 || nd > 19 || frac > 22 || m > (1u64 << 53) {
+        return None;
+    }
+    let v = m as f64 / POW10[frac];
+    *p = i;
+    Some(if neg { -v } else { v })
+}
+
+/// The run of ASCII digits at `s[i..]`, up to eight, read from one 8-byte word (the
+/// SWAR method of fast_float: three multiplications instead of one per digit): its
+/// value and length. `None` when fewer than eight bytes are left.
+#[inline]
+fn digit_run(s: &[u8], i: usize) -> Option<(u64, usize)> {
+    let b: [u8; 8] = s.get(i..i + 8)?.try_into().ok()?;
+    let v = u64::from_le_bytes(b);
+    let digits = v.wrapping_sub(0x3030_3030_3030_3030);
+    // The lowest flagged byte is the first that is not a digit (borrows and carries
+    // only run upwards from a flagged byte).
+    let other = (v.wrapping_add(0x4646_4646_4646_4646) | digits) & 0x8080_8080_8080_8080;
+    let n = (other.trailing_zeros() / 8) as usize;
+    if n == 0 {
+        return Some((0, 0));
+    }
+    // The n digits into the top bytes, zeros below: the value of "00…0ddd".
+    let d = digits << (8 * (8 - n));
+    let d = d.wrapping_mul(10).wrapping_add(d >> 8);
+    const MASK: u64 = 0x0000_00FF_0000_00FF;
+    let d = (d & MASK)
+        .wrapping_mul(0x000F_4240_0000_0064)
+        .wrapping_add(((d >> 16) & MASK).wrapping_mul(0x0000_2710_0000_0001))
+        >> 32;
+    Some((d, n))
+}
+
+/// Exact powers of ten up to 1e8.
+const POW10_U64: [u64; 9] = [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
+
+/// Read the digits at `s[*i..]` into `m`; returns how many.
+#[inline]
+fn digits(s: &[u8], i: &mut usize, m: &mut u64) -> usize {
+    let start = *i;
+    while let Some((d, n)) = digit_run(s, *i) {
+        *m = m.wrapping_mul(POW10_U64[n]).wrapping_add(d);
+        *i += n;
+        if n < 8 {
+            return *i - start;
+        }
+    }
+    while let Some(&c) = s.get(*i) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        *m = m.wrapping_mul(10).wrapping_add(u64::from(d));
+        *i += 1;
+    }
+    *i - start
+}
+
+/// Column slot of a row: time, length, force, stim, or not read.
+const SKIP: u8 = u8::MAX;
+
+/// A plain row (numbers as [`fast_number`] reads them, no quotes, no blanks, exactly
+/// `slots.len()` fields) read in one pass; `None` sends the line to the general path,
+/// which reads everything else and words the errors.
+#[inline]
+fn fast_row(l: &[u8], delim: u8, slots: &[u8], dec: u8) -> Option<[f64; 4]> {
+    let mut v = [0.0; 4];
+    let mut p = 0;
+    let last = slots.len() - 1;
+    for (c, &slot) in slots.iter().enumerate() {
+        if slot == SKIP {
+            match memchr::memchr2(delim, b'"', &l[p..]) {
+                Some(d) if l[p + d] == delim => p += d,
+                Some(_) => return None,
+                None => p = l.len(),
+            }
+        } else {
+            v[slot as usize] = fast_number(l, &mut p, dec)?;
+        }
+        if c < last {
+            if l.get(p) != Some(&delim) {
+                return None;
+            }
+            p += 1;
+        } else if p != l.len() {
+            return None;
+        }
+    }
+    Some(v)
+}
+
+/// What the header of a CSV file said and how its numbers were read
+/// (INTERFACE.md "Additions (second round)").
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CsvLayout {
+    /// Line of the header (1-based).
+    pub header_line: u64,
+    /// The header's cells, trimmed.
+    pub columns: Vec<String>,
+    /// `b','`, `b';'` or `b'\t'`.
+    pub delimiter: u8,
+    /// Units named in the header (`None`: not named; `[data]` or the default applies).
+    pub length_unit: Option<LengthUnit>,
+    pub force_unit: Option<ForceUnit>,
+    /// Whether the file has a `stim` column.
+    pub has_stim: bool,
+    /// Whether numbers were read with decimal commas.
+    pub decimal_comma: bool,
+    /// Data rows read.
+    pub rows: u64,
+    /// What a user should be told about how the file was read (decimal commas, time
+    /// converted from ms, length from µm).
+    pub notes: Vec<String>,
+}
+
+/// Stream the rows of a CSV file to `each`; returns the number of rows. Time is in s;
+/// length and force in the units of [`scan_csv_layout`]. Errors name the file and line:
+/// missing columns, ragged rows, non-numeric or non-finite cells, time not strictly
+/// increasing, no rows, binary data, a line over 1 MiB.
+pub fn scan_csv<F: FnMut(Row)>(path: &Path, each: F) -> Result<u64, ReadError> {
+    scan_csv_layout(path, each).map(|l| l.rows)
+}
+
+/// [`scan_csv`], returning what the header said as well.
+pub fn scan_csv_layout<F: FnMut(Row)>(path: &Path, each: F) -> Result<CsvLayout, ReadError> {
+    struct Each<F>(F);
+    impl<F: FnMut(Row)> Sink for Each<F> {
+        fn row(&mut self, r: Row) {
+            (self.0)(r)
+        }
+    }
+    scan(path, &mut Each(each), 1, PAR)
+}
+
+/// Where [`scan`] puts rows.
+trait Sink {
+    fn row(&mut self, r: Row);
+    /// Called once, after the first data row, with about how many rows are still to come
+    /// (from the file's size and that row's length).
+    fn reserve(&mut self, _rows: usize) {}
+    /// Rows parsed by another thread, in order (only sinks that [`scan`] is asked to
+    /// read in parallel need it).
+    fn append(&mut self, b: &Block) {
+        for i in 0..b.time.len() {
+            self.row(Row { time: b.time[i], length: b.length[i], force: b.force[i], stim: b.stim.get(i).copied() });
+        }
+    }
+}
+
+struct Columns<'a>(&'a mut Trace);
+
+impl Sink for Columns<'_> {
+    #[inline]
+    fn row(&mut self, r: Row) {
+        self.0.time_s.push(r.time);
+        self.0.length.push(r.length);
+        self.0.force.push(r.force);
+        if let Some(s) = r.stim {
+            self.0.stim.push(s);
+        }
+    }
+    fn reserve(&mut self, rows: usize) {
+        self.0.time_s.reserve(rows);
+        self.0.length.reserve(rows);
+        self.0.force.reserve(rows);
+        if !self.0.stim.is_empty() {
+            self.0.stim.reserve(rows);
+        }
+    }
+    fn append(&mut self, b: &Block) {
+        self.0.time_s.extend_from_slice(&b.time);
+        self.0.length.extend_from_slice(&b.length);
+        self.0.force.extend_from_slice(&b.force);
+        self.0.stim.extend_from_slice(&b.stim);
+    }
+}
+
+/// How the data rows of a file are read: the header's columns, units and delimiter,
+/// and the decimal separator found so far.
+#[derive(Clone)]
+struct RowParser<'a> {
+    name: &'a str,
+    delim: u8,
+    slots: Vec<u8>,
+    /// Columns of time, length, force.
+    cols: [usize; 3],
+    stim: Option<usize>,
+    time_div: f64,
+    length_div: f64,
+    nums: Numbers<'a>,
+    ranges: Vec<(usize, usize)>,
+    last_t: f64,
+}
+
+impl RowParser<'_> {
+    /// The data row `l` at `line`; `None` for a blank line.
+    #[inline]
+    fn row(&mut self, line: u64, l: &[u8]) -> Result<Option<Row>, ReadError> {
+        let dec = match self.nums.decimal {
+            Decimal::Point(_) => b'.',
+            Decimal::Comma(_) => b',',
+            Decimal::Unknown => 0,
+        };
+        let (mut time, mut length, force, stim) = match fast_row(l, self.delim, &self.slots, dec).filter(|_| dec != 0) {
+            Some(v) => (v[0], v[1], v[2], self.stim.map(|_| v[3] != 0.0)),
+            None => {
+                // The general path: quotes, blanks, exponents, text, errors.
+                if is_blank(l) {
+                    return Ok(None);
+                }
+                split_fields(l, self.delim, &mut self.ranges).map_err(|m| ReadError::line(self.name, line, m))?;
+                if self.ranges.len() != self.slots.len() {
+                    return Err(ReadError::line(
+                        self.name,
+                        line,
+                        format!("row has {} fields, the header has {}", self.ranges.len(), self.slots.len()),
+                    ));
+                }
+                let ranges = &self.ranges;
+                let cell = |i: usize| &l[ranges[i].0..ranges[i].1];
+                let [ti, li, fi] = self.cols;
+                let time = self.nums.parse(line, "time", cell(ti))?;
+                let length = self.nums.parse(line, "length", cell(li))?;
+                let force = self.nums.parse(line, "force", cell(fi))?;
+                let stim = match self.stim {
+                    Some(i) => Some(match cell(i).trim_ascii() {
+                        b"0" => false,
+                        b"1" => true,
+                        c => self.nums.parse(line, "stim", c)? != 0.0,
+                    }),
+                    None => None,
+                };
+                (time, length, force, stim)
+            }
+        };
+        if self.time_div != 1.0 {
+            time /= self.time_div;
+        }
+        if time <= self.last_t {
+            return Err(ReadError::line(
+                self.name,
+                line,
+                format!("time {time} s does not increase (previous {} s)", self.last_t),
+            ));
+        }
+        self.last_t = time;
+        if self.length_div != 1.0 {
+            length /= self.length_div;
+        }
+        Ok(Some(Row { time, length, force, stim }))
+    }
+}
+
+/// The rows of a block of lines read by a worker of [`parallel`], line numbers counted
+/// from the block's start.
+#[derive(Default)]
+struct Block {
+    time: Vec<f64>,
+    length: Vec<f64>,
+    force: Vec<f64>,
+    stim: Vec<bool>,
+    /// Lines in the block, and the line of its first data row (0: none).
+    lines: u64,
+    first_row_line: u64,
+    /// The first fault, if any (rows before it are kept).
+    fault: Option<ReadError>,
+}
+
+/// Parse the lines of `bytes` into `b` (emptied first); the bytes are handed back.
+fn parse_block(parser: &RowParser<'_>, bytes: Vec<u8>, b: &mut Block) -> Vec<u8> {
+    let mut p = parser.clone();
+    p.last_t = f64::NEG_INFINITY;
+    b.time.clear();
+    b.length.clear();
+    b.force.clear();
+    b.stim.clear();
+    b.lines = 0;
+    b.first_row_line = 0;
+    b.fault = None;
+    let mut rd = LineReader::from_vec(p.name, bytes);
+    loop {
+        let r = match rd.next_line() {
+            Ok(None) => break,
+            Ok(Some((line, l))) => p.row(line, l).map(|r| (line, r)),
+            Err(e) => Err(e),
+        };
+        match r {
+            Ok((line, Some(r))) => {
+                if b.first_row_line == 0 {
+                    b.first_row_line = line;
+                }
+                b.time.push(r.time);
+                b.length.push(r.length);
+                b.force.push(r.force);
+                if let Some(s) = r.stim {
+                    b.stim.push(s);
+                }
+            }
+            Ok((_, None)) => {}
+            Err(e) => {
+                b.fault = Some(e);
+                break;
+            }
+        }
+    }
+    b.lines = rd.line_number();
+    rd.into_vec()
+}
+
+/// `e` with its line number moved on by `by`.
+fn shifted(e: ReadError, by: u64) -> ReadError {
+    match e {
+        ReadError::Line { path, line, msg } => ReadError::Line { path, line: line + by, msg },
+        e => e,
+    }
+}
+
+/// Read the rest of `rd` in blocks of whole lines parsed by `threads` workers, merged
+/// into `sink` in order; the same rows, checks and errors (the first in file order) as
+/// reading line by line. Returns the rows read.
+fn parallel<R: std::io::Read, S: Sink>(
+    rd: &mut LineReader<'_, R>,
+    parser: &mut RowParser<'_>,
+    sink: &mut S,
+    threads: usize,
+    block_size: usize,
+) -> Result<u64, ReadError> {
+    use std::sync::{Mutex, mpsc};
+    let mut base = rd.line_number();
+    let mut rows = 0u64;
+    let template: &RowParser<'_> = parser;
+    let mut last_t = parser.last_t;
+    let (job_tx, job_rx) = mpsc::sync_channel::<(usize, Vec<u8>)>(threads);
+    let job_rx = Mutex::new(job_rx);
+    // Buffers and blocks go round and round: no fresh memory per block.
+    let spare_bytes: Mutex<Vec<Vec<u8>>> = Mutex::new(Vec::new());
+    let spare_blocks: Mutex<Vec<Block>> = Mutex::new(Vec::new());
+    let result = std::thread::scope(|scope| -> Result<(), ReadError> {
+        // Owned here: returning drops it, and the workers stop.
+        let job_tx = job_tx;
+        let (res_tx, res_rx) = mpsc::channel::<(usize, Block)>();
+        for _ in 0..threads {
+            let (job_rx, res_tx, spare_bytes, spare_blocks) = (&job_rx, res_tx.clone(), &spare_bytes, &spare_blocks);
+            scope.spawn(move || {
+                loop {
+                    let job = match job_rx.lock() {
+                        Ok(rx) => rx.recv(),
+                        Err(_) => return,
+                    };
+                    let Ok((i, bytes)) = job else { return };
+                    let mut b = spare_blocks.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+                    let bytes = parse_block(template, bytes, &mut b);
+                    if let Ok(mut v) = spare_bytes.lock() {
+                        v.push(bytes);
+                    }
+                    if res_tx.send((i, b)).is_err() {
+                        return;
+                    }
+                }
+            });
+        }
+        drop(res_tx);
+        let (mut sent, mut merged, mut done) = (0usize, 0usize, false);
+        let mut pending = std::collections::BTreeMap::new();
+        loop {
+            while !done && sent - merged < 2 * threads {
+                let mut bytes = spare_bytes.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+                if rd.take_block(block_size, &mut bytes)? {
+                    if job_tx.send((sent, bytes)).is_err() {
+                        return Err(ReadError::file(parser.name, "a reading thread stopped"));
+                    }
+                    sent += 1;
+                } else {
+                    done = true;
+                }
+            }
+            if merged == sent {
+                return Ok(());
+            }
+            let Ok((i, b)) = res_rx.recv() else {
+                return Err(ReadError::file(parser.name, "a reading thread stopped"));
+            };
+            pending.insert(i, b);
+            while let Some(b) = pending.remove(&merged) {
+                if let Some(&t) = b.time.first()
+                    && t <= last_t
+                {
+                    return Err(ReadError::line(
+                        parser.name,
+                        base + b.first_row_line,
+                        format!("time {t} s does not increase (previous {last_t} s)"),
+                    ));
+                }
+                sink.append(&b);
+                rows += b.time.len() as u64;
+                if let Some(&t) = b.time.last() {
+                    last_t = t;
+                }
+                if let Some(e) = b.fault {
+                    return Err(shifted(e, base));
+                }
+                base += b.lines;
+                merged += 1;
+                if let Ok(mut v) = spare_blocks.lock() {
+                    v.push(b);
+                }
+            }
+        }
+    });
+    parser.last_t = last_t;
+    result.map(|()| rows)
+}
+
+/// When [`scan`] reads in parallel: from this many bytes of data left after the first
+/// 64 rows, in blocks of this size (`None`: an eighth of the rest per thread, 64 KiB to
+/// 4 MiB).
+#[derive(Clone, Copy)]
+struct Par {
+    min_bytes: u64,
+    block: Option<usize>,
+}
+
+const PAR: Par = Par { min_bytes: 1 << 20, block: None };
+
+fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<CsvLayout, ReadError> {
+    let name = path.display().to_string();
+    let file = lines::open(path, &name)?;
+    let size = file.metadata().ok().filter(|m| m.is_file()).map_or(0, |m| m.len());
+    let mut rd = LineReader::new(&name, file, 1 << 17);
+    // The header: the first line that is neither blank nor a `#` comment.
+    let (hl, header) = loop {
+        match rd.next_line()? {
+            None => {
+                return Err(ReadError::line(
+                    &name,
+                    rd.line_number().max(1),
+                    "no header row (the file is empty or holds only comments): header has no time column",
+                ));
+            }
+            Some((n, l)) => {
+                let l = if n == 1 { l.strip_prefix(b"\xef\xbb\xbf").unwrap_or(l) } else { l };
+                if is_blank(l) || l.trim_ascii_start().starts_with(b"#") {
+                    continue;
+                }
+                let text = match std::str::from_utf8(l) {
+                    Ok(t) => t.to_owned(),
+                    Err(_) => l.iter().map(|&b| b as char).collect(),
+                };
+                break (n, sniff(&name, n, &text)?);
+            }
+        }
+    };
+    let col = |k: Kind| header.found[k as usize];
+    let (Some((ti, tu)), Some((li, lu)), Some((fi, fu))) = (col(Kind::Time), col(Kind::Length), col(Kind::Force))
+    else {
+        return Err(ReadError::line(&name, hl, "header has no time column"));
+    };
+    let si = col(Kind::Stim).map(|(i, _)| i);
+    let time_div = match tu {
+        Some(Unit::Time(d)) => d,
+        _ => 1.0,
+    };
+    let (length_unit, length_div) = match lu {
+        Some(Unit::Length(u, d)) => (Some(u), d),
+        _ => (None, 1.0),
+    };
+    let force_unit = match fu {
+        Some(Unit::Force(u)) => Some(u),
+        _ => None,
+    };
+    let delim = header.delim;
+    let width = header.columns.len();
+    let slot = |i: usize| [Some(ti), Some(li), Some(fi), si].iter().position(|&c| c == Some(i));
+    let mut p = RowParser {
+        name: &name,
+        delim,
+        slots: (0..width).map(|i| slot(i).map_or(SKIP, |k| k as u8)).collect(),
+        cols: [ti, li, fi],
+        stim: si,
+        time_div,
+        length_div,
+        nums: Numbers { path: &name, decimal: if delim == b',' { Decimal::Point(hl) } else { Decimal::Unknown } },
+        ranges: Vec::with_capacity(width),
+        last_t: f64::NEG_INFINITY,
+    };
+    let mut n = 0u64;
+    while let Some((line, l)) = rd.next_line()? {
+        let line_len = l.len();
+        let Some(r) = p.row(line, l)? else { continue };
+        sink.row(r);
         n += 1;
+        if n == 1 {
+            let rest = size.saturating_sub(rd.consumed()) / (line_len as u64 + 1);
+            sink.reserve(rest.min(1 << 26) as usize);
+        }
+        // With the decimal separator known, the rest of a large file may be read in
+        // blocks by several threads.
+        if n == 64 && threads > 1 && p.nums.decimal != Decimal::Unknown && !rd.saw_lone_cr() {
+            let rest = size.saturating_sub(rd.consumed());
+            if rest >= par.min_bytes {
+                let block = par.block.unwrap_or((rest / (8 * threads as u64)).clamp(64 << 10, 4 << 20) as usize);
+                n += parallel(&mut rd, &mut p, sink, threads, block)?;
+                break;
+            }
+        }
     }
     if n == 0 {
         return Err(ReadError::file(&name, "no data rows"));
     }
-    Ok(n)
-}
-
-fn csv_error(path: &str, e: csv::Error) -> ReadError {
-    let line = e.position().map_or(0, |p| p.line());
-    let msg = match e.kind() {
-        csv::ErrorKind::UnequalLengths { expected_len, len, .. } => {
-            format!("row has {len} fields, the header has {expected_len}")
-        }
-        _ => e.to_string(),
+    let mut notes = Vec::new();
+    let delim_name = match delim {
+        b';' => "semicolon",
+        b'\t' => "tab",
+        _ => "comma",
     };
-    if line > 0 { ReadError::line(path, line, msg) } else { ReadError::file(path, msg) }
+    if let Decimal::Comma(l) = p.nums.decimal {
+        notes.push(format!(
+            "{name}: decimal commas read as decimal points ({delim_name}-delimited file, from line {l})"
+        ));
+    }
+    if time_div != 1.0 {
+        notes.push(format!("{name}: time read in ms and converted to s"));
+    }
+    if length_div != 1.0 {
+        notes.push(format!("{name}: length read in µm and converted to mm"));
+    }
+    Ok(CsvLayout {
+        header_line: hl,
+        columns: header.columns,
+        delimiter: delim,
+        length_unit,
+        force_unit,
+        has_stim: si.is_some(),
+        decimal_comma: matches!(p.nums.decimal, Decimal::Comma(_)),
+        rows: n,
+        notes,
+    })
 }
 
-/// Read a whole CSV file into a [`Trace`] (units unknown: the `[data]` table says).
+/// Read a whole CSV file into a [`Trace`]: time in s, length and force in the units the
+/// header names (`length_unit`, `force_unit`; `None` where it names none: the `[data]`
+/// table says), with the layout's `notes`. Read on the calling thread: on this
+/// project's shared 2-core machines a second thread cost more than it saved (issue #13
+/// bench figures); [`read_csv_threads`] uses more.
 pub fn read_csv(path: &Path) -> Result<Trace, ReadError> {
+    read_csv_threads(path, 1)
+}
+
+/// [`read_csv`] with `threads` parsing threads (`0` or `1`: the calling thread only),
+/// for callers with idle cores (e.g. the CLI's `--threads`). The result, errors
+/// included, is the same for any number.
+pub fn read_csv_threads(path: &Path, threads: usize) -> Result<Trace, ReadError> {
     let mut tr = Trace { source: path.display().to_string(), ..Default::default() };
-    let mut has_stim = false;
-    scan_csv(path, |r| {
-        tr.time_s.push(r.time);
-        tr.length.push(r.length);
-        tr.force.push(r.force);
-        if let Some(s) = r.stim {
-            has_stim = true;
-            tr.stim.push(s);
-        }
-    })?;
-    if !has_stim {
-        tr.stim.clear();
-    }
+    let layout = scan(path, &mut Columns(&mut tr), threads.min(64), PAR)?;
+    tr.length_unit = layout.length_unit;
+    tr.force_unit = layout.force_unit;
+    tr.notes = layout.notes;
     Ok(tr)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn split(line: &str) -> Result<Vec<String>, &'static str> {
+        let mut r = Vec::new();
+        split_fields(line.as_bytes(), b',', &mut r)?;
+        Ok(r.iter().map(|&(a, b)| line[a..b].to_owned()).collect())
+    }
+
+    fn read_with(path: &Path, threads: usize, block: usize) -> Result<Trace, String> {
+        let mut tr = Trace { source: path.display().to_string(), ..Default::default() };
+        let par = Par { min_bytes: 0, block: Some(block) };
+        let layout = scan(path, &mut Columns(&mut tr), threads, par).map_err(|e| e.to_string())?;
+        tr.notes = layout.notes;
+        Ok(tr)
+    }
+
+    #[test]
+    fn parallel_reading_gives_the_same_rows_and_errors() {
+        let dir = std::env::temp_dir().join(format!("hillfit-par-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut base: Vec<String> = vec!["time;x;length;force;stim".into()];
+        for i in 0..400 {
+            let row = match i % 9 {
+                0 => format!("{};\"q;r\";{};{:e};1", i, i as f64 * 0.5, i as f64 * 3.0),
+                4 => String::new(),
+                _ => format!("{};{};{};{};0", i, i % 5, (i as f64 * 0.1).sin(), i * 7),
+            };
+            base.push(row);
+        }
+        let faults: [&str; 9] = [
+            "1;2;3;4;0",
+            "x;1;2;3;0",
+            "500;1;2\0;3;0",
+            "600;1;2;3",
+            "",
+            "  ",
+            "700;1;nan;3;0",
+            "800;1;2;3;0;9",
+            "5,5;1;2;3;0",
+        ];
+        let mut state = 99u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 33) as usize
+        };
+        for case in 0..120 {
+            let mut lines = base.clone();
+            let k = 60 + next() % 340;
+            if case > 0 {
+                lines[k] = faults[case % faults.len()].to_owned();
+            }
+            if case % 10 == 7 {
+                lines[k + 1] = "9".repeat(MAX_LINE_FOR_TEST);
+            }
+            let eol = if case % 3 == 0 { "\r\n" } else { "\n" };
+            let p = dir.join(format!("par{case}.csv"));
+            std::fs::write(&p, lines.join(eol) + eol).unwrap();
+            let want = read_with(&p, 1, 1 << 20);
+            for (threads, block) in [(2, 1), (2, 7), (3, 64), (2, 1000), (4, 333)] {
+                let got = read_with(&p, threads, block);
+                assert_eq!(got, want, "case {case}, line {k}, {threads} threads, blocks of {block}");
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    const MAX_LINE_FOR_TEST: usize = crate::lines::MAX_LINE + 5;
+
+    #[test]
+    fn digit_runs() {
+        for text in ["", "1", "12345678", "123456789012", "0000000001", "12a45678", "9.5", "99999999999999999999x"] {
+            let b = format!("{text};;;;;;;;;");
+            let (mut i, mut m) = (0, 0u64);
+            let n = digits(b.as_bytes(), &mut i, &mut m);
+            let want = text.bytes().take_while(u8::is_ascii_digit).count();
+            assert_eq!((n, i), (want, want), "{text}");
+            if want <= 19 {
+                assert_eq!(m, text[..want].parse::<u64>().unwrap_or(0), "{text}");
+            }
+        }
+        let mut p = 0;
+        assert_eq!(fast_number(b"-12.5", &mut p, b'.'), Some(-12.5));
+        assert_eq!(p, 5);
+    }
+
+    #[test]
+    fn fields_with_and_without_quotes() {
+        assert_eq!(split("a,b,,c").unwrap(), ["a", "b", "", "c"]);
+        assert_eq!(split("\"a,1\", \"b\" ,c").unwrap(), ["a,1", "b", "c"]);
+        assert_eq!(split("\"x\"\"y\",").unwrap(), ["x\"\"y", ""]);
+        assert!(split("\"open,1").is_err());
+        assert!(split("\"a\"b,1").is_err());
+    }
 }

@@ -1,6 +1,8 @@
 //! Integration tests of the readers and the work-loop analysis on the workloopR files.
 
 mod batch;
+mod dialects;
+mod hostile;
 mod isometric;
 mod readers;
 mod workloop;
