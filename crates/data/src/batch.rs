@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::ddf::Action;
+use crate::protocol::Action;
 use crate::trace::Trace;
 use crate::workloop::CycleResult;
 

@@ -14,46 +14,7 @@ use crate::error::ReadError;
 use crate::lines::{LineReader, quote_text};
 use crate::trace::Trace;
 
-/// One protocol action with its parameters.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Action {
-    /// Offset s, pulse Hz, width ms, pulses per train, train Hz.
-    StimulusTrain {
-        offset_s: f64,
-        pulse_hz: f64,
-        width_ms: f64,
-        pulses: u32,
-        train_hz: f64,
-    },
-    /// Cycle Hz, amplitude (zero to peak, file units), cycles.
-    SineWave {
-        frequency_hz: f64,
-        amplitude: f64,
-        cycles: f64,
-    },
-    /// Offset s, width ms.
-    StimulusTwitch {
-        offset_s: f64,
-        width_ms: f64,
-    },
-    /// Offset s, pulse Hz, width ms, duration s.
-    StimulusTetanus {
-        offset_s: f64,
-        pulse_hz: f64,
-        width_ms: f64,
-        duration_s: f64,
-    },
-    Stop,
-}
-
-/// A row of the protocol array.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ProtocolStep {
-    /// Wait before the action, s.
-    pub wait_s: f64,
-    pub action: Action,
-    pub port: String,
-}
+pub use crate::protocol::{Action, ProtocolStep};
 
 /// The lines of a `.ddf` file, decoded as ISO-8859-1 (a file) or taken as UTF-8 text
 /// ([`parse_ddf`]'s argument), within the bounds of [`crate::lines`].
@@ -343,10 +304,4 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
         return Err(ReadError::file(name, "no data rows"));
     }
     Ok(tr)
-}
-
-/// Read a measured trace by its extension: `.ddf` or CSV (anything else).
-pub fn read_trace(path: &Path) -> Result<Trace, ReadError> {
-    let is_ddf = path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("ddf"));
-    if is_ddf { read_ddf(path) } else { crate::table::read_csv(path) }
 }

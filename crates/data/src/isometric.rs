@@ -19,8 +19,8 @@
 //! sample above 50 % of the developed force) and the developed force
 //! `F_peak − F_stim` used for the twitch/tetanus ratio.
 
-use crate::ddf::Action;
 use crate::error::ReadError;
+use crate::protocol::Action;
 use crate::trace::Trace;
 
 /// Isometric experiment type, as workloopR's classes `twitch` and `tetanus`.

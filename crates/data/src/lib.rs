@@ -10,12 +10,20 @@ pub mod error;
 pub mod isometric;
 pub mod lines;
 pub mod outdir;
+pub mod protocol;
 pub mod pulses;
 pub mod table;
 pub mod trace;
 pub mod workloop;
 
-pub use ddf::{read_ddf, read_trace};
+pub use ddf::read_ddf;
 pub use error::ReadError;
 pub use table::{CsvLayout, Row, read_csv, read_csv_threads, scan_csv, scan_csv_layout};
 pub use trace::{Measured, Trace};
+
+/// Read a measured trace by its extension: `.ddf` ([`read_ddf`]) or CSV ([`read_csv`],
+/// anything else).
+pub fn read_trace(path: &std::path::Path) -> Result<Trace, ReadError> {
+    let is_ddf = path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("ddf"));
+    if is_ddf { read_ddf(path) } else { read_csv(path) }
+}

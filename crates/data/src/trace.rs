@@ -4,8 +4,8 @@
 use hillfit_model::activation::Train;
 use hillfit_model::params::{DataOptions, ForceUnit, LengthUnit, Muscle, Offset};
 
-use crate::ddf::{Action, ProtocolStep};
 use crate::error::ReadError;
+use crate::protocol::{Action, ProtocolStep};
 use crate::pulses;
 
 /// Samples of time, MTU length and force with the stimulus channel, in the file's units.
