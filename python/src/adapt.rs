@@ -1,0 +1,913 @@
+//! What the `hillfit` commands do beyond calling the library (`crates/cli/src/*.rs`),
+//! repeated here so that the Python functions give the same numbers and messages. Each
+//! block names the command file it follows; each is a candidate library entry point.
+
+use std::fmt::Write as _;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use hillfit_data::Trace;
+use hillfit_data::ddf::{Action, ProtocolStep};
+use hillfit_data::isometric::{self, Kind};
+use hillfit_data::workloop::{self, CycleDef};
+use hillfit_inverse::fit::{self, Param, Trial};
+use hillfit_inverse::plan::{FitPlan, GroupOut, Mode};
+use hillfit_model::params::{ForceUnit, LengthUnit};
+use hillfit_model::{Config, Model, Summary, simulate_summary};
+use hillfit_study::StudyError;
+use hillfit_study::grid::Grid;
+use hillfit_study::synth::SynthOptions;
+use numpy::{IntoPyArray, PyArrayMethods};
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyString};
+use rayon::prelude::*;
+
+use crate::{Ctl, Source, arr, bad, nan_if_none, vec_bool, vec_f64};
+
+// --- crates/cli/src/input.rs -----------------------------------------------------------
+
+/// Largest config, fit or sweep file read (`input::MAX_CONFIG_BYTES`).
+const MAX_CONFIG_BYTES: u64 = 16 << 20;
+
+/// `input::read_text`: the text of a TOML file, with the command's messages.
+pub fn read_text(path: &Path) -> Result<String, String> {
+    let shown = path.display();
+    let file = std::fs::File::open(path).map_err(|e| format!("{shown}: {e}"))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_CONFIG_BYTES + 1).read_to_end(&mut bytes).map_err(|e| format!("{shown}: {e}"))?;
+    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+        return Err(format!("{shown}: larger than {} MiB; not a config file", MAX_CONFIG_BYTES >> 20));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        format!("{shown}, line {line}: not UTF-8 text (byte {at}); save the file as UTF-8")
+    })
+}
+
+/// `input::finite`: bad input unless every value is finite.
+fn finite(source: &str, values: &[(&str, f64)]) -> PyResult<()> {
+    match values.iter().find(|(_, v)| !v.is_finite()) {
+        None => Ok(()),
+        Some((name, v)) => Err(bad(format!(
+            "{source}: the result {name} is not finite ({v}); the input's values or units are out of a usable range"
+        ))),
+    }
+}
+
+/// `main::check_threads` (4 workers per core at most), naming the argument `threads`.
+pub fn check_threads(n: usize, cores: usize) -> Result<(), String> {
+    const THREADS_PER_CORE: usize = 4;
+    let max = THREADS_PER_CORE * cores;
+    if n == 0 {
+        Err("threads must be at least 1".into())
+    } else if n > max {
+        Err(format!("threads = {n}: at most {max} ({THREADS_PER_CORE} × the {cores} core(s) available)"))
+    } else {
+        Ok(())
+    }
+}
+
+/// `main::study_error`: bad input naming the source, unless the machine failed.
+fn study_error(source: &str, e: StudyError) -> PyErr {
+    if e.is_input() { bad(format!("{source}: {e}")) } else { PyRuntimeError::new_err(e.to_string()) }
+}
+
+// --- crates/cli/src/simulate.rs --------------------------------------------------------
+
+const TRACE_COLUMNS: [&str; 15] = [
+    "t", "l_mtu", "v_mtu", "gate", "a", "act", "force", "x_see", "l_ce", "v_ce", "work_rate", "heat_rate", "work",
+    "heat", "energy",
+];
+
+fn summary_dict<'py>(py: Python<'py>, s: &Summary, d: &Bound<'py, PyDict>) -> PyResult<()> {
+    d.set_item("work", s.work)?;
+    d.set_item("heat", s.heat)?;
+    d.set_item("energy", s.energy)?;
+    d.set_item("efficiency", s.efficiency)?;
+    d.set_item("power", s.power)?;
+    d.set_item("peak_force", s.peak_force)?;
+    d.set_item("n_pulses", s.n_pulses)?;
+    let c = PyDict::new(py);
+    c.set_item("index", s.cycles.iter().map(|c| c.index).collect::<Vec<_>>().into_pyarray(py))?;
+    c.set_item("work", arr(py, s.cycles.iter().map(|c| c.work).collect()))?;
+    c.set_item("heat", arr(py, s.cycles.iter().map(|c| c.heat).collect()))?;
+    c.set_item("energy", arr(py, s.cycles.iter().map(|c| c.energy).collect()))?;
+    c.set_item("efficiency", arr(py, s.cycles.iter().map(|c| nan_if_none(c.efficiency)).collect()))?;
+    d.set_item("cycles", c)?;
+    let si = PyDict::new(py);
+    si.set_item("work_j", s.si.work_j)?;
+    si.set_item("heat_j", s.si.heat_j)?;
+    si.set_item("energy_j", s.si.energy_j)?;
+    si.set_item("power_w", s.si.power_w)?;
+    d.set_item("si", si)?;
+    let so = PyDict::new(py);
+    so.set_item("method", s.solver.method)?;
+    so.set_item("steps", s.solver.steps)?;
+    so.set_item("rejected", s.solver.rejected)?;
+    so.set_item("evaluations", s.solver.evaluations)?;
+    so.set_item("rtol", s.solver.rtol)?;
+    so.set_item("atol", s.solver.atol)?;
+    d.set_item("solver", so)?;
+    Ok(())
+}
+
+/// `hillfit simulate` without the files: the summary, and the trace columns.
+pub fn simulate<'py>(py: Python<'py>, cfg: &Config, source: &str, trace: bool) -> PyResult<Bound<'py, PyDict>> {
+    let mut cols: Vec<Vec<f64>> = if trace { vec![Vec::new(); 15] } else { Vec::new() };
+    let mut gate: Vec<i8> = Vec::new();
+    let mut bad_row = None;
+    let summary = py
+        .allow_threads(|| {
+            hillfit_model::simulate(cfg, trace, &mut |r| {
+                let v = [
+                    r.t,
+                    r.l_mtu,
+                    r.v_mtu,
+                    0.0,
+                    r.a,
+                    r.act,
+                    r.force,
+                    r.x_see,
+                    r.l_ce,
+                    r.v_ce,
+                    r.work_rate,
+                    r.heat_rate,
+                    r.work,
+                    r.heat,
+                    r.energy,
+                ];
+                if bad_row.is_none() && !v[..14].iter().all(|x| x.is_finite()) {
+                    bad_row = Some(r.t);
+                }
+                for (c, x) in cols.iter_mut().zip(v) {
+                    c.push(x);
+                }
+                gate.push(r.gate as i8);
+            })
+        })
+        .map_err(|e| bad(format!("{source}: the model could not be solved: {e}")))?;
+    if let Some(t) = bad_row {
+        finite(source, &[(&format!("trace.csv row at t = {t} s"), f64::NAN)])?;
+    }
+    let si = &summary.si;
+    finite(
+        source,
+        &[
+            ("work", summary.work),
+            ("heat", summary.heat),
+            ("power", summary.power),
+            ("peak_force", summary.peak_force),
+            ("si.work_j", si.work_j),
+            ("si.heat_j", si.heat_j),
+            ("si.energy_j", si.energy_j),
+            ("si.power_w", si.power_w),
+            ("peak force in N", summary.peak_force * cfg.muscle.p0),
+        ],
+    )?;
+    let d = PyDict::new(py);
+    summary_dict(py, &summary, &d)?;
+    if trace {
+        let t = PyDict::new(py);
+        for (name, c) in TRACE_COLUMNS.iter().zip(cols) {
+            if *name == "gate" {
+                t.set_item(*name, std::mem::take(&mut gate).into_pyarray(py))?;
+            } else {
+                t.set_item(*name, arr(py, c))?;
+            }
+        }
+        d.set_item("trace", t)?;
+    }
+    Ok(d)
+}
+
+// --- traces ----------------------------------------------------------------------------
+
+fn length_unit_name(u: LengthUnit) -> &'static str {
+    match u {
+        LengthUnit::L0 => "L0",
+        LengthUnit::Mm => "mm",
+        LengthUnit::M => "m",
+    }
+}
+
+fn force_unit_name(u: ForceUnit) -> &'static str {
+    match u {
+        ForceUnit::P0 => "P0",
+        ForceUnit::N => "N",
+        ForceUnit::MN => "mN",
+    }
+}
+
+fn length_unit_of(s: &str) -> Option<LengthUnit> {
+    match s.to_ascii_lowercase().as_str() {
+        "l0" => Some(LengthUnit::L0),
+        "mm" => Some(LengthUnit::Mm),
+        "m" => Some(LengthUnit::M),
+        _ => None,
+    }
+}
+
+fn force_unit_of(s: &str) -> Option<ForceUnit> {
+    match s {
+        "mN" | "mn" => Some(ForceUnit::MN),
+        "N" | "n" => Some(ForceUnit::N),
+        "P0" | "p0" => Some(ForceUnit::P0),
+        _ => None,
+    }
+}
+
+/// A measured trace as a dict: columns in the file's units, and what the file states.
+pub fn trace_dict<'py>(py: Python<'py>, tr: &Trace) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("source", &tr.source)?;
+    d.set_item("time", arr(py, tr.time_s.clone()))?;
+    d.set_item("length", arr(py, tr.length.clone()))?;
+    d.set_item("force", arr(py, tr.force.clone()))?;
+    d.set_item("stim", tr.stim.clone().into_pyarray(py))?;
+    d.set_item("length_unit", tr.length_unit.map(length_unit_name))?;
+    d.set_item("force_unit", tr.force_unit.map(force_unit_name))?;
+    d.set_item("cycle_frequency", tr.cycle_frequency())?;
+    d.set_item("train_frequency", tr.train_frequency())?;
+    d.set_item("sample_rate", tr.uniform_dt().map(|dt| 1.0 / dt))?;
+    Ok(d)
+}
+
+/// A trace from a path (read as the commands read it) or from a `read_trace` dict
+/// (columns, units and the protocol's cycle and train frequencies).
+pub fn trace_of(obj: &Bound<'_, PyAny>) -> PyResult<Trace> {
+    let Ok(d) = obj.downcast::<PyDict>() else {
+        let path: PathBuf = obj.extract().map_err(|_| bad("a trace must be a path or a dict from read_trace"))?;
+        return hillfit_data::read_trace(&path).map_err(|e| bad(e.to_string()));
+    };
+    let get = |k: &str| -> PyResult<Option<Bound<'_, PyAny>>> { Ok(d.get_item(k)?.filter(|v| !v.is_none())) };
+    let need = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+        get(k)?.ok_or_else(|| bad(format!("trace dict: missing {k:?} (time, length, force; stim optional)")))
+    };
+    let source: String = match get("source")? {
+        Some(s) => s.extract()?,
+        None => "<trace>".into(),
+    };
+    let mut tr = Trace {
+        source,
+        time_s: vec_f64(&need("time")?)?,
+        length: vec_f64(&need("length")?)?,
+        force: vec_f64(&need("force")?)?,
+        stim: match get("stim")? {
+            Some(s) => vec_bool(&s)?,
+            None => Vec::new(),
+        },
+        ..Default::default()
+    };
+    let n = tr.time_s.len();
+    if tr.length.len() != n || tr.force.len() != n || !(tr.stim.is_empty() || tr.stim.len() == n) {
+        return Err(bad(format!("{}: the trace's columns differ in length", tr.source)));
+    }
+    if let Some(u) = get("length_unit")? {
+        let s: String = u.extract()?;
+        tr.length_unit = Some(length_unit_of(&s).ok_or_else(|| bad(format!("length_unit {s:?}: mm, m or L0")))?);
+    }
+    if let Some(u) = get("force_unit")? {
+        let s: String = u.extract()?;
+        tr.force_unit = Some(force_unit_of(&s).ok_or_else(|| bad(format!("force_unit {s:?}: mN, N or P0")))?);
+    }
+    if let Some(f) = get("cycle_frequency")? {
+        let frequency_hz: f64 = f.extract()?;
+        tr.protocol.push(ProtocolStep {
+            wait_s: 0.0,
+            action: Action::SineWave { frequency_hz, amplitude: 0.0, cycles: 0.0 },
+            port: String::new(),
+        });
+    }
+    if let Some(f) = get("train_frequency")? {
+        let train_hz: f64 = f.extract()?;
+        tr.protocol.push(ProtocolStep {
+            wait_s: 0.0,
+            action: Action::StimulusTrain { offset_s: 0.0, pulse_hz: 0.0, width_ms: 0.0, pulses: 1, train_hz },
+            port: String::new(),
+        });
+    }
+    Ok(tr)
+}
+
+/// A config (default: the defaults) with `[data]` keys set from `read_trace`'s
+/// keyword arguments, checked as a config's `[data]` table is.
+pub fn config_with_data(config: Option<&Bound<'_, PyAny>>, options: Option<&Bound<'_, PyDict>>) -> PyResult<Config> {
+    let (name, mut table): (String, toml::Table) = match config {
+        Some(c) if c.downcast::<crate::PyConfig>().is_ok() => {
+            let c = c.downcast::<crate::PyConfig>()?.get();
+            if options.is_none() {
+                return Ok(c.cfg.clone());
+            }
+            let t = toml::to_string(&c.cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            (c.source.clone(), toml::from_str(&t).map_err(|e| PyRuntimeError::new_err(e.to_string()))?)
+        }
+        Some(c) => {
+            let src = crate::source_of(c)?;
+            if options.is_none() {
+                return Config::from_toml_str(&src.text).map_err(|e| bad(format!("{}: {e}", src.name)));
+            }
+            let t = toml::from_str(&src.text).map_err(|e| bad(format!("{}: {}", src.name, e.to_string().trim())))?;
+            (src.name, t)
+        }
+        None => ("<data options>".into(), toml::Table::new()),
+    };
+    if let Some(opts) = options {
+        let data = table.entry("data").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let toml::Value::Table(data) = data else { return Err(bad(format!("{name}: data must be a table"))) };
+        for (k, v) in crate::dict_to_toml(opts, "data")? {
+            data.insert(k, v);
+        }
+    }
+    let text = toml::to_string(&table).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Config::from_toml_str(&text).map_err(|e| bad(format!("{name}: {e}")))
+}
+
+// --- crates/cli/src/analyze.rs (one file) ----------------------------------------------
+
+/// `analyze::MIN_SAMPLES_PER_CYCLE`.
+const MIN_SAMPLES_PER_CYCLE: f64 = 20.0;
+
+pub struct AnalyzeOptions {
+    def: CycleDef,
+    gear_ratio: f64,
+    frequency: Option<f64>,
+    length_unit: LengthUnit,
+    force_unit: ForceUnit,
+}
+
+impl AnalyzeOptions {
+    pub fn parse(cycles: &str, gear_ratio: f64, frequency: Option<f64>, lu: &str, fu: &str) -> PyResult<Self> {
+        let def = match cycles {
+            "lo" => CycleDef::Lo,
+            "p2p" => CycleDef::P2p,
+            "t2t" => CycleDef::T2t,
+            other => return Err(bad(format!("cycles = {other:?}: must be \"lo\", \"p2p\" or \"t2t\""))),
+        };
+        if !(gear_ratio > 0.0 && gear_ratio.is_finite()) {
+            return Err(bad(format!("gear_ratio = {gear_ratio} must be > 0")));
+        }
+        let length_unit = match lu.to_ascii_lowercase().as_str() {
+            "mm" => LengthUnit::Mm,
+            "m" => LengthUnit::M,
+            _ => return Err(bad(format!("length_unit = {lu:?}: must be \"mm\" or \"m\""))),
+        };
+        let force_unit = match fu {
+            "mN" | "mn" => ForceUnit::MN,
+            "N" | "n" => ForceUnit::N,
+            _ => return Err(bad(format!("force_unit = {fu:?}: must be \"mN\" or \"N\""))),
+        };
+        Ok(Self { def, gear_ratio, frequency, length_unit, force_unit })
+    }
+}
+
+pub fn analyze<'py>(py: Python<'py>, mut tr: Trace, o: &AnalyzeOptions) -> PyResult<Bound<'py, PyDict>> {
+    let src = tr.source.clone();
+    if tr.length_unit.is_none() {
+        tr.length_unit = Some(o.length_unit);
+        tr.force_unit = Some(o.force_unit);
+    }
+    let freq = match o.frequency.or(tr.cycle_frequency()) {
+        Some(f) if f > 0.0 && f.is_finite() => f,
+        Some(f) => return Err(bad(format!("frequency = {f} must be > 0"))),
+        None => return Err(bad(format!("{src}: no sine-wave protocol; give the cycle frequency with frequency="))),
+    };
+    if tr.time_s.len() < 3 {
+        return Err(bad(format!("{src}: too few samples ({}) for a work-loop analysis", tr.time_s.len())));
+    }
+    let dt = tr.uniform_dt().ok_or_else(|| bad(format!("{src}: samples are not uniformly spaced")))?;
+    let rate = 1.0 / dt;
+    if freq * MIN_SAMPLES_PER_CYCLE > rate {
+        return Err(bad(format!(
+            "{src}: a cycle frequency of {freq} Hz gives {:.3} samples per cycle at the file's {rate} Hz; \
+             at least {MIN_SAMPLES_PER_CYCLE} are needed (cycle frequency at most {} Hz)",
+            rate / freq,
+            rate / MIN_SAMPLES_PER_CYCLE
+        )));
+    }
+    let (l, f) = tr.si(o.gear_ratio).map_err(|e| bad(e.to_string()))?;
+    if let Some(v) = l.iter().chain(&f).find(|v| !(**v * 1e3).is_finite() || v.abs() > 1e100) {
+        return Err(bad(format!("{src}: a length or force of {v:e} (SI units) is out of any usable range")));
+    }
+    let cycles = workloop::analyze(&tr.time_s, &l, &f, 1.0 / dt, freq, o.def);
+    if cycles.is_empty() {
+        return Err(bad(format!("{src}: no length cycles found at {freq} Hz")));
+    }
+    for c in &cycles {
+        finite(
+            &src,
+            &[
+                (&format!("cycle {} work_j", c.cycle), c.work_j),
+                (&format!("cycle {} net_power_w", c.cycle), c.net_power_w),
+                (&format!("cycle {} mean_fv_power_w", c.cycle), c.mean_fv_power_w),
+            ],
+        )?;
+    }
+    let d = PyDict::new(py);
+    d.set_item("cycle", cycles.iter().map(|c| c.cycle as i64).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("t_start", arr(py, cycles.iter().map(|c| c.t_start).collect()))?;
+    d.set_item("t_end", arr(py, cycles.iter().map(|c| c.t_end).collect()))?;
+    d.set_item("work_j", arr(py, cycles.iter().map(|c| c.work_j).collect()))?;
+    d.set_item("net_power_w", arr(py, cycles.iter().map(|c| c.net_power_w).collect()))?;
+    d.set_item("mean_fv_power_w", arr(py, cycles.iter().map(|c| c.mean_fv_power_w).collect()))?;
+    d.set_item("first", cycles.iter().map(|c| c.first as i64).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("last", cycles.iter().map(|c| c.last as i64).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("frequency", freq)?;
+    d.set_item("sample_rate", rate)?;
+    d.set_item("length_m", arr(py, l))?;
+    d.set_item("force_n", arr(py, f))?;
+    Ok(d)
+}
+
+// --- crates/cli/src/isometric.rs -------------------------------------------------------
+
+pub fn isometric<'py>(
+    py: Python<'py>,
+    paths: &[PathBuf],
+    single: bool,
+    rising: &[f64],
+    relaxing: &[f64],
+    gear_ratio: f64,
+    kind: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    isometric::check_set_points("rising", rising).map_err(bad)?;
+    isometric::check_set_points("relaxing", relaxing).map_err(bad)?;
+    if !(gear_ratio > 0.0 && gear_ratio.is_finite()) {
+        return Err(bad(format!("gear_ratio = {gear_ratio} must be > 0")));
+    }
+    let fallback = match kind {
+        "auto" => None,
+        "twitch" => Some(Kind::Twitch),
+        "tetanus" => Some(Kind::Tetanus),
+        other => return Err(bad(format!("kind = {other:?}: must be \"auto\", \"twitch\" or \"tetanus\""))),
+    };
+    if paths.is_empty() {
+        return Err(bad("isometric: no files"));
+    }
+    let mut rows = Vec::new();
+    for path in paths {
+        let tr = hillfit_data::read_trace(path).map_err(|e| bad(e.to_string()))?;
+        let timing = isometric::analyze_trace(&tr, fallback, gear_ratio, rising, relaxing)
+            .map_err(|e| bad(e.to_string()))?;
+        isometric::workloopr_times(&tr).map_err(|e| bad(e.to_string()))?;
+        let unit = match tr.force_unit {
+            Some(ForceUnit::MN) => "mN",
+            Some(ForceUnit::N) => "N",
+            _ => "file units",
+        };
+        let id = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+        rows.push((id, unit, timing));
+    }
+    let any_twitch = rows.iter().any(|r| r.2.kind == Kind::Twitch);
+    let relaxing: &[f64] = if any_twitch { relaxing } else { &[] };
+    // Columns of isometric.csv, NaN for its empty cells.
+    let mut names: Vec<String> = ["time_stim", "force_stim", "time_peak", "force_peak"].map(String::from).to_vec();
+    for p in rising {
+        let l = isometric::label(*p);
+        names.push(format!("time_rising_{l}"));
+        names.push(format!("force_rising_{l}"));
+    }
+    for p in relaxing {
+        let l = isometric::label(*p);
+        names.push(format!("time_relaxing_{l}"));
+        names.push(format!("force_relaxing_{l}"));
+    }
+    names.extend(["time_to_peak", "half_relaxation_time", "developed_force"].map(String::from));
+    let point = |s: Option<&isometric::SetPoint>| match s {
+        Some(s) if s.index.is_some() => [s.time, s.force],
+        _ => [f64::NAN, f64::NAN],
+    };
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    for (_, _, t) in &rows {
+        let mut v = vec![t.time_stim, t.force_stim, t.time_peak, t.force_peak];
+        for s in &t.rising {
+            v.extend(point(Some(s)));
+        }
+        for i in 0..relaxing.len() {
+            v.extend(point(t.relaxing.get(i)));
+        }
+        v.push(t.time_to_peak());
+        v.push(nan_if_none(t.half_relaxation_time()));
+        v.push(t.developed_force());
+        for (c, x) in cols.iter_mut().zip(v) {
+            c.push(x);
+        }
+    }
+    let d = PyDict::new(py);
+    let ids: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+    let types: Vec<&str> = rows.iter().map(|r| r.2.kind.name()).collect();
+    let units: Vec<&str> = rows.iter().map(|r| r.1).collect();
+    if single {
+        d.set_item("file_id", ids[0])?;
+        for (n, c) in names.iter().zip(&cols) {
+            d.set_item(n, c[0])?;
+        }
+        d.set_item("type", types[0])?;
+        d.set_item("force_unit", units[0])?;
+        d.set_item("last_row_used", rows[0].2.last_row_used)?;
+    } else {
+        d.set_item("file_id", PyList::new(py, &ids)?)?;
+        for (n, c) in names.iter().zip(cols) {
+            d.set_item(n, arr(py, c))?;
+        }
+        d.set_item("type", PyList::new(py, &types)?)?;
+        d.set_item("force_unit", PyList::new(py, &units)?)?;
+        d.set_item("last_row_used", rows.iter().map(|r| r.2.last_row_used).collect::<Vec<_>>().into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
+// --- crates/cli/src/estimate.rs --------------------------------------------------------
+
+pub fn estimate<'py>(py: Python<'py>, tr: &Trace, cfg: &Config) -> PyResult<Bound<'py, PyDict>> {
+    let m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width).map_err(|e| bad(e.to_string()))?;
+    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let src = tr.source.clone();
+    let (rows, summary) = py
+        .allow_threads(|| hillfit_inverse::estimate(&model, &m, &cfg.estimate))
+        .map_err(|e| bad(format!("{src}: {e}")))?;
+    for r in &rows {
+        let vals = [r.t, r.l_mtu, r.force, r.x_see, r.l_ce, r.v_ce, r.act, r.heat_rate, r.work, r.heat, r.energy];
+        if vals.iter().any(|v| !v.is_finite()) {
+            finite(&src, &[(&format!("estimate.csv row at t = {} s", r.t), f64::NAN)])?;
+        }
+    }
+    let scale = cfg.muscle.p0 * cfg.muscle.l0 * 1e-3;
+    finite(
+        &src,
+        &[
+            ("work", summary.work),
+            ("heat", summary.heat),
+            ("energy", summary.energy),
+            ("work_j", summary.work * scale),
+            ("heat_j", summary.heat * scale),
+            ("energy_j", summary.energy * scale),
+        ],
+    )?;
+    let d = PyDict::new(py);
+    d.set_item("work", summary.work)?;
+    d.set_item("heat", summary.heat)?;
+    d.set_item("energy", summary.energy)?;
+    d.set_item("efficiency", summary.efficiency)?;
+    d.set_item("clamped_samples", summary.clamped_samples)?;
+    d.set_item("samples", summary.samples)?;
+    let si = PyDict::new(py);
+    si.set_item("work_j", summary.work * scale)?;
+    si.set_item("heat_j", summary.heat * scale)?;
+    si.set_item("energy_j", summary.energy * scale)?;
+    d.set_item("si", si)?;
+    let t = PyDict::new(py);
+    type Get = fn(&hillfit_inverse::EstimateRow) -> f64;
+    let cols: [(&str, Get); 11] = [
+        ("t", |r| r.t),
+        ("l_mtu", |r| r.l_mtu),
+        ("force", |r| r.force),
+        ("x_see", |r| r.x_see),
+        ("l_ce", |r| r.l_ce),
+        ("v_ce", |r| r.v_ce),
+        ("act", |r| r.act),
+        ("heat_rate", |r| r.heat_rate),
+        ("work", |r| r.work),
+        ("heat", |r| r.heat),
+        ("energy", |r| r.energy),
+    ];
+    for (name, get) in cols {
+        t.set_item(name, arr(py, rows.iter().map(get).collect()))?;
+    }
+    d.set_item("trace", t)?;
+    Ok(d)
+}
+
+// --- crates/cli/src/synth.rs -----------------------------------------------------------
+
+pub fn synth<'py>(
+    py: Python<'py>,
+    cfg: &Config,
+    source: &str,
+    noise: f64,
+    seed: u64,
+    length_noise: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = SynthOptions { noise, length_noise, seed };
+    let (rows, pulses) =
+        py.allow_threads(|| hillfit_study::synth::synth(cfg, &opts)).map_err(|e| study_error(source, e))?;
+    let d = PyDict::new(py);
+    d.set_item("time", arr(py, rows.iter().map(|r| r.t).collect()))?;
+    d.set_item("length", arr(py, rows.iter().map(|r| r.length).collect()))?;
+    d.set_item("force", arr(py, rows.iter().map(|r| r.force).collect()))?;
+    d.set_item("stim", rows.iter().map(|r| r.stim).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("length_unit", "L0")?;
+    d.set_item("force_unit", "P0")?;
+    d.set_item("source", format!("synth({source})"))?;
+    d.set_item("n_pulses", pulses)?;
+    d.set_item("dt", cfg.output.dt)?;
+    Ok(d)
+}
+
+// --- crates/cli/src/fit.rs -------------------------------------------------------------
+
+/// An upper bound of the cost evaluations of a plan (`fit.starts × fit.max_iters` per
+/// fitted group or trial and stage): `progress` gets evaluations ÷ this, then 1.0.
+pub fn fit_budget(plan: &FitPlan, text: &str) -> u64 {
+    let t: toml::Table = toml::from_str(text).unwrap_or_default();
+    let fit = t.get("fit").and_then(|f| f.as_table());
+    let int = |k: &str, d: i64| fit.and_then(|f| f.get(k)).and_then(|v| v.as_integer()).unwrap_or(d).max(1) as u64;
+    let (starts, iters) = (int("starts", 4), int("max_iters", 4000));
+    let mut n = 0;
+    for (_, chosen, mode) in &plan.stages {
+        let groups = chosen.clone().unwrap_or_else(|| plan.groups.clone());
+        for g in &groups {
+            let members = plan.trials.iter().filter(|t| &t.group == g).count() as u64;
+            n += if *mode == Mode::PerTrialAverage { members } else { 1 };
+        }
+    }
+    (n * starts * (iters + 1)).max(1)
+}
+
+/// Each group's free parameters (of the stage that fitted it) and their correlation
+/// matrix (Gauss–Newton, as the fit's standard errors), where `JᵀJ` is invertible.
+pub type Correlations = Vec<(Vec<Param>, Option<Vec<Vec<f64>>>)>;
+
+pub fn run_fit(plan: &FitPlan, ctl: &Ctl) -> PyResult<(Vec<GroupOut>, Correlations)> {
+    let outputs = plan
+        .run(&|_cost| {
+            ctl.tick();
+            ctl.stop_if_cancelled();
+        })
+        .map_err(|e| bad(e.0))?;
+    let corr = outputs
+        .par_iter()
+        .map(|o| {
+            ctl.stop_if_cancelled();
+            let free = plan.stages[o.stage - 1].0.clone();
+            let members: Vec<&Trial> = plan.trials.iter().filter(|t| t.group == o.group).collect();
+            let (_, c) = fit::gauss_newton(&o.params, &free, &members);
+            (free, c)
+        })
+        .collect();
+    Ok((outputs, corr))
+}
+
+const COLUMNS: [&str; 13] = ["group", "frequency", "p0", "l0", "vmax", "g", "s_l", "s_h", "x0", "tau1", "tau2", "k", "n"];
+
+/// `fit::write_tables`' `table.md`.
+fn table_md(outputs: &[GroupOut]) -> String {
+    let mut md =
+        String::from("| group | f (Hz) | τ1 (s) | τ2 (s) | K | n | RMSE (P0) | R² | cost | evals | converged |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for o in outputs {
+        let a = &o.params.activation;
+        let cell = |q: Param, v: f64| match o.se.get(q.name()).copied().flatten() {
+            Some(s) if s >= 1e-4 => format!("{v:.4} ± {s:.4}"),
+            Some(s) => format!("{v:.6} ± {s:.1e}"),
+            None if o.values.contains_key(q.name()) => format!("{v:.4} ± ?"),
+            None => format!("{v:.4} (fixed)"),
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:.4e} | {} | {} |",
+            o.group,
+            o.frequency,
+            cell(Param::Tau1, a.tau1),
+            cell(Param::Tau2, a.tau2),
+            cell(Param::K, a.k),
+            cell(Param::N, a.n),
+            o.rmse,
+            o.r2,
+            o.cost,
+            o.evaluations,
+            o.converged
+        );
+    }
+    md
+}
+
+pub fn fit_result<'py>(
+    py: Python<'py>,
+    plan: &FitPlan,
+    outputs: &[GroupOut],
+    corr: &Correlations,
+) -> PyResult<Bound<'py, PyDict>> {
+    let free = plan.last_free();
+    let table = PyDict::new(py);
+    table.set_item("group", PyList::new(py, outputs.iter().map(|o| o.group.as_str()))?)?;
+    type Get = fn(&GroupOut) -> f64;
+    let num: [(&str, Get); 15] = [
+        ("frequency", |o| o.frequency),
+        ("p0", |o| o.params.muscle.p0),
+        ("l0", |o| o.params.muscle.l0),
+        ("vmax", |o| o.params.muscle.vmax),
+        ("g", |o| o.params.muscle.g),
+        ("s_l", |o| o.params.muscle.s_l),
+        ("s_h", |o| o.params.muscle.s_h),
+        ("x0", |o| o.params.muscle.x0),
+        ("tau1", |o| o.params.activation.tau1),
+        ("tau2", |o| o.params.activation.tau2),
+        ("k", |o| o.params.activation.k),
+        ("n", |o| o.params.activation.n),
+        ("rmse", |o| o.rmse),
+        ("r2", |o| o.r2),
+        ("cost", |o| o.cost),
+    ];
+    debug_assert_eq!(COLUMNS.len(), 13);
+    for (name, get) in num {
+        table.set_item(name, arr(py, outputs.iter().map(get).collect()))?;
+    }
+    table.set_item("evaluations", outputs.iter().map(|o| o.evaluations).collect::<Vec<_>>().into_pyarray(py))?;
+    table.set_item("converged", outputs.iter().map(|o| o.converged).collect::<Vec<_>>().into_pyarray(py))?;
+    for q in free {
+        let se: Vec<f64> = outputs.iter().map(|o| nan_if_none(o.se.get(q.name()).copied().flatten())).collect();
+        table.set_item(format!("{}_se", q.name()), arr(py, se))?;
+    }
+    let d = PyDict::new(py);
+    d.set_item("table", table)?;
+    let se = PyDict::new(py);
+    let correlations = PyDict::new(py);
+    for (o, (names, c)) in outputs.iter().zip(corr) {
+        let g = PyDict::new(py);
+        for (k, v) in &o.se {
+            g.set_item(k, *v)?;
+        }
+        se.set_item(&o.group, g)?;
+        let names: Vec<&str> = names.iter().map(|q| q.name()).collect();
+        match c {
+            Some(m) => {
+                let e = PyDict::new(py);
+                e.set_item("parameters", PyList::new(py, &names)?)?;
+                e.set_item("matrix", crate::matrix(py, m)?)?;
+                correlations.set_item(&o.group, e)?;
+            }
+            None => correlations.set_item(&o.group, py.None())?,
+        }
+    }
+    d.set_item("se", se)?;
+    d.set_item("correlations", correlations)?;
+    let predictions: Vec<_> = plan.predict(outputs).into_iter().map(|(p, _)| p).collect();
+    let json = serde_json::json!({ "loss": plan.loss, "groups": outputs, "predictions": predictions });
+    d.set_item("loss", crate::to_py_json(py, &json["loss"])?)?;
+    d.set_item("groups", crate::to_py_json(py, &json["groups"])?)?;
+    d.set_item("predictions", crate::to_py_json(py, &json["predictions"])?)?;
+    d.set_item("table_md", table_md(outputs))?;
+    d.set_item("config", plan.path.display().to_string())?;
+    Ok(d)
+}
+
+// --- crates/cli/src/sweep.rs, hillfit_study::run::run_range ----------------------------
+
+/// An axis from a keyword argument: a number, a sequence (list, tuple, numpy array) or
+/// `{"from": a, "to": b, "steps": n}`.
+fn axis_value(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
+    if let Ok(d) = v.downcast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, x) in d.iter() {
+            let k: String = k.extract()?;
+            let val = if k == "steps" {
+                toml::Value::Integer(x.extract().map_err(|_| bad(format!("sweep.{key}.steps must be an integer")))?)
+            } else {
+                toml::Value::Float(x.extract().map_err(|_| bad(format!("sweep.{key}.{k} must be a number")))?)
+            };
+            t.insert(k, val);
+        }
+        return Ok(toml::Value::Table(t));
+    }
+    if let Ok(x) = v.extract::<f64>() {
+        if !v.is_instance_of::<PyString>() {
+            return Ok(toml::Value::Array(vec![toml::Value::Float(x)]));
+        }
+    }
+    let xs = vec_f64(v).map_err(|_| bad(format!("sweep.{key}: a number, a sequence of numbers or {{from, to, steps}}")))?;
+    Ok(toml::Value::Array(xs.into_iter().map(toml::Value::Float).collect()))
+}
+
+/// The grid of a sweep file, or of a config with axes given as arguments (an axis not
+/// given is the file's `[sweep]` one, else the config's protocol value).
+pub fn sweep_grid(
+    src: &Source,
+    frequency: Option<&Bound<'_, PyAny>>,
+    duty: Option<&Bound<'_, PyAny>>,
+    phase: Option<&Bound<'_, PyAny>>,
+    max_conditions: u64,
+) -> PyResult<Grid> {
+    let given: Vec<(&str, &Bound<'_, PyAny>)> =
+        [("frequency", frequency), ("duty", duty), ("phase", phase)].into_iter().filter_map(|(k, v)| Some((k, v?))).collect();
+    let text = if given.is_empty() {
+        src.text.clone()
+    } else {
+        let mut table: toml::Table =
+            toml::from_str(&src.text).map_err(|e| bad(format!("{}: {}", src.name, e.to_string().trim())))?;
+        let protocol = table.get("protocol").and_then(|p| p.as_table()).cloned().unwrap_or_default();
+        let defaults = Config::default().protocol;
+        let sweep = table.entry("sweep").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let toml::Value::Table(sweep) = sweep else { return Err(bad(format!("{}: sweep must be a table", src.name))) };
+        for (k, v) in &given {
+            sweep.insert(k.to_string(), axis_value(v, k)?);
+        }
+        for (k, d) in [("frequency", defaults.frequency), ("duty", defaults.duty), ("phase", defaults.phase)] {
+            if !sweep.contains_key(k) {
+                let x = protocol.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
+                sweep.insert(k.into(), toml::Value::Array(vec![toml::Value::Float(x.unwrap_or(d))]));
+            }
+        }
+        toml::to_string(&table).map_err(|e| PyRuntimeError::new_err(e.to_string()))?
+    };
+    hillfit_study::load_str(&text, max_conditions).map_err(|e| study_error(&src.name, e))
+}
+
+/// The scalar summary fields of `sweep.csv`, one value per condition in grid order.
+pub struct SweepCols {
+    work: Vec<f64>,
+    heat: Vec<f64>,
+    energy: Vec<f64>,
+    efficiency: Vec<f64>,
+    power: Vec<f64>,
+    peak_force: Vec<f64>,
+    n_pulses: Vec<i64>,
+}
+
+/// `run_range` over the whole grid, keeping the summaries instead of CSV text.
+pub fn run_sweep(g: &Grid, source: &str, ctl: &Ctl) -> PyResult<SweepCols> {
+    const CHUNK: u64 = 4096;
+    let len = g.len() as usize;
+    let mut c = SweepCols {
+        work: Vec::with_capacity(len),
+        heat: Vec::with_capacity(len),
+        energy: Vec::with_capacity(len),
+        efficiency: Vec::with_capacity(len),
+        power: Vec::with_capacity(len),
+        peak_force: Vec::with_capacity(len),
+        n_pulses: Vec::with_capacity(len),
+    };
+    let mut at = 0;
+    while at < g.len() {
+        let stop = (at + CHUNK).min(g.len());
+        let results: Vec<Result<Summary, StudyError>> = (at..stop)
+            .into_par_iter()
+            .map(|i| {
+                ctl.stop_if_cancelled();
+                let cfg = g.config(i)?;
+                let condition = || {
+                    format!(
+                        "frequency {}, duty {}, phase {}",
+                        cfg.protocol.frequency, cfg.protocol.duty, cfg.protocol.phase
+                    )
+                };
+                let s = simulate_summary(&cfg).map_err(|source| StudyError::Solve { condition: condition(), source })?;
+                for (what, value) in [("work", s.work), ("heat", s.heat), ("power", s.power), ("peak_force", s.peak_force)]
+                {
+                    if !value.is_finite() {
+                        return Err(StudyError::NonFinite { condition: condition(), what, value });
+                    }
+                }
+                ctl.tick();
+                Ok(s)
+            })
+            .collect();
+        for r in results {
+            let s = r.map_err(|e| study_error(source, e))?;
+            c.work.push(s.work);
+            c.heat.push(s.heat);
+            c.energy.push(s.energy);
+            c.efficiency.push(nan_if_none(s.efficiency));
+            c.power.push(s.power);
+            c.peak_force.push(s.peak_force);
+            c.n_pulses.push(s.n_pulses as i64);
+        }
+        at = stop;
+    }
+    Ok(c)
+}
+
+pub fn sweep_result<'py>(py: Python<'py>, g: &Grid, c: SweepCols) -> PyResult<Bound<'py, PyDict>> {
+    let (nf, nd, np) = (g.freqs.len() as usize, g.duties.len() as usize, g.phases.len() as usize);
+    let d = PyDict::new(py);
+    let axis = |a: &hillfit_study::Axis| a.values().collect::<Vec<f64>>();
+    d.set_item("frequency", arr(py, axis(&g.freqs)))?;
+    d.set_item("duty", arr(py, axis(&g.duties)))?;
+    d.set_item("phase", arr(py, axis(&g.phases)))?;
+    // Flat columns in grid order, as sweep.csv.
+    let table = PyDict::new(py);
+    let n = g.len();
+    let idx: Vec<(u64, u64, u64)> = (0..n).map(|i| g.index(i)).collect();
+    table.set_item("frequency", arr(py, idx.iter().map(|i| g.freqs.get(i.0)).collect()))?;
+    table.set_item("duty", arr(py, idx.iter().map(|i| g.duties.get(i.1)).collect()))?;
+    table.set_item("phase", arr(py, idx.iter().map(|i| g.phases.get(i.2)).collect()))?;
+    let shape = [nf, nd, np];
+    let float_cols = [
+        ("work", c.work),
+        ("heat", c.heat),
+        ("energy", c.energy),
+        ("efficiency", c.efficiency),
+        ("power", c.power),
+        ("peak_force", c.peak_force),
+    ];
+    // The grid-shaped arrays and the flat columns do not share memory.
+    for (name, v) in float_cols {
+        d.set_item(name, v.clone().into_pyarray(py).reshape(shape)?)?;
+        table.set_item(name, v.into_pyarray(py))?;
+    }
+    d.set_item("n_pulses", c.n_pulses.clone().into_pyarray(py).reshape(shape)?)?;
+    table.set_item("n_pulses", c.n_pulses.into_pyarray(py))?;
+    d.set_item("table", table)?;
+    Ok(d)
+}
