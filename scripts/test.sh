@@ -6,12 +6,17 @@
 #                                      message, where Python 3.9+, pip or venv is missing
 #   REQUIRE_PYTHON=1 scripts/test.sh   a missing Python fails instead (CI)
 #   PYTHON=python3.12 scripts/test.sh  another interpreter
-# Extra arguments go to pytest (e.g. `-k sweep`).
+#   scripts/test.sh --python-only      the Python part only (target/debug/hillfit must exist)
+# Other arguments go to pytest (e.g. `-k sweep`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-echo "== cargo test --workspace"
-cargo test --workspace
+if [ "${1:-}" = --python-only ]; then
+  shift
+else
+  echo "== cargo test --workspace"
+  cargo test --workspace
+fi
 
 echo "== python: pip install ./python, pytest python/tests"
 skip() {
