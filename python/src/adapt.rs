@@ -77,8 +77,21 @@ fn study_error(source: &str, e: StudyError) -> PyErr {
 // --- crates/cli/src/simulate.rs --------------------------------------------------------
 
 const TRACE_COLUMNS: [&str; 15] = [
-    "t", "l_mtu", "v_mtu", "gate", "a", "act", "force", "x_see", "l_ce", "v_ce", "work_rate", "heat_rate", "work",
-    "heat", "energy",
+    "t",
+    "l_mtu",
+    "v_mtu",
+    "gate",
+    "a",
+    "act",
+    "force",
+    "x_see",
+    "l_ce",
+    "v_ce",
+    "work_rate",
+    "heat_rate",
+    "work",
+    "heat",
+    "energy",
 ];
 
 fn summary_dict<'py>(py: Python<'py>, s: &Summary, d: &Bound<'py, PyDict>) -> PyResult<()> {
@@ -448,8 +461,8 @@ pub fn isometric<'py>(
     let mut rows = Vec::new();
     for path in paths {
         let tr = hillfit_data::read_trace(path).map_err(|e| bad(e.to_string()))?;
-        let timing = isometric::analyze_trace(&tr, fallback, gear_ratio, rising, relaxing)
-            .map_err(|e| bad(e.to_string()))?;
+        let timing =
+            isometric::analyze_trace(&tr, fallback, gear_ratio, rising, relaxing).map_err(|e| bad(e.to_string()))?;
         isometric::workloopr_times(&tr).map_err(|e| bad(e.to_string()))?;
         let unit = match tr.force_unit {
             Some(ForceUnit::MN) => "mN",
@@ -649,7 +662,8 @@ pub fn run_fit(plan: &FitPlan, ctl: &Ctl) -> PyResult<(Vec<GroupOut>, Correlatio
     Ok((outputs, corr))
 }
 
-const COLUMNS: [&str; 13] = ["group", "frequency", "p0", "l0", "vmax", "g", "s_l", "s_h", "x0", "tau1", "tau2", "k", "n"];
+const COLUMNS: [&str; 13] =
+    ["group", "frequency", "p0", "l0", "vmax", "g", "s_l", "s_h", "x0", "tau1", "tau2", "k", "n"];
 
 /// `fit::write_tables`' `table.md`.
 fn table_md(outputs: &[GroupOut]) -> String {
@@ -776,7 +790,8 @@ fn axis_value(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
             return Ok(toml::Value::Array(vec![toml::Value::Float(x)]));
         }
     }
-    let xs = vec_f64(v).map_err(|_| bad(format!("sweep.{key}: a number, a sequence of numbers or {{from, to, steps}}")))?;
+    let xs =
+        vec_f64(v).map_err(|_| bad(format!("sweep.{key}: a number, a sequence of numbers or {{from, to, steps}}")))?;
     Ok(toml::Value::Array(xs.into_iter().map(toml::Value::Float).collect()))
 }
 
@@ -789,8 +804,10 @@ pub fn sweep_grid(
     phase: Option<&Bound<'_, PyAny>>,
     max_conditions: u64,
 ) -> PyResult<Grid> {
-    let given: Vec<(&str, &Bound<'_, PyAny>)> =
-        [("frequency", frequency), ("duty", duty), ("phase", phase)].into_iter().filter_map(|(k, v)| Some((k, v?))).collect();
+    let given: Vec<(&str, &Bound<'_, PyAny>)> = [("frequency", frequency), ("duty", duty), ("phase", phase)]
+        .into_iter()
+        .filter_map(|(k, v)| Some((k, v?)))
+        .collect();
     let text = if given.is_empty() {
         src.text.clone()
     } else {
@@ -852,8 +869,10 @@ pub fn run_sweep(g: &Grid, source: &str, ctl: &Ctl) -> PyResult<SweepCols> {
                         cfg.protocol.frequency, cfg.protocol.duty, cfg.protocol.phase
                     )
                 };
-                let s = simulate_summary(&cfg).map_err(|source| StudyError::Solve { condition: condition(), source })?;
-                for (what, value) in [("work", s.work), ("heat", s.heat), ("power", s.power), ("peak_force", s.peak_force)]
+                let s =
+                    simulate_summary(&cfg).map_err(|source| StudyError::Solve { condition: condition(), source })?;
+                for (what, value) in
+                    [("work", s.work), ("heat", s.heat), ("power", s.power), ("peak_force", s.peak_force)]
                 {
                     if !value.is_finite() {
                         return Err(StudyError::NonFinite { condition: condition(), what, value });

@@ -426,7 +426,11 @@ fn isometric<'py>(
 
 /// estimate(trace, config) -> dict
 #[pyfunction]
-fn estimate<'py>(py: Python<'py>, trace: &Bound<'py, PyAny>, config: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+fn estimate<'py>(
+    py: Python<'py>,
+    trace: &Bound<'py, PyAny>,
+    config: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
     guarded(|| {
         // As `hillfit estimate`: the config is read first, then the data.
         with_config(config, |cfg, _| {
