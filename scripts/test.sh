@@ -35,6 +35,8 @@ start=$(date +%s)
 venv=$(mktemp -d "${TMPDIR:-/tmp}/hillfit-venv.XXXXXX")
 trap 'rm -rf "$venv"' EXIT
 "$py" -m venv "$venv" >/dev/null 2>&1 || skip "$py -m venv failed (is the venv module installed?)"
+# As if activated: the build backend runs the `maturin` executable from PATH.
+export PATH="$venv/bin:$PATH" VIRTUAL_ENV="$venv"
 pip=("$venv/bin/python" -m pip --disable-pip-version-check --quiet)
 "${pip[@]}" install maturin pytest numpy
 # maturin is already in the environment: no second, isolated download of it.
