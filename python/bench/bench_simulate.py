@@ -1,38 +1,66 @@
 """Overhead of the Python binding: µs per `simulate(config, trace=False)` call from
-Python against `simulate_summary` in Rust, in one session, interleaved, best of rounds
-(the machine may be shared: the minimum is the least disturbed figure).
+Python against the same `simulate_summary` call in Rust, in one session.
 
-    python python/bench/bench_simulate.py [CONFIG] [N] [ROUNDS]
+    python python/bench/bench_simulate.py [CONFIG] [N] [ROUNDS] [--example]
 
-Builds and runs `python/examples/bench_simulate.rs` with cargo (release profile, as
-the wheel); needs hillfit installed in the running Python.
+Both are timed in this process and thread, interleaved, by thread CPU time (on a shared
+machine wall time mostly measures the other processes), best of ROUNDS rounds of N
+calls: `hillfit._hillfit._bench_rust(cfg, N)` runs the N calls inside the extension
+with no Python in the loop; the Python side is a loop of N `hillfit.simulate` calls.
+With `--example`, also the standalone Rust program `python/examples/bench_simulate.rs`
+(release profile, as the wheel; wall time, its own process) for comparison.
 """
 
 import subprocess
 import sys
-import timeit
+import time
 from pathlib import Path
 
 import hillfit
+from hillfit import _hillfit
 
+args = [a for a in sys.argv[1:] if not a.startswith("--")]
 here = Path(__file__).resolve().parent.parent
-config = Path(sys.argv[1] if len(sys.argv) > 1 else here.parent / "configs" / "dogfish_1.25.toml").resolve()
-n = int(sys.argv[2]) if len(sys.argv) > 2 else 200
-rounds = int(sys.argv[3]) if len(sys.argv) > 3 else 5
+config = Path(args[0] if args else here.parent / "configs" / "dogfish_1.25.toml").resolve()
+n = int(args[1]) if len(args) > 1 else 50
+rounds = int(args[2]) if len(args) > 2 else 20
 
-subprocess.run(["cargo", "build", "--quiet", "--release", "--example", "bench_simulate"], cwd=here, check=True)
-exe = here / "target" / "release" / "examples" / "bench_simulate"
+
+def cpu(f):
+    t = time.thread_time_ns()
+    f()
+    return (time.thread_time_ns() - t) / n / 1e3
+
 
 cfg = hillfit.load_config(config)
-hillfit.simulate(cfg, trace=False)
-rust, py, py_path = [], [], []
+text = config.read_text()
+simulate = hillfit.simulate
+
+
+def py_loop():
+    for _ in range(n):
+        simulate(cfg, trace=False)
+
+
+def py_text_loop():
+    for _ in range(n):
+        simulate(text, trace=False)
+
+
+py_loop()
+rust, py, py_text = [], [], []
 for _ in range(rounds):
-    out = subprocess.run([str(exe), str(config), str(n), "3"], capture_output=True, text=True, check=True)
-    rust.append(float(out.stdout.split()[0]))
-    py.append(min(timeit.repeat(lambda: hillfit.simulate(cfg, trace=False), number=n, repeat=3)) / n * 1e6)
-    py_path.append(min(timeit.repeat(lambda: hillfit.simulate(config, trace=False), number=n, repeat=3)) / n * 1e6)
-r, p, q = min(rust), min(py), min(py_path)
-print(f"config {config.name}, {n} calls per round, best of {rounds} rounds")
-print(f"  Rust   simulate_summary(&cfg)                {r:9.2f} µs/call")
-print(f"  Python simulate(Config, trace=False)         {p:9.2f} µs/call  ({(p / r - 1) * 100:+.1f} %)")
-print(f"  Python simulate(path, trace=False)           {q:9.2f} µs/call  ({(q / r - 1) * 100:+.1f} %, read and parse included)")
+    rust.append(cpu(lambda: _hillfit._bench_rust(cfg, n)))
+    py.append(cpu(py_loop))
+    py_text.append(cpu(py_text_loop))
+r, p, q = min(rust), min(py), min(py_text)
+print(f"config {config.name}: {n} calls per round, best of {rounds} interleaved rounds, thread CPU time")
+print(f"  Rust   simulate_summary(&cfg), in the extension  {r:9.2f} µs/call")
+print(f"  Python simulate(Config, trace=False)             {p:9.2f} µs/call  ({(p / r - 1) * 100:+.1f} %)")
+print(f"  Python simulate(TOML text, trace=False)          {q:9.2f} µs/call  ({(q / r - 1) * 100:+.1f} %, parsing included)")
+if "--example" in sys.argv:
+    subprocess.run(["cargo", "build", "--quiet", "--release", "--example", "bench_simulate"], cwd=here, check=True)
+    exe = here / "target" / "release" / "examples" / "bench_simulate"
+    out = [float(subprocess.run([str(exe), str(config), str(n), "3"], capture_output=True, text=True,
+                                check=True).stdout.split()[0]) for _ in range(5)]
+    print(f"  Rust   examples/bench_simulate (own process, wall) {min(out):7.2f} µs/call")

@@ -501,6 +501,19 @@ fn sweep<'py>(
     })
 }
 
+/// `n` calls of `simulate_summary` from Rust, no Python in the loop (for the overhead
+/// benchmark: the same call, timed by the caller in the same session and thread).
+#[pyfunction]
+fn _bench_rust(config: &Bound<'_, PyAny>, n: u32) -> PyResult<f64> {
+    with_config(config, |cfg, _| {
+        let mut sink = 0.0;
+        for _ in 0..n {
+            sink += hillfit_model::simulate_summary(std::hint::black_box(cfg)).map(|s| s.work).unwrap_or(f64::NAN);
+        }
+        Ok(sink)
+    })
+}
+
 /// Raise a Rust panic (for the tests: it must surface as RuntimeError).
 #[pyfunction]
 fn _panic_for_tests(in_worker: bool, py: Python<'_>) -> PyResult<()> {
@@ -529,6 +542,7 @@ fn _hillfit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
+    m.add_function(wrap_pyfunction!(_bench_rust, m)?)?;
     Ok(())
 }
 
