@@ -152,6 +152,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         writeln!(csv, "{},{},{},{},{},{}", c.cycle, c.t_start, c.t_end, c.work_j, c.net_power_w, c.mean_fv_power_w)?;
     }
     fs::write(stage.path("cycles.csv"), csv).context("writing cycles.csv")?;
+    let run = crate::input::Provenance::of(None, None::<&()>)?;
+    fs::write(stage.path("run.json"), run.run_json("analyze", &[&args.data])?).context("writing run.json")?;
     let stim = |i: usize| tr.stim.get(i).copied().unwrap_or(false);
     // Axes in mm and mN, switching to m and N for large values.
     let big = |v: &[f64], k: f64| v.iter().any(|x| (x * k).abs() >= 1e4);

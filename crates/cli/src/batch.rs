@@ -284,6 +284,9 @@ pub fn run(c: &Common, d: &DirArgs, global: &Global) -> Result<()> {
         csv.push('\n');
     }
     fs::write(stage.path("trials.csv"), csv).context("writing trials.csv")?;
+    let run = crate::input::Provenance::of(None, None::<&()>)?;
+    let files: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    fs::write(stage.path("run.json"), run.run_json("analyze DIR", &files)?).context("writing run.json")?;
     for t in &trials {
         let sub = format!("files/{}", t.file_id);
         fs::create_dir_all(stage.path(&sub)).with_context(|| format!("creating {sub}"))?;

@@ -30,6 +30,8 @@ struct Json<'a> {
     #[serde(flatten)]
     summary: &'a hillfit_inverse::EstimateSummary,
     si: Si,
+    #[serde(flatten)]
+    provenance: crate::input::Provenance,
 }
 
 #[derive(Serialize)]
@@ -80,6 +82,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let json = Json {
         summary: &summary,
         si: Si { work_j: summary.work * scale, heat_j: summary.heat * scale, energy_j: summary.energy * scale },
+        provenance: crate::input::Provenance::of(Some(&args.config), Some(&cfg.energetics))?,
     };
     fs::write(stage.path("estimate.json"), serde_json::to_string_pretty(&json)? + "\n")
         .context("writing estimate.json")?;

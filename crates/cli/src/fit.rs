@@ -58,7 +58,11 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
         }
         fs::write(dir.join("predictions.csv"), csv).context("writing predictions.csv")?;
     }
+    let provenance = crate::input::Provenance::of(Some(&plan.path), Some(&plan.base.energetics))?;
     let json = serde_json::json!({
+        "hillfit_version": provenance.hillfit_version,
+        "config_sha256": provenance.config_sha256,
+        "energetics": provenance.energetics,
         "config": plan.path.display().to_string(),
         "loss": plan.loss,
         "groups": outputs,

@@ -152,6 +152,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
 
     let stage = Staging::new(&global.out_dir("isometric"), global.force, &args.data)?;
     fs::write(stage.path("isometric.csv"), csv).context("writing isometric.csv")?;
+    let run = crate::input::Provenance::of(None, None::<&()>)?;
+    let inputs: Vec<&std::path::Path> = args.data.iter().map(|p| p.as_path()).collect();
+    fs::write(stage.path("run.json"), run.run_json("isometric", &inputs)?).context("writing run.json")?;
     if !ratios.is_empty() {
         let mut r = String::from("twitch_file,tetanus_file,twitch_force,tetanus_force,twitch_tetanus_ratio\n");
         for (a, b, fa, fb) in &ratios {

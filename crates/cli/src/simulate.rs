@@ -101,7 +101,15 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         ],
     )?;
     trace.into_inner().map_err(|e| e.into_error()).context("writing trace.csv")?.sync_all()?;
-    let json = serde_json::to_string_pretty(&summary)?;
+    #[derive(serde::Serialize)]
+    struct Json<'a> {
+        #[serde(flatten)]
+        summary: &'a hillfit_model::Summary,
+        #[serde(flatten)]
+        provenance: crate::input::Provenance,
+    }
+    let provenance = crate::input::Provenance::of(Some(&args.config), Some(&cfg.energetics))?;
+    let json = serde_json::to_string_pretty(&Json { summary: &summary, provenance })?;
     fs::write(stage.path("summary.json"), json + "\n").context("writing summary.json")?;
     if args.plot {
         plots(&stage, &cfg, &kept)?;

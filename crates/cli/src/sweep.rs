@@ -259,6 +259,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             .context("writing shard.txt")?;
     }
     let (n, best) = finish(stage.dir())?;
+    let run = crate::input::Provenance::of(Some(&args.config), Some(&g.base().energetics))?;
+    fs::write(stage.path("run.json"), run.run_json("sweep", &[&args.config])?).context("writing run.json")?;
     let dir = stage.commit()?;
     if global.nested {
         return Ok(());
@@ -326,6 +328,10 @@ pub fn merge(args: &MergeArgs, global: &Global) -> Result<()> {
         w.flush().context("writing sweep.csv")?;
     }
     let (rows, _) = finish(stage.dir())?;
+    let run = crate::input::Provenance::of(None, None::<&()>)?;
+    let shards: Vec<PathBuf> = args.shards.iter().map(|d| d.join("sweep.csv")).collect();
+    let shard_refs: Vec<&Path> = shards.iter().map(PathBuf::as_path).collect();
+    fs::write(stage.path("run.json"), run.run_json("merge", &shard_refs)?).context("writing run.json")?;
     if Some(rows) != total {
         return Err(bad_input(format!("merge: {rows} rows, the grid has {}", total.unwrap_or(0))));
     }

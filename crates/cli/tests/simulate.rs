@@ -25,6 +25,16 @@ fn simulate_writes_summary_and_trace() {
     // SI: P0 = 60 N, L0 = 7.3 mm.
     assert!((json["si"]["work_j"].as_f64().unwrap() - w * 60.0 * 7.3e-3).abs() < 1e-15);
     assert_eq!(json["cycles"].as_array().unwrap().len(), 2);
+    // Provenance: the version, the config's SHA-256 and the energetics contract.
+    assert_eq!(json["hillfit_version"].as_str(), Some(env!("CARGO_PKG_VERSION")));
+    let sha = json["config_sha256"].as_str().unwrap();
+    assert_eq!(sha.len(), 64);
+    assert!(json["energetics"].is_object());
+    let o = hillfit(&dir, &["synth", &workspace("configs/dogfish_1.25.toml"), "--out", "syn"]);
+    assert!(o.status.success());
+    let run: serde_json::Value = serde_json::from_str(&fs::read_to_string(dir.join("syn/run.json")).unwrap()).unwrap();
+    assert_eq!(run["config_sha256"].as_str(), Some(sha), "the same config, the same hash");
+    assert_eq!(run["inputs"][0]["sha256"].as_str(), Some(sha));
     let trace = fs::read_to_string(base.join("trace.csv")).unwrap();
     let mut lines = trace.lines();
     assert_eq!(

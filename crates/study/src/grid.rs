@@ -218,6 +218,11 @@ impl Grid {
         Ok(c)
     }
 
+    /// The base config (before frequency, duty, phase and per-frequency activation).
+    pub fn base(&self) -> &Config {
+        &self.base
+    }
+
     /// The config of condition `i`.
     pub fn config(&self, i: u64) -> Result<Config, StudyError> {
         let (f, d, p) = self.index(i);
