@@ -2,7 +2,6 @@
 //! repeated here so that the Python functions give the same numbers and messages. Each
 //! block names the command file it follows; each is a candidate library entry point.
 
-use std::fmt::Write as _;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -662,41 +661,6 @@ pub fn run_fit(plan: &FitPlan, ctl: &Ctl) -> PyResult<(Vec<GroupOut>, Correlatio
     Ok((outputs, corr))
 }
 
-const COLUMNS: [&str; 13] =
-    ["group", "frequency", "p0", "l0", "vmax", "g", "s_l", "s_h", "x0", "tau1", "tau2", "k", "n"];
-
-/// `fit::write_tables`' `table.md`.
-fn table_md(outputs: &[GroupOut]) -> String {
-    let mut md =
-        String::from("| group | f (Hz) | τ1 (s) | τ2 (s) | K | n | RMSE (P0) | R² | cost | evals | converged |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for o in outputs {
-        let a = &o.params.activation;
-        let cell = |q: Param, v: f64| match o.se.get(q.name()).copied().flatten() {
-            Some(s) if s >= 1e-4 => format!("{v:.4} ± {s:.4}"),
-            Some(s) => format!("{v:.6} ± {s:.1e}"),
-            None if o.values.contains_key(q.name()) => format!("{v:.4} ± ?"),
-            None => format!("{v:.4} (fixed)"),
-        };
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:.4e} | {} | {} |",
-            o.group,
-            o.frequency,
-            cell(Param::Tau1, a.tau1),
-            cell(Param::Tau2, a.tau2),
-            cell(Param::K, a.k),
-            cell(Param::N, a.n),
-            o.rmse,
-            o.r2,
-            o.cost,
-            o.evaluations,
-            o.converged
-        );
-    }
-    md
-}
-
 pub fn fit_result<'py>(
     py: Python<'py>,
     plan: &FitPlan,
@@ -724,7 +688,6 @@ pub fn fit_result<'py>(
         ("r2", |o| o.r2),
         ("cost", |o| o.cost),
     ];
-    debug_assert_eq!(COLUMNS.len(), 13);
     for (name, get) in num {
         table.set_item(name, arr(py, outputs.iter().map(get).collect()))?;
     }
@@ -762,7 +725,7 @@ pub fn fit_result<'py>(
     d.set_item("loss", crate::to_py_json(py, &json["loss"])?)?;
     d.set_item("groups", crate::to_py_json(py, &json["groups"])?)?;
     d.set_item("predictions", crate::to_py_json(py, &json["predictions"])?)?;
-    d.set_item("table_md", table_md(outputs))?;
+    d.set_item("table_md", hillfit_inverse::plan::tables(outputs, free).1)?;
     d.set_item("config", plan.path.display().to_string())?;
     Ok(d)
 }

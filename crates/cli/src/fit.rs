@@ -23,20 +23,7 @@ pub struct Args {
     config: PathBuf,
 }
 
-/// A number for people: four significant digits, in exponent form only when very large
-/// or small (`0.1679`, `1.234e-7`, not `1.6794e0`).
-pub fn readable(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return x.to_string();
-    }
-    let mag = x.abs().log10().floor();
-    if (-3.0..5.0).contains(&mag) {
-        let decimals = (3.0 - mag).max(0.0) as usize;
-        format!("{x:.decimals$}")
-    } else {
-        format!("{x:.3e}")
-    }
-}
+pub use hillfit_inverse::plan::readable;
 
 /// Write a fit's outputs into `dir`: `table.csv`, `table.md`, `fit.json`,
 /// `predictions.csv` and a plot per trial; returns the Markdown table and the predictions.
@@ -128,73 +115,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     Ok(())
 }
 
-const COLUMNS: [&str; 13] =
-    ["group", "frequency", "p0", "l0", "vmax", "g", "s_l", "s_h", "x0", "tau1", "tau2", "k", "n"];
-
 fn write_tables(dir: &Path, outputs: &[GroupOut], free: &[Param]) -> Result<String> {
-    let mut csv = COLUMNS.join(",");
-    csv.push_str(",rmse,r2,cost,evaluations,converged");
-    for q in free {
-        write!(csv, ",{}_se", q.name())?;
-    }
-    csv.push('\n');
-    let mut md =
-        String::from("| group | f (Hz) | τ1 (s) | τ2 (s) | K | n | RMSE (P0) | R² | cost | evals | converged |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for o in outputs {
-        let p = &o.params;
-        let (m, a) = (&p.muscle, &p.activation);
-        write!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            o.group,
-            o.frequency,
-            m.p0,
-            m.l0,
-            m.vmax,
-            m.g,
-            m.s_l,
-            m.s_h,
-            m.x0,
-            a.tau1,
-            a.tau2,
-            a.k,
-            a.n,
-            o.rmse,
-            o.r2,
-            o.cost,
-            o.evaluations,
-            o.converged
-        )?;
-        for q in free {
-            match o.se.get(q.name()).copied().flatten() {
-                Some(s) => write!(csv, ",{s}")?,
-                None => csv.push(','),
-            }
-        }
-        csv.push('\n');
-        let cell = |q: Param, v: f64| match o.se.get(q.name()).copied().flatten() {
-            Some(s) if s >= 1e-4 => format!("{v:.4} ± {s:.4}"),
-            Some(s) => format!("{v:.6} ± {s:.1e}"),
-            None if o.values.contains_key(q.name()) => format!("{v:.4} ± ?"),
-            None => format!("{v:.4} (fixed)"),
-        };
-        writeln!(
-            md,
-            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} | {} |",
-            o.group,
-            o.frequency,
-            cell(Param::Tau1, a.tau1),
-            cell(Param::Tau2, a.tau2),
-            cell(Param::K, a.k),
-            cell(Param::N, a.n),
-            o.rmse,
-            o.r2,
-            readable(o.cost),
-            o.evaluations,
-            o.converged
-        )?;
-    }
+    let (csv, md) = hillfit_inverse::plan::tables(outputs, free);
     fs::write(dir.join("table.csv"), csv).context("writing table.csv")?;
     fs::write(dir.join("table.md"), &md).context("writing table.md")?;
     Ok(md)
