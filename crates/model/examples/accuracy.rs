@@ -55,7 +55,7 @@ fn condition(u: &mut Uniform, muscles: bool) -> Config {
     if u.next() < 0.5 {
         c.protocol.stimulated_cycles = StimulatedCycles::Keyword("all".into());
     }
-    c.energetics.lengthening_adds_labile_thermoelastic = u.next() < 0.5;
+    c.energetics.lengthening_adds_labile = u.next() < 0.5;
     c
 }
 

@@ -115,6 +115,9 @@ pub struct Interval {
     pub work: f64,
     /// `P0·L0`.
     pub heat: f64,
+    /// Stimulus pulses `t_k` in `[t_start, t_end)` of the interval (MODEL.md §7: a pulse
+    /// on a boundary belongs to the interval it starts).
+    pub n_pulses: usize,
 }
 
 /// Results of a run (normalised units).
@@ -130,7 +133,7 @@ pub struct Outcome {
     pub peak_force: f64,
     /// Force at the end, `P0`.
     pub final_force: f64,
-    /// Pulses inside the run.
+    /// Pulses delivered inside the run, `t_start ≤ t_k < t_end` (MODEL.md §7).
     pub n_pulses: usize,
     /// Work and heat per interval (one more than the boundaries).
     pub intervals: Vec<Interval>,
@@ -241,7 +244,17 @@ impl<L: LengthInput> Piece<'_, L> {
 
     fn row(&self, t: f64, y: &[f64; N]) -> TraceRow {
         let at = System::at(self, t);
-        let i = self.instant(&at, y[P], y[P] > 1.0);
+        // Decision (f) of MODEL.md §7: at the tie V_CE = 0 (p = 1 within the solver's
+        // landing tolerance) the branch is shortening while the gate is open and
+        // Act > act_min (a tetanus plateau, where dAct/dt > 0 even when it rounds to
+        // 0), lengthening otherwise (an isometric relaxation), as the integrator
+        // holds it; rounding does not choose.
+        let lengthening = if (y[P] - 1.0).abs() <= 2.0 * crate::solver::LANDED {
+            !(self.gate_open && self.follows_act)
+        } else {
+            y[P] > 1.0
+        };
+        let i = self.instant(&at, y[P], lengthening);
         let force = i.force;
         let x_see = self.model.see.extension(force);
         let l_mtu = self.length.length(t);
@@ -491,7 +504,13 @@ pub fn run_with<L: LengthInput>(
     let windows = activation::gate_windows(&model.activation, &drive.trains);
     let mut onsets: Vec<f64> = drive.trains.iter().map(|t| t.onset).collect();
     onsets.sort_by(f64::total_cmp);
-    let n_pulses = drive.trains.iter().flat_map(|t| &t.pulses).filter(|&&t| t >= t_start && t < t_end).count();
+    let mut pulse_times: Vec<f64> =
+        drive.trains.iter().flat_map(|t| &t.pulses).copied().filter(|&t| t >= t_start && t < t_end).collect();
+    pulse_times.sort_by(f64::total_cmp);
+    let n_pulses = pulse_times.len();
+    // Pulses in [from, to) (MODEL.md §7: a pulse at exactly (c+1)T belongs to cycle c+1).
+    let pulses_in =
+        |from: f64, to: f64| pulse_times.partition_point(|&t| t < to) - pulse_times.partition_point(|&t| t < from);
 
     // Cut points: boundaries, gate edges, onsets; all inside (t_start, t_end).
     let mut cuts: Vec<f64> = Vec::with_capacity(2 * windows.len() + onsets.len() + drive.boundaries.len() + 2);
@@ -548,7 +567,13 @@ pub fn run_with<L: LengthInput>(
         final_force = System::at(&piece, pc.e).act_e * y[P];
         if boundaries.peek() == Some(&pc.e) {
             boundaries.next();
-            intervals.push(Interval { t_start: mark.0, t_end: pc.e, work: y[W] - mark.1, heat: y[H] - mark.2 });
+            intervals.push(Interval {
+                t_start: mark.0,
+                t_end: pc.e,
+                work: y[W] - mark.1,
+                heat: y[H] - mark.2,
+                n_pulses: pulses_in(mark.0, pc.e),
+            });
             mark = (pc.e, y[W], y[H]);
         }
         if pc.e == t_end {
@@ -561,7 +586,13 @@ pub fn run_with<L: LengthInput>(
             }
         }
     }
-    intervals.push(Interval { t_start: mark.0, t_end, work: y[W] - mark.1, heat: y[H] - mark.2 });
+    intervals.push(Interval {
+        t_start: mark.0,
+        t_end,
+        work: y[W] - mark.1,
+        heat: y[H] - mark.2,
+        n_pulses: pulses_in(mark.0, t_end),
+    });
     Ok(Outcome {
         work: y[W],
         heat: y[H],

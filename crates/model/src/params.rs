@@ -133,7 +133,8 @@ pub struct Protocol {
     /// Peak-to-peak MTU length change `A`, `L0`. Range: ≥ 0 (0 is isometric).
     pub amplitude_pp: f64,
     /// Phase `φ`, % of the cycle: train onset relative to the start of shortening.
-    /// Range: [−50, 50] (the train starts within the cycle it belongs to).
+    /// Range: [−50, 50) (the train starts within the cycle it belongs to; 50 is the
+    /// next cycle's −50).
     pub phase: f64,
     /// Duty `D`: fraction of the cycle the train lasts. Range: (0, 1].
     pub duty: f64,
@@ -159,12 +160,55 @@ impl Default for Protocol {
     }
 }
 
+/// Where the thermoelastic heat `hT = −0.014·dP/dt` applies (MODEL.md §7, Decision c).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Thermoelastic {
+    /// In both branches (default): `hT` is reversible and integrates to `−0.014·ΔP`, so
+    /// a run from rest to rest has `E = W + H ≥ 0`.
+    #[default]
+    Always,
+    /// Only while `V_CE ≥ 0` (the earlier reading of the contract, kept to compare).
+    Shortening,
+}
+
 /// Options of the heat model (`[energetics]`, MODEL.md §7).
+///
+/// The key of the first round, `lengthening_adds_labile_thermoelastic`, is refused with
+/// a message naming its two replacements (INTERFACE.md, "Additions (second round)").
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(try_from = "EnergeticsToml")]
 pub struct Energetics {
-    /// Decision (c) of MODEL.md §7: add `hL + hT` to Eq. 10 while lengthening.
-    pub lengthening_adds_labile_thermoelastic: bool,
+    /// Decision (c): `"always"` (default) or `"shortening"`.
+    pub thermoelastic: Thermoelastic,
+    /// Decision (d): add the labile heat `hL` to Eq. 10 while lengthening (then `dH/dt`
+    /// is continuous at `V_CE = 0`). Default `false`.
+    pub lengthening_adds_labile: bool,
+}
+
+/// `[energetics]` as written, before the removed key is refused.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[derive(Default)]
+struct EnergeticsToml {
+    thermoelastic: Thermoelastic,
+    lengthening_adds_labile: bool,
+    lengthening_adds_labile_thermoelastic: Option<serde::de::IgnoredAny>,
+}
+
+/// The message for the removed energetics key.
+pub const REMOVED_ENERGETICS_KEY: &str = "energetics.lengthening_adds_labile_thermoelastic was removed \
+(MODEL.md §7, Decisions c and d): use `thermoelastic = \"always\" | \"shortening\"` (where -0.014·dP/dt \
+applies) and `lengthening_adds_labile = true | false` (whether hL is added while lengthening)";
+
+impl TryFrom<EnergeticsToml> for Energetics {
+    type Error = &'static str;
+    fn try_from(raw: EnergeticsToml) -> Result<Self, Self::Error> {
+        if raw.lengthening_adds_labile_thermoelastic.is_some() {
+            return Err(REMOVED_ENERGETICS_KEY);
+        }
+        Ok(Energetics { thermoelastic: raw.thermoelastic, lengthening_adds_labile: raw.lengthening_adds_labile })
+    }
 }
 
 /// The stiff integrator (`[solver] method`).
@@ -450,7 +494,7 @@ impl Protocol {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check("protocol.frequency", self.frequency, self.frequency > 0.0, "must be > 0")?;
         check("protocol.amplitude_pp", self.amplitude_pp, self.amplitude_pp >= 0.0, "must be >= 0")?;
-        check("protocol.phase", self.phase, (-50.0..=50.0).contains(&self.phase), "must be in [-50, 50] (% of cycle)")?;
+        check("protocol.phase", self.phase, (-50.0..50.0).contains(&self.phase), "must be in [-50, 50) (% of cycle)")?;
         check("protocol.duty", self.duty, self.duty > 0.0 && self.duty <= 1.0, "must be in (0, 1]")?;
         check("protocol.stim_frequency", self.stim_frequency, self.stim_frequency > 0.0, "must be > 0")?;
         let c = self.cycles;

@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use crate::energetics::efficiency;
+use crate::energetics::interval_efficiency;
 use crate::error::SimError;
 use crate::ode::{self, Drive, Model, Outcome, Sampling, TraceRow};
 use crate::params::Config;
@@ -16,7 +16,7 @@ pub struct CycleSummary {
     pub work: f64,
     pub heat: f64,
     pub energy: f64,
-    /// `W/E`, `null` when `E ≤ 0`.
+    /// `W/E`, `null` when `E ≤ 0` or when no pulse falls in the cycle (MODEL.md §7).
     pub efficiency: Option<f64>,
 }
 
@@ -50,12 +50,13 @@ pub struct Summary {
     pub heat: f64,
     /// `E = W + H`, `P0·L0`.
     pub energy: f64,
-    /// `W/E`, `null` when `E ≤ 0`.
+    /// `W/E`, `null` when `E ≤ 0` or when no pulse is delivered in the run (MODEL.md §7).
     pub efficiency: Option<f64>,
     /// `W/(stimulated cycles · T)`, `P0·L0/s`.
     pub power: f64,
     /// Largest force, `P0`.
     pub peak_force: f64,
+    /// Pulses delivered inside the run, `t_k < cycles·T` (MODEL.md §7).
     pub n_pulses: usize,
     pub cycles: Vec<CycleSummary>,
     pub si: SiSummary,
@@ -106,14 +107,14 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
             work: iv.work,
             heat: iv.heat,
             energy: iv.work + iv.heat,
-            efficiency: efficiency(iv.work, iv.work + iv.heat),
+            efficiency: interval_efficiency(iv.work, iv.work + iv.heat, iv.n_pulses),
         })
         .collect();
     Summary {
         work: out.work,
         heat: out.heat,
         energy,
-        efficiency: efficiency(out.work, energy),
+        efficiency: interval_efficiency(out.work, energy, out.n_pulses),
         power,
         peak_force: out.peak_force,
         n_pulses: out.n_pulses,

@@ -1,7 +1,7 @@
 //! Property tests (seeded): random configs never panic the parser; random parameters
 //! across their documented ranges give finite, physical outputs.
 
-use hillfit_model::params::{Config, GateModel, StimulatedCycles};
+use hillfit_model::params::{Config, GateModel, StimulatedCycles, Thermoelastic};
 use hillfit_model::{TraceRow, simulate};
 use proptest::prelude::*;
 use proptest::test_runner::{Config as PtConfig, RngSeed};
@@ -10,7 +10,7 @@ fn seeded(cases: u32) -> PtConfig {
     PtConfig { cases, rng_seed: RngSeed::Fixed(20051), ..PtConfig::default() }
 }
 
-const KEYS: [&str; 12] = [
+const KEYS: [&str; 13] = [
     "[muscle]\nvmax = ",
     "[muscle]\ns_h = ",
     "[muscle]\nx0 = ",
@@ -22,7 +22,8 @@ const KEYS: [&str; 12] = [
     "[protocol]\nstimulated_cycles = ",
     "[solver]\nrtol = ",
     "[output]\ndt = ",
-    "[energetics]\nlengthening_adds_labile_thermoelastic = ",
+    "[energetics]\nlengthening_adds_labile = ",
+    "[energetics]\nthermoelastic = ",
 ];
 
 proptest! {
@@ -62,7 +63,10 @@ fn physical_config() -> impl Strategy<Value = Config> {
                 if all {
                     c.protocol.stimulated_cycles = StimulatedCycles::Keyword("all".into());
                 }
-                c.energetics.lengthening_adds_labile_thermoelastic = opt;
+                c.energetics.lengthening_adds_labile = opt;
+                if opt {
+                    c.energetics.thermoelastic = Thermoelastic::Shortening;
+                }
                 c.output.dt = 0.002 / f;
                 c
             },

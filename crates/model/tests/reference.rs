@@ -3,15 +3,21 @@
 //! explicit Dormand–Prince 5(4) with its own step control, pulse and gate bookkeeping
 //! written out again. Slow (the ODE is stiff at rest, so the explicit steps are
 //! stability-limited), but sharing no solver or assembly code with the crate.
+//!
+//! The branch of the heat rate (MODEL.md §7) is the sign of `V_CE`, except at the tie
+//! `V_CE = 0` of an isometric run (Decision f): within `1e-12` of `p = 1` the branch is
+//! shortening while the gate is open and `Act > act_min`, lengthening otherwise.
 
 use hillfit_model::force_velocity::ForceVelocity;
-use hillfit_model::params::{Config, GateModel};
+use hillfit_model::params::{Config, GateModel, Thermoelastic};
 use hillfit_model::see::See;
 
 pub struct RefRun {
     pub work: f64,
     pub heat: f64,
     pub peak_force: f64,
+    #[allow(dead_code)]
+    pub final_force: f64,
     pub cycle_work: Vec<f64>,
 }
 
@@ -57,13 +63,23 @@ impl Ctx<'_> {
             None => 0.0,
         };
         let h_t = -0.014 * dp;
-        let heat = if v_ce >= 0.0 {
+        let pn = p / act_e;
+        let lengthening = if pr.amplitude_pp == 0.0 && (pn - 1.0).abs() <= 1e-12 {
+            !(self.gate_open && act > m.act_min)
+        } else {
+            v_ce < 0.0
+        };
+        let en = &self.cfg.energetics;
+        let heat = if !lengthening {
             h_m + h_l + act * v_ce / m.g + h_t
         } else {
             let f = self.fv.force(v);
             let mut h = h_m * (0.3 + 0.7 * (-8.0 * (f - 1.0)).exp()) + p * v_ce.abs();
-            if self.cfg.energetics.lengthening_adds_labile_thermoelastic {
-                h += h_l + h_t;
+            if en.lengthening_adds_labile {
+                h += h_l;
+            }
+            if en.thermoelastic == Thermoelastic::Always {
+                h += h_t;
             }
             h
         };
@@ -141,7 +157,7 @@ pub fn reference(cfg: &Config, rtol: f64) -> RefRun {
         cycle_work.push(w - last);
         last = w;
     }
-    RefRun { work: y[1], heat: y[2], peak_force: peak, cycle_work }
+    RefRun { work: y[1], heat: y[2], peak_force: peak, final_force: y[0], cycle_work }
 }
 
 fn dopri5(ctx: &Ctx, t0: f64, t1: f64, y: &mut [f64; 4], h: &mut f64, rtol: f64, peak: &mut f64) {

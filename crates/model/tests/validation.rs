@@ -41,6 +41,7 @@ fn out_of_range_values_name_the_key() {
         ("[protocol]\nstimulated_cycles = [0, 0]", "protocol.stimulated_cycles"),
         ("[protocol]\nstimulated_cycles = \"some\"", "protocol.stimulated_cycles"),
         ("[protocol]\nphase = 60", "protocol.phase"),
+        ("[protocol]\nphase = 50", "protocol.phase"),
         ("[protocol]\nfrequency = inf", "protocol.frequency"),
         ("[muscle]\ns_l = 30", "muscle.s_h"),
         ("[muscle]\nx0 = -0.1", "muscle.x0"),
@@ -59,4 +60,21 @@ fn out_of_range_values_name_the_key() {
 fn all_is_accepted_for_stimulated_cycles() {
     let c = Config::from_toml_str("[protocol]\ncycles = 3\nstimulated_cycles = \"all\"").unwrap();
     assert_eq!(c.protocol.stimulated_cycles.indices(3), vec![0, 1, 2]);
+}
+
+#[test]
+fn the_removed_energetics_key_is_refused_naming_its_replacements() {
+    for value in ["true", "false"] {
+        let e = err(&format!("[energetics]\nlengthening_adds_labile_thermoelastic = {value}\n"));
+        for name in ["lengthening_adds_labile_thermoelastic", "thermoelastic = ", "lengthening_adds_labile = "] {
+            assert!(e.contains(name), "{e}");
+        }
+        assert!(e.contains("line 1") || e.contains("line 2"), "{e}");
+    }
+    let c =
+        Config::from_toml_str("[energetics]\nthermoelastic = \"shortening\"\nlengthening_adds_labile = true").unwrap();
+    assert_eq!(c.energetics.thermoelastic, hillfit_model::params::Thermoelastic::Shortening);
+    assert!(c.energetics.lengthening_adds_labile);
+    assert!(Config::from_toml_str("[energetics]\nthermoelastic = \"never\"").is_err());
+    assert!(Config::from_toml_str("[protocol]\nphase = -50").is_ok());
 }
