@@ -2,7 +2,7 @@
 
 use hillfit_data::Measured;
 use hillfit_model::activation;
-use hillfit_model::energetics::{HeatInputs, HeatModel, efficiency};
+use hillfit_model::energetics::{HeatInputs, HeatModel, interval_efficiency};
 use hillfit_model::params::{EstimateOptions, SeeExtension};
 use hillfit_model::{Model, see::See};
 use serde::Serialize;
@@ -25,8 +25,11 @@ pub struct EstimateRow {
     pub t: f64,
     /// `L_MTU`, `L0`.
     pub l_mtu: f64,
-    /// `P`, `P0`.
+    /// `P`, `P0`: the CE/SEE force, the measured force minus the passive force.
     pub force: f64,
+    /// Passive force `P_PE(L_MTU, V_MTU)` subtracted from the measured force (MODEL.md
+    /// §9.2), `P0`; 0 without a `[passive]` element.
+    pub passive_force: f64,
     /// SEE extension, `L0`.
     pub x_see: f64,
     /// `L_CE = L_MTU − x_SEE`, `L0`.
@@ -48,8 +51,14 @@ pub struct EstimateSummary {
     pub work: f64,
     pub heat: f64,
     pub energy: f64,
-    /// `W/E`, `null` when `E ≤ 0`.
+    /// `W/E`, `null` when `E ≤ 0` or when the trace has no pulse (MODEL.md §7).
     pub efficiency: Option<f64>,
+    /// With `[passive]`: the passive element's work `−∫P_PE dL_MTU`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_work: Option<f64>,
+    /// With `[passive]`: `work + passive_work`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_work: Option<f64>,
     /// Samples whose `P/P′` fell outside [0, 1] and were clamped.
     pub clamped_samples: usize,
     pub samples: usize,
@@ -72,6 +81,8 @@ pub fn see_extension(see: &See, how: SeeExtension, force_p0: f64) -> f64 {
 }
 
 /// MODEL.md §8 on a measured trace:
+/// 0. with a `[passive]` element (§9.2), `P = F − P_PE(L_MTU, V_MTU)` (`V_MTU = −dL/dt`
+///    by the same differentiator), so the steps below see the CE/SEE force;
 /// 1. `x = x(P)` (or `P/S(P)`), `L_CE = L_MTU − x`;
 /// 2. `V_CE = −dL_CE/dt` and `dP/dt` by Savitzky–Golay differentiation, windows not
 ///    straddling the gate edges of the config's activation model (kinks of `Act`);
@@ -93,9 +104,18 @@ pub fn estimate(
         return Err(EstimateError::TooShort { samples: n, window });
     }
     let order = opts.poly_order as usize;
-    let x: Vec<f64> = m.force_p0.iter().map(|&p| see_extension(&model.see, opts.see_extension, p)).collect();
-    let l_ce: Vec<f64> = m.length_l0.iter().zip(&x).map(|(l, x)| l - x).collect();
     let too_short = || EstimateError::TooShort { samples: n, window };
+    // MODEL.md §9.2: the passive element carries F − P; V_MTU for its viscous part.
+    let passive: Vec<f64> = match &model.passive {
+        Some(pe) => {
+            let dl = sg::derivative(&m.time_s, &m.length_l0, window, order).ok_or_else(too_short)?;
+            m.length_l0.iter().zip(&dl).map(|(&l, &d)| pe.force(l, -d)).collect()
+        }
+        None => vec![0.0; n],
+    };
+    let force: Vec<f64> = m.force_p0.iter().zip(&passive).map(|(f, pp)| f - pp).collect();
+    let x: Vec<f64> = force.iter().map(|&p| see_extension(&model.see, opts.see_extension, p)).collect();
+    let l_ce: Vec<f64> = m.length_l0.iter().zip(&x).map(|(l, x)| l - x).collect();
     // Activation has kinks at the model's gate edges; derivatives are taken on each
     // side separately (off with `estimate.split_at_gate_edges = false`).
     let mut cuts: Vec<f64> = if opts.split_at_gate_edges {
@@ -115,18 +135,18 @@ pub fn estimate(
         cuts = all;
         dl_ce = sg::derivative_with_cuts(&m.time_s, &l_ce, window, order, &cuts).ok_or_else(too_short)?;
     }
-    let dp = sg::derivative_with_cuts(&m.time_s, &m.force_p0, window, order, &cuts).ok_or_else(too_short)?;
+    let dp = sg::derivative_with_cuts(&m.time_s, &force, window, order, &cuts).ok_or_else(too_short)?;
     let mut onsets: Vec<f64> = m.trains.iter().map(|t| t.onset).collect();
     onsets.sort_by(f64::total_cmp);
     let vmax = model.muscle.vmax;
     let act_floor = model.fv.act_min * (1.0 + 1e-3);
     let mut rows = Vec::with_capacity(n);
     let mut clamped = 0;
-    let (mut work, mut heat) = (0.0, 0.0);
+    let (mut work, mut heat, mut passive_work) = (0.0, 0.0, 0.0);
     let mut prev: Option<EstimateRow> = None;
     let mut k = 0;
     for i in 0..n {
-        let (t, p) = (m.time_s[i], m.force_p0[i]);
+        let (t, p) = (m.time_s[i], force[i]);
         let v_ce = -dl_ce[i];
         let p_full = model.fv.force(v_ce / vmax);
         let raw = if p_full > 0.0 {
@@ -156,6 +176,7 @@ pub fn estimate(
         );
         if let Some(q) = prev {
             work -= 0.5 * (p + q.force) * (m.length_l0[i] - q.l_mtu);
+            passive_work -= 0.5 * (passive[i] + q.passive_force) * (m.length_l0[i] - q.l_mtu);
             heat += if (q.v_ce >= 0.0) != (v_ce >= 0.0) {
                 // The heat rate jumps where V_CE changes sign (§7): each side's rate up to
                 // the interpolated crossing.
@@ -169,6 +190,7 @@ pub fn estimate(
             t,
             l_mtu: m.length_l0[i],
             force: p,
+            passive_force: passive[i],
             x_see: x[i],
             l_ce: l_ce[i],
             v_ce,
@@ -185,7 +207,9 @@ pub fn estimate(
         work,
         heat,
         energy: work + heat,
-        efficiency: efficiency(work, work + heat),
+        efficiency: interval_efficiency(work, work + heat, m.pulses.len()),
+        passive_work: model.passive.as_ref().map(|_| passive_work),
+        total_work: model.passive.as_ref().map(|_| work + passive_work),
         clamped_samples: clamped,
         samples: n,
     };

@@ -34,14 +34,15 @@ pub fn cases() -> Vec<Case> {
 
 /// A forward trace sampled every `dt`, as the estimator would read it.
 fn sampled(cfg: &Config, dt: f64) -> (Vec<TraceRow>, Measured) {
-    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let model = Model::from_config(cfg);
     let drive = protocol_drive(cfg);
     let mut rows = vec![];
     ode::run(&model, &drive, &cfg.solver, Sampling::Every(dt), &mut |r| rows.push(*r)).unwrap();
     let m = Measured {
         time_s: rows.iter().map(|r| r.t).collect(),
         length_l0: rows.iter().map(|r| r.l_mtu).collect(),
-        force_p0: rows.iter().map(|r| r.force).collect(),
+        // The measured force: with a passive element, F = P + P_PE (MODEL.md §9.2).
+        force_p0: rows.iter().map(|r| r.total_force).collect(),
         pulses: drive.trains.iter().flat_map(|t| t.pulses.clone()).collect(),
         trains: drive.trains.clone(),
     };
@@ -63,7 +64,7 @@ fn p95(sorted: &[f64]) -> f64 {
 
 fn errors(cfg: &Config, dt: f64, see: SeeExtension) -> Errors {
     let (rows, m) = sampled(cfg, dt);
-    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let model = Model::from_config(cfg);
     let opts = EstimateOptions { see_extension: see, ..Default::default() };
     let (est, sum) = estimate(&model, &m, &opts).unwrap();
     let mut e: Vec<f64> =
@@ -157,4 +158,30 @@ fn secant_extension_shows_how_far_lw_eq12_is_off() {
     let (pe, ps) = (p95(&exact_all), p95(&secant_all));
     eprintln!("pooled p95: secant {ps:.2e}, exact {pe:.2e}; secant worst energy error {worst_energy:.2e}");
     assert!(ps > 10.0 * pe, "L&W's secant SEE extension should be visibly off: {ps:e} vs {pe:e}");
+}
+
+/// MODEL.md §9.2: with a passive element the estimator subtracts `P_PE` from the
+/// measured force `F = P + P_PE` before §8, and returns the model's `Act`, energy and
+/// passive work.
+#[test]
+fn estimator_subtracts_the_passive_force() {
+    use hillfit_model::params::Passive;
+    for c in cases().into_iter().step_by(3) {
+        let mut cfg = c.cfg.clone();
+        cfg.passive = Some(Passive { k_pe: 0.05, s_pe: 10.0, l_slack: -0.03, c_pe: 0.02 });
+        let e = errors(&cfg, 0.0005, SeeExtension::Exact);
+        if e.act.len() >= 100 {
+            assert!(e.p95 <= 1e-3, "{}: Act p95 error {:e}", c.name, e.p95);
+        }
+        assert!(e.work < 5e-3 && e.energy < 5e-3, "{}: work {:e}, energy {:e}", c.name, e.work, e.energy);
+        let (_, m) = sampled(&cfg, 0.0005);
+        let (rows, sum) = estimate(&Model::from_config(&cfg), &m, &EstimateOptions::default()).unwrap();
+        let truth = simulate_summary(&cfg).unwrap();
+        let (pw, tw) = (sum.passive_work.unwrap(), sum.total_work.unwrap());
+        // Trapezoid rule at 2 kHz: ~(ω·dt)²/12 relative.
+        let e = (pw - truth.passive_work.unwrap()).abs() / truth.passive_work.unwrap().abs();
+        assert!(e < 1e-4, "{}: passive work {e:e}", c.name);
+        assert!((tw - truth.total_work.unwrap()).abs() < 5e-3 * truth.total_work.unwrap().abs(), "{}", c.name);
+        assert!(rows.iter().any(|r| r.passive_force > 0.01));
+    }
 }

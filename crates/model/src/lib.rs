@@ -15,6 +15,7 @@
 //! | [`protocol`] | §5 protocol and length inputs |
 //! | [`ode`], [`solver`] | §6 the ODE and its stiff solver |
 //! | [`energetics`] | §7 heat, work, efficiency |
+//! | [`passive`] | §9.2 passive parallel element |
 //! | [`mod@simulate`] | §5–7 a config's work-loop run and its summary |
 //!
 //! Units are normalised throughout (`P0`, `L0`, s), velocities shortening-positive.
@@ -27,6 +28,7 @@ pub mod force_velocity;
 pub mod linalg;
 pub mod ode;
 pub mod params;
+pub mod passive;
 pub mod protocol;
 pub mod quad;
 pub mod radau;

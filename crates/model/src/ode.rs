@@ -10,7 +10,8 @@ use crate::energetics::{HeatInputs, HeatModel};
 use crate::error::SimError;
 use crate::force_velocity::ForceVelocity;
 use crate::params::Method;
-use crate::params::{Activation, Energetics, Muscle, SolverOptions};
+use crate::params::{Activation, Config, Energetics, Muscle, Passive, SolverOptions};
+use crate::passive::PassiveTotals;
 use crate::protocol::LengthInput;
 use crate::radau::Radau;
 use crate::real::{Dual1, Dual2, Real};
@@ -33,14 +34,33 @@ pub struct Model {
     pub see: See,
     pub fv: ForceVelocity,
     pub heat: HeatModel,
+    /// The passive parallel element (MODEL.md §9.2), if the config has one.
+    pub passive: Option<Passive>,
 }
 
 impl Model {
+    /// The model without a passive element (add one with [`Model::with_passive`]).
     pub fn new(muscle: Muscle, activation: Activation, energetics: Energetics) -> Self {
         let see = See::from_muscle(&muscle);
         let fv = ForceVelocity::from_muscle(&muscle);
         let heat = HeatModel::new(&muscle, &energetics);
-        Self { muscle, activation, energetics, see, fv, heat }
+        Self { muscle, activation, energetics, see, fv, heat, passive: None }
+    }
+
+    /// The same model with (or without) the passive element of MODEL.md §9.2.
+    pub fn with_passive(mut self, passive: Option<Passive>) -> Self {
+        self.passive = passive;
+        self
+    }
+
+    /// The model of a config: `[muscle]`, `[activation]`, `[energetics]`, `[passive]`.
+    pub fn from_config(cfg: &Config) -> Self {
+        Self::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone()).with_passive(cfg.passive.clone())
+    }
+
+    /// The passive force `P_PE(L_MTU, V_MTU)` (MODEL.md §9.2), 0 without the element.
+    pub fn passive_force(&self, l_mtu: f64, v_mtu: f64) -> f64 {
+        self.passive.as_ref().map_or(0.0, |p| p.force(l_mtu, v_mtu))
     }
 }
 
@@ -104,6 +124,10 @@ pub struct TraceRow {
     pub heat: f64,
     /// `E = W + H` so far, `P0·L0`.
     pub energy: f64,
+    /// Passive force `P_PE` (MODEL.md §9.2), `P0`; 0 without a passive element.
+    pub passive_force: f64,
+    /// Measured force `F = P + P_PE`, `P0` (`= force` without a passive element).
+    pub total_force: f64,
 }
 
 /// Work and heat over one reporting interval.
@@ -118,6 +142,8 @@ pub struct Interval {
     /// Stimulus pulses `t_k` in `[t_start, t_end)` of the interval (MODEL.md §7: a pulse
     /// on a boundary belongs to the interval it starts).
     pub n_pulses: usize,
+    /// Work and heat of the passive element (MODEL.md §9.2), if there is one.
+    pub passive: Option<PassiveTotals>,
 }
 
 /// Results of a run (normalised units).
@@ -137,6 +163,8 @@ pub struct Outcome {
     pub n_pulses: usize,
     /// Work and heat per interval (one more than the boundaries).
     pub intervals: Vec<Interval>,
+    /// Work and heat of the passive element over the run (MODEL.md §9.2), if there is one.
+    pub passive: Option<PassiveTotals>,
     pub stats: Stats,
 }
 
@@ -236,7 +264,12 @@ impl<L: LengthInput> Piece<'_, L> {
     /// A trace row, or only its force.
     fn sample(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
         if force_only {
-            TraceRow { t, force: System::at(self, t).act_e * y[P], ..Default::default() }
+            let force = System::at(self, t).act_e * y[P];
+            let total_force = match &self.model.passive {
+                Some(pe) => force + pe.force(self.length.length(t), self.length.velocity(t)),
+                None => force,
+            };
+            TraceRow { t, force, total_force, ..Default::default() }
         } else {
             self.row(t, y)
         }
@@ -258,6 +291,7 @@ impl<L: LengthInput> Piece<'_, L> {
         let force = i.force;
         let x_see = self.model.see.extension(force);
         let l_mtu = self.length.length(t);
+        let passive_force = self.model.passive_force(l_mtu, at.v_mtu);
         TraceRow {
             t,
             l_mtu,
@@ -274,6 +308,8 @@ impl<L: LengthInput> Piece<'_, L> {
             work: y[W],
             heat: y[H],
             energy: y[W] + y[H],
+            passive_force,
+            total_force: force + passive_force,
         }
     }
 }
@@ -573,6 +609,7 @@ pub fn run_with<L: LengthInput>(
                 work: y[W] - mark.1,
                 heat: y[H] - mark.2,
                 n_pulses: pulses_in(mark.0, pc.e),
+                passive: model.passive.as_ref().map(|pe| pe.totals(&drive.length, mark.0, pc.e)),
             });
             mark = (pc.e, y[W], y[H]);
         }
@@ -592,6 +629,14 @@ pub fn run_with<L: LengthInput>(
         work: y[W] - mark.1,
         heat: y[H] - mark.2,
         n_pulses: pulses_in(mark.0, t_end),
+        passive: model.passive.as_ref().map(|pe| pe.totals(&drive.length, mark.0, t_end)),
+    });
+    // Run totals as the sum of the intervals' (so that they add up exactly).
+    let passive = model.passive.as_ref().map(|_| {
+        intervals
+            .iter()
+            .filter_map(|iv| iv.passive)
+            .fold(PassiveTotals::default(), |acc, p| PassiveTotals { work: acc.work + p.work, heat: acc.heat + p.heat })
     });
     Ok(Outcome {
         work: y[W],
@@ -601,6 +646,7 @@ pub fn run_with<L: LengthInput>(
         final_force,
         n_pulses,
         intervals,
+        passive,
         stats: integrator.stats(),
     })
 }

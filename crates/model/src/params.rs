@@ -211,6 +211,39 @@ impl TryFrom<EnergeticsToml> for Energetics {
     }
 }
 
+/// The passive parallel element (`[passive]`, MODEL.md §9.2), in parallel with the
+/// whole MTU: `P_PE = k_pe·(exp(s_pe·(L − l_slack)) − 1)` for `L > l_slack` (else 0)
+/// `− c_pe·V_MTU`, `L = L_MTU` relative to the mean length. On whenever the table is
+/// present (with `k_pe = 0` it only adds the outputs); the defaults are the element off.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Passive {
+    /// Elastic scale `k_pe`, `P0`. Range: [0, 100].
+    pub k_pe: f64,
+    /// Exponential stiffness `s_pe`, `1/L0`. Range: (0, 1000].
+    pub s_pe: f64,
+    /// Slack length `l_slack`, `L0`, relative to the mean MTU length. Range: [−1, 1].
+    pub l_slack: f64,
+    /// Viscous coefficient `c_pe`, `P0·s/L0`. Range: [0, 100].
+    pub c_pe: f64,
+}
+
+impl Default for Passive {
+    fn default() -> Self {
+        Self { k_pe: 0.0, s_pe: 10.0, l_slack: 0.0, c_pe: 0.0 }
+    }
+}
+
+impl Passive {
+    /// Check every value against its documented range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check("passive.k_pe", self.k_pe, (0.0..=100.0).contains(&self.k_pe), "must be in [0, 100] (P0)")?;
+        check("passive.s_pe", self.s_pe, self.s_pe > 0.0 && self.s_pe <= 1000.0, "must be in (0, 1000] (1/L0)")?;
+        check("passive.l_slack", self.l_slack, (-1.0..=1.0).contains(&self.l_slack), "must be in [-1, 1] (L0)")?;
+        check("passive.c_pe", self.c_pe, (0.0..=100.0).contains(&self.c_pe), "must be in [0, 100] (P0·s/L0)")
+    }
+}
+
 /// The stiff integrator (`[solver] method`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Method {
@@ -407,6 +440,9 @@ pub struct Config {
     pub activation: Activation,
     pub protocol: Protocol,
     pub energetics: Energetics,
+    /// The passive parallel element (MODEL.md §9.2): on when the table is present.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive: Option<Passive>,
     pub solver: SolverOptions,
     pub output: OutputOptions,
     /// How measured traces are read (estimation, fitting).
@@ -431,6 +467,18 @@ impl Config {
         self.protocol.validate()?;
         self.solver.validate()?;
         self.data.validate()?;
+        if let Some(p) = &self.passive {
+            p.validate()?;
+            if self.data.force_offset == Offset::Keyword("baseline".into()) {
+                return Err(ConfigError::Invalid {
+                    key: "data.force_offset".into(),
+                    value: "\"baseline\"".into(),
+                    rule: "is refused with a [passive] element: the baseline is passive force, which the element \
+                           carries (MODEL.md §9.2); give a value instead"
+                        .into(),
+                });
+            }
+        }
         self.estimate.validate()?;
         let dt = self.output.dt;
         check(

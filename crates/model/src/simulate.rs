@@ -18,6 +18,15 @@ pub struct CycleSummary {
     pub energy: f64,
     /// `W/E`, `null` when `E ≤ 0` or when no pulse falls in the cycle (MODEL.md §7).
     pub efficiency: Option<f64>,
+    /// With a `[passive]` element (MODEL.md §9.2): `∫P_PE·V_MTU dt`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_work: Option<f64>,
+    /// With `[passive]`: `∫c_pe·V_MTU² dt`, `P0·L0` (not part of `heat`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_heat: Option<f64>,
+    /// With `[passive]`: `work + passive_work`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_work: Option<f64>,
 }
 
 /// Whole-run figures in SI units (`P0` in N, `L0` in m).
@@ -58,6 +67,19 @@ pub struct Summary {
     pub peak_force: f64,
     /// Pulses delivered inside the run, `t_k < cycles·T` (MODEL.md §7).
     pub n_pulses: usize,
+    /// With a `[passive]` element (MODEL.md §9.2): `∫P_PE·V_MTU dt`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_work: Option<f64>,
+    /// With `[passive]`: `∫c_pe·V_MTU² dt`, `P0·L0`, dissipated by the element's
+    /// viscosity (not added to the muscle's `heat`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_heat: Option<f64>,
+    /// With `[passive]`: `work + passive_work`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_work: Option<f64>,
+    /// With `[passive]`: `total_work/(stimulated cycles · T)`, `P0·L0/s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_power: Option<f64>,
     pub cycles: Vec<CycleSummary>,
     pub si: SiSummary,
     pub solver: SolverSummary,
@@ -79,7 +101,7 @@ pub fn protocol_drive(cfg: &Config) -> Drive<Sinusoid> {
 /// Run a config's protocol and summarise it. With `trace`, rows every `output.dt` go to
 /// `sink`; the summary does not depend on whether a trace is taken.
 pub fn simulate(cfg: &Config, trace: bool, sink: &mut dyn FnMut(&TraceRow)) -> Result<Summary, SimError> {
-    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let model = Model::from_config(cfg);
     let drive = protocol_drive(cfg);
     let sampling = if trace { Sampling::Every(cfg.output.dt) } else { Sampling::None };
     let out = ode::run(&model, &drive, &cfg.solver, sampling, sink)?;
@@ -94,6 +116,7 @@ pub fn simulate_summary(cfg: &Config) -> Result<Summary, SimError> {
 /// Turn a protocol run's [`Outcome`] into its [`Summary`].
 pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
     let p = &cfg.protocol;
+    let p_cfg = p;
     let energy = out.work + out.heat;
     let n_stim = p.stimulated_cycles.indices(p.cycles).len().max(1);
     let power = out.work / (n_stim as f64 * protocol::period(p));
@@ -108,6 +131,9 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
             heat: iv.heat,
             energy: iv.work + iv.heat,
             efficiency: interval_efficiency(iv.work, iv.work + iv.heat, iv.n_pulses),
+            passive_work: iv.passive.map(|p| p.work),
+            passive_heat: iv.passive.map(|p| p.heat),
+            total_work: iv.passive.map(|p| iv.work + p.work),
         })
         .collect();
     Summary {
@@ -118,6 +144,10 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
         power,
         peak_force: out.peak_force,
         n_pulses: out.n_pulses,
+        passive_work: out.passive.map(|p| p.work),
+        passive_heat: out.passive.map(|p| p.heat),
+        total_work: out.passive.map(|p| out.work + p.work),
+        total_power: out.passive.map(|p| (out.work + p.work) / (n_stim as f64 * protocol::period(p_cfg))),
         cycles,
         si: SiSummary {
             work_j: out.work * scale,

@@ -2,6 +2,7 @@
 //! independent reference solve, conservation, convergence, and config validation.
 
 mod configs;
+mod extensions;
 mod physics;
 mod properties;
 mod reference;

@@ -1,0 +1,106 @@
+//! The passive parallel element, MODEL.md §9.2 (an extension beyond L&W, off unless a
+//! `[passive]` table is present).
+//!
+//! In parallel with the whole MTU, so the measured force is `F = P + P_PE` and the ODE
+//! of §6 is unchanged:
+//!
+//! ```text
+//! P_PE(L, V) = k_pe·(exp(s_pe·(L − l_slack)) − 1)   for L > l_slack, else 0
+//!              − c_pe·V_MTU
+//! ```
+//!
+//! with `L = L_MTU` relative to the mean length. `P_PE` depends on time only (through
+//! the length input), so its work and heat are integrals of known functions: the
+//! elastic part's work is a potential difference (closed form, exact across the slack
+//! kink), the viscous part's `∫c_pe·V_MTU² dt` an adaptive quadrature.
+
+use crate::params::Passive;
+use crate::protocol::LengthInput;
+use crate::quad;
+
+/// Work and heat of the passive element over an interval, `P0·L0`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PassiveTotals {
+    /// `∫P_PE·V_MTU dt` (shortening-positive, like the MTU's work).
+    pub work: f64,
+    /// `∫c_pe·V_MTU² dt`, dissipated by the viscous part (not part of the muscle's `H`).
+    pub heat: f64,
+}
+
+impl Passive {
+    /// The elastic part `k_pe·(exp(s_pe·(L − l_slack)) − 1)` for `L > l_slack`, else 0, `P0`.
+    pub fn elastic_force(&self, l: f64) -> f64 {
+        let d = l - self.l_slack;
+        if d > 0.0 { self.k_pe * (self.s_pe * d).exp_m1() } else { 0.0 }
+    }
+
+    /// `P_PE(L, V)`, `P0`: the elastic part minus `c_pe·V_MTU` (not clamped, §9.2).
+    pub fn force(&self, l: f64, v_mtu: f64) -> f64 {
+        self.elastic_force(l) - self.c_pe * v_mtu
+    }
+
+    /// Energy stored in the elastic part at length `L`, `U(L) = ∫_{l_slack}^{L} P_el dL'`
+    /// `= k_pe·((exp(s_pe·d) − 1)/s_pe − d)`, `d = L − l_slack > 0` (else 0), `P0·L0`.
+    pub fn elastic_energy(&self, l: f64) -> f64 {
+        let d = l - self.l_slack;
+        if d > 0.0 { self.k_pe * ((self.s_pe * d).exp_m1() / self.s_pe - d) } else { 0.0 }
+    }
+
+    /// Passive work and heat over `[t0, t1]` of a length input. `V_MTU = −dL/dt`, so
+    /// the elastic work `∫P_el·V dt = −(U(L(t1)) − U(L(t0)))`; the viscous work is
+    /// `−∫c_pe·V² dt`, the heat `+∫c_pe·V² dt`.
+    pub fn totals<L: LengthInput>(&self, length: &L, t0: f64, t1: f64) -> PassiveTotals {
+        let elastic = -(self.elastic_energy(length.length(t1)) - self.elastic_energy(length.length(t0)));
+        let heat = if self.c_pe > 0.0 && t1 > t0 {
+            // Scale of the integrand for an absolute tolerance: V² at a few points.
+            let probe = (0..=8).map(|i| length.velocity(t0 + (t1 - t0) * i as f64 / 8.0).powi(2)).fold(0.0, f64::max);
+            let tol = 1e-14 * (probe * (t1 - t0)).max(1e-300);
+            // Sub-intervals keep the adaptive rule local for long or sampled inputs.
+            let parts = (((t1 - t0) * 200.0).ceil() as usize).clamp(1, 100_000);
+            let h = (t1 - t0) / parts as f64;
+            let v2 = |t: f64| length.velocity(t).powi(2);
+            let mut sum = 0.0;
+            for i in 0..parts {
+                let a = t0 + i as f64 * h;
+                let b = if i + 1 == parts { t1 } else { a + h };
+                sum += quad::simpson(v2, a, b, tol / parts as f64);
+            }
+            self.c_pe * sum
+        } else {
+            0.0
+        };
+        PassiveTotals { work: elastic - heat, heat }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::Sinusoid;
+
+    #[test]
+    fn force_and_energy_follow_the_formulas() {
+        let p = Passive { k_pe: 0.05, s_pe: 10.0, l_slack: -0.02, c_pe: 0.01 };
+        assert_eq!(p.elastic_force(-0.03), 0.0);
+        assert!((p.elastic_force(0.03) - 0.05 * ((0.5f64).exp() - 1.0)).abs() < 1e-15);
+        assert!((p.force(0.03, 2.0) - (p.elastic_force(0.03) - 0.02)).abs() < 1e-15);
+        // U is the integral of the elastic force.
+        let q = quad::simpson(|l| p.elastic_force(l), -0.02, 0.05, 1e-16);
+        assert!((p.elastic_energy(0.05) - q).abs() < 1e-15);
+        assert_eq!(p.elastic_energy(-0.05), 0.0);
+    }
+
+    #[test]
+    fn viscous_heat_over_whole_cycles_is_closed_form() {
+        // V = −(A/2)ω·sin(ωt): ∫₀^{nT} V² dt = (Aω/2)²·nT/2; elastic work over whole
+        // cycles is zero (L returns).
+        let s = Sinusoid { amplitude_pp: 0.12, frequency: 1.25 };
+        let p = Passive { k_pe: 0.05, s_pe: 10.0, l_slack: 0.0, c_pe: 0.02 };
+        let w = std::f64::consts::TAU * 1.25;
+        let t = 2.0 / 1.25;
+        let expect = 0.02 * (0.06 * w).powi(2) * t / 2.0;
+        let tot = p.totals(&s, 0.0, t);
+        assert!((tot.heat - expect).abs() < 1e-14 * expect, "{} vs {expect}", tot.heat);
+        assert!((tot.work + expect).abs() < 1e-14 * expect);
+    }
+}
