@@ -14,6 +14,7 @@
 //! | [`activation`] | §4 activation |
 //! | [`protocol`] | §5 protocol and length inputs |
 //! | [`ode`], [`solver`] | §6 the ODE and its stiff solver |
+//! | `extended` (private) | §9.1 force–length, §9.3 velocity-dependent `K` in the ODE |
 //! | [`energetics`] | §7 heat, work, efficiency |
 //! | [`passive`] | §9.2 passive parallel element |
 //! | [`mod@simulate`] | §5–7 a config's work-loop run and its summary |
@@ -24,6 +25,7 @@
 pub mod activation;
 pub mod energetics;
 pub mod error;
+mod extended;
 pub mod force_velocity;
 pub mod linalg;
 pub mod ode;

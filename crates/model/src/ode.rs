@@ -19,11 +19,11 @@ use crate::see::See;
 use crate::solver::{Rodas, Stats, Step, System};
 
 /// Indices in the state vector: `p`, then the quadratures.
-const P: usize = 0;
-const W: usize = 1;
-const H: usize = 2;
-const WCE: usize = 3;
-const N: usize = 4;
+pub(crate) const P: usize = 0;
+pub(crate) const W: usize = 1;
+pub(crate) const H: usize = 2;
+pub(crate) const WCE: usize = 3;
+pub(crate) const N: usize = 4;
 
 /// The muscle with its derived curves: everything the ODE needs except the drive.
 #[derive(Clone, Debug)]
@@ -56,6 +56,11 @@ impl Model {
     /// The model of a config: `[muscle]`, `[activation]`, `[energetics]`, `[passive]`.
     pub fn from_config(cfg: &Config) -> Self {
         Self::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone()).with_passive(cfg.passive.clone())
+    }
+
+    /// Whether §9.1 or §9.3 is on, so the run takes [`crate::extended::ExtPiece`].
+    pub fn extended(&self) -> bool {
+        self.muscle.force_length != crate::params::ForceLength::None || self.activation.k_velocity > 0.0
     }
 
     /// The passive force `P_PE(L_MTU, V_MTU)` (MODEL.md §9.2), 0 without the element.
@@ -110,7 +115,8 @@ pub struct TraceRow {
     pub force: f64,
     /// SEE extension `x(P)`, `L0`.
     pub x_see: f64,
-    /// `L_CE = L_MTU − x_SEE`, `L0`.
+    /// CE length `l_CE = 1 + lce_offset + L_MTU − x_SEE`, `L0` (MODEL.md §9.1; with a
+    /// slack SEE and `lce_offset = 0` the CE is at its optimum at the mean MTU length).
     pub l_ce: f64,
     /// `V_CE`, `L0/s`, shortening-positive.
     pub v_ce: f64,
@@ -219,7 +225,8 @@ impl<L: LengthInput> Piece<'_, L> {
     fn instant<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> Instant<T> {
         let (force, v_ce, dforce, dp) = self.stiff(at, p, lengthening);
         let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat = self.model.heat.rate_on(&self.model.fv, inputs, lengthening);
+        let heat_branch = heat_branch(self.follows_act, at.v_mtu.value(), p.value(), lengthening);
+        let heat = self.model.heat.rate_on(&self.model.fv, inputs, heat_branch);
         Instant { force, v_ce, rates: [dp, force * at.v_mtu, heat, force * v_ce] }
     }
 
@@ -301,7 +308,7 @@ impl<L: LengthInput> Piece<'_, L> {
             act: at.act,
             force,
             x_see,
-            l_ce: l_mtu - x_see,
+            l_ce: 1.0 + self.model.muscle.lce_offset + l_mtu - x_see,
             v_ce: i.v_ce,
             work_rate: i.rates[W],
             heat_rate: i.rates[H],
@@ -388,7 +395,7 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         let (force, v_ce, dforce, dp) = self.stiff(&Self::lift(at), Dual1::force(p), above);
         let (force, v_ce, dforce) = (force.v, v_ce.v, dforce.v);
         let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat = self.model.heat.rate_on(&self.model.fv, inputs, above);
+        let heat = self.model.heat.rate_on(&self.model.fv, inputs, heat_branch(self.follows_act, at.v_mtu, p, above));
         ([dp.v, force * at.v_mtu, heat, force * v_ce], dp.dp)
     }
 
@@ -419,6 +426,19 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
 
     /// `p`, `W`, `H`; the CE work is a diagnostic.
     const CONTROLLED: usize = 3;
+}
+
+/// The branch of the heat rate (MODEL.md §7, Decision f): the step's branch, except
+/// where an isometric muscle (`V_MTU = 0`) with `Act ≤ act_min` (constant `Act_e`) sits
+/// on the tie `V_CE = 0`: there the lengthening branch holds. On such a piece the
+/// stiff state relaxes monotonically onto `p = 1` and never crosses it, so the rule
+/// cannot shift a crossing; it decides the tie an integrator would otherwise inherit
+/// from the rest transient (which reaches `p = 1` from below). Elsewhere at the tie
+/// (a tetanus plateau, gate open, `Act > act_min`) the integrators hold the shortening
+/// branch they arrive on, and after a twitch the lengthening one.
+#[inline(always)]
+pub(crate) fn heat_branch(follows_act: bool, v_mtu: f64, p: f64, lengthening: bool) -> bool {
+    lengthening || (!follows_act && v_mtu == 0.0 && (p - 1.0).abs() <= 2.0 * crate::solver::LANDED)
 }
 
 /// Iterates the requested sample times in order.
@@ -489,9 +509,9 @@ impl Integrator {
         }
     }
 
-    fn integrate<L: LengthInput, F: FnMut(&Step<N>)>(
+    fn integrate<Y: System<N>, F: FnMut(&Step<N>)>(
         &mut self,
-        piece: &Piece<'_, L>,
+        piece: &Y,
         t0: f64,
         t1: f64,
         y: &mut [f64; N],
@@ -560,69 +580,28 @@ pub fn run_with<L: LengthInput>(
     cuts.dedup();
     let pieces = plan_pieces(model, &cuts, &windows, &onsets);
     let force_only = matches!(sampling, Sampling::ForceAt(_));
-    let mut boundaries = drive.boundaries.iter().copied().filter(|&b| b > t_start && b < t_end).peekable();
 
     if let Integrator::Radau5(r) = integrator {
         // Only sampled runs need the interpolants of the quadratures.
         r.dense_all = !matches!(sampling, Sampling::None);
     }
-    let mut y = [0.0; N];
-    let mut peak = 0.0f64;
     let mut sampler = Sampler::new(sampling, t_start, t_end);
     let mut intervals = Vec::with_capacity(drive.boundaries.len() + 1);
-    let mut mark = (t_start, 0.0, 0.0);
-    let mut final_force = 0.0;
-    for pc in &pieces {
-        let piece = Piece {
-            model,
-            length: &drive.length,
-            gate_open: pc.gate_open,
-            a0: pc.a0,
-            t0: pc.s,
-            follows_act: pc.follows_act,
-            ln_a0: pc.a0.ln(),
-            ln_k: model.activation.k.ln(),
-            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
-        };
-        let obs = |step: &Step<N>| {
-            peak = peak.max(piece.peak_force(step));
-            while let Some(ts) = sampler.peek() {
-                if ts >= step.t1 {
-                    break;
-                }
-                if ts >= step.t0 {
-                    // The interpolant keeps P ≥ 0 as the steps do (§6).
-                    let mut y = step.at(ts);
-                    y[P] = piece.project0(y[P]);
-                    sink(&piece.sample(ts, &y, force_only));
-                }
-                sampler.next += 1;
-            }
-        };
-        integrator.integrate(&piece, pc.s, pc.e, &mut y, obs)?;
-        final_force = System::at(&piece, pc.e).act_e * y[P];
-        if boundaries.peek() == Some(&pc.e) {
-            boundaries.next();
-            intervals.push(Interval {
-                t_start: mark.0,
-                t_end: pc.e,
-                work: y[W] - mark.1,
-                heat: y[H] - mark.2,
-                n_pulses: pulses_in(mark.0, pc.e),
-                passive: model.passive.as_ref().map(|pe| pe.totals(&drive.length, mark.0, pc.e)),
-            });
-            mark = (pc.e, y[W], y[H]);
-        }
-        if pc.e == t_end {
-            while let Some(ts) = sampler.peek() {
-                if ts > t_end {
-                    break;
-                }
-                sink(&piece.sample(ts, &y, force_only));
-                sampler.next += 1;
-            }
-        }
+    let mut run = March {
+        y: [0.0; N],
+        peak: 0.0,
+        final_force: 0.0,
+        mark: (t_start, 0.0, 0.0),
+        sampler: &mut sampler,
+        intervals: &mut intervals,
+        pulses_in: &pulses_in,
+    };
+    if model.extended() {
+        run.pieces::<L, crate::extended::ExtPiece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
+    } else {
+        run.pieces::<L, Piece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
     }
+    let (y, peak, final_force, mark) = (run.y, run.peak, run.final_force, run.mark);
     intervals.push(Interval {
         t_start: mark.0,
         t_end,
@@ -651,15 +630,128 @@ pub fn run_with<L: LengthInput>(
     })
 }
 
+/// A smooth piece's right-hand side as the run loop uses it: built from its
+/// [`PieceSpec`], it reports the force of a state, the peak force over a step and
+/// trace rows. [`Piece`] is L&W's model (MODEL.md §1–8); [`crate::extended::ExtPiece`]
+/// adds force–length and velocity-dependent `K` (§9.1, §9.3).
+pub(crate) trait RunPiece<'a, L: LengthInput>: System<N> + Sized {
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self;
+    /// Force `P` at `t` for stiff state `y0`.
+    fn force_of(&self, t: f64, y0: f64) -> f64;
+    /// Largest `P` over an accepted step.
+    fn step_peak(&self, step: &Step<N>) -> f64;
+    /// A trace row (or only its forces).
+    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow;
+}
+
+impl<'a, L: LengthInput> RunPiece<'a, L> for Piece<'a, L> {
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
+        Piece {
+            model,
+            length,
+            gate_open: pc.gate_open,
+            a0: pc.a0,
+            t0: pc.s,
+            follows_act: pc.follows_act,
+            ln_a0: pc.a0.ln(),
+            ln_k: model.activation.k.ln(),
+            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
+        }
+    }
+    fn force_of(&self, t: f64, y0: f64) -> f64 {
+        System::at(self, t).act_e * y0
+    }
+    fn step_peak(&self, step: &Step<N>) -> f64 {
+        self.peak_force(step)
+    }
+    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
+        self.sample(t, y, force_only)
+    }
+}
+
+/// The run loop's state across pieces.
+struct March<'r, 's, F: Fn(f64, f64) -> usize> {
+    y: [f64; N],
+    peak: f64,
+    final_force: f64,
+    /// Start of the current interval, with `W` and `H` there.
+    mark: (f64, f64, f64),
+    sampler: &'r mut Sampler<'s>,
+    intervals: &'r mut Vec<Interval>,
+    pulses_in: &'r F,
+}
+
+impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
+    /// Integrate every piece in turn, sampling rows and closing intervals.
+    fn pieces<'a, L: LengthInput, Y: RunPiece<'a, L>>(
+        &mut self,
+        model: &'a Model,
+        drive: &'a Drive<L>,
+        integrator: &mut Integrator,
+        pieces: &[PieceSpec],
+        force_only: bool,
+        sink: &mut dyn FnMut(&TraceRow),
+    ) -> Result<(), SimError> {
+        let t_end = drive.t_end;
+        let mut boundaries = drive.boundaries.iter().copied().filter(|&b| b > drive.t_start && b < t_end).peekable();
+        for pc in pieces {
+            let piece = Y::make(model, &drive.length, pc);
+            let (peak, sampler) = (&mut self.peak, &mut *self.sampler);
+            let obs = |step: &Step<N>| {
+                *peak = peak.max(piece.step_peak(step));
+                while let Some(ts) = sampler.peek() {
+                    if ts >= step.t1 {
+                        break;
+                    }
+                    if ts >= step.t0 {
+                        // The interpolant keeps P ≥ 0 as the steps do (§6).
+                        let mut y = step.at(ts);
+                        y[P] = piece.project0(y[P]);
+                        sink(&piece.row_of(ts, &y, force_only));
+                    }
+                    sampler.next += 1;
+                }
+            };
+            let y = &mut self.y;
+            integrator.integrate(&piece, pc.s, pc.e, y, obs)?;
+            self.final_force = piece.force_of(pc.e, y[P]);
+            let mark = self.mark;
+            if boundaries.peek() == Some(&pc.e) {
+                boundaries.next();
+                self.intervals.push(Interval {
+                    t_start: mark.0,
+                    t_end: pc.e,
+                    work: y[W] - mark.1,
+                    heat: y[H] - mark.2,
+                    n_pulses: (self.pulses_in)(mark.0, pc.e),
+                    passive: model.passive.as_ref().map(|pe| pe.totals(&drive.length, mark.0, pc.e)),
+                });
+                self.mark = (pc.e, y[W], y[H]);
+            }
+            if pc.e == t_end {
+                while let Some(ts) = self.sampler.peek() {
+                    if ts > t_end {
+                        break;
+                    }
+                    sink(&piece.row_of(ts, y, force_only));
+                    self.sampler.next += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One smooth piece of the run: constant gate, activator `a0` at its start `s`.
 #[derive(Clone, Copy, Debug)]
-struct PieceSpec {
-    s: f64,
-    e: f64,
-    gate_open: bool,
-    a0: f64,
-    onset: Option<f64>,
-    follows_act: bool,
+pub(crate) struct PieceSpec {
+    pub(crate) s: f64,
+    pub(crate) e: f64,
+    pub(crate) gate_open: bool,
+    pub(crate) a0: f64,
+    pub(crate) onset: Option<f64>,
+    /// Whether `Act > act_min` on the piece (at `V_CE ≤ 0` with §9.3's `K_eff`).
+    pub(crate) follows_act: bool,
 }
 
 /// Cut the run into smooth pieces: between consecutive `cuts`, and additionally where

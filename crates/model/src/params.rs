@@ -39,6 +39,25 @@ pub struct Muscle {
     pub act_min: f64,
     /// Cap on lengthening speed `v_cap` in `Vmax` units. Range: > 0.
     pub v_ecc_cap: f64,
+    /// The CE force–length relation (MODEL.md §9.1): `"none"` (default, L&W's plateau)
+    /// or `"gaussian"`, `f_L(l) = exp(−(l − 1)²/fl_gamma)`.
+    pub force_length: ForceLength,
+    /// Width `γ` of the Gaussian force–length curve. Range: (0, 10].
+    pub fl_gamma: f64,
+    /// CE length at the mean MTU length with a slack SEE, minus 1, `L0`
+    /// (`l_CE = 1 + lce_offset + L_MTU − x(P)`, MODEL.md §9.1). Range: [−1, 1].
+    pub lce_offset: f64,
+}
+
+/// The CE force–length relation (MODEL.md §9.1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ForceLength {
+    /// No length dependence (L&W).
+    #[default]
+    None,
+    /// `f_L(l) = exp(−(l − 1)²/γ)` (Thelen 2003 / OpenSim).
+    Gaussian,
 }
 
 impl Default for Muscle {
@@ -57,6 +76,9 @@ impl Default for Muscle {
             ecc_curvature: 7.56,
             act_min: 1e-4,
             v_ecc_cap: 10.0,
+            force_length: ForceLength::None,
+            fl_gamma: 0.45,
+            lce_offset: 0.0,
         }
     }
 }
@@ -88,11 +110,23 @@ pub struct Activation {
     pub delay: f64,
     /// Gate width `w` (Ca²⁺ influx duration per pulse), s. Range: > 0.
     pub gate_width: f64,
+    /// Shortening deactivation `kv` (MODEL.md §9.3): `K_eff = K·(1 + kv·max(V_CE, 0)/Vmax)`.
+    /// Range: [0, 100]; 0 (default) is L&W's constant `K`.
+    pub k_velocity: f64,
 }
 
 impl Default for Activation {
     fn default() -> Self {
-        Self { model: GateModel::Twitch, tau1: 0.035, tau2: 0.1, k: 0.19, n: 2.8, delay: 0.015, gate_width: 0.0075 }
+        Self {
+            model: GateModel::Twitch,
+            tau1: 0.035,
+            tau2: 0.1,
+            k: 0.19,
+            n: 2.8,
+            delay: 0.015,
+            gate_width: 0.0075,
+            k_velocity: 0.0,
+        }
     }
 }
 
@@ -517,7 +551,9 @@ impl Muscle {
         check("muscle.s_h", self.s_h, self.s_h >= self.s_l, "must be >= muscle.s_l")?;
         check("muscle.x0", self.x0, self.x0 >= 0.0, "must be >= 0")?;
         check("muscle.ecc_force_max", self.ecc_force_max, self.ecc_force_max > 1.0, "must be > 1")?;
-        check("muscle.act_min", self.act_min, self.act_min > 0.0 && self.act_min < 1.0, "must be in (0, 1)")
+        check("muscle.act_min", self.act_min, self.act_min > 0.0 && self.act_min < 1.0, "must be in (0, 1)")?;
+        check("muscle.fl_gamma", self.fl_gamma, self.fl_gamma > 0.0 && self.fl_gamma <= 10.0, "must be in (0, 10]")?;
+        check("muscle.lce_offset", self.lce_offset, (-1.0..=1.0).contains(&self.lce_offset), "must be in [-1, 1] (L0)")
     }
 }
 
@@ -533,7 +569,8 @@ impl Activation {
         ] {
             check(key, v, v > 0.0, "must be > 0")?;
         }
-        check("activation.delay", self.delay, self.delay >= 0.0, "must be >= 0")
+        check("activation.delay", self.delay, self.delay >= 0.0, "must be >= 0")?;
+        check("activation.k_velocity", self.k_velocity, (0.0..=100.0).contains(&self.k_velocity), "must be in [0, 100]")
     }
 }
 

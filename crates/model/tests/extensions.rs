@@ -121,3 +121,114 @@ fn passive_keys_are_validated_and_baseline_is_refused_with_them() {
     assert!(Config::from_toml_str("[data]\nforce_offset = \"baseline\"").is_ok());
     assert!(Config::from_toml_str("[passive]\nk_pe = 0.1\n[data]\nforce_offset = 0.2").is_ok());
 }
+
+fn with_fl(mut c: Config, offset: f64) -> Config {
+    c.muscle.force_length = hillfit_model::params::ForceLength::Gaussian;
+    c.muscle.lce_offset = offset;
+    c
+}
+
+/// §9.1 on an isometric tetanus plateau (`V_CE → 0`): the force is `f_L(l_CE)` times the
+/// force without force–length (`Act`), with `l_CE = 1 + lce_offset − x(P)` at the mean
+/// length, the fixed point `P = Act·f_L(1 + lce_offset − x(P))`.
+#[test]
+fn force_length_scales_the_isometric_tetanus_force() {
+    use hillfit_model::see::See;
+    let mut base = bundled("fig2_block");
+    base.protocol.amplitude_pp = 0.0;
+    (base.protocol.frequency, base.protocol.duty) = (0.25, 0.45);
+    let t = 3.7;
+    let row = |c: &Config| {
+        let mut rows = vec![];
+        ode::run(&Model::from_config(c), &protocol_drive(c), &c.solver, Sampling::At(&[t]), &mut |r| rows.push(*r))
+            .unwrap();
+        rows[0]
+    };
+    let plain = row(&base);
+    assert!(rel(plain.force, plain.act) < 1e-9, "plateau without f_L: P = Act");
+    let see = See::from_muscle(&base.muscle);
+    for offset in [0.3, -0.25, 0.0] {
+        let c = with_fl(base.clone(), offset);
+        let r = row(&c);
+        // The closed form, by bisection: P = Act·f_L(1 + offset − x(P)).
+        let fl = |p: f64| (-(offset - see.extension(p)).powi(2) / 0.45).exp();
+        let (mut lo, mut hi) = (0.0, plain.act);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if mid - plain.act * fl(mid) > 0.0 { hi = mid } else { lo = mid }
+        }
+        let expect = 0.5 * (lo + hi);
+        assert_eq!(r.act, plain.act, "Act does not depend on length");
+        assert!(rel(r.force, expect) < 1e-8, "offset {offset}: P = {} vs f_L·Act = {expect}", r.force);
+        assert!((r.l_ce - (1.0 + offset - see.extension(r.force))).abs() < 1e-15);
+        assert!(rel(r.force, plain.force * fl(r.force)) < 1e-8);
+        if offset != 0.0 {
+            assert!(r.force < 0.9 * plain.force, "the length offset must matter: {} vs {}", r.force, plain.force);
+        }
+    }
+}
+
+/// Work loops and isometric runs with §9.1 and §9.3 against the independent reference
+/// (force as the state, the `Act`–`V_CE` fixed point bisected at every evaluation).
+#[test]
+fn extensions_match_an_independent_tight_solve() {
+    use crate::reference::reference;
+    for name in ["dogfish_1.25", "dogfish_5"] {
+        for (what, fl, kv) in [("force-length", Some(-0.1), 0.0), ("k_velocity", None, 2.0), ("both", Some(0.15), 1.0)]
+        {
+            for amplitude in [None, Some(0.0)] {
+                let mut c = bundled(name);
+                if let Some(off) = fl {
+                    c = with_fl(c, off);
+                }
+                c.activation.k_velocity = kv;
+                if let Some(a) = amplitude {
+                    c.protocol.amplitude_pp = a;
+                }
+                let s = simulate_summary(&c).unwrap();
+                let r = reference(&c, 1e-11);
+                let turnover = r.work.abs() + r.heat.abs();
+                for (q, a, b) in [("work", s.work, r.work), ("heat", s.heat, r.heat)] {
+                    let e = (a - b).abs() / turnover;
+                    assert!(e < 2e-7, "{name} {what} amplitude {amplitude:?}: {q} {a} vs {b}: {e:e}");
+                }
+                let e = rel(s.peak_force, r.peak_force);
+                assert!(e < 2e-7, "{name} {what}: peak {} vs {}: {e:e}", s.peak_force, r.peak_force);
+            }
+        }
+    }
+}
+
+/// §9.3 slows shortening muscle's activation: less force while shortening, less work.
+#[test]
+fn velocity_dependent_k_lowers_work_while_shortening() {
+    let base = simulate_summary(&bundled("dogfish_1.25")).unwrap();
+    let mut c = bundled("dogfish_1.25");
+    let mut last = base.work;
+    for kv in [0.5, 2.0, 8.0] {
+        c.activation.k_velocity = kv;
+        let s = simulate_summary(&c).unwrap();
+        assert!(s.work < last, "kv {kv}: work {} vs {last}", s.work);
+        last = s.work;
+    }
+}
+
+#[test]
+fn extension_keys_are_validated() {
+    use hillfit_model::ConfigError;
+    let c = Config::from_toml_str(
+        "[muscle]\nforce_length = \"gaussian\"\nfl_gamma = 0.3\nlce_offset = -0.1\n[activation]\nk_velocity = 1.5",
+    )
+    .unwrap();
+    assert_eq!(c.muscle.force_length, hillfit_model::params::ForceLength::Gaussian);
+    assert_eq!((c.muscle.fl_gamma, c.muscle.lce_offset, c.activation.k_velocity), (0.3, -0.1, 1.5));
+    assert!(Config::from_toml_str("[muscle]\nforce_length = \"linear\"").is_err());
+    for (text, key) in [
+        ("[muscle]\nfl_gamma = 0", "muscle.fl_gamma"),
+        ("[muscle]\nlce_offset = 1.5", "muscle.lce_offset"),
+        ("[activation]\nk_velocity = -1", "activation.k_velocity"),
+    ] {
+        let e = Config::from_toml_str(text).unwrap_err();
+        assert!(matches!(&e, ConfigError::Invalid { key: k, .. } if k == key), "{text}: {e}");
+    }
+}

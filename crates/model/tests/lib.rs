@@ -3,7 +3,7 @@
 
 mod configs;
 mod extensions;
-mod physics;
+pub mod physics;
 mod properties;
 mod reference;
 mod validation;

@@ -267,7 +267,7 @@ fn trace_is_consistent_with_the_summary_and_the_definitions() {
     for r in &rows {
         assert_eq!(r.energy, r.work + r.heat);
         assert!((r.x_see - see.extension(r.force)).abs() < 1e-15);
-        assert!((r.l_ce - (r.l_mtu - r.x_see)).abs() < 1e-15);
+        assert!((r.l_ce - (1.0 + r.l_mtu - r.x_see)).abs() < 1e-15);
         assert!((r.l_mtu - len.length(r.t)).abs() < 1e-15);
         assert!((r.work_rate - r.force * r.v_mtu).abs() < 1e-15);
         assert!((0.0..=1.0).contains(&r.act) && r.force >= 0.0);

@@ -7,9 +7,13 @@
 //! The branch of the heat rate (MODEL.md §7) is the sign of `V_CE`, except at the tie
 //! `V_CE = 0` of an isometric run (Decision f): within `1e-12` of `p = 1` the branch is
 //! shortening while the gate is open and `Act > act_min`, lengthening otherwise.
+//!
+//! The extensions of MODEL.md §9.1 and §9.3 are written from the text: `P` stays the
+//! state, `f_L` follows from `L_MTU` and `x(P)`, and with `k_velocity > 0` the
+//! `Act`–`V_CE` fixed point is bisected at every evaluation.
 
 use hillfit_model::force_velocity::ForceVelocity;
-use hillfit_model::params::{Config, GateModel, Thermoelastic};
+use hillfit_model::params::{Config, ForceLength, GateModel, Thermoelastic};
 use hillfit_model::see::See;
 
 pub struct RefRun {
@@ -32,38 +36,79 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    fn act(&self, t: f64) -> f64 {
+    /// `Act` at activator `a(t)` with `K_eff = K·(1 + kv·max(V_CE, 0)/Vmax)` (§9.3).
+    fn act_at(&self, t: f64, v_ce: f64) -> f64 {
         let ac = &self.cfg.activation;
         let a = if self.gate_open {
             1.0 - (1.0 - self.a0) * (-(t - self.t0) / ac.tau1).exp()
         } else {
             self.a0 * (-(t - self.t0) / ac.tau2).exp()
         };
+        let k_eff = ac.k * (1.0 + ac.k_velocity * v_ce.max(0.0) / self.cfg.muscle.vmax);
         let an = a.powf(ac.n);
-        an / (an + ac.k.powf(ac.n))
+        an / (an + k_eff.powf(ac.n))
+    }
+
+    /// §9.1: `f_L(l_CE)`, `l_CE = 1 + lce_offset + L_MTU − x(P)`.
+    fn f_l(&self, l_mtu: f64, p: f64) -> f64 {
+        let m = &self.cfg.muscle;
+        match m.force_length {
+            ForceLength::None => 1.0,
+            ForceLength::Gaussian => {
+                let l = 1.0 + m.lce_offset + l_mtu - self.see.extension(p);
+                (-(l - 1.0).powi(2) / m.fl_gamma).exp()
+            }
+        }
+    }
+
+    /// `Act` and `V_CE` at force `p` (§3, §9.3): with `kv > 0` the fixed point
+    /// `Act = g(Act)` by bisection on [0, 1] (`Act − g(Act)` increases).
+    fn act_and_velocity(&self, t: f64, p: f64, fl: f64) -> (f64, f64) {
+        let m = &self.cfg.muscle;
+        let v_of = |act: f64| m.vmax * self.fv.velocity(p / (act.max(m.act_min) * fl));
+        if self.cfg.activation.k_velocity == 0.0 {
+            let act = self.act_at(t, 0.0);
+            return (act, v_of(act));
+        }
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if mid - self.act_at(t, v_of(mid)) > 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let act = 0.5 * (lo + hi);
+        (act, v_of(act))
     }
 
     /// [dP/dt, dW/dt, dH/dt, dWce/dt]
     fn rhs(&self, t: f64, p: f64) -> [f64; 4] {
         let m = &self.cfg.muscle;
         let pr = &self.cfg.protocol;
-        let act = self.act(t);
-        let act_e = act.max(m.act_min);
-        let v = self.fv.velocity(p / act_e);
-        let v_ce = m.vmax * v;
         let w = 2.0 * std::f64::consts::PI * pr.frequency;
         let v_mtu = -0.5 * pr.amplitude_pp * w * (w * t).sin();
+        let l_mtu = -0.5 * pr.amplitude_pp * (w * t).cos();
+        let fl = self.f_l(l_mtu, p);
+        let (act, v_ce) = self.act_and_velocity(t, p, fl);
+        let act_e = act.max(m.act_min);
+        let v = v_ce / m.vmax;
         let mut dp = self.see.stiffness(p) * (v_ce - v_mtu);
         if p <= 0.0 && dp < 0.0 {
             dp = 0.0;
         }
-        let h_m = act * m.vmax / (m.g * m.g);
+        // §9.1: heat terms that scale with Act use Act·f_L.
+        let h_m = act * fl * m.vmax / (m.g * m.g);
         let h_l = match self.onset {
             Some(on) => h_m * (0.8 * (-0.72 * (t - on)).exp() + 0.175 * (-0.022 * (t - on)).exp()),
             None => 0.0,
         };
         let h_t = -0.014 * dp;
-        let pn = p / act_e;
+        let pn = p / (act_e * fl);
         let lengthening = if pr.amplitude_pp == 0.0 && (pn - 1.0).abs() <= 1e-12 {
             !(self.gate_open && act > m.act_min)
         } else {
@@ -71,7 +116,7 @@ impl Ctx<'_> {
         };
         let en = &self.cfg.energetics;
         let heat = if !lengthening {
-            h_m + h_l + act * v_ce / m.g + h_t
+            h_m + h_l + act * fl * v_ce / m.g + h_t
         } else {
             let f = self.fv.force(v);
             let mut h = h_m * (0.3 + 0.7 * (-8.0 * (f - 1.0)).exp()) + p * v_ce.abs();

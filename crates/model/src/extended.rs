@@ -1,0 +1,368 @@
+//! The right-hand side with the extensions of MODEL.md §9.1 (force–length) and §9.3
+//! (velocity-dependent `K`), used when either is on; with both off the run takes the
+//! plain [`crate::ode`] piece, so L&W's model is computed exactly as before.
+//!
+//! **State.** The stiff state is `q = P/(Act_e·f_L)`, so that `V_CE = Vmax·f⁻¹(q)` and
+//! the branch switch `V_CE = 0` stays at the constant level `q = 1`, on which the
+//! integrators land (with `f_L = 1` and `kv = 0` it is the `p = P/Act_e` of §6).
+//! With `q` known, everything else is explicit or a scalar solve:
+//!
+//! * §9.3: `V_CE` follows from `q` alone, so `K_eff = K·(1 + kv·max(V_CE, 0)/Vmax)` and
+//!   `Act = aⁿ/(aⁿ + K_effⁿ)` are explicit. This is the same model as MODEL.md's fixed
+//!   point `Act = g(Act)` at fixed `P` (the map `q ↦ P` is increasing, so each `P` has
+//!   one `q`), without an iteration. The kink of `max(V_CE, 0)` is at `q = 1`, the
+//!   switching level: each branch uses its own formula continued across it (`K_eff =
+//!   K` on the lengthening branch), so the integrators land on it as on `V_CE = 0`.
+//! * §9.1: `P` solves `P = q·Act_e·f_L(1 + lce_offset + L_MTU − x(P))`, a scalar equation
+//!   with a bracketed root (`0 < f_L ≤ 1`), by safeguarded Newton; one more Newton step
+//!   on dual numbers at the root carries the exact derivatives (implicit function
+//!   theorem), so the Jacobian stays exact.
+//!
+//! Then `dP/dt = S(P)·(V_CE − V_MTU)` (§6) and, with `D = Act_e·f_L` and `P = q·D`,
+//!
+//! ```text
+//! dq/dt = (dP/dt·(1 − q·∂D/∂P) − q·∂D/∂t) / (D + q·∂D/∂q)
+//! ```
+//!
+//! (`∂D/∂P = −Act_e·f_L'/S(P)` through `x(P)`, `∂D/∂t` through `a(t)` and `L_MTU(t)`,
+//! `∂D/∂q = f_L·∂Act_e/∂V_CE·dV_CE/dq` through `K_eff`). Heat terms that scale with
+//! `Act` use `Act·f_L` (§9.1), and `Act` is the true (velocity-dependent) one (§3).
+//!
+//! With §9.3 on, `Act` can fall below `act_min` inside a piece planned at `V_CE ≤ 0`
+//! (shortening lowers `Act`); `Act_e = max(Act, act_min)` is then taken as it is, a kink
+//! the step control meets without landing on it (the random-protocol property test
+//! shows the 1e-6 contract holds).
+
+use crate::activation;
+use crate::energetics::{HeatInputs, HeatModel};
+use crate::ode::{H, Model, N, P, PieceSpec, RunPiece, TraceRow, W};
+use crate::params::ForceLength;
+use crate::protocol::LengthInput;
+use crate::real::{Dual1, Dual2, Real};
+use crate::solver::{LANDED, Step, System, find_root};
+
+/// One smooth piece with the §9 extensions (compare [`crate::ode`]'s piece).
+pub(crate) struct ExtPiece<'a, L> {
+    model: &'a Model,
+    length: &'a L,
+    gate_open: bool,
+    a0: f64,
+    t0: f64,
+    /// `Act > act_min` at `V_CE ≤ 0` on this piece (`K_eff = K` there).
+    follows_act: bool,
+    ln_a0: f64,
+    ln_k: f64,
+    labile0: Option<(f64, f64)>,
+    /// `1/γ` of the Gaussian force–length curve; `None` without it (`f_L = 1`).
+    inv_gamma: Option<f64>,
+    /// `kv` of §9.3.
+    kv: f64,
+}
+
+/// The time part at one instant.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ExtAt<T> {
+    /// `Act` at `K_eff = K`, and `r₀ = (a/K)ⁿ`.
+    act0: T,
+    r0: T,
+    /// `n·(da/dt)/a`.
+    n_rate: T,
+    v_mtu: T,
+    /// `1 + lce_offset + L_MTU(t)`: the CE length with a slack SEE.
+    l_c: T,
+    labile_factor: T,
+}
+
+/// The state part at one instant.
+struct Stiff<T> {
+    act: T,
+    fl: T,
+    force: T,
+    v_ce: T,
+    dforce: T,
+    dq: T,
+}
+
+impl<L: LengthInput> ExtPiece<'_, L> {
+    /// `f_L(l) = exp(−(l − 1)²/γ)` and `f_L'(l)`.
+    #[inline(always)]
+    fn fl<T: Real>(inv_gamma: f64, l: T) -> (T, T) {
+        let d = l - 1.0;
+        let f = (-(d * d) * inv_gamma).exp();
+        (f, -(d * f) * (2.0 * inv_gamma))
+    }
+
+    /// The root `P*` of `P = q·A·f_L(c − x(P))` (f64), bracketed by `[0, q·A]` (or
+    /// `[q·A, 0]` for `q < 0`) because `0 < f_L ≤ 1`: safeguarded Newton.
+    fn solve_force(&self, inv_gamma: f64, q: f64, a: f64, c: f64) -> f64 {
+        let see = &self.model.see;
+        let qa = q * a;
+        if qa == 0.0 {
+            return 0.0;
+        }
+        let g = |p: f64| {
+            let l = c - see.extension(p);
+            let (f, df) = Self::fl(inv_gamma, l);
+            (p - qa * f, 1.0 + qa * df / see.stiffness(p))
+        };
+        let (mut lo, mut hi) = if qa > 0.0 { (0.0, qa) } else { (qa, 0.0) };
+        let mut p = qa * Self::fl(inv_gamma, c - see.extension(qa * Self::fl(inv_gamma, c).0)).0;
+        for _ in 0..60 {
+            let (r, dr) = g(p);
+            if r == 0.0 {
+                return p;
+            }
+            if r > 0.0 {
+                hi = hi.min(p);
+            } else {
+                lo = lo.max(p);
+            }
+            let newton = p - r / dr;
+            let next = if dr > 0.0 && newton >= lo && newton <= hi { newton } else { 0.5 * (lo + hi) };
+            if (next - p).abs() <= 2.0 * f64::EPSILON * p.abs() {
+                return next;
+            }
+            p = next;
+        }
+        p
+    }
+
+    #[inline(always)]
+    fn stiff<T: Real>(&self, at: &ExtAt<T>, q: T, lengthening: bool) -> Stiff<T> {
+        let m = self.model;
+        let (fv, vmax, act_min, n) = (&m.fv, m.muscle.vmax, m.fv.act_min, m.activation.n);
+        let v = fv.velocity_on(q, lengthening);
+        let v_ce = v * vmax;
+        // §9.3: K_eff = K·(1 + kv·V_CE/Vmax) on the shortening branch (continued across
+        // V_CE = 0 over a step), K on the lengthening branch.
+        let (act, dact_dv) = if self.kv > 0.0 && !lengthening && at.r0.value().is_finite() {
+            let mut k1 = v * self.kv + 1.0;
+            if k1.value() < 1e-6 {
+                k1 = T::cst(1e-6);
+            }
+            let r = at.r0 * k1.powf(-n);
+            let act = r / (r + 1.0);
+            (act, -(act * (-act + 1.0)) * (n * self.kv) / k1)
+        } else {
+            (at.act0, T::cst(0.0))
+        };
+        let floored = !self.follows_act || (self.kv > 0.0 && act.value() <= act_min);
+        let (act_e, dact_t, dact_v) = if floored {
+            (T::cst(act_min), T::cst(0.0), T::cst(0.0))
+        } else {
+            (act, act * (-act + 1.0) * at.n_rate, dact_dv)
+        };
+        // §9.1: P from q, with f_L at l_CE = c − x(P).
+        let (force, fl, d_p, d_t) = match self.inv_gamma {
+            None => (q * act_e, T::cst(1.0), T::cst(0.0), dact_t),
+            Some(ig) => {
+                let see = &m.see;
+                let p_star = self.solve_force(ig, q.value(), act_e.value(), at.l_c.value());
+                let (x_star, s_star) = (see.extension(p_star), see.stiffness(p_star));
+                let (_, df_star) = Self::fl(ig, at.l_c.value() - x_star);
+                let slope = 1.0 + q.value() * act_e.value() * df_star / s_star;
+                // One Newton step on dual numbers at the root: exact first derivatives.
+                let (f_c, _) = Self::fl(ig, at.l_c - x_star);
+                let resid = -(q * act_e * f_c) + p_star;
+                let force = -(resid / slope) + p_star;
+                let l = at.l_c - x_star - (force - p_star) / s_star;
+                let (fl, dfl) = Self::fl(ig, l);
+                let s = see.stiffness(force);
+                (force, fl, -(act_e * dfl) / s, dact_t * fl + act_e * dfl * -at.v_mtu)
+            }
+        };
+        let mut dforce = m.see.stiffness(force) * (v_ce - at.v_mtu);
+        // A slack SEE cannot push: P stays ≥ 0 (§6).
+        if q.value() <= 0.0 && dforce.value() < 0.0 {
+            dforce = T::cst(0.0);
+        }
+        let d = act_e * fl;
+        // ∂D/∂q = f_L·∂Act_e/∂v·dv/dq (shortening branch: v = (1 − q)/(1 + Gq)).
+        let d_q = if dact_v.value() != 0.0 && q.value() > 0.0 {
+            let g = fv.g;
+            let den = q * g + 1.0;
+            -(fl * dact_v * (1.0 + g) / (den * den))
+        } else {
+            T::cst(0.0)
+        };
+        let dq = (dforce * (-(q * d_p) + 1.0) - q * d_t) / (d + q * d_q);
+        Stiff { act, fl, force, v_ce, dforce, dq }
+    }
+
+    #[inline(always)]
+    fn rates_on<T: Real>(&self, at: &ExtAt<T>, q: T, lengthening: bool) -> ([T; N], Stiff<T>) {
+        let st = self.stiff(at, q, lengthening);
+        let inputs = HeatInputs {
+            act: st.act * st.fl,
+            v_ce: st.v_ce,
+            force: st.force,
+            dforce: st.dforce,
+            labile_factor: at.labile_factor,
+        };
+        let branch = crate::ode::heat_branch(self.follows_act, at.v_mtu.value(), q.value(), lengthening);
+        let heat = self.model.heat.rate_on(&self.model.fv, inputs, branch);
+        ([st.dq, st.force * at.v_mtu, heat, st.force * st.v_ce], st)
+    }
+
+    /// `P` and `dP/dt` at `t` for state `q`.
+    fn force_rate(&self, t: f64, q: f64) -> (f64, f64) {
+        let at = System::at(self, t);
+        let st = self.stiff(&at, q, q > 1.0);
+        (st.force, st.dforce)
+    }
+}
+
+impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
+        let mu = &model.muscle;
+        ExtPiece {
+            model,
+            length,
+            gate_open: pc.gate_open,
+            a0: pc.a0,
+            t0: pc.s,
+            follows_act: pc.follows_act,
+            ln_a0: pc.a0.ln(),
+            ln_k: model.activation.k.ln(),
+            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
+            inv_gamma: (mu.force_length == ForceLength::Gaussian).then(|| 1.0 / mu.fl_gamma),
+            kv: model.activation.k_velocity,
+        }
+    }
+
+    fn force_of(&self, t: f64, y0: f64) -> f64 {
+        self.force_rate(t, y0).0
+    }
+
+    fn step_peak(&self, step: &Step<N>) -> f64 {
+        let (p0, d0) = self.force_rate(step.t0, step.y0[P]);
+        let (p1, d1) = self.force_rate(step.t1, step.y1[P]);
+        let mut best = p0.max(p1);
+        if d0 > 0.0 && d1 < 0.0 {
+            let g = |t: f64| self.force_rate(t, step.at0(t)).1;
+            let tol = 1e-12 * (step.t1 - step.t0).max(1e-300) + 1e-15 * step.t1.abs();
+            let tm = find_root(g, step.t0, step.t1, d0, d1, tol);
+            best = best.max(self.force_rate(tm, step.at0(tm)).0);
+        }
+        best
+    }
+
+    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
+        let m = self.model;
+        let at = System::at(self, t);
+        // Decision (f) at the tie, as in the plain piece.
+        let lengthening =
+            if (y[P] - 1.0).abs() <= 2.0 * LANDED { !(self.gate_open && self.follows_act) } else { y[P] > 1.0 };
+        let (rates, st) = self.rates_on(&at, y[P], lengthening);
+        let l_mtu = self.length.length(t);
+        let passive_force = m.passive_force(l_mtu, at.v_mtu);
+        if force_only {
+            return TraceRow { t, force: st.force, total_force: st.force + passive_force, ..Default::default() };
+        }
+        let x_see = m.see.extension(st.force);
+        TraceRow {
+            t,
+            l_mtu,
+            v_mtu: at.v_mtu,
+            gate: self.gate_open as u8,
+            a: activation::activator(&m.activation, self.gate_open, self.a0, t - self.t0),
+            act: st.act,
+            force: st.force,
+            x_see,
+            l_ce: 1.0 + m.muscle.lce_offset + l_mtu - x_see,
+            v_ce: st.v_ce,
+            work_rate: rates[W],
+            heat_rate: rates[H],
+            work: y[W],
+            heat: y[H],
+            energy: y[W] + y[H],
+            passive_force,
+            total_force: st.force + passive_force,
+        }
+    }
+}
+
+impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
+    type At<T: Real> = ExtAt<T>;
+
+    #[inline(always)]
+    fn at<T: Real>(&self, t: T) -> ExtAt<T> {
+        let m = self.model;
+        let ap = &m.activation;
+        let dt = t - self.t0;
+        let (r0, n_rate) = if self.gate_open {
+            let a = activation::activator(ap, true, self.a0, dt);
+            if a.value() > 0.0 {
+                (((a.ln() - self.ln_k) * ap.n).exp(), (-a + 1.0) / (a * ap.tau1) * ap.n)
+            } else {
+                (T::cst(0.0), T::cst(0.0))
+            }
+        } else if self.a0 > 0.0 {
+            let ln_a = dt * (-1.0 / ap.tau2) + self.ln_a0;
+            (((ln_a - self.ln_k) * ap.n).exp(), T::cst(-ap.n / ap.tau2))
+        } else {
+            (T::cst(0.0), T::cst(0.0))
+        };
+        let act0 = if r0.value().is_finite() { r0 / (r0 + 1.0) } else { T::cst(1.0) };
+        let labile_factor = match self.labile0 {
+            Some(base) if act0.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
+            _ => T::cst(0.0),
+        };
+        let v_mtu = self.length.velocity(t);
+        let tv = t.value();
+        // L_MTU(t) with its time derivative −V_MTU.
+        let l_c = (t - tv) * -v_mtu + (1.0 + m.muscle.lce_offset + self.length.length(tv));
+        ExtAt { act0, r0, n_rate, v_mtu, l_c, labile_factor }
+    }
+
+    fn lift(at: &ExtAt<f64>) -> ExtAt<Dual1> {
+        ExtAt {
+            act0: Dual1::cst(at.act0),
+            r0: Dual1::cst(at.r0),
+            n_rate: Dual1::cst(at.n_rate),
+            v_mtu: Dual1::cst(at.v_mtu),
+            l_c: Dual1::cst(at.l_c),
+            labile_factor: Dual1::cst(at.labile_factor),
+        }
+    }
+
+    fn value_of(at: &ExtAt<Dual2>) -> ExtAt<f64> {
+        ExtAt {
+            act0: at.act0.v,
+            r0: at.r0.v,
+            n_rate: at.n_rate.v,
+            v_mtu: at.v_mtu.v,
+            l_c: at.l_c.v,
+            labile_factor: at.labile_factor.v,
+        }
+    }
+
+    #[inline(always)]
+    fn rates<T: Real>(&self, at: &ExtAt<T>, q: T, above: bool) -> [T; N] {
+        self.rates_on(at, q, above).0
+    }
+
+    fn project0(&self, q: f64) -> f64 {
+        q.max(0.0)
+    }
+
+    fn floor0(&self) -> Option<f64> {
+        Some(0.0)
+    }
+
+    /// `V_CE = 0` at `q = 1` (and the kink of `max(V_CE, 0)` in `K_eff`).
+    fn switch_level(&self) -> Option<f64> {
+        Some(1.0)
+    }
+
+    /// Tolerances apply to `P = Act_e·f_L·q`; `Act_e` at `K_eff = K` bounds it.
+    fn scale0(&self, at: &ExtAt<f64>) -> f64 {
+        if self.follows_act { at.act0 } else { self.model.fv.act_min }
+    }
+
+    fn scale0_rate(&self, at: &ExtAt<f64>) -> f64 {
+        if self.follows_act { at.act0 * (1.0 - at.act0) * at.n_rate } else { 0.0 }
+    }
+
+    const CONTROLLED: usize = 3;
+}
