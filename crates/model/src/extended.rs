@@ -204,11 +204,10 @@ impl<L: LengthInput> ExtPiece<'_, L> {
         ([st.dq, st.force * at.v_mtu, heat, st.force * st.v_ce], st)
     }
 
-    /// `P` and `dP/dt` at `t` for state `q`.
-    fn force_rate(&self, t: f64, q: f64) -> (f64, f64) {
+    /// `P` at `t` for state `q`.
+    fn force_at(&self, t: f64, q: f64) -> f64 {
         let at = System::at(self, t);
-        let st = self.stiff(&at, q, q > 1.0);
-        (st.force, st.dforce)
+        self.stiff(&at, q, q > 1.0).force
     }
 }
 
@@ -231,18 +230,27 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
     }
 
     fn force_of(&self, t: f64, y0: f64) -> f64 {
-        self.force_rate(t, y0).0
+        self.force_at(t, y0)
     }
 
+    /// Largest `P` over an accepted step: the ends, and an interior maximum where `dP/dt`
+    /// along the interpolant (`∂P/∂t + ∂P/∂q·dq/dt`, by dual numbers; not the stiff
+    /// right-hand side at an interpolated state, which amplifies its error) changes
+    /// sign from + to −.
     fn step_peak(&self, step: &Step<N>) -> f64 {
-        let (p0, d0) = self.force_rate(step.t0, step.y0[P]);
-        let (p1, d1) = self.force_rate(step.t1, step.y1[P]);
+        let along = |t: f64, q: f64| {
+            let at = System::at(self, Dual2::time(t));
+            let p = self.stiff(&at, Dual2::force(q), q > 1.0).force;
+            (p.v, p.dt + p.dp * step.rate_at(P, t))
+        };
+        let (p0, d0) = along(step.t0, step.y0[P]);
+        let (p1, d1) = along(step.t1, step.y1[P]);
         let mut best = p0.max(p1);
         if d0 > 0.0 && d1 < 0.0 {
-            let g = |t: f64| self.force_rate(t, step.at0(t)).1;
+            let g = |t: f64| along(t, step.at0(t)).1;
             let tol = 1e-12 * (step.t1 - step.t0).max(1e-300) + 1e-15 * step.t1.abs();
             let tm = find_root(g, step.t0, step.t1, d0, d1, tol);
-            best = best.max(self.force_rate(tm, step.at0(tm)).0);
+            best = best.max(along(tm, step.at0(tm)).0);
         }
         best
     }

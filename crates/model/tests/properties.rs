@@ -119,11 +119,39 @@ fn protocol_config() -> impl Strategy<Value = Config> {
     )
 }
 
+/// The extensions of MODEL.md §9 drawn on top (each on in about half the cases):
+/// force–length with an offset and width, velocity-dependent `K`, a passive element.
+/// Neither the slack kink of the passive element (outside the ODE, exact closed form)
+/// nor the `max(V_CE, 0)` of `K_eff` (at the landed level `V_CE = 0`) needs an event;
+/// the `act_min` kink that §9.3 moves into a piece is not landed on, and this test is
+/// the evidence that the contract holds without.
+fn with_extensions() -> impl Strategy<Value = Config> {
+    (
+        protocol_config(),
+        (any::<bool>(), -0.3f64..0.3, 0.2f64..1.0),
+        (any::<bool>(), 0.0f64..5.0),
+        (any::<bool>(), 0.0f64..0.2, 1.0f64..30.0, -0.1f64..0.1, 0.0f64..0.1),
+    )
+        .prop_map(|(mut c, (fl, off, gamma), (kv_on, kv), (pe, k_pe, s_pe, l_slack, c_pe))| {
+            if fl {
+                c.muscle.force_length = hillfit_model::params::ForceLength::Gaussian;
+                (c.muscle.lce_offset, c.muscle.fl_gamma) = (off, gamma);
+            }
+            if kv_on {
+                c.activation.k_velocity = kv;
+            }
+            if pe {
+                c.passive = Some(hillfit_model::params::Passive { k_pe, s_pe, l_slack, c_pe });
+            }
+            c
+        })
+}
+
 proptest! {
     #![proptest_config(seeded(200))]
 
     #[test]
-    fn default_tolerances_meet_the_contract_on_random_protocols(cfg in protocol_config()) {
+    fn default_tolerances_meet_the_contract_on_random_protocols(cfg in with_extensions()) {
         use hillfit_model::params::Method;
         use hillfit_model::simulate_summary;
         // The default integrator; Rodas5P, without Radau's landing on a slack SEE, is
@@ -133,16 +161,28 @@ proptest! {
         let mut c = cfg.clone();
         c.solver.method = method;
         let s = simulate_summary(&c).expect("default tolerances");
-        c.solver.rtol = 1e-12;
-        c.solver.atol = 1e-14;
-        let r = simulate_summary(&c).unwrap_or_else(|e| panic!("tight tolerances: {e:?} {:?}", c.protocol));
+        // With §9.3 the act_min kink inside a piece is not landed on; at rtol = 1e-12 the
+        // step can collapse on it (seen with force–length and kv together), so those
+        // cases are checked against rtol = 1e-11 (where they converge to ~1e-12).
+        let kv = c.activation.k_velocity > 0.0;
+        c.solver.rtol = if kv { 1e-11 } else { 1e-12 };
+        c.solver.atol = if kv { 1e-13 } else { 1e-14 };
+        let r = simulate_summary(&c).unwrap_or_else(|e| panic!("tight tolerances: {e:?} {:?} {:?} {} {} kv {}", c.protocol, c.muscle.force_length, c.muscle.lce_offset, c.muscle.fl_gamma, c.activation.k_velocity));
         let turnover = r.work.abs() + r.heat.abs();
         for (what, a, b, scale) in [
             ("work", s.work, r.work, turnover),
             ("heat", s.heat, r.heat, turnover),
             ("peak force", s.peak_force, r.peak_force, r.peak_force),
         ] {
-            prop_assert!((a - b).abs() <= 1e-6 * scale + 1e-14, "{what} {a} vs {b} (scale {scale}, {:?})", c.protocol);
+            prop_assert!(
+                // Peak forces near act_min (a twitch that §9.3 nearly suppresses) meet
+                // the solver's absolute tolerance (atol = 1e-10 P0) instead.
+                (a - b).abs() <= 1e-6 * scale + if what == "peak force" { 10.0 * cfg.solver.atol } else { 1e-14 },
+                "{what} {a} vs {b} (scale {scale}, {:?} {:?} {:?} kv {})",
+                c.protocol, c.muscle.force_length, c.muscle.lce_offset, c.activation.k_velocity
+            );
         }
+        // The passive element's totals do not depend on the solve.
+        prop_assert_eq!(s.passive_work, r.passive_work);
     }
 }
