@@ -3,7 +3,7 @@
 use hillfit_data::Measured;
 use hillfit_model::activation;
 use hillfit_model::energetics::{HeatInputs, HeatModel, interval_efficiency};
-use hillfit_model::params::{EstimateOptions, SeeExtension};
+use hillfit_model::params::{EstimateOptions, ForceLength, SeeExtension};
 use hillfit_model::{Model, see::See};
 use serde::Serialize;
 use thiserror::Error;
@@ -32,7 +32,7 @@ pub struct EstimateRow {
     pub passive_force: f64,
     /// SEE extension, `L0`.
     pub x_see: f64,
-    /// `L_CE = L_MTU − x_SEE`, `L0`.
+    /// CE length `l_CE = 1 + lce_offset + L_MTU − x_SEE`, `L0` (MODEL.md §9.1).
     pub l_ce: f64,
     /// `V_CE = −dL_CE/dt`, `L0/s`.
     pub v_ce: f64,
@@ -86,9 +86,11 @@ pub fn see_extension(see: &See, how: SeeExtension, force_p0: f64) -> f64 {
 /// 1. `x = x(P)` (or `P/S(P)`), `L_CE = L_MTU − x`;
 /// 2. `V_CE = −dL_CE/dt` and `dP/dt` by Savitzky–Golay differentiation, windows not
 ///    straddling the gate edges of the config's activation model (kinks of `Act`);
-/// 3. `P′ = f(V_CE/Vmax)`, `Act = P/P′` clamped to [0, 1] (clamps counted); values
+/// 3. `P′ = f_L(l_CE)·f(V_CE/Vmax)` (`f_L = 1` without §9.1; `l_CE = 1 + lce_offset +
+///    L_MTU − x`), `Act = P/P′` clamped to [0, 1] (clamps counted); values
 ///    within 0.1 % of `act_min` or below are the model's resting floor and read as 0;
-/// 4. heat rate by §7 with this `Act` (`τ` from the trains' onsets), work `−∫P dL_MTU`
+/// 4. heat rate by §7 with this `Act` (times `f_L`, §9.1; `τ` from the trains'
+///    onsets), work `−∫P dL_MTU`
 ///    and heat by the trapezoid rule.
 pub fn estimate(
     model: &Model,
@@ -115,7 +117,13 @@ pub fn estimate(
     };
     let force: Vec<f64> = m.force_p0.iter().zip(&passive).map(|(f, pp)| f - pp).collect();
     let x: Vec<f64> = force.iter().map(|&p| see_extension(&model.see, opts.see_extension, p)).collect();
-    let l_ce: Vec<f64> = m.length_l0.iter().zip(&x).map(|(l, x)| l - x).collect();
+    let l_opt = 1.0 + model.muscle.lce_offset;
+    let l_ce: Vec<f64> = m.length_l0.iter().zip(&x).map(|(l, x)| l_opt + l - x).collect();
+    // §9.1: the CE's force–length factor at each sample (1 without it).
+    let fl = |l: f64| match model.muscle.force_length {
+        ForceLength::None => 1.0,
+        ForceLength::Gaussian => (-(l - 1.0) * (l - 1.0) / model.muscle.fl_gamma).exp(),
+    };
     // Activation has kinks at the model's gate edges; derivatives are taken on each
     // side separately (off with `estimate.split_at_gate_edges = false`).
     let mut cuts: Vec<f64> = if opts.split_at_gate_edges {
@@ -148,7 +156,9 @@ pub fn estimate(
     for i in 0..n {
         let (t, p) = (m.time_s[i], force[i]);
         let v_ce = -dl_ce[i];
-        let p_full = model.fv.force(v_ce / vmax);
+        let f_l = fl(l_ce[i]);
+        // Force at full activation at this speed and length (§8 step 3, §9.1).
+        let p_full = f_l * model.fv.force(v_ce / vmax);
         let raw = if p_full > 0.0 {
             p / p_full
         } else if p > 0.0 {
@@ -172,7 +182,8 @@ pub fn estimate(
         let tau = k.checked_sub(1).map(|j| t - onsets[j]);
         let heat_rate = model.heat.rate(
             &model.fv,
-            HeatInputs { act, v_ce, force: p, dforce: dp[i], labile_factor: HeatModel::labile_factor(tau) },
+            // §9.1: heat terms that scale with Act use Act·f_L.
+            HeatInputs { act: act * f_l, v_ce, force: p, dforce: dp[i], labile_factor: HeatModel::labile_factor(tau) },
         );
         if let Some(q) = prev {
             work -= 0.5 * (p + q.force) * (m.length_l0[i] - q.l_mtu);

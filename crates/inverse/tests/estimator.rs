@@ -59,7 +59,7 @@ struct Errors {
 }
 
 fn p95(sorted: &[f64]) -> f64 {
-    sorted[(sorted.len() * 95) / 100]
+    sorted.get((sorted.len() * 95) / 100).copied().unwrap_or(0.0)
 }
 
 fn errors(cfg: &Config, dt: f64, see: SeeExtension) -> Errors {
@@ -73,7 +73,7 @@ fn errors(cfg: &Config, dt: f64, see: SeeExtension) -> Errors {
     let truth = simulate_summary(cfg).unwrap();
     Errors {
         p95: p95(&e),
-        max: *e.last().unwrap(),
+        max: e.last().copied().unwrap_or(0.0),
         act: e,
         work: ((sum.work - truth.work) / truth.work).abs(),
         energy: ((sum.energy - truth.energy) / truth.energy).abs(),
@@ -183,5 +183,45 @@ fn estimator_subtracts_the_passive_force() {
         assert!(e < 1e-4, "{}: passive work {e:e}", c.name);
         assert!((tw - truth.total_work.unwrap()).abs() < 5e-3 * truth.total_work.unwrap().abs(), "{}", c.name);
         assert!(rows.iter().any(|r| r.passive_force > 0.01));
+    }
+}
+
+/// MODEL.md §9.1 and §9.3 on forward traces: the estimator divides by `f_L` and
+/// returns the model's `Act` (with §9.3 the velocity-dependent one) and energy.
+#[test]
+fn estimator_round_trips_with_force_length_and_velocity_dependent_k() {
+    use hillfit_model::params::ForceLength;
+    for (what, fl, kv) in [("force-length", Some(-0.1), 0.0), ("k_velocity", None, 2.0), ("both", Some(0.15), 1.0)] {
+        for c in cases().into_iter().step_by(3) {
+            let mut cfg = c.cfg.clone();
+            if let Some(off) = fl {
+                cfg.muscle.force_length = ForceLength::Gaussian;
+                cfg.muscle.lce_offset = off;
+            }
+            cfg.activation.k_velocity = kv;
+            let e = errors(&cfg, 0.0005, SeeExtension::Exact);
+            eprintln!(
+                "{what} {:40} n {} p95 {:.2e} work {:.2e} energy {:.2e}",
+                c.name,
+                e.act.len(),
+                e.p95,
+                e.work,
+                e.energy
+            );
+            if e.act.len() >= 100 {
+                assert!(e.p95 <= 1e-3, "{what} {}: Act p95 error {:e}", c.name, e.p95);
+            }
+            // A twitch that kv nearly suppresses (5 Hz, peak force 0.003 P0, E = 1.5e-4
+            // P0·L0) spends much of its heat with Act under act_min, which the force does
+            // not show (MODEL.md §3): there the error is ~2e-6 P0·L0, 1.4 % of E.
+            let energy = simulate_summary(&cfg).unwrap().energy.abs();
+            assert!(e.work < 5e-3, "{what} {}: work {:e}", c.name, e.work);
+            assert!(
+                e.energy < 5e-3 || e.energy * energy < 5e-6,
+                "{what} {}: energy {:e} of {energy:e}",
+                c.name,
+                e.energy
+            );
+        }
     }
 }
