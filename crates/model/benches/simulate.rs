@@ -50,3 +50,22 @@ fn sweep_3x20x40(bencher: divan::Bencher) {
     }
     bencher.bench(|| configs.par_iter().map(|c| simulate_summary(c).map_or(0.0, |s| s.work)).sum::<f64>());
 }
+
+/// `dogfish_1.25` with each extension of MODEL.md §9 on (and all of them): force–length
+/// (`lce_offset = −0.1`), `k_velocity = 2`, a passive element, all three.
+#[divan::bench(args = ["force_length", "k_velocity", "passive", "all"])]
+fn simulate_extension(bencher: divan::Bencher, which: &str) {
+    use hillfit_model::params::{ForceLength, Passive};
+    let mut cfg = load("dogfish_1.25");
+    if which == "force_length" || which == "all" {
+        cfg.muscle.force_length = ForceLength::Gaussian;
+        cfg.muscle.lce_offset = -0.1;
+    }
+    if which == "k_velocity" || which == "all" {
+        cfg.activation.k_velocity = 2.0;
+    }
+    if which == "passive" || which == "all" {
+        cfg.passive = Some(Passive { k_pe: 0.05, s_pe: 10.0, l_slack: -0.03, c_pe: 0.02 });
+    }
+    bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
+}

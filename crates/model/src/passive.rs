@@ -12,11 +12,10 @@
 //! with `L = L_MTU` relative to the mean length. `P_PE` depends on time only (through
 //! the length input), so its work and heat are integrals of known functions: the
 //! elastic part's work is a potential difference (closed form, exact across the slack
-//! kink), the viscous part's `∫c_pe·V_MTU² dt` an adaptive quadrature.
+//! kink), the viscous part's `∫c_pe·V_MTU² dt` a Gauss–Legendre quadrature.
 
 use crate::params::Passive;
 use crate::protocol::LengthInput;
-use crate::quad;
 
 /// Work and heat of the passive element over an interval, `P0·L0`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -52,18 +51,24 @@ impl Passive {
     pub fn totals<L: LengthInput>(&self, length: &L, t0: f64, t1: f64) -> PassiveTotals {
         let elastic = -(self.elastic_energy(length.length(t1)) - self.elastic_energy(length.length(t0)));
         let heat = if self.c_pe > 0.0 && t1 > t0 {
-            // Scale of the integrand for an absolute tolerance: V² at a few points.
-            let probe = (0..=8).map(|i| length.velocity(t0 + (t1 - t0) * i as f64 / 8.0).powi(2)).fold(0.0, f64::max);
-            let tol = 1e-14 * (probe * (t1 - t0)).max(1e-300);
-            // Sub-intervals keep the adaptive rule local for long or sampled inputs.
-            let parts = (((t1 - t0) * 200.0).ceil() as usize).clamp(1, 100_000);
+            // 8-point Gauss–Legendre on parts of at most 5 ms: exact to rounding for the
+            // sinusoid up to tens of Hz, and for a sampled input's spline velocity as
+            // accurate as the data.
+            const X: [f64; 4] =
+                [0.183_434_642_495_649_8, 0.525_532_409_916_329, 0.796_666_477_413_626_7, 0.960_289_856_497_536_3];
+            const WG: [f64; 4] =
+                [0.362_683_783_378_362, 0.313_706_645_877_887_3, 0.222_381_034_453_374_5, 0.101_228_536_290_376_3];
+            let parts = (((t1 - t0) * 200.0).ceil() as usize).clamp(1, 10_000_000);
             let h = (t1 - t0) / parts as f64;
-            let v2 = |t: f64| length.velocity(t).powi(2);
             let mut sum = 0.0;
             for i in 0..parts {
-                let a = t0 + i as f64 * h;
-                let b = if i + 1 == parts { t1 } else { a + h };
-                sum += quad::simpson(v2, a, b, tol / parts as f64);
+                let mid = t0 + (i as f64 + 0.5) * h;
+                let mut part = 0.0;
+                for (x, w) in X.iter().zip(WG) {
+                    let d = 0.5 * h * x;
+                    part += w * (length.velocity(mid - d).powi(2) + length.velocity(mid + d).powi(2));
+                }
+                sum += 0.5 * h * part;
             }
             self.c_pe * sum
         } else {
@@ -77,6 +82,7 @@ impl Passive {
 mod tests {
     use super::*;
     use crate::protocol::Sinusoid;
+    use crate::quad;
 
     #[test]
     fn force_and_energy_follow_the_formulas() {
