@@ -69,3 +69,13 @@ fn simulate_extension(bencher: divan::Bencher, which: &str) {
     }
     bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
 }
+
+/// The bundled configs under the earlier energetics reading (`thermoelastic =
+/// "shortening"`), which reproduces the first round's results bit for bit: against an
+/// old build's `simulate`, the code's own cost, without the new contract's steps.
+#[divan::bench(args = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block"])]
+fn simulate_earlier_contract(bencher: divan::Bencher, name: &str) {
+    let mut cfg = load(name);
+    cfg.energetics.thermoelastic = hillfit_model::params::Thermoelastic::Shortening;
+    bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
+}
