@@ -534,7 +534,7 @@ pub fn isometric<'py>(
 
 pub fn estimate<'py>(py: Python<'py>, tr: &Trace, cfg: &Config) -> PyResult<Bound<'py, PyDict>> {
     let m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width).map_err(|e| bad(e.to_string()))?;
-    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let model = Model::from_config(&cfg);
     let src = tr.source.clone();
     let (rows, summary) = py
         .allow_threads(|| hillfit_inverse::estimate(&model, &m, &cfg.estimate))

@@ -45,7 +45,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let cfg = load_config(&args.config)?;
     let tr = read_trace(&args.data).map_err(|e| bad_input(e.to_string()))?;
     let m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
-    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let model = Model::from_config(&cfg);
     let (rows, summary) =
         estimate(&model, &m, &cfg.estimate).map_err(|e| bad_input(format!("{}: {e}", args.data.display())))?;
     let src = args.data.display().to_string();

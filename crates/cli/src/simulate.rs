@@ -27,8 +27,11 @@ pub fn load_config(path: &Path) -> Result<Config> {
 
 const TRACE_HEADER: &str = "t,l_mtu,v_mtu,gate,a,act,force,x_see,l_ce,v_ce,work_rate,heat_rate,work,heat,energy";
 
-fn write_row(w: &mut impl Write, r: &TraceRow) -> std::io::Result<()> {
-    writeln!(
+/// Columns added with a `[passive]` element (MODEL.md §9.2).
+const PASSIVE_HEADER: &str = ",passive_force,total_force";
+
+fn write_row(w: &mut impl Write, r: &TraceRow, passive: bool) -> std::io::Result<()> {
+    write!(
         w,
         "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
         r.t,
@@ -46,7 +49,11 @@ fn write_row(w: &mut impl Write, r: &TraceRow) -> std::io::Result<()> {
         r.work,
         r.heat,
         r.energy
-    )
+    )?;
+    if passive {
+        write!(w, ",{},{}", r.passive_force, r.total_force)?;
+    }
+    writeln!(w)
 }
 
 fn row_is_finite(r: &TraceRow) -> bool {
@@ -61,7 +68,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let source = args.config.display().to_string();
     let trace_path = stage.path("trace.csv");
     let mut trace = BufWriter::new(fs::File::create(&trace_path).context("creating trace.csv")?);
-    writeln!(trace, "{TRACE_HEADER}").context("writing trace.csv")?;
+    let passive = cfg.passive.is_some();
+    writeln!(trace, "{TRACE_HEADER}{}", if passive { PASSIVE_HEADER } else { "" }).context("writing trace.csv")?;
     let mut io_err = None;
     let mut bad_row = None;
     let mut kept: Vec<(f64, f64, f64, u8)> = Vec::new();
@@ -73,7 +81,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             bad_row = Some(row.t);
         }
         if io_err.is_none()
-            && let Err(e) = write_row(&mut trace, row)
+            && let Err(e) = write_row(&mut trace, row, passive)
         {
             io_err = Some(e);
         }

@@ -60,12 +60,7 @@ fn noisy_dogfish_set_fits_within_its_errors_at_or_below_the_true_cost() {
                 .normalise(&DataOptions::default(), &cfg.muscle, 0.0075)
                 .unwrap();
             let trial = Trial::new("t", &g, 1.0, &m).unwrap();
-            let mut p = ModelParams {
-                muscle: cfg.muscle,
-                activation: cfg.activation,
-                energetics: cfg.energetics,
-                solver: cfg.solver,
-            };
+            let mut p = ModelParams::of(&cfg);
             let [t1, t2, k, n] = truth(&g);
             (p.activation.tau1, p.activation.tau2, p.activation.k, p.activation.n) = (t1, t2, k, n);
             cost_truth += trial_cost(&p, &trial, Loss::Sse);

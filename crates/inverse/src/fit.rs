@@ -146,6 +146,22 @@ pub struct ModelParams {
     pub activation: Activation,
     pub energetics: Energetics,
     pub solver: SolverOptions,
+    /// The passive parallel element (MODEL.md §9.2), if the muscle has one: the model's
+    /// force compared with the data is then `P + P_PE`.
+    pub passive: Option<hillfit_model::params::Passive>,
+}
+
+impl ModelParams {
+    /// The model parameters of a config.
+    pub fn of(cfg: &hillfit_model::Config) -> Self {
+        ModelParams {
+            muscle: cfg.muscle.clone(),
+            activation: cfg.activation.clone(),
+            energetics: cfg.energetics.clone(),
+            solver: cfg.solver.clone(),
+            passive: cfg.passive.clone(),
+        }
+    }
 }
 
 impl ModelParams {
@@ -210,7 +226,8 @@ pub const PENALTY: f64 = 1e12;
 
 /// Model force at a trial's sample times; `None` if the solve fails.
 pub fn model_force(p: &ModelParams, trial: &Trial) -> Option<Vec<f64>> {
-    let model = Model::new(p.muscle.clone(), p.activation.clone(), p.energetics.clone());
+    let model =
+        Model::new(p.muscle.clone(), p.activation.clone(), p.energetics.clone()).with_passive(p.passive.clone());
     let drive = Drive {
         length: trial.length.clone(),
         trains: trial.trains.clone(),
@@ -220,7 +237,7 @@ pub fn model_force(p: &ModelParams, trial: &Trial) -> Option<Vec<f64>> {
     };
     let mut integrator = Integrator::new(&p.solver).with_max_steps(STEP_BUDGET);
     let mut out = Vec::with_capacity(trial.time_s.len());
-    ode::run_with(&model, &drive, &mut integrator, Sampling::ForceAt(&trial.time_s), &mut |r| out.push(r.force))
+    ode::run_with(&model, &drive, &mut integrator, Sampling::ForceAt(&trial.time_s), &mut |r| out.push(r.total_force))
         .ok()?;
     (out.len() == trial.time_s.len() && out.iter().all(|f| f.is_finite())).then_some(out)
 }

@@ -39,6 +39,9 @@ pub struct FitFile {
     pub energetics: Energetics,
     #[serde(default)]
     pub solver: SolverOptions,
+    /// The passive parallel element (MODEL.md §9.2), fitted against `P + P_PE`.
+    #[serde(default)]
+    pub passive: Option<hillfit_model::params::Passive>,
     #[serde(default)]
     pub fit: FitTable,
     #[serde(default)]
@@ -297,6 +300,7 @@ impl FitPlan {
             activation: file.activation.clone(),
             energetics: file.energetics.clone(),
             solver: file.solver.clone(),
+            passive: file.passive.clone(),
         };
         let read = |kind: &str, list: &[TrialTable]| -> Result<Vec<Trial>> {
             list.iter().enumerate().map(|(i, t)| read_trial(path, kind, i, t, &base)).collect()
@@ -466,6 +470,11 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
     let (rel, opts) = t.data.split();
     let p = path.parent().unwrap_or(Path::new(".")).join(rel);
     opts.validate().map_err(|e| at(e.to_string()))?;
+    if base.passive.is_some() && opts.force_offset == hillfit_model::params::Offset::Keyword("baseline".into()) {
+        return Err(at("data.force_offset = \"baseline\" is refused with a [passive] element: the baseline is the \
+                      passive force the element carries (MODEL.md §9.2)"
+            .into()));
+    }
     let tr = read_trace(&p).map_err(|e| bad_input(e.to_string()))?;
     let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
     if let Some(w) = t.smooth_length {

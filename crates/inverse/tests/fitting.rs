@@ -58,12 +58,7 @@ pub fn synth_trial(cfg: &Config, noise: f64, seed: u64, name: &str) -> Trial {
 }
 
 pub fn params(cfg: &Config) -> ModelParams {
-    ModelParams {
-        muscle: cfg.muscle.clone(),
-        activation: cfg.activation.clone(),
-        energetics: cfg.energetics.clone(),
-        solver: cfg.solver.clone(),
-    }
+    ModelParams::of(cfg)
 }
 
 const FREE: [Param; 4] = [Param::Tau1, Param::Tau2, Param::K, Param::N];

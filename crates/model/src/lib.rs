@@ -14,7 +14,9 @@
 //! | [`activation`] | §4 activation |
 //! | [`protocol`] | §5 protocol and length inputs |
 //! | [`ode`], [`solver`] | §6 the ODE and its stiff solver |
+//! | `extended` (private) | §9.1 force–length, §9.3 velocity-dependent `K` in the ODE |
 //! | [`energetics`] | §7 heat, work, efficiency |
+//! | [`passive`] | §9.2 passive parallel element |
 //! | [`mod@simulate`] | §5–7 a config's work-loop run and its summary |
 //!
 //! Units are normalised throughout (`P0`, `L0`, s), velocities shortening-positive.
@@ -23,9 +25,11 @@
 pub mod activation;
 pub mod energetics;
 pub mod error;
+mod extended;
 pub mod force_velocity;
 pub mod ode;
 pub mod params;
+pub mod passive;
 pub mod protocol;
 pub mod quad;
 pub mod radau;

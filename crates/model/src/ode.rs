@@ -8,9 +8,11 @@
 use crate::activation::{self, Train};
 use crate::energetics::{HeatInputs, HeatModel};
 use crate::error::SimError;
+use crate::extended::{ExtAt, ExtPiece};
 use crate::force_velocity::ForceVelocity;
 use crate::params::Method;
-use crate::params::{Activation, Energetics, Muscle, SolverOptions};
+use crate::params::{Activation, Config, Energetics, Muscle, Passive, SolverOptions};
+use crate::passive::PassiveTotals;
 use crate::protocol::LengthInput;
 use crate::radau::Radau;
 use crate::real::{Dual1, Dual2, Real};
@@ -18,11 +20,11 @@ use crate::see::See;
 use crate::solver::{Rodas, Stats, Step, System};
 
 /// Indices in the state vector: `p`, then the quadratures.
-const P: usize = 0;
-const W: usize = 1;
-const H: usize = 2;
-const WCE: usize = 3;
-const N: usize = 4;
+pub(crate) const P: usize = 0;
+pub(crate) const W: usize = 1;
+pub(crate) const H: usize = 2;
+pub(crate) const WCE: usize = 3;
+pub(crate) const N: usize = 4;
 
 /// The muscle with its derived curves: everything the ODE needs except the drive.
 #[derive(Clone, Debug)]
@@ -33,14 +35,38 @@ pub struct Model {
     pub see: See,
     pub fv: ForceVelocity,
     pub heat: HeatModel,
+    /// The passive parallel element (MODEL.md §9.2), if the config has one.
+    pub passive: Option<Passive>,
 }
 
 impl Model {
+    /// The model without a passive element (add one with [`Model::with_passive`]).
     pub fn new(muscle: Muscle, activation: Activation, energetics: Energetics) -> Self {
         let see = See::from_muscle(&muscle);
         let fv = ForceVelocity::from_muscle(&muscle);
         let heat = HeatModel::new(&muscle, &energetics);
-        Self { muscle, activation, energetics, see, fv, heat }
+        Self { muscle, activation, energetics, see, fv, heat, passive: None }
+    }
+
+    /// The same model with (or without) the passive element of MODEL.md §9.2.
+    pub fn with_passive(mut self, passive: Option<Passive>) -> Self {
+        self.passive = passive;
+        self
+    }
+
+    /// The model of a config: `[muscle]`, `[activation]`, `[energetics]`, `[passive]`.
+    pub fn from_config(cfg: &Config) -> Self {
+        Self::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone()).with_passive(cfg.passive.clone())
+    }
+
+    /// Whether §9.1 or §9.3 is on, so the run takes [`crate::extended::ExtPiece`].
+    pub fn extended(&self) -> bool {
+        self.muscle.force_length != crate::params::ForceLength::None || self.activation.k_velocity > 0.0
+    }
+
+    /// The passive force `P_PE(L_MTU, V_MTU)` (MODEL.md §9.2), 0 without the element.
+    pub fn passive_force(&self, l_mtu: f64, v_mtu: f64) -> f64 {
+        self.passive.as_ref().map_or(0.0, |p| p.force(l_mtu, v_mtu))
     }
 }
 
@@ -90,7 +116,8 @@ pub struct TraceRow {
     pub force: f64,
     /// SEE extension `x(P)`, `L0`.
     pub x_see: f64,
-    /// `L_CE = L_MTU − x_SEE`, `L0`.
+    /// CE length `l_CE = 1 + lce_offset + L_MTU − x_SEE`, `L0` (MODEL.md §9.1; with a
+    /// slack SEE and `lce_offset = 0` the CE is at its optimum at the mean MTU length).
     pub l_ce: f64,
     /// `V_CE`, `L0/s`, shortening-positive.
     pub v_ce: f64,
@@ -104,6 +131,10 @@ pub struct TraceRow {
     pub heat: f64,
     /// `E = W + H` so far, `P0·L0`.
     pub energy: f64,
+    /// Passive force `P_PE` (MODEL.md §9.2), `P0`; 0 without a passive element.
+    pub passive_force: f64,
+    /// Measured force `F = P + P_PE`, `P0` (`= force` without a passive element).
+    pub total_force: f64,
 }
 
 /// Work and heat over one reporting interval.
@@ -115,6 +146,11 @@ pub struct Interval {
     pub work: f64,
     /// `P0·L0`.
     pub heat: f64,
+    /// Stimulus pulses `t_k` in `[t_start, t_end)` of the interval (MODEL.md §7: a pulse
+    /// on a boundary belongs to the interval it starts).
+    pub n_pulses: usize,
+    /// Work and heat of the passive element (MODEL.md §9.2), if there is one.
+    pub passive: Option<PassiveTotals>,
 }
 
 /// Results of a run (normalised units).
@@ -130,16 +166,18 @@ pub struct Outcome {
     pub peak_force: f64,
     /// Force at the end, `P0`.
     pub final_force: f64,
-    /// Pulses inside the run.
+    /// Pulses delivered inside the run, `t_start ≤ t_k < t_end` (MODEL.md §7).
     pub n_pulses: usize,
     /// Work and heat per interval (one more than the boundaries).
     pub intervals: Vec<Interval>,
+    /// Work and heat of the passive element over the run (MODEL.md §9.2), if there is one.
+    pub passive: Option<PassiveTotals>,
     pub stats: Stats,
 }
 
 /// The right-hand side on one smooth piece: the gate is constant, the activator starts
 /// at `a0` at `t0`, and the most recent train onset is fixed.
-struct Piece<'a, L> {
+pub(crate) struct Piece<'a, L> {
     model: &'a Model,
     length: &'a L,
     gate_open: bool,
@@ -188,7 +226,8 @@ impl<L: LengthInput> Piece<'_, L> {
     fn instant<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> Instant<T> {
         let (force, v_ce, dforce, dp) = self.stiff(at, p, lengthening);
         let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat = self.model.heat.rate_on(&self.model.fv, inputs, lengthening);
+        let heat_branch = heat_branch(self.follows_act, at.v_mtu.value(), p.value(), lengthening);
+        let heat = self.model.heat.rate_on(&self.model.fv, inputs, heat_branch);
         Instant { force, v_ce, rates: [dp, force * at.v_mtu, heat, force * v_ce] }
     }
 
@@ -233,7 +272,12 @@ impl<L: LengthInput> Piece<'_, L> {
     /// A trace row, or only its force.
     fn sample(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
         if force_only {
-            TraceRow { t, force: System::at(self, t).act_e * y[P], ..Default::default() }
+            let force = System::at(self, t).act_e * y[P];
+            let total_force = match &self.model.passive {
+                Some(pe) => force + pe.force(self.length.length(t), self.length.velocity(t)),
+                None => force,
+            };
+            TraceRow { t, force, total_force, ..Default::default() }
         } else {
             self.row(t, y)
         }
@@ -241,10 +285,21 @@ impl<L: LengthInput> Piece<'_, L> {
 
     fn row(&self, t: f64, y: &[f64; N]) -> TraceRow {
         let at = System::at(self, t);
-        let i = self.instant(&at, y[P], y[P] > 1.0);
+        // Decision (f) of MODEL.md §7: at the tie V_CE = 0 (p = 1 within the solver's
+        // landing tolerance) the branch is shortening while the gate is open and
+        // Act > act_min (a tetanus plateau, where dAct/dt > 0 even when it rounds to
+        // 0), lengthening otherwise (an isometric relaxation), as the integrator
+        // holds it; rounding does not choose.
+        let lengthening = if (y[P] - 1.0).abs() <= 2.0 * crate::solver::LANDED {
+            !(self.gate_open && self.follows_act)
+        } else {
+            y[P] > 1.0
+        };
+        let i = self.instant(&at, y[P], lengthening);
         let force = i.force;
         let x_see = self.model.see.extension(force);
         let l_mtu = self.length.length(t);
+        let passive_force = self.model.passive_force(l_mtu, at.v_mtu);
         TraceRow {
             t,
             l_mtu,
@@ -254,13 +309,15 @@ impl<L: LengthInput> Piece<'_, L> {
             act: at.act,
             force,
             x_see,
-            l_ce: l_mtu - x_see,
+            l_ce: 1.0 + self.model.muscle.lce_offset + l_mtu - x_see,
             v_ce: i.v_ce,
             work_rate: i.rates[W],
             heat_rate: i.rates[H],
             work: y[W],
             heat: y[H],
             energy: y[W] + y[H],
+            passive_force,
+            total_force: force + passive_force,
         }
     }
 }
@@ -339,7 +396,7 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         let (force, v_ce, dforce, dp) = self.stiff(&Self::lift(at), Dual1::variable(p, 0), above);
         let (force, v_ce, dforce) = (force.v, v_ce.v, dforce.v);
         let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat = self.model.heat.rate_on(&self.model.fv, inputs, above);
+        let heat = self.model.heat.rate_on(&self.model.fv, inputs, heat_branch(self.follows_act, at.v_mtu, p, above));
         ([dp.v, force * at.v_mtu, heat, force * v_ce], dp.d[0])
     }
 
@@ -370,6 +427,19 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
 
     /// `p`, `W`, `H`; the CE work is a diagnostic.
     const CONTROLLED: usize = 3;
+}
+
+/// The branch of the heat rate (MODEL.md §7, Decision f): the step's branch, except
+/// where an isometric muscle (`V_MTU = 0`) with `Act ≤ act_min` (constant `Act_e`) sits
+/// on the tie `V_CE = 0`: there the lengthening branch holds. On such a piece the
+/// stiff state relaxes monotonically onto `p = 1` and never crosses it, so the rule
+/// cannot shift a crossing; it decides the tie an integrator would otherwise inherit
+/// from the rest transient (which reaches `p = 1` from below). Elsewhere at the tie
+/// (a tetanus plateau, gate open, `Act > act_min`) the integrators hold the shortening
+/// branch they arrive on, and after a twitch the lengthening one.
+#[inline(always)]
+pub(crate) fn heat_branch(follows_act: bool, v_mtu: f64, p: f64, lengthening: bool) -> bool {
+    lengthening || (!follows_act && v_mtu == 0.0 && (p - 1.0).abs() <= 2.0 * crate::solver::LANDED)
 }
 
 /// Iterates the requested sample times in order.
@@ -440,9 +510,9 @@ impl Integrator {
         }
     }
 
-    fn integrate<L: LengthInput, F: FnMut(&Step<N>)>(
+    fn integrate<Y: System<N>, F: FnMut(&Step<N>)>(
         &mut self,
-        piece: &Piece<'_, L>,
+        piece: &Y,
         t0: f64,
         t1: f64,
         y: &mut [f64; N],
@@ -491,7 +561,13 @@ pub fn run_with<L: LengthInput>(
     let windows = activation::gate_windows(&model.activation, &drive.trains);
     let mut onsets: Vec<f64> = drive.trains.iter().map(|t| t.onset).collect();
     onsets.sort_by(f64::total_cmp);
-    let n_pulses = drive.trains.iter().flat_map(|t| &t.pulses).filter(|&&t| t >= t_start && t < t_end).count();
+    let mut pulse_times: Vec<f64> =
+        drive.trains.iter().flat_map(|t| &t.pulses).copied().filter(|&t| t >= t_start && t < t_end).collect();
+    pulse_times.sort_by(f64::total_cmp);
+    let n_pulses = pulse_times.len();
+    // Pulses in [from, to) (MODEL.md §7: a pulse at exactly (c+1)T belongs to cycle c+1).
+    let pulses_in =
+        |from: f64, to: f64| pulse_times.partition_point(|&t| t < to) - pulse_times.partition_point(|&t| t < from);
 
     // Cut points: boundaries, gate edges, onsets; all inside (t_start, t_end).
     let mut cuts: Vec<f64> = Vec::with_capacity(2 * windows.len() + onsets.len() + drive.boundaries.len() + 2);
@@ -505,63 +581,39 @@ pub fn run_with<L: LengthInput>(
     cuts.dedup();
     let pieces = plan_pieces(model, &cuts, &windows, &onsets);
     let force_only = matches!(sampling, Sampling::ForceAt(_));
-    let mut boundaries = drive.boundaries.iter().copied().filter(|&b| b > t_start && b < t_end).peekable();
 
     if let Integrator::Radau5(r) = integrator {
         // Only sampled runs need the interpolants of the quadratures.
         r.dense_all = !matches!(sampling, Sampling::None);
     }
-    let mut y = [0.0; N];
-    let mut peak = 0.0f64;
     let mut sampler = Sampler::new(sampling, t_start, t_end);
     let mut intervals = Vec::with_capacity(drive.boundaries.len() + 1);
-    let mut mark = (t_start, 0.0, 0.0);
-    let mut final_force = 0.0;
-    for pc in &pieces {
-        let piece = Piece {
-            model,
-            length: &drive.length,
-            gate_open: pc.gate_open,
-            a0: pc.a0,
-            t0: pc.s,
-            follows_act: pc.follows_act,
-            ln_a0: pc.a0.ln(),
-            ln_k: model.activation.k.ln(),
-            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
-        };
-        let obs = |step: &Step<N>| {
-            peak = peak.max(piece.peak_force(step));
-            while let Some(ts) = sampler.peek() {
-                if ts >= step.t1 {
-                    break;
-                }
-                if ts >= step.t0 {
-                    // The interpolant keeps P ≥ 0 as the steps do (§6).
-                    let mut y = step.at(ts);
-                    y[P] = piece.project0(y[P]);
-                    sink(&piece.sample(ts, &y, force_only));
-                }
-                sampler.next += 1;
-            }
-        };
-        integrator.integrate(&piece, pc.s, pc.e, &mut y, obs)?;
-        final_force = System::at(&piece, pc.e).act_e * y[P];
-        if boundaries.peek() == Some(&pc.e) {
-            boundaries.next();
-            intervals.push(Interval { t_start: mark.0, t_end: pc.e, work: y[W] - mark.1, heat: y[H] - mark.2 });
-            mark = (pc.e, y[W], y[H]);
-        }
-        if pc.e == t_end {
-            while let Some(ts) = sampler.peek() {
-                if ts > t_end {
-                    break;
-                }
-                sink(&piece.sample(ts, &y, force_only));
-                sampler.next += 1;
-            }
-        }
-    }
-    intervals.push(Interval { t_start: mark.0, t_end, work: y[W] - mark.1, heat: y[H] - mark.2 });
+    let mut run = March {
+        y: [0.0; N],
+        peak: 0.0,
+        final_force: 0.0,
+        mark: (t_start, 0.0, 0.0),
+        sampler: &mut sampler,
+        intervals: &mut intervals,
+        pulses_in: &pulses_in,
+    };
+    run.pieces::<L, AnyPiece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
+    let (y, peak, final_force, mark) = (run.y, run.peak, run.final_force, run.mark);
+    intervals.push(Interval {
+        t_start: mark.0,
+        t_end,
+        work: y[W] - mark.1,
+        heat: y[H] - mark.2,
+        n_pulses: pulses_in(mark.0, t_end),
+        passive: model.passive.as_ref().map(|pe| pe.totals(&drive.length, mark.0, t_end)),
+    });
+    // Run totals as the sum of the intervals' (so that they add up exactly).
+    let passive = model.passive.as_ref().map(|_| {
+        intervals
+            .iter()
+            .filter_map(|iv| iv.passive)
+            .fold(PassiveTotals::default(), |acc, p| PassiveTotals { work: acc.work + p.work, heat: acc.heat + p.heat })
+    });
     Ok(Outcome {
         work: y[W],
         heat: y[H],
@@ -570,19 +622,268 @@ pub fn run_with<L: LengthInput>(
         final_force,
         n_pulses,
         intervals,
+        passive,
         stats: integrator.stats(),
     })
 }
 
+/// A smooth piece's right-hand side as the run loop uses it: built from its
+/// [`PieceSpec`], it reports the force of a state, the peak force over a step and
+/// trace rows. [`Piece`] is L&W's model (MODEL.md §1–8); [`crate::extended::ExtPiece`]
+/// adds force–length and velocity-dependent `K` (§9.1, §9.3).
+pub(crate) trait RunPiece<'a, L: LengthInput>: System<N> + Sized {
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self;
+    /// Force `P` at `t` for stiff state `y0`.
+    fn force_of(&self, t: f64, y0: f64) -> f64;
+    /// Largest `P` over an accepted step.
+    fn step_peak(&self, step: &Step<N>) -> f64;
+    /// A trace row (or only its forces).
+    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow;
+}
+
+impl<'a, L: LengthInput> RunPiece<'a, L> for Piece<'a, L> {
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
+        Piece {
+            model,
+            length,
+            gate_open: pc.gate_open,
+            a0: pc.a0,
+            t0: pc.s,
+            follows_act: pc.follows_act,
+            ln_a0: pc.a0.ln(),
+            ln_k: model.activation.k.ln(),
+            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
+        }
+    }
+    fn force_of(&self, t: f64, y0: f64) -> f64 {
+        System::at(self, t).act_e * y0
+    }
+    fn step_peak(&self, step: &Step<N>) -> f64 {
+        self.peak_force(step)
+    }
+    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
+        self.sample(t, y, force_only)
+    }
+}
+
+/// Either piece, behind one type, so that the integrators are instantiated once: a
+/// second instantiation of the Radau integrator for the extended piece made L&W's
+/// model 17–21 % slower (its shared helpers were no longer inlined, measured). Both
+/// share the time-part type [`PieceAt`] (the extended piece packs its six values
+/// into it), and the extended piece's functions stay out of line, so the plain
+/// piece's code is what it was, plus one predictable branch per call.
+pub(crate) enum AnyPiece<'a, L> {
+    Plain(Piece<'a, L>),
+    Ext(ExtPiece<'a, L>),
+}
+
+impl<T: Copy> PieceAt<T> {
+    /// The extended piece's time part in the same six slots.
+    #[inline(always)]
+    fn pack(v: [T; 6]) -> Self {
+        PieceAt { act: v[0], act_e: v[1], inv_act_e: v[2], dact_e: v[3], v_mtu: v[4], labile_factor: v[5] }
+    }
+
+    #[inline(always)]
+    fn slots(&self) -> [T; 6] {
+        [self.act, self.act_e, self.inv_act_e, self.dact_e, self.v_mtu, self.labile_factor]
+    }
+}
+
+impl<'a, L: LengthInput> RunPiece<'a, L> for AnyPiece<'a, L> {
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
+        if model.extended() {
+            AnyPiece::Ext(ExtPiece::make(model, length, pc))
+        } else {
+            AnyPiece::Plain(Piece::make(model, length, pc))
+        }
+    }
+    fn force_of(&self, t: f64, y0: f64) -> f64 {
+        match self {
+            AnyPiece::Plain(p) => p.force_of(t, y0),
+            AnyPiece::Ext(e) => e.force_of(t, y0),
+        }
+    }
+    fn step_peak(&self, step: &Step<N>) -> f64 {
+        match self {
+            AnyPiece::Plain(p) => p.step_peak(step),
+            AnyPiece::Ext(e) => e.step_peak(step),
+        }
+    }
+    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
+        match self {
+            AnyPiece::Plain(p) => p.row_of(t, y, force_only),
+            AnyPiece::Ext(e) => e.row_of(t, y, force_only),
+        }
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn ext_at<L: LengthInput, T: Real>(e: &ExtPiece<'_, L>, t: T) -> PieceAt<T> {
+    PieceAt::pack(ExtAt::slots(&e.at(t)))
+}
+
+#[cold]
+#[inline(never)]
+fn ext_rates<L: LengthInput, T: Real>(e: &ExtPiece<'_, L>, at: &PieceAt<T>, y0: T, above: bool) -> [T; N] {
+    e.rates(&ExtAt::pack(at.slots()), y0, above)
+}
+
+#[cold]
+#[inline(never)]
+fn ext_rates_jac0<L: LengthInput>(e: &ExtPiece<'_, L>, at: &PieceAt<f64>, y0: f64, above: bool) -> ([f64; N], f64) {
+    e.rates_jac0(&ExtAt::pack(at.slots()), y0, above)
+}
+
+impl<L: LengthInput> System<N> for AnyPiece<'_, L> {
+    type At<T: Real> = PieceAt<T>;
+
+    #[inline(always)]
+    fn at<T: Real>(&self, t: T) -> PieceAt<T> {
+        match self {
+            AnyPiece::Plain(p) => p.at(t),
+            AnyPiece::Ext(e) => ext_at(e, t),
+        }
+    }
+
+    /// Slot by slot, for either piece.
+    fn value_of(at: &PieceAt<Dual2>) -> PieceAt<f64> {
+        Piece::<'_, L>::value_of(at)
+    }
+
+    fn lift(at: &PieceAt<f64>) -> PieceAt<Dual1> {
+        Piece::<'_, L>::lift(at)
+    }
+
+    #[inline(always)]
+    fn rates<T: Real>(&self, at: &PieceAt<T>, y0: T, above: bool) -> [T; N] {
+        match self {
+            AnyPiece::Plain(p) => p.rates(at, y0, above),
+            AnyPiece::Ext(e) => ext_rates(e, at, y0, above),
+        }
+    }
+
+    #[inline(always)]
+    fn rates_jac0(&self, at: &PieceAt<f64>, y0: f64, above: bool) -> ([f64; N], f64) {
+        match self {
+            AnyPiece::Plain(p) => p.rates_jac0(at, y0, above),
+            AnyPiece::Ext(e) => ext_rates_jac0(e, at, y0, above),
+        }
+    }
+
+    fn project0(&self, p: f64) -> f64 {
+        p.max(0.0)
+    }
+
+    fn floor0(&self) -> Option<f64> {
+        Some(0.0)
+    }
+
+    fn switch_level(&self) -> Option<f64> {
+        Some(1.0)
+    }
+
+    fn scale0(&self, at: &PieceAt<f64>) -> f64 {
+        match self {
+            AnyPiece::Plain(p) => p.scale0(at),
+            AnyPiece::Ext(e) => e.scale0(&ExtAt::pack(at.slots())),
+        }
+    }
+
+    fn scale0_rate(&self, at: &PieceAt<f64>) -> f64 {
+        match self {
+            AnyPiece::Plain(p) => p.scale0_rate(at),
+            AnyPiece::Ext(e) => e.scale0_rate(&ExtAt::pack(at.slots())),
+        }
+    }
+
+    const CONTROLLED: usize = 3;
+}
+
+/// The run loop's state across pieces.
+struct March<'r, 's, F: Fn(f64, f64) -> usize> {
+    y: [f64; N],
+    peak: f64,
+    final_force: f64,
+    /// Start of the current interval, with `W` and `H` there.
+    mark: (f64, f64, f64),
+    sampler: &'r mut Sampler<'s>,
+    intervals: &'r mut Vec<Interval>,
+    pulses_in: &'r F,
+}
+
+impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
+    /// Integrate every piece in turn, sampling rows and closing intervals.
+    fn pieces<'a, L: LengthInput, Y: RunPiece<'a, L>>(
+        &mut self,
+        model: &'a Model,
+        drive: &'a Drive<L>,
+        integrator: &mut Integrator,
+        pieces: &[PieceSpec],
+        force_only: bool,
+        sink: &mut dyn FnMut(&TraceRow),
+    ) -> Result<(), SimError> {
+        let t_end = drive.t_end;
+        let mut boundaries = drive.boundaries.iter().copied().filter(|&b| b > drive.t_start && b < t_end).peekable();
+        for pc in pieces {
+            let piece = Y::make(model, &drive.length, pc);
+            let (peak, sampler) = (&mut self.peak, &mut *self.sampler);
+            let obs = |step: &Step<N>| {
+                *peak = peak.max(piece.step_peak(step));
+                while let Some(ts) = sampler.peek() {
+                    if ts >= step.t1 {
+                        break;
+                    }
+                    if ts >= step.t0 {
+                        // The interpolant keeps P ≥ 0 as the steps do (§6).
+                        let mut y = step.at(ts);
+                        y[P] = piece.project0(y[P]);
+                        sink(&piece.row_of(ts, &y, force_only));
+                    }
+                    sampler.next += 1;
+                }
+            };
+            let y = &mut self.y;
+            integrator.integrate(&piece, pc.s, pc.e, y, obs)?;
+            self.final_force = piece.force_of(pc.e, y[P]);
+            let mark = self.mark;
+            if boundaries.peek() == Some(&pc.e) {
+                boundaries.next();
+                self.intervals.push(Interval {
+                    t_start: mark.0,
+                    t_end: pc.e,
+                    work: y[W] - mark.1,
+                    heat: y[H] - mark.2,
+                    n_pulses: (self.pulses_in)(mark.0, pc.e),
+                    passive: model.passive.as_ref().map(|pe| pe.totals(&drive.length, mark.0, pc.e)),
+                });
+                self.mark = (pc.e, y[W], y[H]);
+            }
+            if pc.e == t_end {
+                while let Some(ts) = self.sampler.peek() {
+                    if ts > t_end {
+                        break;
+                    }
+                    sink(&piece.row_of(ts, y, force_only));
+                    self.sampler.next += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One smooth piece of the run: constant gate, activator `a0` at its start `s`.
 #[derive(Clone, Copy, Debug)]
-struct PieceSpec {
-    s: f64,
-    e: f64,
-    gate_open: bool,
-    a0: f64,
-    onset: Option<f64>,
-    follows_act: bool,
+pub(crate) struct PieceSpec {
+    pub(crate) s: f64,
+    pub(crate) e: f64,
+    pub(crate) gate_open: bool,
+    pub(crate) a0: f64,
+    pub(crate) onset: Option<f64>,
+    /// Whether `Act > act_min` on the piece (at `V_CE ≤ 0` with §9.3's `K_eff`).
+    pub(crate) follows_act: bool,
 }
 
 /// Cut the run into smooth pieces: between consecutive `cuts`, and additionally where

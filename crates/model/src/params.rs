@@ -39,6 +39,25 @@ pub struct Muscle {
     pub act_min: f64,
     /// Cap on lengthening speed `v_cap` in `Vmax` units. Range: > 0.
     pub v_ecc_cap: f64,
+    /// The CE force–length relation (MODEL.md §9.1): `"none"` (default, L&W's plateau)
+    /// or `"gaussian"`, `f_L(l) = exp(−(l − 1)²/fl_gamma)`.
+    pub force_length: ForceLength,
+    /// Width `γ` of the Gaussian force–length curve. Range: (0, 10].
+    pub fl_gamma: f64,
+    /// CE length at the mean MTU length with a slack SEE, minus 1, `L0`
+    /// (`l_CE = 1 + lce_offset + L_MTU − x(P)`, MODEL.md §9.1). Range: [−1, 1].
+    pub lce_offset: f64,
+}
+
+/// The CE force–length relation (MODEL.md §9.1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ForceLength {
+    /// No length dependence (L&W).
+    #[default]
+    None,
+    /// `f_L(l) = exp(−(l − 1)²/γ)` (Thelen 2003 / OpenSim).
+    Gaussian,
 }
 
 impl Default for Muscle {
@@ -57,6 +76,9 @@ impl Default for Muscle {
             ecc_curvature: 7.56,
             act_min: 1e-4,
             v_ecc_cap: 10.0,
+            force_length: ForceLength::None,
+            fl_gamma: 0.45,
+            lce_offset: 0.0,
         }
     }
 }
@@ -88,11 +110,23 @@ pub struct Activation {
     pub delay: f64,
     /// Gate width `w` (Ca²⁺ influx duration per pulse), s. Range: > 0.
     pub gate_width: f64,
+    /// Shortening deactivation `kv` (MODEL.md §9.3): `K_eff = K·(1 + kv·max(V_CE, 0)/Vmax)`.
+    /// Range: [0, 100]; 0 (default) is L&W's constant `K`.
+    pub k_velocity: f64,
 }
 
 impl Default for Activation {
     fn default() -> Self {
-        Self { model: GateModel::Twitch, tau1: 0.035, tau2: 0.1, k: 0.19, n: 2.8, delay: 0.015, gate_width: 0.0075 }
+        Self {
+            model: GateModel::Twitch,
+            tau1: 0.035,
+            tau2: 0.1,
+            k: 0.19,
+            n: 2.8,
+            delay: 0.015,
+            gate_width: 0.0075,
+            k_velocity: 0.0,
+        }
     }
 }
 
@@ -133,7 +167,8 @@ pub struct Protocol {
     /// Peak-to-peak MTU length change `A`, `L0`. Range: ≥ 0 (0 is isometric).
     pub amplitude_pp: f64,
     /// Phase `φ`, % of the cycle: train onset relative to the start of shortening.
-    /// Range: [−50, 50] (the train starts within the cycle it belongs to).
+    /// Range: [−50, 50) (the train starts within the cycle it belongs to; 50 is the
+    /// next cycle's −50).
     pub phase: f64,
     /// Duty `D`: fraction of the cycle the train lasts. Range: (0, 1].
     pub duty: f64,
@@ -161,12 +196,88 @@ impl Default for Protocol {
     }
 }
 
+/// Where the thermoelastic heat `hT = −0.014·dP/dt` applies (MODEL.md §7, Decision c).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Thermoelastic {
+    /// In both branches (default): `hT` is reversible and integrates to `−0.014·ΔP`, so
+    /// a run from rest to rest has `E = W + H ≥ 0`.
+    #[default]
+    Always,
+    /// Only while `V_CE ≥ 0` (the earlier reading of the contract, kept to compare).
+    Shortening,
+}
+
 /// Options of the heat model (`[energetics]`, MODEL.md §7).
+///
+/// The key of the first round, `lengthening_adds_labile_thermoelastic`, is refused with
+/// a message naming its two replacements (INTERFACE.md, "Additions (second round)").
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(try_from = "EnergeticsToml")]
 pub struct Energetics {
-    /// Decision (c) of MODEL.md §7: add `hL + hT` to Eq. 10 while lengthening.
-    pub lengthening_adds_labile_thermoelastic: bool,
+    /// Decision (c): `"always"` (default) or `"shortening"`.
+    pub thermoelastic: Thermoelastic,
+    /// Decision (d): add the labile heat `hL` to Eq. 10 while lengthening (then `dH/dt`
+    /// is continuous at `V_CE = 0`). Default `false`.
+    pub lengthening_adds_labile: bool,
+}
+
+/// `[energetics]` as written, before the removed key is refused.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[derive(Default)]
+struct EnergeticsToml {
+    thermoelastic: Thermoelastic,
+    lengthening_adds_labile: bool,
+    lengthening_adds_labile_thermoelastic: Option<serde::de::IgnoredAny>,
+}
+
+/// The message for the removed energetics key.
+pub const REMOVED_ENERGETICS_KEY: &str = "energetics.lengthening_adds_labile_thermoelastic was removed \
+(MODEL.md §7, Decisions c and d): use `thermoelastic = \"always\" | \"shortening\"` (where -0.014·dP/dt \
+applies) and `lengthening_adds_labile = true | false` (whether hL is added while lengthening)";
+
+impl TryFrom<EnergeticsToml> for Energetics {
+    type Error = &'static str;
+    fn try_from(raw: EnergeticsToml) -> Result<Self, Self::Error> {
+        if raw.lengthening_adds_labile_thermoelastic.is_some() {
+            return Err(REMOVED_ENERGETICS_KEY);
+        }
+        Ok(Energetics { thermoelastic: raw.thermoelastic, lengthening_adds_labile: raw.lengthening_adds_labile })
+    }
+}
+
+/// The passive parallel element (`[passive]`, MODEL.md §9.2), in parallel with the
+/// whole MTU: `P_PE = k_pe·(exp(s_pe·(L − l_slack)) − 1)` for `L > l_slack` (else 0)
+/// `− c_pe·V_MTU`, `L = L_MTU` relative to the mean length. On whenever the table is
+/// present (with `k_pe = 0` it only adds the outputs); the defaults are the element off.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Passive {
+    /// Elastic scale `k_pe`, `P0`. Range: [0, 100].
+    pub k_pe: f64,
+    /// Exponential stiffness `s_pe`, `1/L0`. Range: (0, 1000].
+    pub s_pe: f64,
+    /// Slack length `l_slack`, `L0`, relative to the mean MTU length. Range: [−1, 1].
+    pub l_slack: f64,
+    /// Viscous coefficient `c_pe`, `P0·s/L0`. Range: [0, 100].
+    pub c_pe: f64,
+}
+
+impl Default for Passive {
+    fn default() -> Self {
+        Self { k_pe: 0.0, s_pe: 10.0, l_slack: 0.0, c_pe: 0.0 }
+    }
+}
+
+impl Passive {
+    /// Check every value against its documented range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check("passive.k_pe", self.k_pe, (0.0..=100.0).contains(&self.k_pe), "must be in [0, 100] (P0)")?;
+        check("passive.s_pe", self.s_pe, self.s_pe > 0.0 && self.s_pe <= 1000.0, "must be in (0, 1000] (1/L0)")?;
+        check("passive.l_slack", self.l_slack, (-1.0..=1.0).contains(&self.l_slack), "must be in [-1, 1] (L0)")?;
+        check("passive.c_pe", self.c_pe, (0.0..=100.0).contains(&self.c_pe), "must be in [0, 100] (P0·s/L0)")
+    }
 }
 
 /// The stiff integrator (`[solver] method`).
@@ -367,6 +478,9 @@ pub struct Config {
     pub activation: Activation,
     pub protocol: Protocol,
     pub energetics: Energetics,
+    /// The passive parallel element (MODEL.md §9.2): on when the table is present.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive: Option<Passive>,
     pub solver: SolverOptions,
     pub output: OutputOptions,
     /// How measured traces are read (estimation, fitting).
@@ -391,6 +505,18 @@ impl Config {
         self.protocol.validate()?;
         self.solver.validate()?;
         self.data.validate()?;
+        if let Some(p) = &self.passive {
+            p.validate()?;
+            if self.data.force_offset == Offset::Keyword("baseline".into()) {
+                return Err(ConfigError::Invalid {
+                    key: "data.force_offset".into(),
+                    value: "\"baseline\"".into(),
+                    rule: "is refused with a [passive] element: the baseline is passive force, which the element \
+                           carries (MODEL.md §9.2); give a value instead"
+                        .into(),
+                });
+            }
+        }
         self.estimate.validate()?;
         let dt = self.output.dt;
         check(
@@ -429,7 +555,9 @@ impl Muscle {
         check("muscle.s_h", self.s_h, self.s_h >= self.s_l, "must be >= muscle.s_l")?;
         check("muscle.x0", self.x0, self.x0 >= 0.0, "must be >= 0")?;
         check("muscle.ecc_force_max", self.ecc_force_max, self.ecc_force_max > 1.0, "must be > 1")?;
-        check("muscle.act_min", self.act_min, self.act_min > 0.0 && self.act_min < 1.0, "must be in (0, 1)")
+        check("muscle.act_min", self.act_min, self.act_min > 0.0 && self.act_min < 1.0, "must be in (0, 1)")?;
+        check("muscle.fl_gamma", self.fl_gamma, self.fl_gamma > 0.0 && self.fl_gamma <= 10.0, "must be in (0, 10]")?;
+        check("muscle.lce_offset", self.lce_offset, (-1.0..=1.0).contains(&self.lce_offset), "must be in [-1, 1] (L0)")
     }
 }
 
@@ -445,7 +573,8 @@ impl Activation {
         ] {
             check(key, v, v > 0.0, "must be > 0")?;
         }
-        check("activation.delay", self.delay, self.delay >= 0.0, "must be >= 0")
+        check("activation.delay", self.delay, self.delay >= 0.0, "must be >= 0")?;
+        check("activation.k_velocity", self.k_velocity, (0.0..=100.0).contains(&self.k_velocity), "must be in [0, 100]")
     }
 }
 
@@ -454,7 +583,7 @@ impl Protocol {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check("protocol.frequency", self.frequency, self.frequency > 0.0, "must be > 0")?;
         check("protocol.amplitude_pp", self.amplitude_pp, self.amplitude_pp >= 0.0, "must be >= 0")?;
-        check("protocol.phase", self.phase, (-50.0..=50.0).contains(&self.phase), "must be in [-50, 50] (% of cycle)")?;
+        check("protocol.phase", self.phase, (-50.0..50.0).contains(&self.phase), "must be in [-50, 50) (% of cycle)")?;
         check("protocol.duty", self.duty, self.duty > 0.0 && self.duty <= 1.0, "must be in (0, 1]")?;
         check("protocol.stim_frequency", self.stim_frequency, self.stim_frequency > 0.0, "must be > 0")?;
         let c = self.cycles;

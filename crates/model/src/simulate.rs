@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use crate::energetics::efficiency;
+use crate::energetics::interval_efficiency;
 use crate::error::SimError;
 use crate::ode::{self, Drive, Model, Outcome, Sampling, TraceRow};
 use crate::params::Config;
@@ -16,8 +16,17 @@ pub struct CycleSummary {
     pub work: f64,
     pub heat: f64,
     pub energy: f64,
-    /// `W/E`, `null` when `E ≤ 0`.
+    /// `W/E`, `null` when `E ≤ 0` or when no pulse falls in the cycle (MODEL.md §7).
     pub efficiency: Option<f64>,
+    /// With a `[passive]` element (MODEL.md §9.2): `∫P_PE·V_MTU dt`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_work: Option<f64>,
+    /// With `[passive]`: `∫c_pe·V_MTU² dt`, `P0·L0` (not part of `heat`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_heat: Option<f64>,
+    /// With `[passive]`: `work + passive_work`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_work: Option<f64>,
 }
 
 /// Whole-run figures in SI units (`P0` in N, `L0` in m).
@@ -50,13 +59,27 @@ pub struct Summary {
     pub heat: f64,
     /// `E = W + H`, `P0·L0`.
     pub energy: f64,
-    /// `W/E`, `null` when `E ≤ 0`.
+    /// `W/E`, `null` when `E ≤ 0` or when no pulse is delivered in the run (MODEL.md §7).
     pub efficiency: Option<f64>,
     /// `W/(stimulated cycles · T)`, `P0·L0/s`.
     pub power: f64,
     /// Largest force, `P0`.
     pub peak_force: f64,
+    /// Pulses delivered inside the run, `t_k < cycles·T` (MODEL.md §7).
     pub n_pulses: usize,
+    /// With a `[passive]` element (MODEL.md §9.2): `∫P_PE·V_MTU dt`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_work: Option<f64>,
+    /// With `[passive]`: `∫c_pe·V_MTU² dt`, `P0·L0`, dissipated by the element's
+    /// viscosity (not added to the muscle's `heat`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passive_heat: Option<f64>,
+    /// With `[passive]`: `work + passive_work`, `P0·L0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_work: Option<f64>,
+    /// With `[passive]`: `total_work/(stimulated cycles · T)`, `P0·L0/s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_power: Option<f64>,
     pub cycles: Vec<CycleSummary>,
     pub si: SiSummary,
     pub solver: SolverSummary,
@@ -78,7 +101,7 @@ pub fn protocol_drive(cfg: &Config) -> Drive<Sinusoid> {
 /// Run a config's protocol and summarise it. With `trace`, rows every `output.dt` go to
 /// `sink`; the summary does not depend on whether a trace is taken.
 pub fn simulate(cfg: &Config, trace: bool, sink: &mut dyn FnMut(&TraceRow)) -> Result<Summary, SimError> {
-    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let model = Model::from_config(cfg);
     let drive = protocol_drive(cfg);
     let sampling = if trace { Sampling::Every(cfg.output.dt) } else { Sampling::None };
     let out = ode::run(&model, &drive, &cfg.solver, sampling, sink)?;
@@ -93,6 +116,7 @@ pub fn simulate_summary(cfg: &Config) -> Result<Summary, SimError> {
 /// Turn a protocol run's [`Outcome`] into its [`Summary`].
 pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
     let p = &cfg.protocol;
+    let p_cfg = p;
     let energy = out.work + out.heat;
     let n_stim = p.stimulated_cycles.indices(p.cycles).len().max(1);
     let power = out.work / (n_stim as f64 * protocol::period(p));
@@ -106,17 +130,24 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
             work: iv.work,
             heat: iv.heat,
             energy: iv.work + iv.heat,
-            efficiency: efficiency(iv.work, iv.work + iv.heat),
+            efficiency: interval_efficiency(iv.work, iv.work + iv.heat, iv.n_pulses),
+            passive_work: iv.passive.map(|p| p.work),
+            passive_heat: iv.passive.map(|p| p.heat),
+            total_work: iv.passive.map(|p| iv.work + p.work),
         })
         .collect();
     Summary {
         work: out.work,
         heat: out.heat,
         energy,
-        efficiency: efficiency(out.work, energy),
+        efficiency: interval_efficiency(out.work, energy, out.n_pulses),
         power,
         peak_force: out.peak_force,
         n_pulses: out.n_pulses,
+        passive_work: out.passive.map(|p| p.work),
+        passive_heat: out.passive.map(|p| p.heat),
+        total_work: out.passive.map(|p| out.work + p.work),
+        total_power: out.passive.map(|p| (out.work + p.work) / (n_stim as f64 * protocol::period(p_cfg))),
         cycles,
         si: SiSummary {
             work_j: out.work * scale,

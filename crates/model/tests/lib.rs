@@ -2,8 +2,9 @@
 //! independent reference solve, conservation, convergence, and config validation.
 
 mod configs;
+mod extensions;
 mod golden;
-mod physics;
+pub mod physics;
 mod properties;
 mod reference;
 mod validation;

@@ -55,9 +55,9 @@ pub fn synth(cfg: &Config, opts: &SynthOptions) -> Result<(Vec<SynthRow>, usize)
         }
     }
     let pulses: Vec<f64> = drive.trains.iter().flat_map(|t| t.pulses.iter().copied()).collect();
-    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let model = Model::from_config(cfg);
     let mut samples = Vec::new();
-    ode::run(&model, &drive, &cfg.solver, Sampling::Every(dt), &mut |r| samples.push((r.t, r.l_mtu, r.force)))
+    ode::run(&model, &drive, &cfg.solver, Sampling::Every(dt), &mut |r| samples.push((r.t, r.l_mtu, r.total_force)))
         .map_err(|source| StudyError::Solve { condition: "the config's protocol".into(), source })?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let bad = |e: rand_distr::NormalError| StudyError::Input(format!("noise: {e}"));
