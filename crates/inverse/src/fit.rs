@@ -436,7 +436,8 @@ pub fn fit(
         results.iter().enumerate().min_by(|a, b| a.1.cost.total_cmp(&b.1.cost).then(a.0.cmp(&b.0))).map(|(i, _)| i);
     let best = &results[best.unwrap_or(0)];
     let p = base.with(&opts.free, &best.values);
-    let (se, corr) = gauss_newton(&p, &opts.free, trials);
+    // SEs from tight, extrapolated sensitivities (sensitivity.rs, MODEL.md §10).
+    let (se, corr) = crate::sensitivity::gauss_newton(&p, &opts.free, trials);
     let k = opts.free.iter().position(|q| *q == Param::K);
     let n = opts.free.iter().position(|q| *q == Param::N);
     let corr_k_n = match (k, n, &corr) {

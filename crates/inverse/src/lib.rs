@@ -4,9 +4,11 @@
 //! energy from force and length, L&W Eqs. 4 and 12), and fitting activation constants
 //! to measured force traces with Nelder–Mead.
 
+pub mod design;
 pub mod estimate;
 pub mod fit;
 pub mod plan;
+pub mod sensitivity;
 pub mod sg;
 
 pub use estimate::{EstimateError, EstimateRow, EstimateSummary, estimate};

@@ -1,4 +1,5 @@
 //! Integration tests of the estimator on forward-model traces.
 
+mod design;
 mod estimator;
 mod fitting;

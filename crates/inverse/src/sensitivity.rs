@@ -1,0 +1,237 @@
+//! Parameter sensitivities of the forward model, `∂F(t_i)/∂θ` at a trial's sample times
+//! (MODEL.md §10), and what they serve: Gauss–Newton standard errors and correlations.
+//!
+//! The derivatives are central differences on a tight solve (rtol 1e-12),
+//! Richardson-extrapolated: with `D(h) = [F(θe^h) − F(θe^−h)]/2h` in log-parameter
+//! space, `(4D(h/2) − D(h))/3` cancels the `h²` term. The step is small, `h = 4e-5`,
+//! because force is not smooth everywhere in θ (an isometric twitch's `τ2` and `n`
+//! columns carry an error proportional to `h` from a kink in the relaxation, 5e-5 at
+//! `h = 4e-4`); at this step the solver noise is still ~1e-8 relative, because the
+//! adaptive step sequence does not change under so small a perturbation. Measured
+//! against plain central differences at `h = 6e-6` on a 1e-13 solve, every column agrees
+//! to ≤ 1e-7 (MODEL.md §10 asks ≤ 1e-5). A step in log space is a relative step in the
+//! parameter, so every parameter is treated alike whatever its unit.
+//! The four solves per parameter run in parallel; results do not depend on the thread
+//! count (each column is computed by a fixed sequence of solves).
+
+use hillfit_model::ode::{self, Drive, Integrator, Model, Sampling};
+use hillfit_model::protocol::LengthInput;
+use rayon::prelude::*;
+use thiserror::Error;
+
+use crate::fit::{ModelParams, Param, STEP_BUDGET, Trial};
+
+/// A sensitivity that cannot be computed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SensError {
+    /// The forward model failed at (or near) the given parameters.
+    #[error("the forward model could not be solved with {name} = {value}: {msg}")]
+    Solve { name: String, value: f64, msg: String },
+    /// A parameter that is not positive has no logarithm.
+    #[error("{name} = {value}: log-parameter sensitivities need a positive value")]
+    NotPositive { name: String, value: f64 },
+    /// Bad options.
+    #[error("{0}")]
+    Options(String),
+}
+
+/// How sensitivities are computed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensOptions {
+    /// Relative tolerance of the tight solve.
+    pub rtol: f64,
+    /// Absolute tolerance of the tight solve (`P0`).
+    pub atol: f64,
+    /// Step in `ln θ` of the coarser difference.
+    pub step: f64,
+    /// Richardson extrapolation of the steps `h` and `h/2` (four solves per parameter);
+    /// without it, one central difference (two solves).
+    pub richardson: bool,
+}
+
+impl Default for SensOptions {
+    fn default() -> Self {
+        Self { rtol: 1e-12, atol: 1e-14, step: 4e-5, richardson: true }
+    }
+}
+
+impl SensOptions {
+    /// A finer, independent computation (for checking): a tighter solve, another formula
+    /// (plain central differences) and another step.
+    pub fn reference() -> Self {
+        Self { rtol: 1e-13, atol: 1e-15, step: 6e-6, richardson: false }
+    }
+
+    fn check(&self) -> Result<(), SensError> {
+        let ok = (1e-14..=1e-6).contains(&self.rtol)
+            && (1e-16..=1e-6).contains(&self.atol)
+            && self.step > 0.0
+            && self.step <= 0.1;
+        if ok {
+            Ok(())
+        } else {
+            Err(SensError::Options(format!(
+                "sensitivity options rtol = {}, atol = {}, step = {}: need rtol in [1e-14, 1e-6], atol in \
+                 [1e-16, 1e-6], step in (0, 0.1]",
+                self.rtol, self.atol, self.step
+            )))
+        }
+    }
+}
+
+/// Model force at `times` for any length drive, with the solver options of `p`; `None`
+/// if the solve fails or gives a non-finite force.
+pub fn forces<L: LengthInput>(p: &ModelParams, drive: &Drive<L>, times: &[f64]) -> Option<Vec<f64>> {
+    let model = Model::new(p.muscle.clone(), p.activation.clone(), p.energetics.clone());
+    let mut integrator = Integrator::new(&p.solver).with_max_steps(STEP_BUDGET);
+    let mut out = Vec::with_capacity(times.len());
+    ode::run_with(&model, drive, &mut integrator, Sampling::ForceAt(times), &mut |r| out.push(r.force)).ok()?;
+    (out.len() == times.len() && out.iter().all(|f| f.is_finite())).then_some(out)
+}
+
+/// The drive of a measured trial (its spline of length and its pulses).
+pub fn trial_drive(trial: &Trial) -> Option<Drive<hillfit_model::protocol::SampledLength>> {
+    Some(Drive {
+        length: trial.length.clone(),
+        trains: trial.trains.clone(),
+        t_start: *trial.time_s.first()?,
+        t_end: *trial.time_s.last()?,
+        boundaries: vec![],
+    })
+}
+
+/// Sensitivities in log-parameter space, one column per free parameter:
+/// `cols[j][i] = ∂F(t_i)/∂ln θ_j = θ_j·∂F(t_i)/∂θ_j`.
+pub fn log_jacobian<L: LengthInput + Sync>(
+    p: &ModelParams,
+    free: &[Param],
+    drive: &Drive<L>,
+    times: &[f64],
+    opts: &SensOptions,
+) -> Result<Vec<Vec<f64>>, SensError> {
+    opts.check()?;
+    let mut tight = p.clone();
+    tight.solver.rtol = opts.rtol;
+    tight.solver.atol = opts.atol;
+    let h = opts.step;
+    // Offsets in ln θ: ±h, and ±h/2 for Richardson.
+    let offsets: Vec<f64> = if opts.richardson { vec![h, -h, 0.5 * h, -0.5 * h] } else { vec![h, -h] };
+    let jobs: Vec<(usize, f64)> = (0..free.len()).flat_map(|j| offsets.iter().map(move |&o| (j, o))).collect();
+    for &q in free {
+        let v = q.get(p);
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(SensError::NotPositive { name: q.name().into(), value: v });
+        }
+    }
+    let solved: Vec<Result<Vec<f64>, SensError>> = jobs
+        .par_iter()
+        .map(|&(j, o)| {
+            let q = free[j];
+            let v = q.get(p) * o.exp();
+            let mut pp = tight.clone();
+            q.set(&mut pp, v);
+            forces(&pp, drive, times).ok_or_else(|| SensError::Solve {
+                name: q.name().into(),
+                value: v,
+                msg: "the solve failed or gave a non-finite force".into(),
+            })
+        })
+        .collect();
+    let solved: Vec<Vec<f64>> = solved.into_iter().collect::<Result<_, _>>()?;
+    let per = offsets.len();
+    Ok((0..free.len())
+        .map(|j| {
+            let s = &solved[j * per..(j + 1) * per];
+            (0..times.len())
+                .map(|i| {
+                    let d1 = (s[0][i] - s[1][i]) / (2.0 * h);
+                    if opts.richardson {
+                        let d2 = (s[2][i] - s[3][i]) / h;
+                        (4.0 * d2 - d1) / 3.0
+                    } else {
+                        d1
+                    }
+                })
+                .collect()
+        })
+        .collect())
+}
+
+/// Sensitivities in the parameters' own units: `cols[j][i] = ∂F(t_i)/∂θ_j`.
+pub fn jacobian<L: LengthInput + Sync>(
+    p: &ModelParams,
+    free: &[Param],
+    drive: &Drive<L>,
+    times: &[f64],
+    opts: &SensOptions,
+) -> Result<Vec<Vec<f64>>, SensError> {
+    let mut cols = log_jacobian(p, free, drive, times, opts)?;
+    for (c, q) in cols.iter_mut().zip(free) {
+        let v = q.get(p);
+        c.iter_mut().for_each(|x| *x /= v);
+    }
+    Ok(cols)
+}
+
+/// The sensitivities of a measured trial at its sample times, in the parameters' units.
+pub fn trial_jacobian(
+    p: &ModelParams,
+    free: &[Param],
+    trial: &Trial,
+    opts: &SensOptions,
+) -> Result<Vec<Vec<f64>>, SensError> {
+    let drive = trial_drive(trial).ok_or_else(|| SensError::Options(format!("trial {}: no samples", trial.name)))?;
+    jacobian(p, free, &drive, &trial.time_s, opts)
+}
+
+/// Largest per-column relative difference `‖a_j − b_j‖/‖b_j‖` of two Jacobians.
+pub fn column_rel_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<f64> {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let d: f64 = x.iter().zip(y).map(|(u, v)| (u - v) * (u - v)).sum::<f64>().sqrt();
+            let n: f64 = y.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if n > 0.0 { d / n } else { d }
+        })
+        .collect()
+}
+
+/// `JᵀJ` of column-stored sensitivities.
+pub fn gram(cols: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let k = cols.len();
+    (0..k).map(|a| (0..k).map(|b| cols[a].iter().zip(&cols[b]).map(|(x, y)| x * y).sum()).collect()).collect()
+}
+
+/// Gauss–Newton standard errors and correlations from column-stored sensitivities
+/// `jac` (parameters' units) and the residual sum of squares over `m` samples:
+/// `C = s²·(JᵀJ)⁻¹` with `s² = SSE/(m − k)`. `None` where `JᵀJ` is singular.
+pub fn gauss_newton_from(jac: &[Vec<f64>], sse: f64, m: usize) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
+    let k = jac.len();
+    let dof = m.saturating_sub(k).max(1) as f64;
+    let s2 = sse / dof;
+    let Some(inv) = crate::design::inverse(&gram(jac)) else { return (vec![None; k], None) };
+    let se: Vec<Option<f64>> = (0..k).map(|i| (inv[i][i] > 0.0).then(|| (s2 * inv[i][i]).sqrt())).collect();
+    let corr = (0..k).map(|a| (0..k).map(|b| inv[a][b] / (inv[a][a] * inv[b][b]).sqrt()).collect()).collect();
+    (se, Some(corr))
+}
+
+/// Gauss–Newton SEs and correlations of a fit at `p` over `trials`, with sensitivities
+/// from tight, Richardson-extrapolated differences ([`SensOptions::default`]) and the
+/// residuals of `p`'s own solver.
+pub fn gauss_newton(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
+    let k = free.len();
+    let opts = SensOptions::default();
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); k];
+    let (mut sse, mut m) = (0.0, 0usize);
+    for t in trials {
+        let (Some(base), Ok(j)) = (crate::fit::model_force(p, t), trial_jacobian(p, free, t, &opts)) else {
+            return (vec![None; k], None);
+        };
+        sse += base.iter().zip(&t.force_p0).map(|(a, d)| (a - d) * (a - d)).sum::<f64>();
+        m += base.len();
+        for (c, jc) in cols.iter_mut().zip(j) {
+            c.extend(jc);
+        }
+    }
+    gauss_newton_from(&cols, sse, m)
+}

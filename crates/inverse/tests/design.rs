@@ -1,0 +1,138 @@
+//! Sensitivities against an independent finer computation, and the design selection on
+//! problems with a known optimum.
+
+use hillfit_inverse::design::{Criterion, DesignPlan, Kind, select};
+use hillfit_inverse::fit::Param;
+use hillfit_inverse::sensitivity::{SensOptions, column_rel_diff, log_jacobian};
+use nalgebra::DMatrix;
+
+const PLAN: &str = r#"
+[muscle]
+vmax = 3.8
+[activation]
+tau1 = 0.035
+tau2 = 0.1
+k = 0.19
+n = 2.8
+[protocol]
+frequency = 1.25
+amplitude_pp = 0.12
+stim_frequency = 22.0
+cycles = 2
+[design]
+free = ["tau1", "tau2", "k", "n", "vmax"]
+sigma = 0.01
+sample_rate = 1000.0
+n_trials = 2
+isometric = ["twitch", "tetanus"]
+tetanus_duration = 0.3
+[design.grid]
+frequency = [1.25, 5.0]
+duty = [0.121, 0.4]
+phase = [5.0, -20.0]
+"#;
+
+fn plan() -> DesignPlan {
+    DesignPlan::from_str(PLAN).unwrap()
+}
+
+#[test]
+fn sensitivities_agree_with_a_finer_computation_on_loops_and_isometric_trials() {
+    let plan = plan();
+    assert_eq!(plan.n_candidates(), 10);
+    let fine = SensOptions::reference();
+    for i in [0, 7, 8, 9] {
+        let c = plan.candidate(i);
+        let (drive, times) = plan.drive(&c);
+        let j = log_jacobian(&plan.prior, &plan.free, &drive, &times, &SensOptions::default()).unwrap();
+        let r = log_jacobian(&plan.prior, &plan.free, &drive, &times, &fine).unwrap();
+        // And Richardson on other steps at the finer tolerance.
+        let plain = SensOptions { richardson: true, step: 3e-5, ..fine };
+        let q = log_jacobian(&plan.prior, &plan.free, &drive, &times, &plain).unwrap();
+        for (name, other) in [("central 6e-6 at rtol 1e-13", &r), ("richardson 3e-5 at rtol 1e-13", &q)] {
+            let d = column_rel_diff(&j, other);
+            for (k, e) in d.iter().enumerate() {
+                assert!(
+                    *e <= 1e-5,
+                    "{} {:?} column {}: ‖ΔJ‖/‖J‖ = {e:e} vs {name}",
+                    c.label(),
+                    c.kind,
+                    plan.free[k].name()
+                );
+            }
+        }
+        let norms: Vec<f64> = j.iter().map(|c| c.iter().map(|v| v * v).sum::<f64>().sqrt()).collect();
+        assert!(norms.iter().all(|n| *n > 1e-6), "{} has a dead column: {norms:?}", c.label());
+    }
+    assert_eq!(plan.candidate(8).kind, Kind::Twitch);
+    assert_eq!(plan.candidate(9).kind, Kind::Tetanus);
+}
+
+fn rank1(v: &[f64]) -> DMatrix<f64> {
+    let x = DMatrix::from_column_slice(v.len(), 1, v);
+    &x * x.transpose()
+}
+
+#[test]
+fn greedy_then_exchange_finds_the_known_optimum() {
+    // Greedy takes the longest vector (1, 1) first, then ties between the axes (earlier
+    // wins); the D-optimal pair is the two axes, det = 1.35⁴, which exchange finds.
+    let infos = vec![rank1(&[1.0, 1.0]), rank1(&[1.35, 0.0]), rank1(&[0.0, 1.35]), rank1(&[0.1, 0.1])];
+    let s = select(&infos, 2, Criterion::D).unwrap();
+    assert_eq!(s.greedy, vec![0, 1]);
+    assert_eq!(s.chosen, vec![2, 1]);
+    assert_eq!(s.swaps, 1);
+    assert!((s.score.value - 4.0 * 1.35f64.ln()).abs() < 1e-6, "{:?}", s.score);
+    // A: the axes also minimise tr I⁻¹ (2/1.35² against 1/1.35²·… for other pairs).
+    let a = select(&infos, 2, Criterion::A).unwrap();
+    let mut set = a.chosen.clone();
+    set.sort();
+    assert_eq!(set, vec![1, 2]);
+    // Without replacement: asking for every candidate returns each once.
+    let all = select(&infos, 4, Criterion::D).unwrap();
+    let mut set = all.chosen.clone();
+    set.sort();
+    assert_eq!(set, vec![0, 1, 2, 3]);
+    assert!(select(&infos, 5, Criterion::D).is_err());
+    assert!(select(&infos, 0, Criterion::D).is_err());
+}
+
+#[test]
+fn a_singular_design_first_gains_rank_and_ties_go_to_the_earlier_candidate() {
+    // Three parameters; candidate 0 is large but rank 1 along e1, like candidate 1;
+    // after it, the step must add a new direction (rank 2) even though a
+    // same-direction candidate has more information.
+    let infos = vec![
+        rank1(&[10.0, 0.0, 0.0]),
+        rank1(&[20.0, 0.0, 0.0]),
+        rank1(&[0.0, 0.1, 0.0]),
+        rank1(&[0.0, 0.1, 0.0]),
+        rank1(&[0.0, 0.0, 0.2]),
+    ];
+    let s = select(&infos, 3, Criterion::D).unwrap();
+    assert_eq!(s.greedy, vec![1, 4, 2], "rank first, then the earlier of two equal candidates");
+    let mut set = s.chosen.clone();
+    set.sort();
+    assert_eq!(set, vec![1, 2, 4]);
+}
+
+#[test]
+fn bad_design_files_are_refused_with_the_key() {
+    for (from, to, key) in [
+        ("n_trials = 2", "n_trials = 0", "n_trials"),
+        ("n_trials = 2", "n_trials = 11", "n_trials"),
+        ("sigma = 0.01", "sigma = -1.0", "sigma"),
+        ("sample_rate = 1000.0", "sample_rate = 0.0", "sample_rate"),
+        ("\"vmax\"]", "\"vmax\", \"bogus\"]", "bogus"),
+        ("phase = [5.0, -20.0]", "phase = { from = -50.0, to = 50.0, steps = 100000000 }", "candidates"),
+        ("duty = [0.121, 0.4]", "duty = [0.121, 1.4]", "duty"),
+        ("isometric = [\"twitch\", \"tetanus\"]", "isometric = [\"twitch\", \"twitch\"]", "twice"),
+    ] {
+        let text = PLAN.replace(from, to);
+        let e = DesignPlan::from_str(&text).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains(key), "{to}: {e}");
+    }
+    assert!(matches!(DesignPlan::from_str(&PLAN.replace("criterion", "x")), Ok(_)));
+    assert!(DesignPlan::from_str(&PLAN.replace("n_trials = 2", "n_trials = 2\ncriterion = \"E\"")).is_err());
+    let _ = Param::Tau1;
+}
