@@ -5,6 +5,7 @@ mod term;
 
 mod analyze;
 mod batch;
+mod design;
 mod estimate;
 mod fit;
 mod input;
@@ -76,6 +77,8 @@ enum Command {
     Merge(sweep::MergeArgs),
     /// Every L&W analogue from the bundled configs, with report.md and report.html.
     Reproduce(reproduce::Args),
+    /// Which trials to record: D- or A-optimal choice from a grid of candidate trials.
+    Design(design::Args),
 }
 
 /// An error caused by the user's input (exit status 2), as opposed to an internal
@@ -155,6 +158,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => sweep::run(args, &cli.global),
         Command::Merge(args) => sweep::merge(args, &cli.global),
         Command::Reproduce(args) => reproduce::run(args, &cli.global),
+        Command::Design(args) => design::run(args, &cli.global),
     };
     let result = result.and_then(|()| term::flush().map_err(anyhow::Error::new));
     match result {

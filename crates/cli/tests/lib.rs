@@ -2,6 +2,7 @@
 //! output folders that appear whole or not at all.
 
 mod data;
+mod design;
 mod fit;
 mod isometric;
 mod safety;
