@@ -347,3 +347,78 @@ fn plots(
     )?;
     Ok(())
 }
+
+/// `[fit] profile` outputs of `hillfit fit`: `profile.csv` (the profile-likelihood 95 %
+/// interval beside the Gauss–Newton ±1.96 SE interval, per group and parameter), and a
+/// plot of SSE along each profiled parameter (`profile_<group>_<parameter>`); `[fit]
+/// polish` records go to `polish.csv`. Nothing is written when neither is asked for.
+pub fn write_refinements(stage: &Staging, outputs: &[hillfit_inverse::plan::GroupOut]) -> Result<()> {
+    let mut prof =
+        String::from("group,parameter,value,gn_se,gn_lower,gn_upper,profile_lower,profile_upper,threshold,rule\n");
+    let mut pol = String::from("group,start_cost,cost,iterations,solves,converged,nelder_mead_evaluations\n");
+    let (mut any_prof, mut any_pol) = (false, false);
+    for o in outputs {
+        if let Some(p) = &o.refinement.polish {
+            any_pol = true;
+            writeln!(
+                pol,
+                "{},{},{},{},{},{},{}",
+                o.group, p.start_cost, p.cost, p.iterations, p.solves, p.converged, o.evaluations
+            )?;
+        }
+        for pr in &o.refinement.profile {
+            any_prof = true;
+            let v = o.values.get(&pr.parameter).copied().unwrap_or(f64::NAN);
+            let se = o.se.get(&pr.parameter).copied().flatten();
+            writeln!(
+                prof,
+                "{},{},{v},{},{},{},{},{},{},{}",
+                o.group,
+                pr.parameter,
+                opt(se),
+                opt(se.map(|s| v - 1.96 * s)),
+                opt(se.map(|s| v + 1.96 * s)),
+                opt(pr.lower),
+                opt(pr.upper),
+                pr.threshold,
+                pr.rule
+            )?;
+            let finite: Vec<(f64, f64)> = pr.points.iter().copied().filter(|p| p.1.is_finite()).collect();
+            let (lo, hi) = finite.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+            let mut series = vec![
+                Series { name: "profile SSE".into(), points: finite, style: Style::Line, color: plot::PALETTE[0] },
+                Series {
+                    name: "95 % threshold".into(),
+                    points: vec![(lo, pr.threshold), (hi, pr.threshold)],
+                    style: Style::Line,
+                    color: plot::PALETTE[1],
+                },
+            ];
+            if let Some(s) = se {
+                let y = pr.threshold;
+                series.push(Series {
+                    name: "Gauss–Newton ±1.96 SE".into(),
+                    points: vec![(v - 1.96 * s, y), (v + 1.96 * s, y)],
+                    style: Style::Points,
+                    color: plot::PALETTE[2],
+                });
+            }
+            plot::write(
+                &stage.path(&format!("profile_{}_{}", o.group, pr.parameter)),
+                &Chart {
+                    title: format!("Profile of {} (group {})", pr.parameter, o.group),
+                    x_label: pr.parameter.clone(),
+                    y_label: "SSE, others re-optimised (P0²)".into(),
+                    series,
+                },
+            )?;
+        }
+    }
+    if any_prof {
+        fs::write(stage.path("profile.csv"), prof).context("writing profile.csv")?;
+    }
+    if any_pol {
+        fs::write(stage.path("polish.csv"), pol).context("writing polish.csv")?;
+    }
+    Ok(())
+}

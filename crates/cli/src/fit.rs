@@ -54,6 +54,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     pb.finish_and_clear();
 
     write_tables(&stage_dir, &outputs, plan.last_free())?;
+    crate::design::write_refinements(&stage_dir, &outputs)?;
     for t in &plan.trials {
         let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| &o.params);
         plot_trial(&stage_dir, t, p, "trial", "fitted model")?;

@@ -8,6 +8,7 @@ pub mod design;
 pub mod estimate;
 pub mod fit;
 pub mod plan;
+pub mod polish;
 pub mod sensitivity;
 pub mod sg;
 

@@ -72,6 +72,10 @@ pub struct FitTable {
     pub start: BTreeMap<String, BTreeMap<String, f64>>,
     /// Successive stages; each fixes what the previous stages fitted.
     pub stage: Vec<StageTable>,
+    /// Levenberg–Marquardt polish after Nelder–Mead (joint SSE fits; polish.rs).
+    pub polish: bool,
+    /// Profile-likelihood intervals of these free parameters (last stage; polish.rs).
+    pub profile: Vec<String>,
 }
 
 impl Default for FitTable {
@@ -86,6 +90,8 @@ impl Default for FitTable {
             spread: 0.3,
             start: BTreeMap::new(),
             stage: Vec::new(),
+            polish: false,
+            profile: Vec::new(),
         }
     }
 }
@@ -179,6 +185,9 @@ pub struct GroupOut {
     pub per_trial: Vec<FitResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub joint: Option<FitResult>,
+    /// `[fit] polish` and `[fit] profile` results.
+    #[serde(flatten)]
+    pub refinement: crate::polish::Refinement,
 }
 
 /// Most starts of a fit (`fit.starts`) and Nelder–Mead iterations per start
@@ -215,6 +224,10 @@ fn params_of(names: &[String], path: &Path) -> Result<Vec<Param>> {
         return Err(bad_input(format!("{}: fit.free is empty", path.display())));
     }
     names.iter().map(|n| Param::parse(n).map_err(|e| bad_input(format!("{}: fit.free: {e}", path.display())))).collect()
+}
+
+fn params_of_opt(names: &[String], path: &Path) -> Result<Vec<Param>> {
+    if names.is_empty() { Ok(vec![]) } else { params_of(names, path) }
 }
 
 /// A checked fit file with its trials read: everything [`FitPlan::run`] needs.
@@ -258,6 +271,19 @@ impl FitPlan {
         let mut stages = Vec::with_capacity(tables.len());
         for s in &tables {
             stages.push((params_of(&s.free, path)?, s.groups.clone(), s.mode.unwrap_or(file.fit.mode)));
+        }
+        let last: &[Param] = stages.last().map_or(&[], |s: &(Vec<Param>, _, _)| &s.0);
+        for q in params_of_opt(&file.fit.profile, path)? {
+            if !last.contains(&q) {
+                return Err(bad_input(format!(
+                    "{}: fit.profile: {} is not free in the last stage",
+                    path.display(),
+                    q.name()
+                )));
+            }
+        }
+        if (file.fit.polish || !file.fit.profile.is_empty()) && loss != Loss::Sse {
+            return Err(bad_input(format!("{}: fit.polish and fit.profile need loss = \"sse\"", path.display())));
         }
         let base = ModelParams {
             muscle: file.muscle.clone(),
@@ -350,7 +376,16 @@ impl FitPlan {
                     fit_group(g, si, *mode, &current[g], &opts, &members, progress)
                 })
                 .collect();
-            let results: Vec<GroupOut> = results.into_iter().collect::<Result<_>>()?;
+            let mut results: Vec<GroupOut> = results.into_iter().collect::<Result<_>>()?;
+            let profile =
+                if si + 1 == self.stages.len() { params_of_opt(&self.table.profile, &self.path)? } else { vec![] };
+            if (self.table.polish || !profile.is_empty()) && *mode == Mode::Joint && self.loss == Loss::Sse {
+                for r in &mut results {
+                    let members: Vec<&Trial> = self.trials.iter().filter(|t| t.group == r.group).collect();
+                    crate::polish::refine(r, &members, free, self.table.polish, &profile)
+                        .map_err(|e| bad_input(format!("group {}: {e}", r.group)))?;
+                }
+            }
             if results.len() == 1 && self.groups.len() > 1 {
                 for p in current.values_mut() {
                     for &q in free {
@@ -488,6 +523,7 @@ fn fit_group(
         params: start.with(&opts.free, &r.values),
         joint: (mode == Mode::Joint).then(|| r.clone()),
         per_trial,
+        refinement: Default::default(),
     })
 }
 

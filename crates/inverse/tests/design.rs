@@ -136,3 +136,39 @@ fn bad_design_files_are_refused_with_the_key() {
     assert!(DesignPlan::from_str(&PLAN.replace("n_trials = 2", "n_trials = 2\ncriterion = \"E\"")).is_err());
     let _ = Param::Tau1;
 }
+
+#[test]
+fn polish_reaches_the_nelder_mead_optimum_and_profiles_bracket_it() {
+    use hillfit_inverse::fit::{FitOptions, Loss, fit};
+    use hillfit_inverse::polish::{polish, profile};
+    use rand::SeedableRng;
+    let plan = DesignPlan::from_str(&PLAN.replace("\"n\", \"vmax\"]", "\"n\"]")).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let trials: Vec<_> =
+        [0u64, 9].iter().map(|&i| plan.synth_trial(&plan.candidate(i), &format!("t{i}"), &mut rng).unwrap()).collect();
+    let refs: Vec<_> = trials.iter().collect();
+    let free = plan.free.clone();
+    let truth: Vec<f64> = free.iter().map(|q| q.get(&plan.prior)).collect();
+    let opts = FitOptions { free: free.clone(), loss: Loss::Sse, starts: 1, seed: 1, max_iters: 4000, spread: 0.0 };
+    let nm = fit(&plan.prior, &opts, &refs, &|_| {}).unwrap();
+    // From a start 10 % off, the polish alone reaches Nelder–Mead's cost.
+    let start: Vec<f64> = truth.iter().enumerate().map(|(i, v)| v * if i % 2 == 0 { 1.1 } else { 0.9 }).collect();
+    let p = polish(&plan.prior, &free, &refs, &start, 50).unwrap();
+    assert!(p.converged, "{p:?}");
+    assert!(p.cost <= nm.cost * (1.0 + 1e-6), "polish {} vs Nelder–Mead {}", p.cost, nm.cost);
+    for (a, b) in p.values.iter().zip(&nm.values) {
+        assert!((a / b - 1.0).abs() < 1e-2, "{:?} vs {:?}", p.values, nm.values);
+    }
+    // Polishing the Nelder–Mead optimum never raises its cost.
+    let again = polish(&plan.prior, &free, &refs, &nm.values, 50).unwrap();
+    assert!(again.cost <= nm.cost);
+    // Profiles of k and tau1: the interval holds the optimum and is about ±1.96 SE wide.
+    let pr = profile(&plan.prior, &free, &refs, &p.values, &nm.se, &[Param::K, Param::Tau1], 9).unwrap();
+    for (q, r) in [(2usize, &pr[0]), (0, &pr[1])] {
+        let (lo, hi) = (r.lower.unwrap(), r.upper.unwrap());
+        assert!(lo < p.values[q] && p.values[q] < hi, "{r:?}");
+        let se = nm.se[q].unwrap();
+        let ratio = (hi - lo) / (2.0 * 1.96 * se);
+        assert!((0.5..2.0).contains(&ratio), "{}: profile width / GN width = {ratio}", r.parameter);
+    }
+}

@@ -1,0 +1,276 @@
+//! A Levenberg–Marquardt polish of a least-squares fit (`[fit] polish = true`), and
+//! profile-likelihood intervals (`[fit] profile = ["k", "tau1"]`), both on the
+//! sensitivities of [`crate::sensitivity`].
+//!
+//! The polish works in log-parameter space from the Nelder–Mead optimum: residuals with
+//! the fit's own solver, Jacobian from tight extrapolated differences, steps
+//! `(JᵀJ + λ·diag JᵀJ) δ = −Jᵀr`, λ raised on a rejected step and lowered on an
+//! accepted one, within the search bounds; it stops when a step lowers the cost by less
+//! than 1e-10 of itself.
+//!
+//! The profile of parameter `θj` fixes it on a grid of values around the optimum and
+//! re-optimises the others (polish, warm-started from the neighbouring point). With the
+//! noise variance unknown, the 95 % interval is where
+//! `SSE(θj) ≤ SSE_min·(1 + F₀.₉₅(1, m−k)/(m−k))` (the F rule for nonlinear least
+//! squares); for large `m` that is `ΔSSE/s² ≤ 3.84`, the χ²₁ rule with `s² = SSE/(m−k)`.
+
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+use crate::fit::{ModelParams, Param, Trial, model_force};
+use crate::sensitivity::{self, SensError, SensOptions};
+
+/// The outcome of a polish.
+#[derive(Clone, Debug, Serialize)]
+pub struct Polished {
+    pub values: Vec<f64>,
+    /// SSE at `values` (the fit's solver), `P0²`.
+    pub cost: f64,
+    /// SSE at the start.
+    pub start_cost: f64,
+    pub iterations: usize,
+    /// Forward solves made (residuals and sensitivities).
+    pub solves: u64,
+    pub converged: bool,
+}
+
+fn residuals(p: &ModelParams, trials: &[&Trial]) -> Option<Vec<f64>> {
+    let mut r = Vec::new();
+    for t in trials {
+        let f = model_force(p, t)?;
+        r.extend(f.iter().zip(&t.force_p0).map(|(m, d)| m - d));
+    }
+    Some(r)
+}
+
+/// Sensitivities for the polish steps: a step direction needs no 1e-5 accuracy, so a
+/// plain central difference on a 1e-10 solve (2 solves per parameter, each cheaper than
+/// the tight ones) serves; the SEs reported after the polish use the tight ones.
+pub const STEP_SENS: SensOptions = SensOptions { rtol: 1e-10, atol: 1e-12, step: 1e-4, richardson: false };
+
+fn log_jac(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> Result<Vec<Vec<f64>>, SensError> {
+    let opts = STEP_SENS;
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); free.len()];
+    for t in trials {
+        let drive =
+            sensitivity::trial_drive(t).ok_or_else(|| SensError::Options(format!("trial {}: no samples", t.name)))?;
+        let j = sensitivity::log_jacobian(p, free, &drive, &t.time_s, &opts)?;
+        for (c, jc) in cols.iter_mut().zip(j) {
+            c.extend(jc);
+        }
+    }
+    Ok(cols)
+}
+
+fn solves_per_jacobian(free: usize, trials: usize) -> u64 {
+    let opts = STEP_SENS;
+    (free * trials * if opts.richardson { 4 } else { 2 }) as u64
+}
+
+/// Polish `values` of `free` (over `base`) on `trials` by Levenberg–Marquardt.
+pub fn polish(
+    base: &ModelParams,
+    free: &[Param],
+    trials: &[&Trial],
+    values: &[f64],
+    max_iters: usize,
+) -> Result<Polished, SensError> {
+    let k = free.len();
+    let fail = |msg: &str| SensError::Options(format!("polish: {msg}"));
+    let mut x: Vec<f64> = values.iter().map(|v| v.ln()).collect();
+    let at = |x: &[f64]| base.with(free, &x.iter().map(|v| v.exp()).collect::<Vec<_>>());
+    let mut r = residuals(&at(&x), trials).ok_or_else(|| fail("the model could not be solved at the start"))?;
+    let mut solves = trials.len() as u64;
+    let mut cost: f64 = r.iter().map(|v| v * v).sum();
+    let start_cost = cost;
+    let mut lambda = 1e-3;
+    let (mut iterations, mut converged) = (0, false);
+    'outer: while iterations < max_iters {
+        iterations += 1;
+        let cols = log_jac(&at(&x), free, trials)?;
+        solves += solves_per_jacobian(k, trials.len());
+        let jtj = DMatrix::from_fn(k, k, |a, b| cols[a].iter().zip(&cols[b]).map(|(u, v)| u * v).sum::<f64>());
+        let g = DVector::from_fn(k, |a, _| cols[a].iter().zip(&r).map(|(u, v)| u * v).sum::<f64>());
+        for _ in 0..12 {
+            let mut m = jtj.clone();
+            for i in 0..k {
+                m[(i, i)] += lambda * jtj[(i, i)].max(1e-300);
+            }
+            let Some(ch) = m.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let delta = ch.solve(&(-&g));
+            let trial_x: Vec<f64> = x
+                .iter()
+                .zip(free)
+                .zip(delta.iter())
+                .map(|((xi, q), d)| {
+                    let (lo, hi) = q.bounds();
+                    (xi + d).clamp(lo.ln(), hi.ln())
+                })
+                .collect();
+            solves += trials.len() as u64;
+            if let Some(rn) = residuals(&at(&trial_x), trials) {
+                let c: f64 = rn.iter().map(|v| v * v).sum();
+                if c < cost {
+                    let gain = cost - c;
+                    x = trial_x;
+                    r = rn;
+                    cost = c;
+                    lambda = (lambda / 10.0).max(1e-12);
+                    if gain <= 1e-10 * cost {
+                        converged = true;
+                        break 'outer;
+                    }
+                    continue 'outer;
+                }
+            }
+            lambda *= 10.0;
+        }
+        // No step lowers the cost: the start is a minimum to the solver's precision.
+        converged = true;
+        break;
+    }
+    Ok(Polished { values: x.iter().map(|v| v.exp()).collect(), cost, start_cost, iterations, solves, converged })
+}
+
+/// The profile of one parameter.
+#[derive(Clone, Debug, Serialize)]
+pub struct Profile {
+    pub parameter: String,
+    /// `(value, SSE)` along the profile, ascending in value.
+    pub points: Vec<(f64, f64)>,
+    /// The SSE threshold of the 95 % interval.
+    pub threshold: f64,
+    /// The 95 % interval; an end is `None` where the profile never crosses the threshold
+    /// within the scanned range (the interval is open on that side).
+    pub lower: Option<f64>,
+    pub upper: Option<f64>,
+    /// The rule used.
+    pub rule: &'static str,
+}
+
+/// 95 % quantile of F(1, d): `t²` with the Cornish–Fisher expansion of Student's t.
+pub fn f95(d: f64) -> f64 {
+    let z: f64 = 1.959_963_984_540_054;
+    let t = z + (z.powi(3) + z) / (4.0 * d) + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * d * d);
+    t * t
+}
+
+/// Profile each of `which` (a subset of `free`) at `n_points` values over
+/// `θ̂·exp(±span)` in log space (a half-width of 3 SE where the SE is known, else 50 %),
+/// re-optimising the other free parameters at each.
+pub fn profile(
+    base: &ModelParams,
+    free: &[Param],
+    trials: &[&Trial],
+    best: &[f64],
+    se: &[Option<f64>],
+    which: &[Param],
+    n_points: usize,
+) -> Result<Vec<Profile>, SensError> {
+    let m: usize = trials.iter().map(|t| t.time_s.len()).sum();
+    let p0 = base.with(free, best);
+    let sse_min: f64 = residuals(&p0, trials).map_or(f64::NAN, |r| r.iter().map(|v| v * v).sum());
+    let dof = m.saturating_sub(free.len()).max(1) as f64;
+    let threshold = sse_min * (1.0 + f95(dof) / dof);
+    let mut out = Vec::new();
+    for &q in which {
+        let Some(j) = free.iter().position(|f| *f == q) else { continue };
+        let v = best[j];
+        let half = se[j].map_or(0.5, |s| (3.0 * s / v).clamp(0.01, 2.0));
+        let others: Vec<Param> = free.iter().copied().filter(|f| *f != q).collect();
+        let rest: Vec<f64> = free.iter().zip(best).filter(|(f, _)| **f != q).map(|(_, v)| *v).collect();
+        let n = n_points.max(3) | 1;
+        let mid = n / 2;
+        let grid: Vec<f64> = (0..n).map(|i| v * (half * (2.0 * i as f64 / (n - 1) as f64 - 1.0)).exp()).collect();
+        let mut pts = vec![(v, sse_min); n];
+        // Walk outwards from the optimum on each side, warm-starting from the neighbour.
+        for side in [-1i64, 1] {
+            let mut warm = rest.clone();
+            let mut i = mid as i64 + side;
+            while (0..n as i64).contains(&i) {
+                let val = grid[i as usize];
+                let mut b = base.clone();
+                q.set(&mut b, val);
+                let c = if others.is_empty() {
+                    residuals(&b, trials).map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum())
+                } else {
+                    match polish(&b, &others, trials, &warm, 30) {
+                        Ok(r) => {
+                            warm = r.values.clone();
+                            r.cost
+                        }
+                        Err(_) => f64::INFINITY,
+                    }
+                };
+                pts[i as usize] = (val, c);
+                i += side;
+            }
+        }
+        let cross = |a: (f64, f64), b: (f64, f64)| a.0 + (threshold - a.1) * (b.0 - a.0) / (b.1 - a.1);
+        let lower = (0..mid).rev().find(|&i| pts[i].1 > threshold).map(|i| cross(pts[i], pts[i + 1]));
+        let upper = (mid + 1..n).find(|&i| pts[i].1 > threshold).map(|i| cross(pts[i - 1], pts[i]));
+        out.push(Profile {
+            parameter: q.name().to_owned(),
+            points: pts,
+            threshold,
+            lower,
+            upper,
+            rule: "SSE <= SSE_min*(1 + F95(1, m-k)/(m-k))",
+        });
+    }
+    Ok(out)
+}
+
+/// What `[fit] polish` and `[fit] profile` add to a group's result.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Refinement {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub polish: Option<Polished>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub profile: Vec<Profile>,
+}
+
+/// Polish a joint SSE fit's result in place (values, cost, fit statistics and the
+/// Gauss–Newton SEs at the polished values; the raw Nelder–Mead result stays in
+/// `joint`), and profile the parameters `profile` (those that are free).
+pub fn refine(
+    out: &mut crate::plan::GroupOut,
+    members: &[&Trial],
+    free: &[Param],
+    polish_on: bool,
+    profile_of: &[Param],
+) -> Result<(), SensError> {
+    let values: Vec<f64> =
+        free.iter().map(|q| out.values.get(q.name()).copied().unwrap_or(q.get(&out.params))).collect();
+    if polish_on {
+        let r = polish(&out.params, free, members, &values, 50)?;
+        if r.cost < out.cost {
+            out.params = out.params.with(free, &r.values);
+            for (q, v) in free.iter().zip(&r.values) {
+                out.values.insert(q.name().to_owned(), *v);
+            }
+            let (rmse, r2, sse) = crate::fit::goodness(&out.params, members);
+            (out.rmse, out.r2, out.cost) = (rmse, r2, sse);
+            let (se, corr) = sensitivity::gauss_newton(&out.params, free, members);
+            for (q, s) in free.iter().zip(&se) {
+                out.se.insert(q.name().to_owned(), *s);
+            }
+            let k = free.iter().position(|q| *q == Param::K);
+            let n = free.iter().position(|q| *q == Param::N);
+            if let (Some(a), Some(b), Some(c)) = (k, n, &corr) {
+                out.corr_k_n = Some(c[a][b]);
+            }
+        }
+        out.refinement.polish = Some(r);
+    }
+    let which: Vec<Param> = profile_of.iter().copied().filter(|q| free.contains(q)).collect();
+    if !which.is_empty() {
+        let values: Vec<f64> = free.iter().map(|q| q.get(&out.params)).collect();
+        let se: Vec<Option<f64>> = free.iter().map(|q| out.se.get(q.name()).copied().flatten()).collect();
+        out.refinement.profile = profile(&out.params, free, members, &values, &se, &which, 13)?;
+    }
+    Ok(())
+}
