@@ -64,7 +64,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let path = &args.config;
     let src = path.display().to_string();
     let text = crate::input::read_text(path)?;
-    let plan = DesignPlan::from_str(&text).map_err(|e| design_error(&src, e))?;
+    let plan = DesignPlan::parse(&text).map_err(|e| design_error(&src, e))?;
     if let Some(r) = args.verify
         && !(2..=MAX_REPLICATES).contains(&r)
     {
@@ -156,8 +156,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let mut t_verify = 0.0;
     if let Some(r) = args.verify {
         let t2 = Instant::now();
-        let designs: Vec<(&str, Vec<Candidate>, &Vec<Option<f64>>)> = {
-            let mut d = vec![("chosen", sel.chosen.iter().map(|&i| cands[i]).collect(), &chosen_se)];
+        type Named<'a> = (&'a str, Vec<Candidate>, &'a Vec<Option<f64>>);
+        let designs: Vec<Named> = {
+            let mut d: Vec<Named> = vec![("chosen", sel.chosen.iter().map(|&i| cands[i]).collect(), &chosen_se)];
             if !plan.baseline.is_empty() {
                 d.push(("baseline", plan.baseline.clone(), &base_se));
             }

@@ -112,3 +112,47 @@ fn bad_design_inputs_exit_2_and_write_nothing() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!dir.join("out").exists());
 }
+
+/// A one-group dogfish fit (1.25 Hz, the three L&W conditions) with a short
+/// Nelder–Mead budget and the polish and profile options.
+fn polish_fit(extra: &str) -> String {
+    let mut s = format!(
+        "[fit]\nfree = [\"tau1\", \"tau2\", \"k\", \"n\"]\nstarts = 1\nmax_iters = 20\n{extra}\n\n\
+         [fit.start.\"1.25\"]\ntau1 = 0.0455\ntau2 = 0.07\nk = 0.247\nn = 1.96\n"
+    );
+    for c in 1..=3 {
+        s += &format!(
+            "\n[[trial]]\ndata = \"{}\"\nfrequency = 1.25\n",
+            workspace(&format!("fixtures/synth/fit_dogfish/dogfish_1.25_c{c}.csv"))
+        );
+    }
+    s
+}
+
+#[test]
+fn fit_polish_and_profile_write_their_tables_and_plots() {
+    let dir = scratch("design-polish");
+    fs::write(dir.join("f.toml"), polish_fit("polish = true\nprofile = [\"k\"]")).unwrap();
+    let o = hillfit(&dir, &["fit", "f.toml", "--quiet", "--out", "out"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let pol = fs::read_to_string(dir.join("out/polish.csv")).unwrap();
+    assert!(pol.starts_with("group,start_cost,cost,iterations,solves,converged,nelder_mead_evaluations\n"));
+    let row: Vec<&str> = pol.lines().nth(1).unwrap().split(',').collect();
+    let (start, end): (f64, f64) = (row[1].parse().unwrap(), row[2].parse().unwrap());
+    assert!(end < start && row[5] == "true", "{pol}");
+    let prof = fs::read_to_string(dir.join("out/profile.csv")).unwrap();
+    let row: Vec<&str> = prof.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(row[1], "k");
+    let v: Vec<f64> = row[2..8].iter().map(|x| x.parse().unwrap()).collect();
+    // value, SE, GN interval, profile interval: both intervals hold the value.
+    assert!(v[2] < v[0] && v[0] < v[3] && v[4] < v[0] && v[0] < v[5], "{prof}");
+    assert!(fs::metadata(dir.join("out/profile_1.25_k.svg")).unwrap().len() > 1000);
+    // Profiles of a parameter that is not free, or with loss = "sae", are refused.
+    for (i, extra) in ["profile = [\"vmax\"]", "polish = true\nloss = \"sae\""].iter().enumerate() {
+        let f = format!("bad{i}.toml");
+        fs::write(dir.join(&f), polish_fit(extra)).unwrap();
+        let o = hillfit(&dir, &["fit", &f, "--quiet", "--out", "bad"]);
+        assert_eq!(o.status.code(), Some(2), "{extra}: {}", stderr(&o));
+        assert!(!dir.join("bad").exists());
+    }
+}

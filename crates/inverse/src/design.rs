@@ -356,7 +356,7 @@ fn axis(a: &Axis, key: &str) -> Result<(), DesignError> {
 impl DesignPlan {
     /// Parse and check a DESIGN.toml text; every count is range-checked before anything
     /// is allocated. Messages name the key (the caller adds the file).
-    pub fn from_str(text: &str) -> Result<DesignPlan, DesignError> {
+    pub fn parse(text: &str) -> Result<DesignPlan, DesignError> {
         let f: DesignFile = toml::from_str(text).map_err(|e| bad(e.to_string().trim().to_owned()))?;
         let cfg = |e: hillfit_model::ConfigError| bad(e.to_string());
         f.muscle.validate().map_err(cfg)?;
@@ -520,7 +520,7 @@ impl DesignPlan {
             return Err(at("stim_frequency × tetanus_duration must be in (0, 1e7] pulses".into()));
         }
         let span = self.span(c);
-        if !(span * self.sample_rate <= MAX_SAMPLES) {
+        if span * self.sample_rate > MAX_SAMPLES || span.is_nan() {
             return Err(at(format!(
                 "a record of {span} s at {} Hz has more than {MAX_SAMPLES} samples",
                 self.sample_rate
@@ -741,6 +741,9 @@ pub struct VerifyRow {
     pub replicates: usize,
 }
 
+/// One replicate fit: values and Gauss–Newton SEs.
+type Replicate = (Vec<f64>, Vec<Option<f64>>);
+
 /// Fit options of the verify replicates.
 #[derive(Clone, Copy, Debug)]
 pub struct VerifyOptions {
@@ -768,7 +771,7 @@ pub fn verify(
     }
     let k = plan.free.len();
     let truth: Vec<f64> = plan.free.iter().map(|q| q.get(&plan.prior)).collect();
-    let fits: Vec<Result<Option<(Vec<f64>, Vec<Option<f64>>)>, DesignError>> = (0..opts.replicates)
+    let fits: Vec<Result<Option<Replicate>, DesignError>> = (0..opts.replicates)
         .into_par_iter()
         .map(|r| {
             let mut rng = ChaCha8Rng::seed_from_u64(opts.seed.wrapping_add(r as u64));
@@ -800,8 +803,7 @@ pub fn verify(
             Ok(out)
         })
         .collect();
-    let fits: Vec<(Vec<f64>, Vec<Option<f64>>)> =
-        fits.into_iter().collect::<Result<Vec<_>, _>>()?.into_iter().flatten().collect();
+    let fits: Vec<Replicate> = fits.into_iter().collect::<Result<Vec<_>, _>>()?.into_iter().flatten().collect();
     let n = fits.len();
     Ok((0..k)
         .map(|j| {

@@ -33,7 +33,7 @@ phase = [5.0, -20.0]
 "#;
 
 fn plan() -> DesignPlan {
-    DesignPlan::from_str(PLAN).unwrap()
+    DesignPlan::parse(PLAN).unwrap()
 }
 
 #[test]
@@ -129,12 +129,12 @@ fn bad_design_files_are_refused_with_the_key() {
         ("isometric = [\"twitch\", \"tetanus\"]", "isometric = [\"twitch\", \"twitch\"]", "twice"),
     ] {
         let text = PLAN.replace(from, to);
-        let e = DesignPlan::from_str(&text).err().map(|e| e.to_string()).unwrap_or_default();
+        let e = DesignPlan::parse(&text).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains(key), "{to}: {e}");
     }
-    assert!(matches!(DesignPlan::from_str(&PLAN.replace("criterion", "x")), Ok(_)));
-    assert!(DesignPlan::from_str(&PLAN.replace("n_trials = 2", "n_trials = 2\ncriterion = \"E\"")).is_err());
-    let _ = Param::Tau1;
+    assert_eq!(plan().criterion, Criterion::D, "the default criterion");
+    assert!(DesignPlan::parse(&PLAN.replace("n_trials = 2", "n_trials = 2\ncriterion = \"E\"")).is_err());
+    assert_eq!(plan().free[0], Param::Tau1);
 }
 
 #[test]
@@ -142,7 +142,7 @@ fn polish_reaches_the_nelder_mead_optimum_and_profiles_bracket_it() {
     use hillfit_inverse::fit::{FitOptions, Loss, fit};
     use hillfit_inverse::polish::{polish, profile};
     use rand::SeedableRng;
-    let plan = DesignPlan::from_str(&PLAN.replace("\"n\", \"vmax\"]", "\"n\"]")).unwrap();
+    let plan = DesignPlan::parse(&PLAN.replace("\"n\", \"vmax\"]", "\"n\"]")).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let trials: Vec<_> =
         [0u64, 9].iter().map(|&i| plan.synth_trial(&plan.candidate(i), &format!("t{i}"), &mut rng).unwrap()).collect();
