@@ -217,16 +217,17 @@ pub fn gauss_newton_from(jac: &[Vec<f64>], sse: f64, m: usize) -> (Vec<Option<f6
 
 /// Gauss–Newton SEs and correlations of a fit at `p` over `trials`, with sensitivities
 /// from tight, Richardson-extrapolated differences ([`SensOptions::default`]) and the
-/// residuals of `p`'s own solver.
+/// residuals of `p`'s own solver (if a tight solve fails, [`crate::fit::gauss_newton`]).
 pub fn gauss_newton(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
     let k = free.len();
     let opts = SensOptions::default();
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); k];
     let (mut sse, mut m) = (0.0, 0usize);
     for t in trials {
-        let (Some(base), Ok(j)) = (crate::fit::model_force(p, t), trial_jacobian(p, free, t, &opts)) else {
-            return (vec![None; k], None);
-        };
+        let Some(base) = crate::fit::model_force(p, t) else { return (vec![None; k], None) };
+        // A trial the tight solve cannot do within the step budget falls back to the
+        // plain differences of the fit's own solver.
+        let Ok(j) = trial_jacobian(p, free, t, &opts) else { return crate::fit::gauss_newton(p, free, trials) };
         sse += base.iter().zip(&t.force_p0).map(|(a, d)| (a - d) * (a - d)).sum::<f64>();
         m += base.len();
         for (c, jc) in cols.iter_mut().zip(j) {
