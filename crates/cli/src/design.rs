@@ -232,7 +232,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             )?;
         }
     }
-    say!("SEs are predicted at the prior values: only as good as the prior (check with --verify).")?;
+    say!(
+        "SEs are predicted at the prior values, for one parameter set across every frequency of the grid: only as \
+         good as the prior (check with --verify); a lab that fits K and n per frequency should design at one frequency."
+    )?;
     Ok(())
 }
 

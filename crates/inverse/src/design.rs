@@ -319,11 +319,19 @@ impl Candidate {
     pub fn label(&self) -> String {
         match self.kind {
             Kind::WorkLoop => {
-                format!("loop f={} D={} phi={} fs={}", self.frequency, self.duty, self.phase, self.stim_frequency)
+                let (f, d, p, s) =
+                    (short(self.frequency), short(self.duty), short(self.phase), short(self.stim_frequency));
+                format!("loop f={f} D={d} phi={p} fs={s}")
             }
             k => k.name().to_owned(),
         }
     }
+}
+
+/// A grid value for labels: rounded to 9 decimals so that `0.44999999999999996` reads
+/// `0.45` (the CSV files keep the exact values).
+fn short(v: f64) -> f64 {
+    (v * 1e9).round() / 1e9
 }
 
 /// Delay of the isometric trials' first pulse after the start of the record, s.
