@@ -764,8 +764,9 @@ pub struct VerifyOptions {
 
 /// `R` synthetic replicates of a design: synthetic force with noise σ at the sample
 /// rate, fitted from perturbed starts with Nelder–Mead ([`fit::fit`]); returns each
-/// parameter's empirical SD and coverage beside the predicted SE. Replicate `r` uses
-/// seed `seed + r`, so results do not depend on the thread count.
+/// parameter's empirical SD and coverage beside the predicted SE. Replicate `r` draws from
+/// stream `r` of the seed's ChaCha8 generator, so results do not depend on the thread
+/// count and different seeds give independent replicates.
 pub fn verify(
     plan: &DesignPlan,
     name: &str,
@@ -782,7 +783,10 @@ pub fn verify(
     let fits: Vec<Result<Option<Replicate>, DesignError>> = (0..opts.replicates)
         .into_par_iter()
         .map(|r| {
-            let mut rng = ChaCha8Rng::seed_from_u64(opts.seed.wrapping_add(r as u64));
+            // Replicate r is stream r of the seed's generator: seeds 1 and 2 share no
+            // replicate (seed + r would), and no thread count changes a replicate.
+            let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+            rng.set_stream(r as u64);
             let trials: Vec<Trial> = design
                 .iter()
                 .enumerate()
