@@ -29,6 +29,7 @@ pub use hillfit_inverse::plan::readable;
 /// `predictions.csv` and a plot per trial; returns the Markdown table and the predictions.
 pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(String, Vec<Prediction>)> {
     let md = write_tables(dir, outputs, plan.last_free())?;
+    crate::design::write_refinements(dir, outputs)?;
     for t in &plan.trials {
         let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| &o.params);
         plot_trial(dir, t, p, "trial", "fitted model")?;

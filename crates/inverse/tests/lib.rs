@@ -1,5 +1,6 @@
 //! Integration tests of the estimator on forward-model traces.
 
 mod covariance;
+mod design;
 mod estimator;
 mod fitting;
