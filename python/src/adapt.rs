@@ -654,7 +654,7 @@ pub fn run_fit(plan: &FitPlan, ctl: &Ctl) -> PyResult<(Vec<GroupOut>, Correlatio
             ctl.stop_if_cancelled();
             let free = plan.stages[o.stage - 1].0.clone();
             let members: Vec<&Trial> = plan.trials.iter().filter(|t| t.group == o.group).collect();
-            let (_, c) = fit::gauss_newton(&o.params, &free, &members);
+            let (_, c) = hillfit_inverse::sensitivity::gauss_newton(&o.params, &free, &members);
             (free, c)
         })
         .collect();
