@@ -126,6 +126,7 @@ fn per_trial_average_mode_and_bad_fit_files() {
     for (edit, needle) in [
         (base.replace("free = [\"tau1\", \"tau2\", \"k\", \"n\"]", "free = [\"tau1\", \"kappa\"]"), "kappa"),
         (base.replace("loss = \"sse\"", "loss = \"l1\""), "fit.loss"),
+        (base.replace("free = [\"tau1\", \"tau2\", \"k\", \"n\"]", "free = [\"k_pe\"]"), "[passive]"),
         (base.replace("seed = 1", "seed = 1\nsede = 2"), "sede"),
         (base.replace("dogfish_5_c1.csv", "missing.csv"), "missing.csv"),
         (base.replace("[fit.start.\"5\"]", "[fit.start.\"7\"]"), "\"7\""),

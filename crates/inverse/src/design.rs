@@ -393,7 +393,7 @@ impl DesignPlan {
         for &q in &free {
             let v = q.get(&prior);
             let (lo, hi) = q.bounds();
-            if !(v > 0.0 && v >= lo && v <= hi) {
+            if !(v >= lo && v <= hi) {
                 return Err(bad(format!(
                     "design.free: the prior {} = {v} is outside its bounds [{lo}, {hi}]",
                     q.name()
@@ -648,7 +648,12 @@ impl DesignPlan {
     pub fn predict(&self, info: &DMatrix<f64>) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
         let k = self.free.len();
         let Some(c) = inverse(&from_dmatrix(info)) else { return (vec![None; k], None) };
-        let se = (0..k).map(|i| (c[i][i] > 0.0).then(|| self.free[i].get(&self.prior) * c[i][i].sqrt())).collect();
+        let se = (0..k)
+            .map(|i| {
+                let q = self.free[i];
+                (c[i][i] > 0.0).then(|| q.search_slope(q.get(&self.prior)) * c[i][i].sqrt())
+            })
+            .collect();
         let corr = (0..k).map(|a| (0..k).map(|b| c[a][b] / (c[a][a] * c[b][b]).sqrt()).collect()).collect();
         (se, Some(corr))
     }
@@ -798,7 +803,7 @@ pub fn verify(
                 .zip(&plan.free)
                 .map(|(v, q)| {
                     let (lo, hi) = q.bounds();
-                    (v * (rng.random_range(-1.0..=1.0) * opts.spread).exp()).clamp(lo, hi)
+                    q.from_search(q.to_search(*v) + rng.random_range(-1.0..=1.0) * opts.spread).clamp(lo, hi)
                 })
                 .collect();
             let base = plan.prior.with(&plan.free, &start);

@@ -3,7 +3,8 @@
 //!
 //! The cost runs the forward model driven by each trial's *measured* length (a cubic
 //! spline through the samples) and pulse times, and compares model force with measured
-//! force at the sample times. Parameters are searched in log space (all are positive),
+//! force at the sample times. Parameters are searched in their registry scale ([`crate::param`]: log space for
+//! positive ones, linearly for those whose range includes values ≤ 0),
 //! within stated bounds; a forward solve that fails or leaves the bounds costs a large
 //! penalty instead of aborting. Several seeded starts run in parallel and the best wins;
 //! each start is deterministic, so results do not depend on the thread count.
@@ -37,107 +38,7 @@ pub enum FitError {
     OutOfBounds { name: String, value: f64, lo: f64, hi: f64 },
 }
 
-/// A parameter that can be fitted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Param {
-    Tau1,
-    Tau2,
-    K,
-    N,
-    Delay,
-    GateWidth,
-    Vmax,
-    G,
-    SL,
-    SH,
-    X0,
-}
-
-impl Param {
-    pub const ALL: [Param; 11] = [
-        Param::Tau1,
-        Param::Tau2,
-        Param::K,
-        Param::N,
-        Param::Delay,
-        Param::GateWidth,
-        Param::Vmax,
-        Param::G,
-        Param::SL,
-        Param::SH,
-        Param::X0,
-    ];
-
-    /// The config key (`tau1`, `k`, `s_l`, …).
-    pub fn name(self) -> &'static str {
-        match self {
-            Param::Tau1 => "tau1",
-            Param::Tau2 => "tau2",
-            Param::K => "k",
-            Param::N => "n",
-            Param::Delay => "delay",
-            Param::GateWidth => "gate_width",
-            Param::Vmax => "vmax",
-            Param::G => "g",
-            Param::SL => "s_l",
-            Param::SH => "s_h",
-            Param::X0 => "x0",
-        }
-    }
-
-    pub fn parse(name: &str) -> Result<Param, FitError> {
-        Param::ALL.into_iter().find(|p| p.name() == name).ok_or_else(|| FitError::UnknownParam(name.to_owned()))
-    }
-
-    /// Search bounds: wide enough for vertebrate skeletal muscle, narrow enough that
-    /// the forward solve stays fast and finite. A fit that ends on a bound says so.
-    pub fn bounds(self) -> (f64, f64) {
-        match self {
-            Param::Tau1 | Param::Tau2 => (1e-3, 1.0),
-            Param::K => (1e-3, 1.0),
-            Param::N => (0.5, 15.0),
-            Param::Delay => (1e-4, 0.1),
-            Param::GateWidth => (1e-4, 0.2),
-            Param::Vmax => (0.1, 100.0),
-            Param::G => (0.2, 50.0),
-            Param::SL | Param::SH => (0.5, 1000.0),
-            Param::X0 => (1e-3, 2.0),
-        }
-    }
-
-    pub fn get(self, p: &ModelParams) -> f64 {
-        match self {
-            Param::Tau1 => p.activation.tau1,
-            Param::Tau2 => p.activation.tau2,
-            Param::K => p.activation.k,
-            Param::N => p.activation.n,
-            Param::Delay => p.activation.delay,
-            Param::GateWidth => p.activation.gate_width,
-            Param::Vmax => p.muscle.vmax,
-            Param::G => p.muscle.g,
-            Param::SL => p.muscle.s_l,
-            Param::SH => p.muscle.s_h,
-            Param::X0 => p.muscle.x0,
-        }
-    }
-
-    pub fn set(self, p: &mut ModelParams, v: f64) {
-        match self {
-            Param::Tau1 => p.activation.tau1 = v,
-            Param::Tau2 => p.activation.tau2 = v,
-            Param::K => p.activation.k = v,
-            Param::N => p.activation.n = v,
-            Param::Delay => p.activation.delay = v,
-            Param::GateWidth => p.activation.gate_width = v,
-            Param::Vmax => p.muscle.vmax = v,
-            Param::G => p.muscle.g = v,
-            Param::SL => p.muscle.s_l = v,
-            Param::SH => p.muscle.s_h = v,
-            Param::X0 => p.muscle.x0 = v,
-        }
-    }
-}
+pub use crate::param::{Param, Scale};
 
 /// Everything the forward model needs besides the drive.
 #[derive(Clone, Debug, PartialEq)]
@@ -257,7 +158,7 @@ pub fn trial_cost(p: &ModelParams, trial: &Trial, loss: Loss) -> f64 {
     }
 }
 
-/// The objective in log space.
+/// The objective in search coordinates ([`Param::to_search`]).
 struct Objective<'a> {
     base: &'a ModelParams,
     free: &'a [Param],
@@ -272,7 +173,7 @@ impl Objective<'_> {
         let mut p = self.base.clone();
         for (q, &v) in self.free.iter().zip(x) {
             let (lo, hi) = q.bounds();
-            let v = v.exp();
+            let v = q.from_search(v);
             if !(v >= lo && v <= hi) {
                 return None;
             }
@@ -419,7 +320,7 @@ pub fn fit(
             return Err(FitError::OutOfBounds { name: q.name().into(), value: v, lo, hi });
         }
     }
-    let x0: Vec<f64> = opts.free.iter().map(|q| q.get(base).ln()).collect();
+    let x0: Vec<f64> = opts.free.iter().map(|q| q.to_search(q.get(base))).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let starts: Vec<Vec<f64>> = (0..opts.starts.max(1))
         .map(|i| {
@@ -441,8 +342,8 @@ pub fn fit(
         .map(|s| {
             let (x, f, iterations, restarts, converged) = minimise(&obj, s.clone(), opts.max_iters, floor);
             StartResult {
-                start: s.iter().map(|v| v.exp()).collect(),
-                values: x.iter().map(|v| v.exp()).collect(),
+                start: opts.free.iter().zip(s).map(|(q, v)| q.from_search(*v)).collect(),
+                values: opts.free.iter().zip(&x).map(|(q, v)| q.from_search(*v)).collect(),
                 cost: f,
                 iterations,
                 restarts,
@@ -474,7 +375,11 @@ pub fn fit(
         .zip(&best.values)
         .filter(|(q, v)| {
             let (lo, hi) = q.bounds();
-            **v <= lo * 1.001 || **v >= hi / 1.001
+            let near = 1e-3 * (hi - lo);
+            match q.scale() {
+                Scale::Log => **v <= lo * 1.001 || **v >= hi / 1.001,
+                Scale::Linear => **v <= lo + near || **v >= hi - near,
+            }
         })
         .map(|(q, _)| *q)
         .collect();
@@ -525,7 +430,10 @@ pub fn gauss_newton(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> (Vec<
     let mut jac: Vec<Vec<f64>> = Vec::with_capacity(k);
     for &q in free {
         let v = q.get(p);
-        let h = 1e-4 * v.abs().max(1e-12);
+        let h = match q.scale() {
+            Scale::Log => 1e-4 * v.abs().max(1e-12),
+            Scale::Linear => 1e-4 * v.abs().max(0.1),
+        };
         let mut forces = [Vec::new(), Vec::new()];
         for (s, side) in [(1.0, 0), (-1.0, 1)] {
             let mut pp = p.clone();

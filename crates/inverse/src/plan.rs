@@ -357,6 +357,14 @@ impl FitPlan {
                 return Err(bad_input(format!("{}: stage {}: unknown group {g:?}", path.display(), si + 1)));
             }
         }
+        let passive_free = stages.iter().flat_map(|s| s.0.iter()).find(|q| q.is_passive());
+        if let (Some(q), None) = (passive_free, &base.passive) {
+            return Err(bad_input(format!(
+                "{}: fit.free: {} belongs to the passive element; add a [passive] table (MODEL.md §9.2)",
+                path.display(),
+                q.name()
+            )));
+        }
         let mut starts = BTreeMap::new();
         for g in &groups {
             starts.insert(g.clone(), start_of(path, g, &base, file.fit.start.get(g))?);
@@ -492,7 +500,14 @@ fn start_of(path: &Path, g: &str, base: &ModelParams, start: Option<&BTreeMap<St
             Err(e) => return Err(bad_input(format!("{}: fit.start.{g:?}: {e}", path.display()))),
         }
     }
+    if p.passive.is_some() && base.passive.is_none() {
+        return Err(bad_input(format!(
+            "{}: fit.start.{g:?}: a passive parameter needs a [passive] table (MODEL.md §9.2)",
+            path.display()
+        )));
+    }
     let checked = p.muscle.validate().and_then(|()| p.activation.validate());
+    let checked = checked.and_then(|()| p.passive.as_ref().map_or(Ok(()), |q| q.validate()));
     checked.map_err(|e| bad_input(format!("{}: fit.start.{g:?}: {e}", path.display())))?;
     Ok(p)
 }
@@ -656,6 +671,11 @@ pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
     for q in free {
         let _ = write!(csv, ",{}_se", q.name());
     }
+    // Free parameters that are not among the leading columns get one at the end.
+    let extra: Vec<Param> = free.iter().copied().filter(|q| !COLUMNS.contains(&q.name())).collect();
+    for q in &extra {
+        let _ = write!(csv, ",{}", q.name());
+    }
     csv.push('\n');
     let mut md =
         String::from("| group | f (Hz) | τ1 (s) | τ2 (s) | K | n | RMSE (P0) | R² | cost | evals | converged |\n");
@@ -692,6 +712,9 @@ pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
                 }
                 None => csv.push(','),
             }
+        }
+        for q in &extra {
+            let _ = write!(csv, ",{}", q.get(p));
         }
         csv.push('\n');
         let cell = |q: Param, v: f64| match o.se.get(q.name()).copied().flatten() {

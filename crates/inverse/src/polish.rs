@@ -77,8 +77,9 @@ pub fn polish(
 ) -> Result<Polished, SensError> {
     let k = free.len();
     let fail = |msg: &str| SensError::Options(format!("polish: {msg}"));
-    let mut x: Vec<f64> = values.iter().map(|v| v.ln()).collect();
-    let at = |x: &[f64]| base.with(free, &x.iter().map(|v| v.exp()).collect::<Vec<_>>());
+    let mut x: Vec<f64> = free.iter().zip(values).map(|(q, v)| q.to_search(*v)).collect();
+    let value = |x: &[f64]| -> Vec<f64> { free.iter().zip(x).map(|(q, v)| q.from_search(*v)).collect() };
+    let at = |x: &[f64]| base.with(free, &value(x));
     let mut r = residuals(&at(&x), trials).ok_or_else(|| fail("the model could not be solved at the start"))?;
     let mut solves = trials.len() as u64;
     let mut cost: f64 = r.iter().map(|v| v * v).sum();
@@ -107,7 +108,7 @@ pub fn polish(
                 .zip(delta.iter())
                 .map(|((xi, q), d)| {
                     let (lo, hi) = q.bounds();
-                    (xi + d).clamp(lo.ln(), hi.ln())
+                    (xi + d).clamp(q.to_search(lo), q.to_search(hi))
                 })
                 .collect();
             solves += trials.len() as u64;
@@ -132,7 +133,7 @@ pub fn polish(
         converged = true;
         break;
     }
-    Ok(Polished { values: x.iter().map(|v| v.exp()).collect(), cost, start_cost, iterations, solves, converged })
+    Ok(Polished { values: value(&x), cost, start_cost, iterations, solves, converged })
 }
 
 /// The profile of one parameter.
@@ -179,12 +180,19 @@ pub fn profile(
     for &q in which {
         let Some(j) = free.iter().position(|f| *f == q) else { continue };
         let v = best[j];
-        let half = se[j].map_or(0.5, |s| (3.0 * s / v).clamp(0.01, 2.0));
+        // Half-width in search coordinates: ±3 SE, or ±50 % (±0.5 on a linear scale).
+        let half = match q.scale() {
+            crate::param::Scale::Log => se[j].map_or(0.5, |s| (3.0 * s / v).clamp(0.01, 2.0)),
+            crate::param::Scale::Linear => se[j].map_or(0.5, |s| (3.0 * s).clamp(1e-3, 1.0)),
+        };
         let others: Vec<Param> = free.iter().copied().filter(|f| *f != q).collect();
         let rest: Vec<f64> = free.iter().zip(best).filter(|(f, _)| **f != q).map(|(_, v)| *v).collect();
         let n = n_points.max(3) | 1;
         let mid = n / 2;
-        let grid: Vec<f64> = (0..n).map(|i| v * (half * (2.0 * i as f64 / (n - 1) as f64 - 1.0)).exp()).collect();
+        let (lo, hi) = q.bounds();
+        let grid: Vec<f64> = (0..n)
+            .map(|i| q.from_search(q.to_search(v) + half * (2.0 * i as f64 / (n - 1) as f64 - 1.0)).clamp(lo, hi))
+            .collect();
         let mut pts = vec![(v, sse_min); n];
         // Walk outwards from the optimum on each side, warm-starting from the neighbour.
         for side in [-1i64, 1] {

@@ -82,10 +82,11 @@ impl SensOptions {
 /// Model force at `times` for any length drive, with the solver options of `p`; `None`
 /// if the solve fails or gives a non-finite force.
 pub fn forces<L: LengthInput>(p: &ModelParams, drive: &Drive<L>, times: &[f64]) -> Option<Vec<f64>> {
-    let model = Model::new(p.muscle.clone(), p.activation.clone(), p.energetics.clone());
+    let model =
+        Model::new(p.muscle.clone(), p.activation.clone(), p.energetics.clone()).with_passive(p.passive.clone());
     let mut integrator = Integrator::new(&p.solver).with_max_steps(STEP_BUDGET);
     let mut out = Vec::with_capacity(times.len());
-    ode::run_with(&model, drive, &mut integrator, Sampling::ForceAt(times), &mut |r| out.push(r.force)).ok()?;
+    ode::run_with(&model, drive, &mut integrator, Sampling::ForceAt(times), &mut |r| out.push(r.total_force)).ok()?;
     (out.len() == times.len() && out.iter().all(|f| f.is_finite())).then_some(out)
 }
 
@@ -100,8 +101,9 @@ pub fn trial_drive(trial: &Trial) -> Option<Drive<hillfit_model::protocol::Sampl
     })
 }
 
-/// Sensitivities in log-parameter space, one column per free parameter:
-/// `cols[j][i] = ∂F(t_i)/∂ln θ_j = θ_j·∂F(t_i)/∂θ_j`.
+/// Sensitivities in search coordinates ([`crate::param::Param::to_search`]), one column
+/// per free parameter: `cols[j][i] = ∂F(t_i)/∂ln θ_j = θ_j·∂F(t_i)/∂θ_j` for the
+/// log-scale parameters, `∂F(t_i)/∂θ_j` for the linear ones.
 pub fn log_jacobian<L: LengthInput + Sync>(
     p: &ModelParams,
     free: &[Param],
@@ -119,7 +121,8 @@ pub fn log_jacobian<L: LengthInput + Sync>(
     let jobs: Vec<(usize, f64)> = (0..free.len()).flat_map(|j| offsets.iter().map(move |&o| (j, o))).collect();
     for &q in free {
         let v = q.get(p);
-        if !(v > 0.0 && v.is_finite()) {
+        let positive = v > 0.0 || q.scale() == crate::param::Scale::Linear;
+        if !(positive && v.is_finite()) {
             return Err(SensError::NotPositive { name: q.name().into(), value: v });
         }
     }
@@ -127,7 +130,7 @@ pub fn log_jacobian<L: LengthInput + Sync>(
         .par_iter()
         .map(|&(j, o)| {
             let q = free[j];
-            let v = q.get(p) * o.exp();
+            let v = q.from_search(q.to_search(q.get(p)) + o);
             let mut pp = tight.clone();
             q.set(&mut pp, v);
             forces(&pp, drive, times).ok_or_else(|| SensError::Solve {
@@ -167,8 +170,8 @@ pub fn jacobian<L: LengthInput + Sync>(
 ) -> Result<Vec<Vec<f64>>, SensError> {
     let mut cols = log_jacobian(p, free, drive, times, opts)?;
     for (c, q) in cols.iter_mut().zip(free) {
-        let v = q.get(p);
-        c.iter_mut().for_each(|x| *x /= v);
+        let slope = q.search_slope(q.get(p));
+        c.iter_mut().for_each(|x| *x /= slope);
     }
     Ok(cols)
 }

@@ -42,7 +42,7 @@ pub fn synth_trial(cfg: &Config, noise: f64, seed: u64, name: &str) -> Trial {
         }
         tr.onset = tr.pulses[0];
     }
-    let model = Model::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone());
+    let model = Model::from_config(cfg);
     let mut rows = vec![];
     ode::run(&model, &drive, &cfg.solver, Sampling::Every(dt), &mut |r| rows.push(*r)).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -50,7 +50,10 @@ pub fn synth_trial(cfg: &Config, noise: f64, seed: u64, name: &str) -> Trial {
     let m = Measured {
         time_s: rows.iter().map(|r| r.t).collect(),
         length_l0: rows.iter().map(|r| r.l_mtu).collect(),
-        force_p0: rows.iter().map(|r| r.force + if noise > 0.0 { normal.sample(&mut rng) } else { 0.0 }).collect(),
+        force_p0: rows
+            .iter()
+            .map(|r| r.total_force + if noise > 0.0 { normal.sample(&mut rng) } else { 0.0 })
+            .collect(),
         pulses: drive.trains.iter().flat_map(|t| t.pulses.clone()).collect(),
         trains: drive.trains,
     };
@@ -162,4 +165,35 @@ fn failed_solves_cost_a_penalty_and_short_budgets_report_not_converged() {
         fit(&start_from(&params(&dogfish(5.0, 0.25, -5.0))), &FitOptions { max_iters: 5, ..opts(1) }, &refs, &|_| {})
             .unwrap();
     assert!(!r.converged);
+}
+
+/// MODEL.md §9.5: the passive element's constants are fitted like the activation's, on
+/// their own scales (`k_pe` linearly, `s_pe` in log space), from the measured total force.
+#[test]
+fn passive_element_constants_come_back_from_noise_free_traces() {
+    let mut truth = dogfish(1.25, 0.25, -5.0);
+    truth.passive = Some(hillfit_model::params::Passive { k_pe: 0.05, s_pe: 12.0, l_slack: -0.04, c_pe: 0.02 });
+    let trials: Vec<Trial> = [(0.25, -5.0), (0.121, 5.0)]
+        .iter()
+        .enumerate()
+        .map(|(i, &(d, ph))| {
+            let mut c = truth.clone();
+            (c.protocol.duty, c.protocol.phase) = (d, ph);
+            synth_trial(&c, 0.0, 0, &format!("c{i}"))
+        })
+        .collect();
+    let refs: Vec<&Trial> = trials.iter().collect();
+    let free = vec![Param::KPe, Param::SPe, Param::CPe, Param::K];
+    let exact = params(&truth);
+    let mut start = exact.clone();
+    for (q, f) in free.iter().zip([1.4, 0.8, 1.3, 1.15]) {
+        q.set(&mut start, q.get(&exact) * f);
+    }
+    let o = FitOptions { free: free.clone(), loss: Loss::Sse, starts: 1, seed: 3, max_iters: 3000, spread: 0.0 };
+    let r = fit(&start, &o, &refs, &|_| {}).unwrap();
+    for (q, v) in free.iter().zip(&r.values) {
+        let t = q.get(&exact);
+        assert!(((v - t) / t).abs() < 1e-2, "{}: {v} vs truth {t}", q.name());
+    }
+    assert!(r.se.iter().all(Option::is_some), "every passive constant is pinned: {:?}", r.se);
 }

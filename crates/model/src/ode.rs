@@ -59,7 +59,7 @@ impl Model {
         Self::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone()).with_passive(cfg.passive.clone())
     }
 
-    /// Whether §9.1 or §9.3 is on, so the run takes [`crate::extended::ExtPiece`].
+    /// Whether §9.1 or §9.3 is on, so the run takes the extended piece (`extended.rs`).
     pub fn extended(&self) -> bool {
         self.muscle.force_length != crate::params::ForceLength::None || self.activation.k_velocity > 0.0
     }

@@ -265,6 +265,7 @@ fn set_activation(a: &mut Activation, key: &str, v: f64) -> Result<(), StudyErro
         "n" => a.n = v,
         "delay" => a.delay = v,
         "gate_width" => a.gate_width = v,
+        "k_velocity" => a.k_velocity = v,
         other => return Err(StudyError::Input(format!("sweep.activation: unknown key {other:?}"))),
     }
     Ok(())
