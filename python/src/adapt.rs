@@ -9,7 +9,7 @@ use hillfit_data::Trace;
 use hillfit_data::ddf::{Action, ProtocolStep};
 use hillfit_data::isometric::{self, Kind};
 use hillfit_data::workloop::{self, CycleDef};
-use hillfit_inverse::fit::{self, Param, Trial};
+use hillfit_inverse::fit::{Param, Trial};
 use hillfit_inverse::plan::{FitPlan, GroupOut, Mode};
 use hillfit_model::params::{ForceUnit, LengthUnit};
 use hillfit_model::{Config, Model, Summary, simulate_summary};
@@ -113,6 +113,7 @@ fn summary_dict<'py>(py: Python<'py>, s: &Summary, d: &Bound<'py, PyDict>) -> Py
     si.set_item("heat_j", s.si.heat_j)?;
     si.set_item("energy_j", s.si.energy_j)?;
     si.set_item("power_w", s.si.power_w)?;
+    si.set_item("peak_force_n", s.si.peak_force_n)?;
     d.set_item("si", si)?;
     let so = PyDict::new(py);
     so.set_item("method", s.solver.method)?;

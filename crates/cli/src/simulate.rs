@@ -14,6 +14,9 @@ use hillfit_data::outdir::Staging;
 pub struct Args {
     /// The config (TOML, INTERFACE.md "Config").
     config: PathBuf,
+    /// `si` appends SI columns to trace.csv (mm, mm/s, N, W, J from `[muscle] p0, l0`).
+    #[arg(long, value_enum, default_value = "normalised")]
+    units: Units,
     /// Also plot force and length against time, and the work loop (SVG and PNG).
     #[arg(long)]
     plot: bool,
@@ -27,10 +30,42 @@ pub fn load_config(path: &Path) -> Result<Config> {
 
 const TRACE_HEADER: &str = "t,l_mtu,v_mtu,gate,a,act,force,x_see,l_ce,v_ce,work_rate,heat_rate,work,heat,energy";
 
+/// Units of `trace.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Units {
+    /// P0, L0 and s only.
+    Normalised,
+    /// Also SI columns, from `[muscle] p0` (N) and `l0` (mm).
+    Si,
+}
+
+/// SI columns appended with `--units si`.
+const SI_HEADER: &str =
+    ",l_mtu_mm,v_mtu_mm_s,force_n,x_see_mm,l_ce_mm,v_ce_mm_s,work_rate_w,heat_rate_w,work_j,heat_j,energy_j";
+
+fn write_si(w: &mut impl Write, r: &TraceRow, p0_n: f64, l0_mm: f64) -> std::io::Result<()> {
+    let (mm, n, j) = (l0_mm, p0_n, p0_n * l0_mm * 1e-3);
+    write!(
+        w,
+        ",{},{},{},{},{},{},{},{},{},{},{}",
+        r.l_mtu * mm,
+        r.v_mtu * mm,
+        r.force * n,
+        r.x_see * mm,
+        r.l_ce * mm,
+        r.v_ce * mm,
+        r.work_rate * j,
+        r.heat_rate * j,
+        r.work * j,
+        r.heat * j,
+        r.energy * j
+    )
+}
+
 /// Columns added with a `[passive]` element (MODEL.md §9.2).
 const PASSIVE_HEADER: &str = ",passive_force,total_force";
 
-fn write_row(w: &mut impl Write, r: &TraceRow, passive: bool) -> std::io::Result<()> {
+fn write_row(w: &mut impl Write, r: &TraceRow, passive: bool, si: Option<(f64, f64)>) -> std::io::Result<()> {
     write!(
         w,
         "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -53,6 +88,9 @@ fn write_row(w: &mut impl Write, r: &TraceRow, passive: bool) -> std::io::Result
     if passive {
         write!(w, ",{},{}", r.passive_force, r.total_force)?;
     }
+    if let Some((p0, l0)) = si {
+        write_si(w, r, p0, l0)?;
+    }
     writeln!(w)
 }
 
@@ -69,7 +107,14 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let trace_path = stage.path("trace.csv");
     let mut trace = BufWriter::new(fs::File::create(&trace_path).context("creating trace.csv")?);
     let passive = cfg.passive.is_some();
-    writeln!(trace, "{TRACE_HEADER}{}", if passive { PASSIVE_HEADER } else { "" }).context("writing trace.csv")?;
+    let si = (args.units == Units::Si).then_some((cfg.muscle.p0, cfg.muscle.l0));
+    writeln!(
+        trace,
+        "{TRACE_HEADER}{}{}",
+        if passive { PASSIVE_HEADER } else { "" },
+        if si.is_some() { SI_HEADER } else { "" }
+    )
+    .context("writing trace.csv")?;
     let mut io_err = None;
     let mut bad_row = None;
     let mut kept: Vec<(f64, f64, f64, u8)> = Vec::new();
@@ -81,7 +126,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             bad_row = Some(row.t);
         }
         if io_err.is_none()
-            && let Err(e) = write_row(&mut trace, row, passive)
+            && let Err(e) = write_row(&mut trace, row, passive, si)
         {
             io_err = Some(e);
         }

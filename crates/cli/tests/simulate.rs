@@ -35,6 +35,17 @@ fn simulate_writes_summary_and_trace() {
     let run: serde_json::Value = serde_json::from_str(&fs::read_to_string(dir.join("syn/run.json")).unwrap()).unwrap();
     assert_eq!(run["config_sha256"].as_str(), Some(sha), "the same config, the same hash");
     assert_eq!(run["inputs"][0]["sha256"].as_str(), Some(sha));
+    assert!((json["si"]["peak_force_n"].as_f64().unwrap() - json["peak_force"].as_f64().unwrap() * 60.0).abs() < 1e-12);
+    // --units si appends SI columns, from p0 (N) and l0 (mm).
+    let o = hillfit(&dir, &["simulate", &workspace("configs/dogfish_1.25.toml"), "--units", "si", "--out", "si"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = fs::read_to_string(dir.join("si/trace.csv")).unwrap();
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(head.len(), 26);
+    let row: Vec<f64> = text.lines().nth(1500).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    assert!((row[col("force_n")] - row[col("force")] * 60.0).abs() < 1e-12);
+    assert!((row[col("work_j")] - row[col("work")] * 60.0 * 7.3e-3).abs() < 1e-15);
     let trace = fs::read_to_string(base.join("trace.csv")).unwrap();
     let mut lines = trace.lines();
     assert_eq!(

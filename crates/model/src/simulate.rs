@@ -36,6 +36,8 @@ pub struct SiSummary {
     pub heat_j: f64,
     pub energy_j: f64,
     pub power_w: f64,
+    /// Peak force, N (`peak_force · P0`).
+    pub peak_force_n: f64,
 }
 
 /// Solver effort, for the curious and for benchmarks.
@@ -154,6 +156,7 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
             heat_j: out.heat * scale,
             energy_j: energy * scale,
             power_w: power * scale,
+            peak_force_n: out.peak_force * cfg.muscle.p0,
         },
         solver: SolverSummary {
             method: cfg.solver.method.name(),
