@@ -68,6 +68,11 @@ fn noisy_dogfish_set_fits_within_its_errors_at_or_below_the_true_cost() {
         assert!(num(row, "cost") <= cost_truth, "{g}: cost {} vs truth {cost_truth}", num(row, "cost"));
         assert!((num(row, "rmse") - 0.01).abs() < 5e-4, "{g}: residuals are the 0.01 P0 noise");
     }
+    // The README shows this very table (scripts/readme-figures.sh prints it anew).
+    let readme = fs::read_to_string(workspace("README.md")).unwrap();
+    for row in fs::read_to_string(dir.join("a/table.md")).unwrap().lines() {
+        assert!(readme.contains(&format!("{row}\n")), "README lacks the fit table row {row:?}");
+    }
     for f in ["table.md", "fit.json", "trial_dogfish_1.25_c2.svg", "trial_dogfish_1.25_c2.png"] {
         assert!(fs::metadata(dir.join("a").join(f)).unwrap().len() > 100, "{f}");
     }

@@ -486,3 +486,19 @@ fn an_interrupted_sweep_resumes_to_the_same_file() {
     assert_eq!(listing(&dir.join("out")), vec!["s"], "the resumed folder was taken over, not copied");
     assert!(!dir.join("out/s/chunks").exists());
 }
+
+/// A full disk, simulated by a file-size limit: the write fails, the message names the
+/// file being written, the exit status is 1, and no temporary folder is left.
+#[test]
+#[cfg(target_os = "linux")]
+fn a_failing_write_names_its_file_and_leaves_nothing() {
+    let dir = scratch("safety-full");
+    let cfg = workspace("configs/dogfish_1.25.toml");
+    let script =
+        format!("trap '' XFSZ; ulimit -f 1; exec {} simulate {cfg} --out out/s", env!("CARGO_BIN_EXE_hillfit"));
+    let o = Command::new("sh").args(["-c", &script]).current_dir(&dir).output().unwrap();
+    let msg = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{msg}");
+    assert!(msg.contains("writing trace.csv"), "{msg}");
+    assert!(!dir.join("out").exists(), "left behind: {:?}", fs::read_dir(dir.join("out")).map(|d| d.count()));
+}

@@ -11,6 +11,11 @@ fn simulate_writes_summary_and_trace() {
     for word in ["work", "heat", "efficiency", "power", "P0·L0", "mJ", "mW"] {
         assert!(out.contains(word), "summary lacks {word}: {out}");
     }
+    // The README shows this very summary (scripts/readme-figures.sh prints it anew).
+    let readme = fs::read_to_string(workspace("README.md")).unwrap();
+    for line in out.lines().filter(|l| !l.starts_with("wrote")) {
+        assert!(readme.contains(&format!("    {line}\n")), "README lacks the summary line {line:?}");
+    }
     let base = dir.join("hillfit-out/simulate");
     let json: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(base.join("summary.json")).unwrap()).unwrap();
