@@ -302,7 +302,10 @@ fn plots(
         &stage.path("se"),
         &Chart {
             title: format!("Predicted SE per parameter ({})", names.join(", ")),
-            x_label: format!("Parameter (1 = {})", names.join(", 2.. = ")),
+            x_label: format!(
+                "Parameter ({})",
+                names.iter().enumerate().map(|(i, n)| format!("{} = {n}", i + 1)).collect::<Vec<_>>().join(", ")
+            ),
             y_label: "SE (% of prior)".into(),
             series: vec![
                 Series { name: "chosen".into(), points: rel(chosen_se), style: Style::Points, color: plot::PALETTE[0] },
