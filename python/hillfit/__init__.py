@@ -27,6 +27,7 @@ from . import _hillfit
 from ._hillfit import MAX_CONDITIONS, Config, HillfitError, __version__
 
 __all__ = [
+    "design",
     "Config",
     "HillfitError",
     "MAX_CONDITIONS",
@@ -209,6 +210,20 @@ def sweep(
     ``n_pulses``; and ``table``: the same as flat columns in ``sweep.csv`` order.
     """
     return _hillfit.sweep(config, frequency, duty, phase, threads, progress, max_conditions)
+
+
+def design(
+    config: ConfigLike,
+    threads: Optional[int] = None,
+    progress: Optional[Callable[[float], Any]] = None,
+) -> Dict[str, Any]:
+    """Which trials pin the free parameters best (``hillfit design``, MODEL.md §10).
+    ``config``: a DESIGN.toml (path, TOML text or dict). Returns ``parameters`` (names),
+    ``chosen`` (labels of the chosen trials, in order of choice), ``candidates`` (their
+    indices in grid order), ``chosen_se`` and ``baseline_se`` (predicted standard errors
+    in each parameter's unit, NaN where not pinned) and ``correlations`` (the chosen
+    design's predicted correlation matrix, or None)."""
+    return _hillfit.design(config, threads, progress)
 
 
 def to_pandas(result: Mapping[str, Any]):

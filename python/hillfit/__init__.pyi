@@ -72,3 +72,9 @@ def sweep(
     """frequency Hz × duty (fraction) × phase (% of cycle); arrays (nf, nd, np): work P0·L0,
     power P0·L0/s, efficiency, peak_force P0, n_pulses."""
 def to_pandas(result: Mapping[str, Any]) -> Any: ...
+
+def design(
+    config: ConfigLike,
+    threads: Optional[int] = ...,
+    progress: Optional[Callable[[float], Any]] = ...,
+) -> Dict[str, Any]: ...

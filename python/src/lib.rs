@@ -501,6 +501,54 @@ fn sweep<'py>(
     })
 }
 
+/// design(config, threads=None, progress=None) -> dict
+#[pyfunction]
+#[pyo3(signature = (config, threads = None, progress = None))]
+fn design<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+    threads: Option<usize>,
+    progress: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use hillfit_inverse::design::{self, DesignPlan};
+    guarded(|| {
+        let src = source_of(config)?;
+        let err = |e: design::DesignError| bad(format!("{}: {e}", src.name));
+        let plan = DesignPlan::parse(&src.text).map_err(err)?;
+        let n = plan.n_candidates();
+        if n > 100_000 {
+            return Err(bad(format!("{}: {n} candidates, more than 100000", src.name)));
+        }
+        let cands: Vec<design::Candidate> = (0..n).map(|i| plan.candidate(i)).collect();
+        let opts = hillfit_inverse::sensitivity::SensOptions::default();
+        let infos = long_call(py, threads, progress, n, |ctl| {
+            design::evaluate(&plan, &cands, &opts, &|| {
+                ctl.stop_if_cancelled();
+                ctl.tick();
+            })
+            .map_err(err)
+        })?;
+        let sel = design::select(&infos, plan.n_trials, plan.criterion).map_err(err)?;
+        let p = plan.free.len();
+        let chosen: Vec<_> = sel.chosen.iter().map(|&i| infos[i].clone()).collect();
+        let (chosen_se, chosen_corr) = plan.predict(&design::total(&chosen, p));
+        let base = design::evaluate(&plan, &plan.baseline, &opts, &|| {}).map_err(err)?;
+        let (base_se, _) =
+            if plan.baseline.is_empty() { (vec![None; p], None) } else { plan.predict(&design::total(&base, p)) };
+        let d = PyDict::new(py);
+        d.set_item("parameters", PyList::new(py, plan.free.iter().map(|q| q.name()))?)?;
+        d.set_item("chosen", PyList::new(py, sel.chosen.iter().map(|&i| cands[i].label()))?)?;
+        d.set_item("candidates", sel.chosen.iter().map(|&i| i as u64).collect::<Vec<_>>().into_pyarray(py))?;
+        d.set_item("chosen_se", arr(py, chosen_se.iter().map(|v| nan_if_none(*v)).collect()))?;
+        d.set_item("baseline_se", arr(py, base_se.iter().map(|v| nan_if_none(*v)).collect()))?;
+        match chosen_corr {
+            Some(m) => d.set_item("correlations", matrix(py, &m)?)?,
+            None => d.set_item("correlations", py.None())?,
+        }
+        Ok(d)
+    })
+}
+
 /// `n` calls of `simulate_summary` from Rust, no Python in the loop (for the overhead
 /// benchmark: the same call, timed by the caller in the same session and thread).
 #[pyfunction]
@@ -541,6 +589,7 @@ fn _hillfit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(synth, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(design, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_function(wrap_pyfunction!(_bench_rust, m)?)?;
     Ok(())

@@ -165,3 +165,16 @@ def test_sweep_axes_as_arguments():
     one = hillfit.simulate(cfg, trace=False)
     assert got["power"][0, 1, 1] == one["power"]
     assert got["efficiency"][0, 1, 1] == one["efficiency"]
+
+
+def test_design_matches_cli(cli):
+    cfg = CONFIGS / "design_dogfish.toml"
+    *_, out = cli("design", cfg)
+    want = read_csv(out / "compare.csv")
+    got = hillfit.design(cfg, threads=2)
+    assert list(got["parameters"]) == want["parameter"]
+    assert same(got["chosen_se"], want["chosen_se"])
+    assert same(got["baseline_se"], want["baseline_se"])
+    steps = read_csv(out / "design.csv")
+    assert same(got["candidates"].astype(float), steps["candidate"])
+    assert got["correlations"].shape == (4, 4)
