@@ -68,6 +68,13 @@ fn noisy_dogfish_set_fits_within_its_errors_at_or_below_the_true_cost() {
         assert!(num(row, "cost") <= cost_truth, "{g}: cost {} vs truth {cost_truth}", num(row, "cost"));
         assert!((num(row, "rmse") - 0.01).abs() < 5e-4, "{g}: residuals are the 0.01 P0 noise");
     }
+    // Every constant is pinned by these trials (MODEL.md §9.5's `identifiable`).
+    let json: serde_json::Value = serde_json::from_str(&fs::read_to_string(dir.join("a/fit.json")).unwrap()).unwrap();
+    for g in json["groups"].as_array().unwrap() {
+        let id = g["identifiable"].as_object().unwrap();
+        assert_eq!(id.len(), 4);
+        assert!(id.values().all(|v| v.as_bool() == Some(true)), "{id:?}");
+    }
     // The README shows this very table (scripts/readme-figures.sh prints it anew).
     let readme = fs::read_to_string(workspace("README.md")).unwrap();
     for row in fs::read_to_string(dir.join("a/table.md")).unwrap().lines() {

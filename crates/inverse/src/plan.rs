@@ -199,6 +199,10 @@ pub struct GroupOut {
     pub trials: Vec<String>,
     pub values: BTreeMap<String, f64>,
     pub se: BTreeMap<String, Option<f64>>,
+    /// Whether the data pin each free parameter (MODEL.md §9.5): `false` where the
+    /// information is singular or near-singular and `se` is `null` — a finding, not a
+    /// failure.
+    pub identifiable: BTreeMap<String, bool>,
     pub corr_k_n: Option<f64>,
     pub cost: f64,
     pub rmse: f64,
@@ -586,6 +590,7 @@ fn fit_group(
         trials,
         values: opts.free.iter().map(name).zip(r.values.iter().copied()).collect(),
         se: opts.free.iter().map(name).zip(r.se.iter().copied()).collect(),
+        identifiable: opts.free.iter().map(name).zip(r.se.iter().map(Option::is_some)).collect(),
         corr_k_n: r.corr_k_n,
         cost: r.cost,
         rmse: r.rmse,

@@ -207,15 +207,16 @@ pub fn gram(cols: &[Vec<f64>]) -> Vec<Vec<f64>> {
 
 /// Gauss–Newton standard errors and correlations from column-stored sensitivities
 /// `jac` (parameters' units) and the residual sum of squares over `m` samples:
-/// `C = s²·(JᵀJ)⁻¹` with `s² = SSE/(m − k)`. `None` where `JᵀJ` is singular.
+/// `C = s²·(JᵀJ)⁻¹` with `s² = SSE/(m − k)`. A parameter in the null space of `JᵀJ`
+/// gets `None`, and the correlations are then `None`.
 pub fn gauss_newton_from(jac: &[Vec<f64>], sse: f64, m: usize) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
     let k = jac.len();
     let dof = m.saturating_sub(k).max(1) as f64;
-    let s2 = sse / dof;
-    let Some(inv) = crate::design::inverse(&gram(jac)) else { return (vec![None; k], None) };
-    let se: Vec<Option<f64>> = (0..k).map(|i| (inv[i][i] > 0.0).then(|| (s2 * inv[i][i]).sqrt())).collect();
-    let corr = (0..k).map(|a| (0..k).map(|b| inv[a][b] / (inv[a][a] * inv[b][b]).sqrt()).collect()).collect();
-    (se, Some(corr))
+    // Column-scaled Cholesky, with an eigen-decomposition where it is singular: a
+    // parameter the data cannot pin gets no SE while the others keep theirs.
+    let cov = crate::fit::Covariance::from_jacobian(jac, sse / dof);
+    let corr = cov.unpinned.is_empty().then_some(cov.corr);
+    (cov.se, corr)
 }
 
 /// Gauss–Newton SEs and correlations of a fit at `p` over `trials`, with sensitivities

@@ -197,3 +197,19 @@ fn passive_element_constants_come_back_from_noise_free_traces() {
     }
     assert!(r.se.iter().all(Option::is_some), "every passive constant is pinned: {:?}", r.se);
 }
+
+/// MODEL.md §9.5: a parameter the data cannot pin gets no SE (`identifiable = false` in
+/// fit.json) while the others keep theirs: the passive element's viscosity on an
+/// isometric trace, where the MTU never moves.
+#[test]
+fn a_parameter_the_data_cannot_pin_gets_no_standard_error() {
+    let mut c = dogfish(1.25, 0.25, -5.0);
+    c.protocol.amplitude_pp = 0.0;
+    c.passive = Some(hillfit_model::params::Passive { k_pe: 0.05, s_pe: 12.0, l_slack: -0.04, c_pe: 0.02 });
+    let trial = synth_trial(&c, 0.002, 5, "isometric");
+    let free = vec![Param::K, Param::CPe];
+    let o = FitOptions { free: free.clone(), loss: Loss::Sse, starts: 1, seed: 1, max_iters: 400, spread: 0.0 };
+    let r = fit(&params(&c), &o, &[&trial], &|_| {}).unwrap();
+    assert!(r.se[0].is_some(), "K is pinned by the twitch: {:?}", r.se);
+    assert!(r.se[1].is_none(), "c_pe does nothing without motion: {:?}", r.se);
+}
