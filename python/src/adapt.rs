@@ -164,21 +164,9 @@ pub fn simulate<'py>(py: Python<'py>, cfg: &Config, source: &str, trace: bool) -
     if let Some(t) = bad_row {
         finite(source, &[(&format!("trace.csv row at t = {t} s"), f64::NAN)])?;
     }
-    let si = &summary.si;
-    finite(
-        source,
-        &[
-            ("work", summary.work),
-            ("heat", summary.heat),
-            ("power", summary.power),
-            ("peak_force", summary.peak_force),
-            ("si.work_j", si.work_j),
-            ("si.heat_j", si.heat_j),
-            ("si.energy_j", si.energy_j),
-            ("si.power_w", si.power_w),
-            ("peak force in N", summary.peak_force * cfg.muscle.p0),
-        ],
-    )?;
+    if let Some(bad) = summary.first_non_finite() {
+        finite(source, &[bad])?;
+    }
     let d = PyDict::new(py);
     summary_dict(py, &summary, &d)?;
     if trace {

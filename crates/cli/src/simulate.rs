@@ -138,21 +138,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     if let Some(t) = bad_row {
         crate::input::finite(&source, &[(&format!("trace.csv row at t = {t} s"), f64::NAN)])?;
     }
-    let si = &summary.si;
-    crate::input::finite(
-        &source,
-        &[
-            ("work", summary.work),
-            ("heat", summary.heat),
-            ("power", summary.power),
-            ("peak_force", summary.peak_force),
-            ("si.work_j", si.work_j),
-            ("si.heat_j", si.heat_j),
-            ("si.energy_j", si.energy_j),
-            ("si.power_w", si.power_w),
-            ("peak force in N", summary.peak_force * cfg.muscle.p0),
-        ],
-    )?;
+    if let Some(bad) = summary.first_non_finite() {
+        crate::input::finite(&source, &[bad])?;
+    }
     trace.into_inner().map_err(|e| e.into_error()).context("writing trace.csv")?.sync_all()?;
     #[derive(serde::Serialize)]
     struct Json<'a> {

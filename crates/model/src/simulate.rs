@@ -87,6 +87,27 @@ pub struct Summary {
     pub solver: SolverSummary,
 }
 
+impl Summary {
+    /// The first figure of the summary that is not finite, by name, if any (outputs are
+    /// finite or refused): the normalised totals, then the SI ones.
+    pub fn first_non_finite(&self) -> Option<(&'static str, f64)> {
+        let si = &self.si;
+        [
+            ("work", self.work),
+            ("heat", self.heat),
+            ("power", self.power),
+            ("peak_force", self.peak_force),
+            ("si.work_j", si.work_j),
+            ("si.heat_j", si.heat_j),
+            ("si.energy_j", si.energy_j),
+            ("si.power_w", si.power_w),
+            ("si.peak_force_n", si.peak_force_n),
+        ]
+        .into_iter()
+        .find(|(_, v)| !v.is_finite())
+    }
+}
+
 /// The drive of the sinusoidal protocol: `cycles` whole cycles from `t = 0`.
 pub fn protocol_drive(cfg: &Config) -> Drive<Sinusoid> {
     let p = &cfg.protocol;
