@@ -2,8 +2,7 @@
 //! repeated here so that the Python functions give the same numbers and messages. Each
 //! block names the command file it follows; each is a candidate library entry point.
 
-use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use hillfit_data::Trace;
 use hillfit_data::ddf::{Action, ProtocolStep};
@@ -26,46 +25,16 @@ use crate::{Ctl, Source, arr, bad, nan_if_none, vec_bool, vec_f64};
 
 // --- crates/cli/src/input.rs -----------------------------------------------------------
 
-/// Largest config, fit or sweep file read (`input::MAX_CONFIG_BYTES`).
-const MAX_CONFIG_BYTES: u64 = 16 << 20;
+pub use hillfit_data::text::read_text;
 
-/// `input::read_text`: the text of a TOML file, with the command's messages.
-pub fn read_text(path: &Path) -> Result<String, String> {
-    let shown = path.display();
-    let file = std::fs::File::open(path).map_err(|e| format!("{shown}: {e}"))?;
-    let mut bytes = Vec::new();
-    file.take(MAX_CONFIG_BYTES + 1).read_to_end(&mut bytes).map_err(|e| format!("{shown}: {e}"))?;
-    if bytes.len() as u64 > MAX_CONFIG_BYTES {
-        return Err(format!("{shown}: larger than {} MiB; not a config file", MAX_CONFIG_BYTES >> 20));
-    }
-    String::from_utf8(bytes).map_err(|e| {
-        let at = e.utf8_error().valid_up_to();
-        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
-        format!("{shown}, line {line}: not UTF-8 text (byte {at}); save the file as UTF-8")
-    })
-}
-
-/// `input::finite`: bad input unless every value is finite.
+/// [`hillfit_data::text::finite`] as a Python error.
 fn finite(source: &str, values: &[(&str, f64)]) -> PyResult<()> {
-    match values.iter().find(|(_, v)| !v.is_finite()) {
-        None => Ok(()),
-        Some((name, v)) => Err(bad(format!(
-            "{source}: the result {name} is not finite ({v}); the input's values or units are out of a usable range"
-        ))),
-    }
+    hillfit_data::text::finite(source, values).map_err(bad)
 }
 
-/// `main::check_threads` (4 workers per core at most), naming the argument `threads`.
+/// [`hillfit_data::text::check_threads`], naming the argument `threads`.
 pub fn check_threads(n: usize, cores: usize) -> Result<(), String> {
-    const THREADS_PER_CORE: usize = 4;
-    let max = THREADS_PER_CORE * cores;
-    if n == 0 {
-        Err("threads must be at least 1".into())
-    } else if n > max {
-        Err(format!("threads = {n}: at most {max} ({THREADS_PER_CORE} × the {cores} core(s) available)"))
-    } else {
-        Ok(())
-    }
+    hillfit_data::text::check_threads("threads =", n, cores)
 }
 
 /// `main::study_error`: bad input naming the source, unless the machine failed.
@@ -327,9 +296,6 @@ pub fn config_with_data(config: Option<&Bound<'_, PyAny>>, options: Option<&Boun
 
 // --- crates/cli/src/analyze.rs (one file) ----------------------------------------------
 
-/// `analyze::MIN_SAMPLES_PER_CYCLE`.
-const MIN_SAMPLES_PER_CYCLE: f64 = 20.0;
-
 pub struct AnalyzeOptions {
     def: CycleDef,
     gear_ratio: f64,
@@ -369,42 +335,12 @@ pub fn analyze<'py>(py: Python<'py>, mut tr: Trace, o: &AnalyzeOptions) -> PyRes
         tr.length_unit = Some(o.length_unit);
         tr.force_unit = Some(o.force_unit);
     }
-    let freq = match o.frequency.or(tr.cycle_frequency()) {
-        Some(f) if f > 0.0 && f.is_finite() => f,
-        Some(f) => return Err(bad(format!("frequency = {f} must be > 0"))),
-        None => return Err(bad(format!("{src}: no sine-wave protocol; give the cycle frequency with frequency="))),
-    };
     if tr.time_s.len() < 3 {
         return Err(bad(format!("{src}: too few samples ({}) for a work-loop analysis", tr.time_s.len())));
     }
-    let dt = tr.uniform_dt().ok_or_else(|| bad(format!("{src}: samples are not uniformly spaced")))?;
-    let rate = 1.0 / dt;
-    if freq * MIN_SAMPLES_PER_CYCLE > rate {
-        return Err(bad(format!(
-            "{src}: a cycle frequency of {freq} Hz gives {:.3} samples per cycle at the file's {rate} Hz; \
-             at least {MIN_SAMPLES_PER_CYCLE} are needed (cycle frequency at most {} Hz)",
-            rate / freq,
-            rate / MIN_SAMPLES_PER_CYCLE
-        )));
-    }
-    let (l, f) = tr.si(o.gear_ratio).map_err(|e| bad(e.to_string()))?;
-    if let Some(v) = l.iter().chain(&f).find(|v| !(**v * 1e3).is_finite() || v.abs() > 1e100) {
-        return Err(bad(format!("{src}: a length or force of {v:e} (SI units) is out of any usable range")));
-    }
-    let cycles = workloop::analyze(&tr.time_s, &l, &f, 1.0 / dt, freq, o.def);
-    if cycles.is_empty() {
-        return Err(bad(format!("{src}: no length cycles found at {freq} Hz")));
-    }
-    for c in &cycles {
-        finite(
-            &src,
-            &[
-                (&format!("cycle {} work_j", c.cycle), c.work_j),
-                (&format!("cycle {} net_power_w", c.cycle), c.net_power_w),
-                (&format!("cycle {} mean_fv_power_w", c.cycle), c.mean_fv_power_w),
-            ],
-        )?;
-    }
+    tr.uniform_dt().ok_or_else(|| bad(format!("{src}: samples are not uniformly spaced")))?;
+    let an = workloop::analyze_trace(&tr, o.frequency, "frequency =", o.gear_ratio, o.def).map_err(bad)?;
+    let (freq, rate, cycles) = (an.frequency, an.sample_rate, &an.cycles);
     let d = PyDict::new(py);
     d.set_item("cycle", cycles.iter().map(|c| c.cycle as i64).collect::<Vec<_>>().into_pyarray(py))?;
     d.set_item("t_start", arr(py, cycles.iter().map(|c| c.t_start).collect()))?;
@@ -416,8 +352,8 @@ pub fn analyze<'py>(py: Python<'py>, mut tr: Trace, o: &AnalyzeOptions) -> PyRes
     d.set_item("last", cycles.iter().map(|c| c.last as i64).collect::<Vec<_>>().into_pyarray(py))?;
     d.set_item("frequency", freq)?;
     d.set_item("sample_rate", rate)?;
-    d.set_item("length_m", arr(py, l))?;
-    d.set_item("force_n", arr(py, f))?;
+    d.set_item("length_m", arr(py, an.length_m))?;
+    d.set_item("force_n", arr(py, an.force_n))?;
     Ok(d)
 }
 
@@ -446,57 +382,16 @@ pub fn isometric<'py>(
     if paths.is_empty() {
         return Err(bad("isometric: no files"));
     }
-    let mut rows = Vec::new();
-    for path in paths {
-        let tr = hillfit_data::read_trace(path).map_err(|e| bad(e.to_string()))?;
-        let timing =
-            isometric::analyze_trace(&tr, fallback, gear_ratio, rising, relaxing).map_err(|e| bad(e.to_string()))?;
-        isometric::workloopr_times(&tr).map_err(|e| bad(e.to_string()))?;
-        let unit = match tr.force_unit {
-            Some(ForceUnit::MN) => "mN",
-            Some(ForceUnit::N) => "N",
-            _ => "file units",
-        };
-        let id = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
-        rows.push((id, unit, timing));
-    }
-    let any_twitch = rows.iter().any(|r| r.2.kind == Kind::Twitch);
-    let relaxing: &[f64] = if any_twitch { relaxing } else { &[] };
-    // Columns of isometric.csv, NaN for its empty cells.
-    let mut names: Vec<String> = ["time_stim", "force_stim", "time_peak", "force_peak"].map(String::from).to_vec();
-    for p in rising {
-        let l = isometric::label(*p);
-        names.push(format!("time_rising_{l}"));
-        names.push(format!("force_rising_{l}"));
-    }
-    for p in relaxing {
-        let l = isometric::label(*p);
-        names.push(format!("time_relaxing_{l}"));
-        names.push(format!("force_relaxing_{l}"));
-    }
-    names.extend(["time_to_peak", "half_relaxation_time", "developed_force"].map(String::from));
-    let point = |s: Option<&isometric::SetPoint>| match s {
-        Some(s) if s.index.is_some() => [s.time, s.force],
-        _ => [f64::NAN, f64::NAN],
-    };
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
-    for (_, _, t) in &rows {
-        let mut v = vec![t.time_stim, t.force_stim, t.time_peak, t.force_peak];
-        for s in &t.rising {
-            v.extend(point(Some(s)));
-        }
-        for i in 0..relaxing.len() {
-            v.extend(point(t.relaxing.get(i)));
-        }
-        v.push(t.time_to_peak());
-        v.push(nan_if_none(t.half_relaxation_time()));
-        v.push(t.developed_force());
-        for (c, x) in cols.iter_mut().zip(v) {
-            c.push(x);
-        }
-    }
+    let files = paths
+        .iter()
+        .map(|p| isometric::analyze_file(p, fallback, gear_ratio, rising, relaxing))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| bad(e.to_string()))?;
+    let (names, cols) = isometric::columns(&files, rising, relaxing);
+    let rows: Vec<(&str, &str, &isometric::Timing)> =
+        files.iter().map(|f| (f.id.as_str(), f.unit, &f.timing)).collect();
     let d = PyDict::new(py);
-    let ids: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+    let ids: Vec<&str> = rows.iter().map(|r| r.0).collect();
     let types: Vec<&str> = rows.iter().map(|r| r.2.kind.name()).collect();
     let units: Vec<&str> = rows.iter().map(|r| r.1).collect();
     if single {
@@ -523,7 +418,7 @@ pub fn isometric<'py>(
 
 pub fn estimate<'py>(py: Python<'py>, tr: &Trace, cfg: &Config) -> PyResult<Bound<'py, PyDict>> {
     let m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width).map_err(|e| bad(e.to_string()))?;
-    let model = Model::from_config(&cfg);
+    let model = Model::from_config(cfg);
     let src = tr.source.clone();
     let (rows, summary) = py
         .allow_threads(|| hillfit_inverse::estimate(&model, &m, &cfg.estimate))

@@ -14,7 +14,7 @@ use serde::Serialize;
 use crate::simulate::load_config;
 use crate::{Global, bad_input};
 use hillfit_data::outdir::Staging;
-use hillfit_plot::{self as plot, Chart, Series, Style};
+use hillfit_inverse::outputs::ESTIMATE_HEADER;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -50,8 +50,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         estimate(&model, &m, &cfg.estimate).map_err(|e| bad_input(format!("{}: {e}", args.data.display())))?;
     let src = args.data.display().to_string();
     for r in &rows {
-        let vals = [r.t, r.l_mtu, r.force, r.x_see, r.l_ce, r.v_ce, r.act, r.heat_rate, r.work, r.heat, r.energy];
-        if vals.iter().any(|v| !v.is_finite()) {
+        if r.columns().iter().any(|v| !v.is_finite()) {
             crate::input::finite(&src, &[(&format!("estimate.csv row at t = {} s", r.t), f64::NAN)])?;
         }
     }
@@ -69,66 +68,22 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     )?;
     let stage = Staging::new(&global.out_dir("estimate"), global.force, &[args.data.clone(), args.config.clone()])?;
     let mut w = BufWriter::new(fs::File::create(stage.path("estimate.csv")).context("creating estimate.csv")?);
-    writeln!(w, "t,l_mtu,force,x_see,l_ce,v_ce,act,heat_rate,work,heat,energy").context("writing estimate.csv")?;
+    writeln!(w, "{ESTIMATE_HEADER}").context("writing estimate.csv")?;
     for r in &rows {
-        writeln!(
-            w,
-            "{},{},{},{},{},{},{},{},{},{},{}",
-            r.t, r.l_mtu, r.force, r.x_see, r.l_ce, r.v_ce, r.act, r.heat_rate, r.work, r.heat, r.energy
-        )
-        .context("writing estimate.csv")?;
+        let line: Vec<String> = r.columns().iter().map(f64::to_string).collect();
+        writeln!(w, "{}", line.join(",")).context("writing estimate.csv")?;
     }
     w.flush().context("writing estimate.csv")?;
     let json = Json {
         summary: &summary,
         si: Si { work_j: summary.work * scale, heat_j: summary.heat * scale, energy_j: summary.energy * scale },
-        provenance: crate::input::Provenance::of(Some(&args.config), Some(&cfg.energetics))?,
+        provenance: crate::input::provenance(Some(&args.config), Some(&cfg.energetics))?,
     };
     fs::write(stage.path("estimate.json"), serde_json::to_string_pretty(&json)? + "\n")
         .context("writing estimate.json")?;
     let name = args.data.file_name().map_or(args.data.display().to_string(), |n| n.to_string_lossy().into_owned());
-    // Where force is negative (baseline removal) is shaded; Act clamped at 1 is marked.
-    let mut spans: Vec<plot::Span> = Vec::new();
-    for w in rows.windows(2) {
-        if w[0].force < 0.0 {
-            match spans.last_mut() {
-                Some(s) if s.to == w[0].t => s.to = w[1].t,
-                _ => spans.push(plot::Span {
-                    name: if spans.is_empty() { "force < 0".into() } else { String::new() },
-                    from: w[0].t,
-                    to: w[1].t,
-                    color: plot::PALETTE[3],
-                }),
-            }
-        }
-    }
-    Chart {
-        title: format!("Estimated activation: {name}"),
-        x_label: "Time (s)".into(),
-        y_label: "Force (P0), activation (0–1)".into(),
-        series: vec![
-            Series {
-                name: "force P/P0".into(),
-                points: rows.iter().map(|r| (r.t, r.force)).collect(),
-                style: Style::Line,
-                color: plot::PALETTE[0],
-            },
-            Series {
-                name: "Act = P/P′".into(),
-                points: rows.iter().map(|r| (r.t, r.act)).collect(),
-                style: Style::Line,
-                color: plot::PALETTE[1],
-            },
-            Series {
-                name: format!("Act clamped at 1 ({} of {} clamped)", summary.clamped_samples, summary.samples),
-                points: rows.iter().filter(|r| r.act >= 1.0).map(|r| (r.t, r.act)).collect(),
-                style: Style::Points,
-                color: plot::MARK,
-            },
-        ],
-    }
-    .with_spans(spans)
-    .write(&stage.path("activation"))?;
+    let counts = (summary.clamped_samples, summary.samples);
+    hillfit_plot::figures::runs::activation(&stage.path("activation"), &name, &rows, counts)?;
     let dir = stage.commit()?;
     say!("{}: {} samples, {} clamped", args.data.display(), summary.samples, summary.clamped_samples)?;
     for n in &tr.notes {

@@ -3,17 +3,14 @@
 //! The plan and the fitting are [`hillfit_inverse::plan`]; this writes the tables,
 //! `fit.json` and the plots.
 
-use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use hillfit_data::outdir::Staging;
-use hillfit_inverse::fit::{self, ModelParams, Param, Trial};
 use hillfit_inverse::plan::{FitPlan, GroupOut, Prediction};
-use hillfit_plot::{self as plot, Chart, Series, Style};
-use indicatif::{ProgressBar, ProgressStyle};
+use hillfit_plot::figures;
 
 use crate::{Global, bad_input};
 
@@ -26,27 +23,31 @@ pub struct Args {
 pub use hillfit_inverse::plan::readable;
 
 /// Write a fit's outputs into `dir`: `table.csv`, `table.md`, `fit.json`,
-/// `predictions.csv` and a plot per trial; returns the Markdown table and the predictions.
+/// `predictions.csv`, the refinements' tables and a plot per trial; returns the Markdown
+/// table and the predictions.
 pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(String, Vec<Prediction>)> {
-    let md = write_tables(dir, outputs, plan.last_free())?;
-    crate::design::write_refinements(dir, outputs)?;
+    let (csv, md) = hillfit_inverse::plan::tables(outputs, plan.last_free());
+    let (profile, polish) = hillfit_inverse::outputs::refinements(outputs);
+    let predictions = plan.predict(outputs);
+    let texts =
+        [("table.csv", Some(csv)), ("table.md", Some(md.clone())), ("profile.csv", profile), ("polish.csv", polish)];
+    for (name, text) in texts.into_iter().filter_map(|(n, t)| t.map(|t| (n, t))) {
+        fs::write(dir.join(name), text).with_context(|| format!("writing {name}"))?;
+    }
+    figures::design::profiles(dir, outputs)?;
     for t in &plan.trials {
         let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| &o.params);
-        plot_trial(dir, t, p, "trial", "fitted model")?;
+        figures::runs::trial(dir, t, p, "trial", "fitted model")?;
     }
-    let predictions = plan.predict(outputs);
     for (t, (_, p)) in plan.predicted.iter().zip(&predictions) {
-        plot_trial(dir, t, p, "predict", "predicted by the fit")?;
+        figures::runs::trial(dir, t, p, "predict", "predicted by the fit")?;
     }
     let predictions: Vec<_> = predictions.into_iter().map(|(p, _)| p).collect();
     if !predictions.is_empty() {
-        let mut csv = String::from("trial,group,rmse,r2\n");
-        for p in &predictions {
-            writeln!(csv, "{},{},{},{}", p.trial, p.group, p.rmse, p.r2)?;
-        }
+        let csv = hillfit_inverse::outputs::predictions(&predictions);
         fs::write(dir.join("predictions.csv"), csv).context("writing predictions.csv")?;
     }
-    let provenance = crate::input::Provenance::of(Some(&plan.path), Some(&plan.base.energetics))?;
+    let provenance = crate::input::provenance(Some(&plan.path), Some(&plan.base.energetics))?;
     let json = serde_json::json!({
         "hillfit_version": provenance.hillfit_version,
         "config_sha256": provenance.config_sha256,
@@ -67,11 +68,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let stage_dir = Staging::new(&global.out_dir("fit"), global.force, &plan.inputs)?;
     // A bar over the group fits of every stage, the evaluations so far, and a line per
     // group as it finishes.
-    let pb = if global.quiet { ProgressBar::hidden() } else { ProgressBar::new(plan.fits_total() as u64) };
-    pb.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} group fits, {msg} [{elapsed} < {eta}]")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let template = "{bar:30} {pos}/{len} group fits, {msg} [{elapsed} < {eta}]";
+    let pb = crate::term::bar(global.quiet, plan.fits_total() as u64, template);
     let stats = Mutex::new((0u64, f64::INFINITY));
     let progress = |c: f64| {
         if let Ok(mut s) = stats.lock() {
@@ -114,40 +112,4 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     say!("wrote {}/table.csv, table.md, fit.json and one plot per trial", out.display())?;
     Ok(())
-}
-
-fn write_tables(dir: &Path, outputs: &[GroupOut], free: &[Param]) -> Result<String> {
-    let (csv, md) = hillfit_inverse::plan::tables(outputs, free);
-    fs::write(dir.join("table.csv"), csv).context("writing table.csv")?;
-    fs::write(dir.join("table.md"), &md).context("writing table.md")?;
-    Ok(md)
-}
-
-fn plot_trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) -> Result<()> {
-    let model = fit::model_force(p, t).unwrap_or_default();
-    let safe: String =
-        t.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect();
-    plot::write(
-        &dir.join(format!("{kind}_{safe}")),
-        &Chart {
-            title: format!("{} (group {}): measured and fitted force", t.name, t.group),
-            x_label: "Time (s)".into(),
-            y_label: "Force (P0)".into(),
-            series: vec![
-                Series {
-                    name: "measured".into(),
-                    points: t.time_s.iter().copied().zip(t.force_p0.iter().copied()).collect(),
-                    style: Style::Line,
-                    color: plot::PALETTE[0],
-                },
-                Series {
-                    name: label.into(),
-                    points: t.time_s.iter().copied().zip(model).collect(),
-                    style: Style::Line,
-                    color: plot::PALETTE[1],
-                },
-            ],
-        },
-    )
-    .map_err(Into::into)
 }

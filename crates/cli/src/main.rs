@@ -104,21 +104,9 @@ pub fn study_error(source: &str, e: hillfit_study::StudyError) -> anyhow::Error 
     if e.is_input() { bad_input(format!("{source}: {e}")) } else { anyhow::Error::new(e) }
 }
 
-/// Most worker threads per available core (`--threads`): more only adds overhead.
-pub const THREADS_PER_CORE: usize = 4;
-
-/// Check `--threads` against the machine: at least 1, at most [`THREADS_PER_CORE`] ×
-/// the cores available.
-fn check_threads(n: usize) -> Result<(), String> {
-    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-    let max = THREADS_PER_CORE * cores;
-    if n == 0 {
-        Err("--threads must be at least 1".into())
-    } else if n > max {
-        Err(format!("--threads {n}: at most {max} ({THREADS_PER_CORE} × the {cores} core(s) available)"))
-    } else {
-        Ok(())
-    }
+/// A study's error whose message names its source itself.
+pub fn study_plain(e: hillfit_study::StudyError) -> anyhow::Error {
+    if e.is_input() { bad_input(e.to_string()) } else { anyhow::Error::new(e) }
 }
 
 fn main() -> ExitCode {
@@ -139,7 +127,8 @@ fn main() -> ExitCode {
         warn!("warning: cannot handle interrupts: {e}");
     }
     if let Some(n) = cli.global.threads {
-        if let Err(msg) = check_threads(n) {
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        if let Err(msg) = hillfit_data::text::check_threads("--threads", n, cores) {
             warn!("error: {msg}");
             return ExitCode::from(2);
         }

@@ -50,3 +50,13 @@ macro_rules! say {
 macro_rules! warn {
     ($($t:tt)*) => { $crate::term::warn(format_args!($($t)*)) };
 }
+
+/// A progress bar of `len` steps drawn with `template` (hidden when `hidden`).
+pub fn bar(hidden: bool, len: u64, template: &str) -> indicatif::ProgressBar {
+    if hidden {
+        return indicatif::ProgressBar::hidden();
+    }
+    let style =
+        indicatif::ProgressStyle::with_template(template).unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    indicatif::ProgressBar::new(len).with_style(style)
+}

@@ -136,7 +136,23 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
         Some((_, l)) if l.starts_with("DMC") && l.contains("Data File") => {}
         _ => return Err(ReadError::line(name, 1, "not a DMC data file: the first line must match \"DMC… Data File\"")),
     }
-    // Header up to the calibration table.
+    let (rate, cal_line) = header(name, &mut ls)?;
+    let (pos, force) = calibration(name, &mut ls, cal_line)?;
+    ls.seek("Protocol Array:")?;
+    let protocol = protocol(name, &mut ls)?;
+    ls.seek("Test Data in Volts:")?;
+    let tr = Trace {
+        source: name.to_owned(),
+        length_unit: Some(pos.unit),
+        force_unit: Some(force.unit),
+        protocol,
+        ..Default::default()
+    };
+    data(name, &mut ls, rate, &pos, &force, tr)
+}
+
+/// The sample rate, Hz, and the line of `Calibration Data:`.
+fn header<R: Read>(name: &str, ls: &mut Lines<'_, R>) -> Result<(f64, u64), ReadError> {
     let mut rate = None;
     let cal_line = loop {
         let Some((n, l)) = ls.next()? else {
@@ -153,8 +169,21 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
             break n;
         }
     };
-    let rate = rate.ok_or_else(|| ReadError::file(name, "no \"Sample Frequency (Hz):\" line"))?;
-    // Calibration rows.
+    Ok((rate.ok_or_else(|| ReadError::file(name, "no \"Sample Frequency (Hz):\" line"))?, cal_line))
+}
+
+/// A data channel chosen by its units `U`: its name, units and calibration.
+struct Channel<U> {
+    name: String,
+    unit: U,
+    scale: f64,
+    offset: f64,
+}
+
+/// The position and force channels, the first with length and with force units.
+type Channels = (Channel<LengthUnit>, Channel<ForceUnit>);
+
+fn calibration<R: Read>(name: &str, ls: &mut Lines<'_, R>, cal_line: u64) -> Result<Channels, ReadError> {
     let mut table: Vec<(u64, Vec<String>)> = Vec::new();
     for _ in 0..5 {
         let (n, l) = ls.next()?.ok_or_else(|| ReadError::line(name, cal_line, "calibration table is cut short"))?;
@@ -172,16 +201,14 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
     let (sl, scales) = row("Scale (units/V)")?;
     let (ol, offsets) = row("Offset (volts)")?;
     let cal = |i: usize, r: &[String], line: u64, what: &str| -> Result<f64, ReadError> {
-        number(
-            name,
-            line,
-            &format!("{what} of {}", quote_text(channels[i].trim())),
-            r.get(i).map_or("", |s| s.as_str()),
-        )
+        let cell = r.get(i).map_or("", |s| s.as_str());
+        number(name, line, &format!("{what} of {}", quote_text(channels[i].trim())), cell)
     };
-    // Position and force channels by their units.
-    let mut pos = None;
-    let mut force = None;
+    let channel = |i: usize, k: f64| -> Result<(String, f64, f64), ReadError> {
+        let (scale, offset) = (k * cal(i, scales, sl, "scale")?, cal(i, offsets, ol, "offset")?);
+        Ok((channels[i].trim().to_owned(), scale, offset))
+    };
+    let (mut pos, mut force) = (None, None);
     for i in 1..channels.len() {
         let u = units.get(i).map_or("", |u| u.trim());
         let lu = match u {
@@ -199,12 +226,14 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
         if pos.is_none()
             && let Some((unit, k)) = lu
         {
-            pos = Some((i, unit, k * cal(i, scales, sl, "scale")?, cal(i, offsets, ol, "offset")?));
+            let (name, scale, offset) = channel(i, k)?;
+            pos = Some(Channel { name, unit, scale, offset });
         }
         if force.is_none()
             && let Some(unit) = fu
         {
-            force = Some((i, unit, cal(i, scales, sl, "scale")?, cal(i, offsets, ol, "offset")?));
+            let (name, scale, offset) = channel(i, 1.0)?;
+            force = Some(Channel { name, unit, scale, offset });
         }
     }
     let found = || {
@@ -212,15 +241,17 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
             units.iter().skip(1).map(|u| u.trim()).filter(|u| !u.is_empty()).take(12).map(quote_text).collect();
         u.join(", ")
     };
-    let (pi, lunit, pscale, poff) = pos.ok_or_else(|| {
+    let pos = pos.ok_or_else(|| {
         ReadError::file(name, format!("no channel with length units (mm, m, µm); units found: {}", found()))
     })?;
-    let (fi, funit, fscale, foff) = force.ok_or_else(|| {
+    let force = force.ok_or_else(|| {
         ReadError::file(name, format!("no channel with force units (mN, N); units found: {}", found()))
     })?;
-    let (pname, fname) = (channels[pi].trim().to_owned(), channels[fi].trim().to_owned());
-    // Protocol array: rows until an empty line.
-    ls.seek("Protocol Array:")?;
+    Ok((pos, force))
+}
+
+/// The protocol array: rows until an empty line.
+fn protocol<R: Read>(name: &str, ls: &mut Lines<'_, R>) -> Result<Vec<ProtocolStep>, ReadError> {
     let mut protocol = Vec::new();
     let mut started = false;
     while let Some((n, l)) = ls.next()? {
@@ -239,8 +270,18 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
         let action = parse_action(name, n, f[1].trim(), f.get(3).copied().unwrap_or(""))?;
         protocol.push(ProtocolStep { wait_s, action, port: f.get(2).map_or("", |p| p.trim()).to_owned() });
     }
-    // Data.
-    ls.seek("Test Data in Volts:")?;
+    Ok(protocol)
+}
+
+/// The data rows after `Test Data in Volts:`, calibrated, into `tr`.
+fn data<R: Read>(
+    name: &str,
+    ls: &mut Lines<'_, R>,
+    rate: f64,
+    pos: &Channel<LengthUnit>,
+    force: &Channel<ForceUnit>,
+    mut tr: Trace,
+) -> Result<Trace, ReadError> {
     let (hl, header) = loop {
         let (n, l) = ls.next()?.ok_or_else(|| ReadError::file(name, "no data header after \"Test Data in Volts:\""))?;
         if !l.trim().is_empty() {
@@ -253,15 +294,8 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
             .position(|h| h == c)
             .ok_or_else(|| ReadError::line(name, hl, format!("data header has no {} column", quote_text(c))))
     };
-    let (si, pc, fc) = (col("Sample")?, col(&pname)?, col(&fname)?);
+    let (si, pc, fc) = (col("Sample")?, col(&pos.name)?, col(&force.name)?);
     let stim_col = header.iter().position(|h| h == "Stim");
-    let mut tr = Trace {
-        source: name.to_owned(),
-        length_unit: Some(lunit),
-        force_unit: Some(funit),
-        protocol,
-        ..Default::default()
-    };
     while let Some((n, l)) = ls.next()? {
         if l.trim().is_empty() {
             continue;
@@ -294,8 +328,11 @@ fn parse<R: Read>(name: &str, mut ls: Lines<'_, R>) -> Result<Trace, ReadError> 
             return Err(ReadError::line(name, n, format!("sample time {t} s does not increase")));
         }
         tr.time_s.push(t);
-        tr.length.push(scaled(name, n, &header[pc], number(name, n, &header[pc], f[pc])?, poff, pscale)?);
-        tr.force.push(scaled(name, n, &header[fc], number(name, n, &header[fc], f[fc])?, foff, fscale)?);
+        let v = |c: usize, (offset, scale): (f64, f64)| {
+            scaled(name, n, &header[c], number(name, n, &header[c], f[c])?, offset, scale)
+        };
+        tr.length.push(v(pc, (pos.offset, pos.scale))?);
+        tr.force.push(v(fc, (force.offset, force.scale))?);
         if let Some(c) = stim_col {
             tr.stim.push(number(name, n, "Stim", f[c])? != 0.0);
         }

@@ -253,6 +253,164 @@ pub fn analyze_trace(
     isometric_timing(&time, &force, &tr.stim, kind, rising, relaxing).map_err(|e| ReadError::file(&tr.source, e))
 }
 
+/// One file of `hillfit isometric`: its name, force unit, workloopR's times, the force
+/// after the gear ratio, and the timing.
+pub struct IsometricFile {
+    /// The file name (workloopR's `file_id`).
+    pub id: String,
+    /// `mN`, `N` or `file units`.
+    pub unit: &'static str,
+    pub time: Vec<f64>,
+    pub force: Vec<f64>,
+    pub timing: Timing,
+}
+
+/// Read and time one isometric file ([`analyze_trace`]).
+pub fn analyze_file(
+    path: &std::path::Path,
+    fallback: Option<Kind>,
+    gear_ratio: f64,
+    rising: &[f64],
+    relaxing: &[f64],
+) -> Result<IsometricFile, ReadError> {
+    use hillfit_model::params::ForceUnit;
+    let tr = crate::read_trace(path)?;
+    let timing = analyze_trace(&tr, fallback, gear_ratio, rising, relaxing)?;
+    let unit = match tr.force_unit {
+        Some(ForceUnit::MN) => "mN",
+        Some(ForceUnit::N) => "N",
+        _ => "file units",
+    };
+    Ok(IsometricFile {
+        id: path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
+        unit,
+        time: workloopr_times(&tr)?,
+        force: tr.force.iter().map(|f| f * gear_ratio).collect(),
+        timing,
+    })
+}
+
+impl IsometricFile {
+    /// The timing for the terminal (`stem` names its plot).
+    pub fn summary_text(&self, stem: &str, gear_ratio: f64) -> String {
+        use std::fmt::Write as _;
+        let (t, mut o) = (&self.timing, String::new());
+        let _ = writeln!(o, "{} ({}, force in {}, gear ratio {gear_ratio}):", self.id, t.kind.name(), self.unit);
+        let _ = writeln!(o, "  stimulus        {:>9.4} s  {:>12.4}", t.time_stim, t.force_stim);
+        let _ = writeln!(o, "  peak            {:>9.4} s  {:>12.4}", t.time_peak, t.force_peak);
+        for s in &t.rising {
+            let _ =
+                writeln!(o, "  rising {:<8} {:>9.4} s  {:>12.4}", format!("{}%", label(s.percent)), s.time, s.force);
+        }
+        for s in &t.relaxing {
+            let _ =
+                writeln!(o, "  relaxing {:<6} {:>9.4} s  {:>12.4}", format!("{}%", label(s.percent)), s.time, s.force);
+        }
+        let half = t.half_relaxation_time().map_or(String::new(), |h| format!(", half-relaxation {h:.4} s"));
+        let (peak, dev) = (t.time_to_peak(), t.developed_force());
+        let _ = writeln!(o, "  time to peak {peak:.4} s{half}, developed force {dev:.4}   plot {stem}.svg");
+        if t.last_row_used {
+            o.push_str("  note: a relaxing point is the record's last sample (force never fell below it)\n");
+        }
+        o
+    }
+}
+
+fn cell(x: f64) -> String {
+    if x.is_finite() { format!("{x}") } else { String::new() }
+}
+
+/// The numeric columns of `isometric.csv` with their names, one value per file, NaN for
+/// an empty cell: stimulus and peak, each rising and relaxing set point (relaxing
+/// columns when any file is a twitch; a tetanus leaves them empty), time to peak,
+/// half-relaxation time and developed force.
+pub fn columns(files: &[IsometricFile], rising: &[f64], relaxing: &[f64]) -> (Vec<String>, Vec<Vec<f64>>) {
+    let relaxing: &[f64] = if files.iter().any(|f| f.timing.kind == Kind::Twitch) { relaxing } else { &[] };
+    let mut names: Vec<String> = ["time_stim", "force_stim", "time_peak", "force_peak"].map(String::from).to_vec();
+    for (what, points) in [("rising", rising), ("relaxing", relaxing)] {
+        for p in points {
+            names.push(format!("time_{what}_{}", label(*p)));
+            names.push(format!("force_{what}_{}", label(*p)));
+        }
+    }
+    names.extend(["time_to_peak", "half_relaxation_time", "developed_force"].map(String::from));
+    let point = |s: Option<&SetPoint>| match s {
+        Some(s) if s.index.is_some() => [s.time, s.force],
+        _ => [f64::NAN, f64::NAN],
+    };
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    for f in files {
+        let t = &f.timing;
+        let mut v = vec![t.time_stim, t.force_stim, t.time_peak, t.force_peak];
+        v.extend(t.rising.iter().flat_map(|s| point(Some(s))));
+        v.extend((0..relaxing.len()).flat_map(|i| point(t.relaxing.get(i))));
+        v.extend([t.time_to_peak(), t.half_relaxation_time().unwrap_or(f64::NAN), t.developed_force()]);
+        for (c, x) in cols.iter_mut().zip(v) {
+            c.push(x);
+        }
+    }
+    (names, cols)
+}
+
+/// `isometric.csv`: one row per file, `file_id`, workloopR's columns, `type`, then the
+/// kinetics of [`columns`] (empty cells for NaN).
+pub fn table_csv(files: &[IsometricFile], rising: &[f64], relaxing: &[f64]) -> String {
+    let (names, cols) = columns(files, rising, relaxing);
+    let at = names.len() - 3;
+    let mut csv = format!("file_id,{},type,{}\n", names[..at].join(","), names[at..].join(","));
+    for (i, f) in files.iter().enumerate() {
+        let cells: Vec<String> = cols.iter().map(|c| cell(c[i])).collect();
+        csv.push_str(&format!(
+            "{},{},{},{}\n",
+            f.id,
+            cells[..at].join(","),
+            f.timing.kind.name(),
+            cells[at..].join(",")
+        ));
+    }
+    csv
+}
+
+/// Twitch/tetanus ratios of developed force, for every twitch–tetanus pair of files:
+/// `(twitch file, tetanus file, twitch force, tetanus force)`.
+pub fn ratios(files: &[IsometricFile]) -> Vec<(String, String, f64, f64)> {
+    let of = |k: Kind| files.iter().filter(move |f| f.timing.kind == k);
+    let mut out = Vec::new();
+    for tw in of(Kind::Twitch) {
+        for te in of(Kind::Tetanus) {
+            out.push((tw.id.clone(), te.id.clone(), tw.timing.developed_force(), te.timing.developed_force()));
+        }
+    }
+    out
+}
+
+/// `ratio.csv` of [`ratios`].
+pub fn ratio_csv(ratios: &[(String, String, f64, f64)]) -> String {
+    let mut r = String::from("twitch_file,tetanus_file,twitch_force,tetanus_force,twitch_tetanus_ratio\n");
+    for (a, b, fa, fb) in ratios {
+        r.push_str(&format!("{a},{b},{fa},{fb},{}\n", fa / fb));
+    }
+    r
+}
+
+/// File names made unique for plot names (characters other than letters, digits and
+/// `._-` become `_`; a repeated name gets `-2`, `-3`…).
+pub fn plot_stems(files: &[IsometricFile]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for f in files {
+        let base: String =
+            f.id.chars().map(|c| if c.is_alphanumeric() || "._-".contains(c) { c } else { '_' }).collect();
+        let mut stem = base.clone();
+        let mut k = 2;
+        while out.contains(&stem) {
+            stem = format!("{base}-{k}");
+            k += 1;
+        }
+        out.push(stem);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

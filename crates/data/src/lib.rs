@@ -7,12 +7,15 @@
 pub mod batch;
 pub mod ddf;
 pub mod error;
+pub mod folder;
 pub mod isometric;
 pub mod lines;
 pub mod outdir;
 pub mod protocol;
+pub mod provenance;
 pub mod pulses;
 pub mod table;
+pub mod text;
 pub mod trace;
 pub mod workloop;
 

@@ -103,6 +103,17 @@ pub enum CycleDef {
     T2t,
 }
 
+impl CycleDef {
+    /// workloopR's name of the definition (`lo`, `p2p`, `t2t`).
+    pub fn name(self) -> &'static str {
+        match self {
+            CycleDef::Lo => "lo",
+            CycleDef::P2p => "p2p",
+            CycleDef::T2t => "t2t",
+        }
+    }
+}
+
 /// Cycle boundaries as sample indices `[s_k, s_{k+1})`, workloopR's `select_cycles`:
 /// position smoothed by `filtfilt(butter(2, 0.05))`, peaks with at least a quarter
 /// cycle of rising samples; `lo` splits at the rounded mid-point of trough and peak
@@ -205,6 +216,72 @@ pub fn analyze(
             }
         })
         .collect()
+}
+
+/// Fewest samples per cycle for a work-loop analysis: below it the loop is not resolved
+/// (and above the Nyquist limit it is noise).
+pub const MIN_SAMPLES_PER_CYCLE: f64 = 20.0;
+
+/// A checked work-loop analysis of a trace ([`analyze_trace`]).
+pub struct Analysis {
+    /// Cycle frequency, Hz (given, else the `.ddf` protocol's sine wave).
+    pub frequency: f64,
+    /// Sample rate, Hz.
+    pub sample_rate: f64,
+    /// Length and force after the gear ratio, SI units.
+    pub length_m: Vec<f64>,
+    pub force_n: Vec<f64>,
+    pub cycles: Vec<CycleResult>,
+}
+
+/// Analyse every cycle of `tr` (units set) at `frequency` (else the protocol's) after
+/// `gear_ratio`, refusing what cannot give a meaningful loop: no or a non-positive
+/// frequency (`flag` names where it is given), fewer than [`MIN_SAMPLES_PER_CYCLE`]
+/// samples per cycle, values out of any usable range, no cycles, non-finite results.
+/// Messages name the trace's source.
+pub fn analyze_trace(
+    tr: &crate::Trace,
+    frequency: Option<f64>,
+    flag: &str,
+    gear_ratio: f64,
+    def: CycleDef,
+) -> Result<Analysis, String> {
+    let src = &tr.source;
+    let freq = match frequency.or(tr.cycle_frequency()) {
+        Some(f) if f > 0.0 && f.is_finite() => f,
+        Some(f) => return Err(format!("{flag} {f} must be > 0")),
+        None => return Err(format!("{src}: no sine-wave protocol; give the cycle frequency with {flag}")),
+    };
+    let rate = 1.0 / tr.sample_interval().map_err(|e| e.to_string())?;
+    if freq * MIN_SAMPLES_PER_CYCLE > rate {
+        return Err(format!(
+            "{src}: a cycle frequency of {freq} Hz gives {:.3} samples per cycle at the file's {rate} Hz; \
+             at least {MIN_SAMPLES_PER_CYCLE} are needed (cycle frequency at most {} Hz)",
+            rate / freq,
+            rate / MIN_SAMPLES_PER_CYCLE
+        ));
+    }
+    let (l, f) = tr.si(gear_ratio).map_err(|e| e.to_string())?;
+    // Plotted in mm and mN: every value must stay finite there (and in the integrals).
+    if let Some(v) = l.iter().chain(&f).find(|v| !(**v * 1e3).is_finite() || v.abs() > 1e100) {
+        return Err(format!("{src}: a length or force of {v:e} (SI units) is out of any usable range"));
+    }
+    let cycles = analyze(&tr.time_s, &l, &f, rate, freq, def);
+    if cycles.is_empty() {
+        return Err(format!("{src}: no length cycles found at {freq} Hz"));
+    }
+    for c in &cycles {
+        for (what, v) in [("work_j", c.work_j), ("net_power_w", c.net_power_w), ("mean_fv_power_w", c.mean_fv_power_w)]
+        {
+            if !v.is_finite() {
+                return Err(format!(
+                    "{src}: the result cycle {} {what} is not finite ({v}); the input's values or units are out of a usable range",
+                    c.cycle
+                ));
+            }
+        }
+    }
+    Ok(Analysis { frequency: freq, sample_rate: rate, length_m: l, force_n: f, cycles })
 }
 
 #[cfg(test)]

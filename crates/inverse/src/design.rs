@@ -357,6 +357,67 @@ pub struct DesignPlan {
     pub baseline: Vec<Candidate>,
 }
 
+/// `design.free` as parameters, each once, with the prior inside its bounds.
+fn free_of(d: &DesignTable, prior: &ModelParams) -> Result<Vec<Param>, DesignError> {
+    if d.free.is_empty() {
+        return Err(bad("design.free is empty"));
+    }
+    let mut free = Vec::new();
+    for n in &d.free {
+        let q = Param::parse(n).map_err(|e| bad(format!("design.free: {e}")))?;
+        if free.contains(&q) {
+            return Err(bad(format!("design.free: {n:?} appears twice")));
+        }
+        free.push(q);
+    }
+    for &q in &free {
+        let v = q.get(prior);
+        let (lo, hi) = q.bounds();
+        if !(v >= lo && v <= hi) {
+            return Err(bad(format!("design.free: the prior {} = {v} is outside its bounds [{lo}, {hi}]", q.name())));
+        }
+    }
+    Ok(free)
+}
+
+/// `design.isometric`: whether a twitch and a tetanus are candidates.
+fn isometric_of(d: &DesignTable) -> Result<(bool, bool), DesignError> {
+    let (mut twitch, mut tetanus) = (false, false);
+    for s in &d.isometric {
+        let slot = match s.as_str() {
+            "twitch" => &mut twitch,
+            "tetanus" => &mut tetanus,
+            other => return Err(bad(format!("design.isometric: {other:?}: must be \"twitch\" or \"tetanus\""))),
+        };
+        if *slot {
+            return Err(bad(format!("design.isometric: {s:?} appears twice")));
+        }
+        *slot = true;
+    }
+    Ok((twitch, tetanus))
+}
+
+impl DesignTable {
+    /// The noise, rate and duration ranges; the criterion.
+    fn check(&self) -> Result<Criterion, DesignError> {
+        let d = self;
+        if !(d.sigma > 0.0 && d.sigma.is_finite() && d.sigma <= 10.0) {
+            return Err(bad(format!("design.sigma = {}: must be in (0, 10] (force noise SD, P0)", d.sigma)));
+        }
+        if !(d.sample_rate > 0.0 && d.sample_rate <= 1e6) {
+            return Err(bad(format!("design.sample_rate = {}: must be in (0, 1e6] Hz", d.sample_rate)));
+        }
+        if !(d.tetanus_duration > 0.0 && d.tetanus_duration <= 10.0) {
+            return Err(bad(format!("design.tetanus_duration = {}: must be in (0, 10] s", d.tetanus_duration)));
+        }
+        match d.criterion.as_str() {
+            "D" | "d" => Ok(Criterion::D),
+            "A" | "a" => Ok(Criterion::A),
+            other => Err(bad(format!("design.criterion = {other:?}: must be \"D\" or \"A\""))),
+        }
+    }
+}
+
 fn axis(a: &Axis, key: &str) -> Result<(), DesignError> {
     a.check(key).map_err(|e| bad(e.to_string().replacen("sweep.", "design.grid.", 1)))
 }
@@ -372,17 +433,6 @@ impl DesignPlan {
         f.protocol.validate().map_err(cfg)?;
         f.solver.validate().map_err(cfg)?;
         let d = &f.design;
-        if d.free.is_empty() {
-            return Err(bad("design.free is empty"));
-        }
-        let mut free = Vec::new();
-        for n in &d.free {
-            let q = Param::parse(n).map_err(|e| bad(format!("design.free: {e}")))?;
-            if free.contains(&q) {
-                return Err(bad(format!("design.free: {n:?} appears twice")));
-            }
-            free.push(q);
-        }
         let prior = ModelParams {
             muscle: f.muscle.clone(),
             activation: f.activation.clone(),
@@ -390,44 +440,9 @@ impl DesignPlan {
             solver: f.solver.clone(),
             passive: None,
         };
-        for &q in &free {
-            let v = q.get(&prior);
-            let (lo, hi) = q.bounds();
-            if !(v >= lo && v <= hi) {
-                return Err(bad(format!(
-                    "design.free: the prior {} = {v} is outside its bounds [{lo}, {hi}]",
-                    q.name()
-                )));
-            }
-        }
-        if !(d.sigma > 0.0 && d.sigma.is_finite() && d.sigma <= 10.0) {
-            return Err(bad(format!("design.sigma = {}: must be in (0, 10] (force noise SD, P0)", d.sigma)));
-        }
-        if !(d.sample_rate > 0.0 && d.sample_rate <= 1e6) {
-            return Err(bad(format!("design.sample_rate = {}: must be in (0, 1e6] Hz", d.sample_rate)));
-        }
-        if !(d.tetanus_duration > 0.0 && d.tetanus_duration <= 10.0) {
-            return Err(bad(format!("design.tetanus_duration = {}: must be in (0, 10] s", d.tetanus_duration)));
-        }
-        let criterion = match d.criterion.as_str() {
-            "D" | "d" => Criterion::D,
-            "A" | "a" => Criterion::A,
-            other => return Err(bad(format!("design.criterion = {other:?}: must be \"D\" or \"A\""))),
-        };
-        let (mut twitch, mut tetanus) = (false, false);
-        for s in &d.isometric {
-            let slot = match s.as_str() {
-                "twitch" => &mut twitch,
-                "tetanus" => &mut tetanus,
-                other => {
-                    return Err(bad(format!("design.isometric: {other:?}: must be \"twitch\" or \"tetanus\"")));
-                }
-            };
-            if *slot {
-                return Err(bad(format!("design.isometric: {s:?} appears twice")));
-            }
-            *slot = true;
-        }
+        let free = free_of(d, &prior)?;
+        let criterion = d.check()?;
+        let (twitch, tetanus) = isometric_of(d)?;
         let g = &d.grid;
         axis(&g.frequency, "frequency")?;
         axis(&g.duty, "duty")?;
@@ -488,9 +503,15 @@ impl DesignPlan {
         for (i, b) in plan.baseline.clone().iter().enumerate() {
             plan.check(b).map_err(|e| bad(format!("design.baseline {}: {e}", i + 1)))?;
         }
-        // Every grid value against the protocol ranges (axes are independent, and the
-        // sample and pulse counts are largest at the lowest frequencies, longest duties
-        // and highest stimulus frequencies).
+        plan.check_grid()?;
+        Ok(plan)
+    }
+
+    /// Every grid value against the protocol ranges (axes are independent, and the
+    /// sample and pulse counts are largest at the lowest frequencies, longest duties
+    /// and highest stimulus frequencies).
+    fn check_grid(&self) -> Result<(), DesignError> {
+        let plan = self;
         let ext = |a: &Axis, hi: bool| {
             a.values().fold(if hi { f64::MIN } else { f64::MAX }, if hi { f64::max } else { f64::min })
         };
@@ -515,10 +536,10 @@ impl DesignPlan {
         for s in plan.stim_frequency.values() {
             plan.check(&mk(fmin, dmax, p0, s))?;
         }
-        if twitch || tetanus {
+        if plan.twitch || plan.tetanus {
             plan.check(&plan.isometric(Kind::Tetanus))?;
         }
-        Ok(plan)
+        Ok(())
     }
 
     fn check(&self, c: &Candidate) -> Result<(), DesignError> {

@@ -7,6 +7,7 @@
 pub mod design;
 pub mod estimate;
 pub mod fit;
+pub mod outputs;
 pub mod param;
 pub mod plan;
 pub mod polish;

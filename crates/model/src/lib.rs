@@ -18,11 +18,13 @@
 //! | [`energetics`] | §7 heat, work, efficiency |
 //! | [`passive`] | §9.2 passive parallel element |
 //! | [`mod@simulate`] | §5–7 a config's work-loop run and its summary |
+//! | [`columns`] | the columns of `trace.csv` |
 //!
 //! Units are normalised throughout (`P0`, `L0`, s), velocities shortening-positive.
-//! No I/O happens here; [`params::Config::from_toml_str`] parses text handed to it.
+//! No files are opened here ([`columns`] writes rows to any `io::Write`); [`params::Config::from_toml_str`] parses text handed to it.
 
 pub mod activation;
+pub mod columns;
 pub mod energetics;
 pub mod error;
 mod extended;

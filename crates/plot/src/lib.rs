@@ -8,7 +8,9 @@
 //! labels never read `-0`. The callers assemble the data.
 
 mod chart;
+pub mod figures;
 mod heatmap;
+pub mod lw;
 pub mod report;
 
 use std::path::{Path, PathBuf};

@@ -7,9 +7,11 @@
 //! |---|---|
 //! | [`grid`] | the sweep grid of frequency × duty × phase, parsed, counted and checked |
 //! | [`run`] | running a range of conditions in parallel into `sweep.csv` rows; shards |
+//! | [`files`] | a sweep's `sweep.csv` (at once or in resumable chunks), `optima.csv`, merged shards |
 //! | [`optima`] | the best phase per (frequency, duty), streamed from `sweep.csv` rows |
 //! | [`synth`] | synthetic measured traces with seeded noise |
 
+pub mod files;
 pub mod grid;
 pub mod optima;
 pub mod run;

@@ -1,0 +1,247 @@
+//! `analyze DIR`'s run over a folder of work-loop files ([`crate::batch`] holds
+//! workloopR's pieces): one file's trial ([`trial`]), the trials of the folder put in run
+//! order with workloopR's time correction ([`Folder::assemble`]), and the text of
+//! `trials.csv` and each file's `cycles.csv`.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::UNIX_EPOCH;
+
+use hillfit_model::params::{ForceUnit, LengthUnit};
+
+use crate::batch::{self, Keep, TrialMeta};
+use crate::protocol::ProtocolStep;
+use crate::read_trace;
+use crate::workloop::{self, CycleDef, CycleResult};
+
+/// Run order of the trials.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SortBy {
+    /// File name.
+    FileId,
+    /// Modification time (or the `--mtimes` file's), workloopR's default.
+    Mtime,
+}
+
+/// How every file of the folder is analysed.
+#[derive(Debug, Clone)]
+pub struct FolderOptions {
+    pub def: CycleDef,
+    pub gear_ratio: f64,
+    /// Cycle frequency, Hz, for files without a sine-wave protocol.
+    pub frequency: Option<f64>,
+    /// Units of CSV files (a `.ddf` states its own).
+    pub length_unit: LengthUnit,
+    pub force_unit: ForceUnit,
+    pub keep: Keep,
+    pub phase_from_peak: bool,
+    /// Modification times by file name (`--mtimes`), instead of the files'.
+    pub mtimes: Option<HashMap<String, f64>>,
+}
+
+/// One analysed file.
+pub struct FolderTrial {
+    pub file_id: String,
+    pub meta: TrialMeta,
+    pub mtime: f64,
+    /// Mean work, J, and mean power (of the cycles' mean `F·v`), W, over the kept cycles.
+    pub mean_work: f64,
+    pub mean_power: f64,
+    pub cycles: Vec<CycleResult>,
+    pub protocol: Vec<ProtocolStep>,
+    /// Said when fewer cycles than asked for were kept.
+    pub note: Option<String>,
+}
+
+fn file_mtime(p: &Path) -> Result<f64, String> {
+    let m = std::fs::metadata(p).and_then(|m| m.modified()).map_err(|e| format!("modification time: {e}"))?;
+    Ok(match m.duration_since(UNIX_EPOCH) {
+        Ok(d) => d.as_secs_f64(),
+        Err(e) => -e.duration().as_secs_f64(),
+    })
+}
+
+/// Read and analyse one work-loop file of the folder; the message says why it failed.
+pub fn trial(path: &Path, o: &FolderOptions) -> Result<FolderTrial, String> {
+    let file_id = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut tr = read_trace(path).map_err(|e| e.to_string())?;
+    batch::check_workloop(&tr)?;
+    tr.length_unit.get_or_insert(o.length_unit);
+    tr.force_unit.get_or_insert(o.force_unit);
+    let dt = tr.sample_interval().map_err(|e| e.to_string())?;
+    let meta = batch::trial_meta(&tr, 1.0 / dt, o.gear_ratio, o.phase_from_peak);
+    let freq = match o.frequency.or(meta.cycle_frequency) {
+        Some(f) if f > 0.0 && f.is_finite() => f,
+        _ => return Err("no sine-wave protocol; give the cycle frequency with --frequency".into()),
+    };
+    let (l, f) = tr.si(o.gear_ratio).map_err(|e| e.to_string())?;
+    let cycles = workloop::analyze(&tr.time_s, &l, &f, 1.0 / dt, freq, o.def);
+    let keep = o.keep;
+    let (mean_work, mean_power, kept) = batch::summarize(&cycles, keep)
+        .ok_or_else(|| format!("no cycle in {keep}: the file has {} {} cycle(s)", cycles.len(), o.def.name()))?;
+    let want = keep.last - keep.first + 1;
+    let note = (kept < want).then(|| format!("only {kept} of cycles {keep} exist ({} in the file)", cycles.len()));
+    let mtime = match &o.mtimes {
+        Some(m) => *m.get(&file_id).ok_or("not listed in the --mtimes file")?,
+        None => file_mtime(path)?,
+    };
+    let meta = TrialMeta { cycle_frequency: Some(freq), ..meta };
+    Ok(FolderTrial { file_id, meta, mtime, mean_work, mean_power, cycles, protocol: tr.protocol, note })
+}
+
+/// The folder's trials in run order, with the files that failed.
+pub struct Folder {
+    pub trials: Vec<FolderTrial>,
+    /// `(file name, why)` of each file that could not be analysed.
+    pub failed: Vec<(String, String)>,
+    /// Time-corrected mean work and power per trial (`--time-correct`).
+    pub corrected: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl Folder {
+    /// Put the files' results in run order (a stable sort: equal mtimes keep the name
+    /// order, as R's `order()`), and apply workloopR's time correction when asked; the
+    /// message says why the folder cannot be summarised.
+    pub fn assemble(
+        results: Vec<(String, Result<FolderTrial, String>)>,
+        sort_by: SortBy,
+        time_correct: bool,
+    ) -> Result<Folder, String> {
+        let (mut trials, mut failed) = (Vec::new(), Vec::new());
+        for (name, r) in results {
+            match r {
+                Ok(t) => trials.push(t),
+                Err(e) => failed.push((name, e)),
+            }
+        }
+        if trials.is_empty() {
+            let list: Vec<String> = failed.iter().map(|(f, e)| format!("{f}: {e}")).collect();
+            return Err(format!("no file could be analysed:\n  {}", list.join("\n  ")));
+        }
+        match sort_by {
+            SortBy::FileId => trials.sort_by(|a, b| a.file_id.cmp(&b.file_id)),
+            SortBy::Mtime => trials.sort_by(|a, b| a.mtime.total_cmp(&b.mtime)),
+        }
+        let corrected = if time_correct { Some(corrections(&trials)?) } else { None };
+        Ok(Folder { trials, failed, corrected })
+    }
+
+    /// `trials.csv`, with mass-specific power columns when `per_kg` (1 / mass in kg).
+    pub fn trials_csv(&self, per_kg: Option<f64>) -> String {
+        let opt = |x: Option<String>| x.unwrap_or_default();
+        let mut csv = String::from(
+            "file_id,cycle_frequency,amplitude,phase,stimulus_pulses,stimulus_frequency,mtime,mean_work,mean_power",
+        );
+        if self.corrected.is_some() {
+            csv.push_str(",time_corrected_work,time_corrected_power");
+        }
+        if per_kg.is_some() {
+            csv.push_str(",mean_power_w_per_kg");
+            if self.corrected.is_some() {
+                csv.push_str(",time_corrected_power_w_per_kg");
+            }
+        }
+        csv.push('\n');
+        for (i, t) in self.trials.iter().enumerate() {
+            let m = &t.meta;
+            let s = |x: Option<f64>| opt(x.map(|v| v.to_string()));
+            let pulses = opt(m.stimulus_pulses.map(|v| v.to_string()));
+            let (freq, amp, phase, stim) = (s(m.cycle_frequency), s(m.amplitude), s(m.phase), s(m.stimulus_frequency));
+            let _ = write!(
+                csv,
+                "{},{freq},{amp},{phase},{pulses},{stim},{},{},{}",
+                t.file_id, t.mtime, t.mean_work, t.mean_power
+            );
+            if let Some((w, p)) = &self.corrected {
+                let _ = write!(csv, ",{},{}", w[i], p[i]);
+            }
+            if let Some(k) = per_kg {
+                let _ = write!(csv, ",{}", t.mean_power * k);
+                if let Some((_, p)) = &self.corrected {
+                    let _ = write!(csv, ",{}", p[i] * k);
+                }
+            }
+            csv.push('\n');
+        }
+        csv
+    }
+
+    /// The trials as a table for the terminal (with a line per note and per failed file).
+    pub fn table_text(&self, per_kg: Option<f64>) -> String {
+        let mut out =
+            String::from("  file_id               pulses  phase %   mtime (s)      mean work (J)   mean power (W)");
+        if self.corrected.is_some() {
+            out.push_str("  corr. work (J)   corr. power (W)");
+        }
+        if per_kg.is_some() {
+            out.push_str("  power (W/kg)");
+        }
+        out.push('\n');
+        for (i, t) in self.trials.iter().enumerate() {
+            let pulses = t.meta.stimulus_pulses.map_or(String::new(), |p| p.to_string());
+            let phase = t.meta.phase.map_or(String::new(), |p| format!("{p:.2}"));
+            let mtime = if t.mtime.fract() == 0.0 { format!("{:.0}", t.mtime) } else { format!("{:.3}", t.mtime) };
+            let mut line = format!(
+                "  {:<20}  {pulses:>6}  {phase:>7}  {mtime:<13}  {:<14.7e}  {:<14.7e}",
+                t.file_id, t.mean_work, t.mean_power
+            );
+            if let Some((w, p)) = &self.corrected {
+                let _ = write!(line, "  {:<15.7e}  {:<15.7e}", w[i], p[i]);
+            }
+            if let Some(k) = per_kg {
+                let _ = write!(line, "  {:<12.5}", t.mean_power * k);
+            }
+            out.push_str(line.trim_end());
+            out.push('\n');
+            if let Some(n) = &t.note {
+                let _ = writeln!(out, "    note: {n}");
+            }
+        }
+        for (name, e) in &self.failed {
+            let _ = writeln!(out, "  FAILED {name}: {e}");
+        }
+        out
+    }
+}
+
+/// workloopR's `time_correct` of mean work and power, after checking that the first
+/// and last trials repeat one protocol at different times.
+fn corrections(trials: &[FolderTrial]) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let (first, last) = (&trials[0], &trials[trials.len() - 1]);
+    if trials.len() < 2 {
+        return Err("--time-correct needs at least two trials".into());
+    }
+    if first.mtime == last.mtime {
+        return Err(format!(
+            "--time-correct: the first and last trials ({}, {}) have the same mtime; give run times with --mtimes",
+            first.file_id, last.file_id
+        ));
+    }
+    if first.protocol != last.protocol {
+        return Err(format!(
+            "--time-correct: the first and last trials in run order ({}, {}) have different protocols; \
+             workloopR's correction assumes they repeat the same trial",
+            first.file_id, last.file_id
+        ));
+    }
+    let mt: Vec<f64> = trials.iter().map(|t| t.mtime).collect();
+    let w: Vec<f64> = trials.iter().map(|t| t.mean_work).collect();
+    let p: Vec<f64> = trials.iter().map(|t| t.mean_power).collect();
+    Ok((batch::time_correct(&w, &mt), batch::time_correct(&p, &mt)))
+}
+
+/// A file's `cycles.csv`: every cycle, and whether it is among the kept ones.
+pub fn cycles_csv(cycles: &[CycleResult], keep: Option<Keep>) -> String {
+    let mut cc = String::from("cycle,t_start,t_end,work_j,net_power_w,mean_fv_power_w");
+    cc.push_str(if keep.is_some() { ",kept\n" } else { "\n" });
+    for y in cycles {
+        let _ =
+            write!(cc, "{},{},{},{},{},{}", y.cycle, y.t_start, y.t_end, y.work_j, y.net_power_w, y.mean_fv_power_w);
+        if let Some(k) = keep {
+            let _ = write!(cc, ",{}", k.contains(y.cycle));
+        }
+        cc.push('\n');
+    }
+    cc
+}

@@ -1,0 +1,297 @@
+//! The text outputs of a fit and a design (CSV tables and a FIT.toml skeleton), built
+//! from the libraries' results so that the `hillfit` commands and scripts write the same
+//! files. Empty cells stand for `None` or a non-finite value.
+
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use crate::design::{self, Candidate, DesignError, DesignPlan, Kind, Selection, Step, VerifyRow};
+use crate::plan::{GroupOut, Prediction};
+use crate::sensitivity::SensOptions;
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or(String::new(), |x| format!("{x}"))
+}
+
+fn num(v: f64) -> String {
+    if v.is_finite() { format!("{v}") } else { String::new() }
+}
+
+/// `profile.csv` (the profile-likelihood 95 % interval beside the Gauss–Newton ±1.96 SE
+/// interval, per group and parameter) and `polish.csv` of `[fit] profile` and `[fit]
+/// polish`; `None` for each not asked for.
+pub fn refinements(outputs: &[GroupOut]) -> (Option<String>, Option<String>) {
+    let mut prof =
+        String::from("group,parameter,value,gn_se,gn_lower,gn_upper,profile_lower,profile_upper,threshold,rule\n");
+    let mut pol = String::from("group,start_cost,cost,iterations,solves,converged,nelder_mead_evaluations\n");
+    let (mut any_prof, mut any_pol) = (false, false);
+    for o in outputs {
+        if let Some(p) = &o.refinement.polish {
+            any_pol = true;
+            let _ = writeln!(
+                pol,
+                "{},{},{},{},{},{},{}",
+                o.group, p.start_cost, p.cost, p.iterations, p.solves, p.converged, o.evaluations
+            );
+        }
+        for pr in &o.refinement.profile {
+            any_prof = true;
+            let v = o.values.get(&pr.parameter).copied().unwrap_or(f64::NAN);
+            let se = o.se.get(&pr.parameter).copied().flatten();
+            let _ = writeln!(
+                prof,
+                "{},{},{v},{},{},{},{},{},{},{}",
+                o.group,
+                pr.parameter,
+                opt(se),
+                opt(se.map(|s| v - 1.96 * s)),
+                opt(se.map(|s| v + 1.96 * s)),
+                opt(pr.lower),
+                opt(pr.upper),
+                pr.threshold,
+                pr.rule
+            );
+        }
+    }
+    (any_prof.then_some(prof), any_pol.then_some(pol))
+}
+
+/// `predictions.csv`: how well the fit predicts each trial it did not fit.
+pub fn predictions(p: &[Prediction]) -> String {
+    let mut csv = String::from("trial,group,rmse,r2\n");
+    for p in p {
+        let _ = writeln!(csv, "{},{},{},{}", p.trial, p.group, p.rmse, p.r2);
+    }
+    csv
+}
+
+/// What [`design`] found: the candidates, the choice, and the predicted SEs and
+/// correlations of the chosen and the baseline designs (MODEL.md §10).
+pub struct DesignOutcome {
+    pub candidates: Vec<Candidate>,
+    pub selection: Selection,
+    /// The chosen design after each addition.
+    pub steps: Vec<Step>,
+    pub chosen_se: Vec<Option<f64>>,
+    pub chosen_corr: Option<Vec<Vec<f64>>>,
+    pub baseline_se: Vec<Option<f64>>,
+    pub baseline_corr: Option<Vec<Vec<f64>>>,
+    /// Seconds spent evaluating the candidates and selecting.
+    pub seconds: (f64, f64),
+}
+
+/// Evaluate every candidate of `plan` (`tick` once per candidate, in parallel), choose
+/// the design and predict its SEs and the baseline's.
+pub fn design(plan: &DesignPlan, opts: &SensOptions, tick: &(dyn Fn() + Sync)) -> Result<DesignOutcome, DesignError> {
+    let candidates: Vec<Candidate> = (0..plan.n_candidates()).map(|i| plan.candidate(i)).collect();
+    let t0 = Instant::now();
+    let infos = design::evaluate(plan, &candidates, opts, tick)?;
+    let t_eval = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let selection = design::select(&infos, plan.n_trials, plan.criterion)?;
+    let t_select = t1.elapsed().as_secs_f64();
+    let p = plan.free.len();
+    let steps = design::steps(plan, &infos, &selection.chosen);
+    let chosen: Vec<_> = selection.chosen.iter().map(|&i| infos[i].clone()).collect();
+    let (chosen_se, chosen_corr) = plan.predict(&design::total(&chosen, p));
+    let base = design::evaluate(plan, &plan.baseline, opts, &|| {})?;
+    let (baseline_se, baseline_corr) =
+        if plan.baseline.is_empty() { (vec![None; p], None) } else { plan.predict(&design::total(&base, p)) };
+    Ok(DesignOutcome {
+        candidates,
+        selection,
+        steps,
+        chosen_se,
+        chosen_corr,
+        baseline_se,
+        baseline_corr,
+        seconds: (t_eval, t_select),
+    })
+}
+
+impl DesignOutcome {
+    /// The chosen candidates, in order of choice.
+    pub fn chosen(&self) -> Vec<Candidate> {
+        self.selection.chosen.iter().map(|&i| self.candidates[i]).collect()
+    }
+
+    /// `design.csv`: each step of the choice with its `log det`, information gain and SEs.
+    pub fn design_csv(&self, plan: &DesignPlan) -> String {
+        let p = plan.free.len();
+        let mut csv = String::from("step,candidate,kind,frequency,duty,phase,stim_frequency,log_det,info_gain");
+        for q in &plan.free {
+            let _ = write!(csv, ",{}_se", q.name());
+        }
+        csv.push('\n');
+        let mut prev = f64::NAN;
+        for (k, s) in self.steps.iter().enumerate() {
+            let c = &self.candidates[s.candidate];
+            let gain = if k == 0 || s.score.rank < p { f64::NAN } else { s.log_det - prev };
+            let _ = write!(
+                csv,
+                "{},{},{},{},{},{},{},{},{}",
+                k + 1,
+                s.candidate,
+                c.kind.name(),
+                num(c.frequency),
+                num(c.duty),
+                num(c.phase),
+                num(c.stim_frequency),
+                num(s.log_det),
+                num(gain)
+            );
+            for se in &s.se {
+                let _ = write!(csv, ",{}", opt(*se));
+            }
+            csv.push('\n');
+            prev = s.log_det;
+        }
+        csv
+    }
+
+    /// `compare.csv`: chosen against baseline SE per parameter.
+    pub fn compare_csv(&self, plan: &DesignPlan) -> String {
+        let mut cmp = String::from("parameter,chosen_se,baseline_se\n");
+        for (i, q) in plan.free.iter().enumerate() {
+            let _ = writeln!(cmp, "{},{},{}", q.name(), opt(self.chosen_se[i]), opt(self.baseline_se[i]));
+        }
+        cmp
+    }
+
+    /// `correlations.csv`: the predicted correlation matrices of both designs.
+    pub fn correlations_csv(&self, plan: &DesignPlan) -> String {
+        let names: Vec<&str> = plan.free.iter().map(|q| q.name()).collect();
+        let mut corr = format!("design,parameter,{}\n", names.join(","));
+        for (which, m) in [("chosen", &self.chosen_corr), ("baseline", &self.baseline_corr)] {
+            if let Some(m) = m {
+                for (i, q) in names.iter().enumerate() {
+                    let row: Vec<String> = m[i].iter().map(|v| format!("{v}")).collect();
+                    let _ = writeln!(corr, "{which},{q},{}", row.join(","));
+                }
+            }
+        }
+        corr
+    }
+}
+
+impl DesignOutcome {
+    /// The choice for the terminal: timings, chosen trials, SEs against the baseline,
+    /// `--verify`'s `(rows, seconds, replicates)` when run, and the caveat.
+    pub fn summary_text(
+        &self,
+        plan: &DesignPlan,
+        threads: usize,
+        verified: Option<(&[VerifyRow], f64, usize)>,
+    ) -> String {
+        let dash = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map_or("-".into(), f);
+        let (t_eval, t_select) = self.seconds;
+        let mut o = String::new();
+        let (n, p, swaps) = (self.candidates.len(), plan.free.len(), self.selection.swaps);
+        let _ = writeln!(
+            o,
+            "{n} candidates evaluated in {t_eval:.2} s ({p} free parameters, {threads} threads); selection {t_select:.3} s, {swaps} exchange(s)"
+        );
+        let _ = writeln!(o, "chosen ({} criterion):", if plan.criterion == design::Criterion::D { "D" } else { "A" });
+        for c in self.chosen() {
+            let _ = writeln!(o, "  {}", c.label());
+        }
+        let _ = writeln!(o, "{:<12} {:>12} {:>12} {:>12}", "parameter", "prior", "chosen_se", "baseline_se");
+        let e3 = |v: f64| format!("{v:.3e}");
+        for (i, q) in plan.free.iter().enumerate() {
+            let (c, b) = (dash(self.chosen_se[i], &e3), dash(self.baseline_se[i], &e3));
+            let _ = writeln!(o, "{:<12} {:>12.5} {c:>12} {b:>12}", q.name(), q.get(&plan.prior));
+        }
+        if let Some((rows, secs, r)) = verified.filter(|v| !v.0.is_empty()) {
+            let _ = writeln!(o, "verify ({r} replicates, {secs:.1} s):");
+            for r in rows {
+                let ratio = dash(r.predicted_se, &|s| format!("{:.2}", r.empirical_sd / s));
+                let warn = match r.predicted_se {
+                    Some(s) if !(0.6..=1.6).contains(&(r.empirical_sd / s)) => "  <- linear prediction fails",
+                    _ => "",
+                };
+                let predicted = r.predicted_se.map_or(String::new(), |v| format!("{}", (v * 1e6).round() / 1e6));
+                let _ = writeln!(
+                    o,
+                    "  {:<8} {:<10} predicted {predicted:>10} empirical {:>10.3e} ratio {ratio:>5} coverage {:.2}{warn}",
+                    r.design, r.parameter, r.empirical_sd, r.coverage
+                );
+            }
+        }
+        o.push_str(
+            "SEs are predicted at the prior values, for one parameter set across every frequency of the grid: only as \
+             good as the prior (check with --verify); a lab that fits K and n per frequency should design at one frequency.\n",
+        );
+        o
+    }
+}
+
+/// `verify.csv`: predicted against empirical SE of `--verify`'s replicate fits.
+pub fn verify_csv(rows: &[VerifyRow]) -> String {
+    let mut v = String::from("design,parameter,predicted_se,empirical_sd,coverage,sd_ratio,bias,replicates\n");
+    for row in rows {
+        let ratio = row.predicted_se.map(|s| row.empirical_sd / s);
+        let _ = writeln!(
+            v,
+            "{},{},{},{},{},{},{},{}",
+            row.design,
+            row.parameter,
+            opt(row.predicted_se),
+            row.empirical_sd,
+            row.coverage,
+            opt(ratio),
+            row.bias,
+            row.replicates
+        );
+    }
+    v
+}
+
+/// A FIT.toml skeleton for the chosen trials: the prior as starting values, the free
+/// parameters, one `[[trial]]` per chosen condition with a placeholder data path.
+pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
+    let m = &plan.prior.muscle;
+    let a = &plan.prior.activation;
+    let mut s = String::new();
+    let _ = writeln!(s, "# FIT.toml skeleton from hillfit design: record these trials, put each file's path");
+    let _ = writeln!(s, "# in `data`, then run `hillfit fit` on this file. Starting values: the design's prior.");
+    let _ = writeln!(
+        s,
+        "[muscle]\nname = {:?}\np0 = {}\nl0 = {}\nvmax = {}\ng = {}\ns_l = {}\ns_h = {}\nx0 = {}\n",
+        m.name, m.p0, m.l0, m.vmax, m.g, m.s_l, m.s_h, m.x0
+    );
+    let _ = writeln!(
+        s,
+        "[activation]\nmodel = \"twitch\"\ntau1 = {}\ntau2 = {}\nk = {}\nn = {}\n",
+        a.tau1, a.tau2, a.k, a.n
+    );
+    let free: Vec<String> = plan.free.iter().map(|q| format!("{:?}", q.name())).collect();
+    let _ = writeln!(s, "[fit]\nfree = [{}]\nloss = \"sse\"\nmode = \"joint\"\nstarts = 4\n", free.join(", "));
+    for (i, c) in chosen.iter().enumerate() {
+        let what = match c.kind {
+            Kind::WorkLoop => format!(
+                "work loop: frequency {} Hz, duty {}, phase {} %, stimulus {} Hz, amplitude {} L0, {} cycle(s)",
+                c.frequency, c.duty, c.phase, c.stim_frequency, plan.protocol.amplitude_pp, plan.protocol.cycles
+            ),
+            Kind::Twitch => "isometric twitch: one pulse".to_owned(),
+            Kind::Tetanus => format!("isometric tetanus: {} s at {} Hz", plan.tetanus_duration, c.stim_frequency),
+        };
+        let (n, kind) = (i + 1, c.kind.name());
+        let _ = writeln!(
+            s,
+            "# {what}\n[[trial]]\ndata = \"trial{n}_{kind}.csv\"\nfrequency = {}\ngroup = \"design\"\nname = \"trial{n}_{kind}\"\n",
+            c.frequency
+        );
+    }
+    s
+}
+
+/// The columns of `estimate.csv`, in the order of [`EstimateRow::columns`].
+pub const ESTIMATE_HEADER: &str = "t,l_mtu,force,x_see,l_ce,v_ce,act,heat_rate,work,heat,energy";
+
+impl crate::EstimateRow {
+    /// The values of an `estimate.csv` row ([`ESTIMATE_HEADER`]).
+    pub fn columns(&self) -> [f64; 11] {
+        let r = self;
+        [r.t, r.l_mtu, r.force, r.x_see, r.l_ce, r.v_ce, r.act, r.heat_rate, r.work, r.heat, r.energy]
+    }
+}

@@ -1,0 +1,72 @@
+//! The columns of `trace.csv` (INTERFACE.md): a [`TraceRow`] as text, normalised, with
+//! the passive element's columns when there is one (MODEL.md §9.2) and, on request, SI
+//! columns from `P0` (N) and `L0` (mm). Writing goes to any `io::Write`; no files here.
+
+use std::io::{self, Write};
+
+use crate::TraceRow;
+
+/// The normalised columns of every `trace.csv`.
+pub const TRACE_HEADER: &str = "t,l_mtu,v_mtu,gate,a,act,force,x_see,l_ce,v_ce,work_rate,heat_rate,work,heat,energy";
+/// Columns added with a `[passive]` element.
+pub const PASSIVE_HEADER: &str = ",passive_force,total_force";
+/// SI columns appended on request.
+pub const SI_HEADER: &str =
+    ",l_mtu_mm,v_mtu_mm_s,force_n,x_see_mm,l_ce_mm,v_ce_mm_s,work_rate_w,heat_rate_w,work_j,heat_j,energy_j";
+
+/// Which columns a trace has: the passive element's, and SI columns from `(P0 in N,
+/// L0 in mm)`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TraceColumns {
+    pub passive: bool,
+    pub si: Option<(f64, f64)>,
+}
+
+impl TraceColumns {
+    /// The header line (without its newline).
+    pub fn header(&self) -> String {
+        let passive = if self.passive { PASSIVE_HEADER } else { "" };
+        let si = if self.si.is_some() { SI_HEADER } else { "" };
+        format!("{TRACE_HEADER}{passive}{si}")
+    }
+
+    /// One row, with its newline.
+    pub fn write(&self, w: &mut impl Write, r: &TraceRow) -> io::Result<()> {
+        write!(
+            w,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.t,
+            r.l_mtu,
+            r.v_mtu,
+            r.gate,
+            r.a,
+            r.act,
+            r.force,
+            r.x_see,
+            r.l_ce,
+            r.v_ce,
+            r.work_rate,
+            r.heat_rate,
+            r.work,
+            r.heat,
+            r.energy
+        )?;
+        if self.passive {
+            write!(w, ",{},{}", r.passive_force, r.total_force)?;
+        }
+        if let Some((n, mm)) = self.si {
+            let j = n * mm * 1e-3;
+            let (l, f, e) = ([r.l_mtu, r.v_mtu], r.force, [r.work_rate, r.heat_rate, r.work, r.heat, r.energy]);
+            write!(w, ",{},{},{},{},{},{}", l[0] * mm, l[1] * mm, f * n, r.x_see * mm, r.l_ce * mm, r.v_ce * mm)?;
+            write!(w, ",{},{},{},{},{}", e[0] * j, e[1] * j, e[2] * j, e[3] * j, e[4] * j)?;
+        }
+        writeln!(w)
+    }
+}
+
+/// Whether every value a trace row writes is finite.
+pub fn row_is_finite(r: &TraceRow) -> bool {
+    [r.t, r.l_mtu, r.v_mtu, r.a, r.act, r.force, r.x_see, r.l_ce, r.v_ce, r.work_rate, r.heat_rate, r.work, r.heat]
+        .iter()
+        .all(|v| v.is_finite())
+}

@@ -1,0 +1,19 @@
+//! The figures of each hillfit command, built from the libraries' results: the commands
+//! (and scripts) call one function per figure and the data stay the libraries'.
+
+pub mod design;
+pub mod isometric;
+pub mod runs;
+pub mod sweep;
+
+use crate::{PALETTE, Series, Style};
+
+/// A line series in the `k`-th colour of the palette (markers' colour excluded).
+pub fn line(name: &str, points: Vec<(f64, f64)>, k: usize) -> Series {
+    Series { name: name.into(), points, style: Style::Line, color: PALETTE[k % (PALETTE.len() - 1)] }
+}
+
+/// A file-name-safe form of a trial name (letters, digits, `.` and `-` kept).
+pub fn safe_name(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect()
+}

@@ -1,0 +1,166 @@
+//! Figures of single runs: a simulation (force and length against time, the work loop),
+//! a measured work loop, an estimate's activation, a fitted trial and a folder of trials.
+
+use std::path::Path;
+
+use hillfit_data::workloop::CycleResult;
+use hillfit_inverse::EstimateRow;
+use hillfit_inverse::fit::{ModelParams, Trial, model_force};
+
+use super::safe_name;
+use crate::{Chart, MARK, PALETTE, Result, Series, Span, Style, write};
+
+/// A simulation sample for the plots: `(t, l_mtu, force, gate)`.
+pub type SimSample = (f64, f64, f64, u8);
+
+/// `simulate --plot`: `time` (force and length against time) and `workloop` (force
+/// against length with the gate-open samples marked) in `dir`, from `(t, l_mtu, force,
+/// gate)` samples.
+pub fn simulation(dir: &Path, name: &str, rows: &[SimSample]) -> Result<()> {
+    let at = |f: fn(&SimSample) -> (f64, f64)| rows.iter().map(f).collect::<Vec<_>>();
+    write(
+        &dir.join("time"),
+        &Chart {
+            title: format!("{name}: force and MTU length"),
+            x_label: "Time (s)".into(),
+            y_label: "Force (P0); length change (L0)".into(),
+            series: vec![
+                Series { name: "force (P0)".into(), points: at(|r| (r.0, r.2)), style: Style::Line, color: PALETTE[1] },
+                Series { name: "L_MTU (L0)".into(), points: at(|r| (r.0, r.1)), style: Style::Line, color: PALETTE[0] },
+            ],
+        },
+    )?;
+    write(
+        &dir.join("workloop"),
+        &Chart {
+            title: format!("{name}: work loop"),
+            x_label: "MTU length change (L0)".into(),
+            y_label: "Force (P0)".into(),
+            series: vec![
+                Series { name: "force".into(), points: at(|r| (r.1, r.2)), style: Style::Arrows, color: PALETTE[0] },
+                Series {
+                    name: "Ca²⁺ gate open".into(),
+                    points: rows.iter().filter(|r| r.3 == 1).map(|r| (r.1, r.2)).collect(),
+                    style: Style::Points,
+                    color: MARK,
+                },
+            ],
+        },
+    )
+}
+
+/// `analyze`: each cycle's loop of force against length (SI values, drawn in mm and mN,
+/// or m and N when large), stimulated samples marked, into `stem`.
+pub fn workloops(stem: &Path, title: &str, cycles: &[CycleResult], l: &[f64], f: &[f64], stim: &[bool]) -> Result<()> {
+    let big = |v: &[f64], k: f64| v.iter().any(|x| (x * k).abs() >= 1e4);
+    let (lk, lu) = if big(l, 1e3) { (1.0, "m") } else { (1e3, "mm") };
+    let (fk, fu) = if big(f, 1e3) { (1.0, "N") } else { (1e3, "mN") };
+    let mut series: Vec<Series> = cycles
+        .iter()
+        .enumerate()
+        .map(|(k, c)| Series {
+            name: format!("cycle {}", c.cycle),
+            points: (c.first..=c.last).map(|i| (l[i] * lk, f[i] * fk)).collect(),
+            style: Style::Arrows,
+            color: PALETTE[k % (PALETTE.len() - 1)],
+        })
+        .collect();
+    series.push(Series {
+        name: "stimulus".into(),
+        points: (0..l.len())
+            .filter(|&i| stim.get(i).copied().unwrap_or(false))
+            .map(|i| (l[i] * lk, f[i] * fk))
+            .collect(),
+        style: Style::Points,
+        color: MARK,
+    });
+    write(
+        stem,
+        &Chart { title: title.into(), x_label: format!("Length ({lu})"), y_label: format!("Force ({fu})"), series },
+    )
+}
+
+/// `estimate`: force and `Act` against time; where force is negative (baseline removal)
+/// is shaded and samples with `Act` clamped at 1 are marked.
+pub fn activation(stem: &Path, name: &str, rows: &[EstimateRow], (clamped, samples): (usize, usize)) -> Result<()> {
+    let mut spans: Vec<Span> = Vec::new();
+    for w in rows.windows(2) {
+        if w[0].force < 0.0 {
+            match spans.last_mut() {
+                Some(s) if s.to == w[0].t => s.to = w[1].t,
+                _ => spans.push(Span {
+                    name: if spans.is_empty() { "force < 0".into() } else { String::new() },
+                    from: w[0].t,
+                    to: w[1].t,
+                    color: PALETTE[3],
+                }),
+            }
+        }
+    }
+    let at = |f: fn(&EstimateRow) -> (f64, f64)| rows.iter().map(f).collect::<Vec<_>>();
+    Chart {
+        title: format!("Estimated activation: {name}"),
+        x_label: "Time (s)".into(),
+        y_label: "Force (P0), activation (0–1)".into(),
+        series: vec![
+            Series { name: "force P/P0".into(), points: at(|r| (r.t, r.force)), style: Style::Line, color: PALETTE[0] },
+            Series { name: "Act = P/P′".into(), points: at(|r| (r.t, r.act)), style: Style::Line, color: PALETTE[1] },
+            Series {
+                name: format!("Act clamped at 1 ({clamped} of {samples} clamped)"),
+                points: rows.iter().filter(|r| r.act >= 1.0).map(|r| (r.t, r.act)).collect(),
+                style: Style::Points,
+                color: MARK,
+            },
+        ],
+    }
+    .with_spans(spans)
+    .write(stem)
+}
+
+/// `fit`: a trial's measured force and the model's at `p`, into `dir/<kind>_<name>`.
+pub fn trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) -> Result<()> {
+    let model = model_force(p, t).unwrap_or_default();
+    write(
+        &dir.join(format!("{kind}_{}", safe_name(&t.name))),
+        &Chart {
+            title: format!("{} (group {}): measured and fitted force", t.name, t.group),
+            x_label: "Time (s)".into(),
+            y_label: "Force (P0)".into(),
+            series: vec![
+                Series {
+                    name: "measured".into(),
+                    points: t.time_s.iter().copied().zip(t.force_p0.iter().copied()).collect(),
+                    style: Style::Line,
+                    color: PALETTE[0],
+                },
+                Series {
+                    name: label.into(),
+                    points: t.time_s.iter().copied().zip(model).collect(),
+                    style: Style::Line,
+                    color: PALETTE[1],
+                },
+            ],
+        },
+    )
+}
+
+/// `analyze DIR`: mean power of each trial against time since the first, and the
+/// time-corrected power when given.
+pub fn trials(stem: &Path, title: &str, times: &[f64], power: &[f64], corrected: Option<&[f64]>) -> Result<()> {
+    let t0 = times.first().copied().unwrap_or(0.0);
+    let pts = |p: &[f64]| times.iter().zip(p).map(|(t, p)| (t - t0, *p)).collect::<Vec<_>>();
+    let mut series =
+        vec![Series { name: "mean power".into(), points: pts(power), style: Style::Points, color: PALETTE[0] }];
+    if let Some(p) = corrected {
+        series.push(Series { name: "time-corrected".into(), points: pts(p), style: Style::Points, color: PALETTE[1] });
+    }
+    write(
+        stem,
+        &Chart {
+            title: title.into(),
+            x_label: "Time since the first trial (s)".into(),
+            y_label: "Mean power (W)".into(),
+            series,
+        },
+    )
+}

@@ -1,0 +1,166 @@
+//! A sweep's files in its output folder: `sweep.csv` written in grid order (at once or
+//! through resumable chunk files), `optima.csv` streamed from it, and `hillfit merge`'s
+//! join of shard folders (`shard.txt` records each share).
+
+use std::fs;
+use std::io::{BufRead, BufReader, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
+
+use crate::optima::{self, Block, FrequencyBest, OPTIMA_HEADER, Point};
+use crate::run::{CHUNK, HEADER, parse_shard, run_chunks, run_range};
+use crate::{Grid, StudyError};
+
+/// Grids this large keep their CSVs only: no plots, and nothing held in memory.
+pub const PLOT_LIMIT: usize = 200_000;
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> StudyError {
+    let what = what.into();
+    move |source| StudyError::Io { what, source }
+}
+
+fn create(path: &Path, name: &str) -> Result<BufWriter<fs::File>, StudyError> {
+    let mut w = BufWriter::new(fs::File::create(path).map_err(io(format!("creating {name}")))?);
+    writeln!(w, "{HEADER}").map_err(io(format!("writing {name}")))?;
+    Ok(w)
+}
+
+/// Run conditions `[start, end)` of `g` into `dir/sweep.csv`; `tick` counts finished
+/// conditions.
+pub fn write_sweep(
+    dir: &Path,
+    g: &Grid,
+    (start, end): (u64, u64),
+    tick: &(dyn Fn(u64) + Sync),
+) -> Result<(), StudyError> {
+    let mut w = create(&dir.join("sweep.csv"), "sweep.csv")?;
+    run_range(g, start, end, &mut |text| w.write_all(text.as_bytes()), tick)?;
+    w.flush().map_err(io("writing sweep.csv"))
+}
+
+/// [`write_sweep`] through chunk files (`chunks/K.csv`, each renamed into place when
+/// whole), skipping those already there, then joined into `sweep.csv`: byte for byte the
+/// file of an uninterrupted run.
+pub fn write_chunked(
+    dir: &Path,
+    g: &Grid,
+    (start, end): (u64, u64),
+    tick: &(dyn Fn(u64) + Sync),
+) -> Result<(), StudyError> {
+    let chunks = dir.join("chunks");
+    fs::create_dir_all(&chunks).map_err(io("creating chunks"))?;
+    let file = |k: u64| chunks.join(format!("{k:010}.csv"));
+    let have = |k: u64| file(k).is_file();
+    let mut write = |k: u64, text: &str| -> std::io::Result<()> {
+        let part = chunks.join(format!("{k:010}.part"));
+        fs::write(&part, text)?;
+        fs::rename(&part, file(k))
+    };
+    run_chunks(g, start, end, &have, &mut write, tick)?;
+    let mut w = create(&dir.join("sweep.csv"), "sweep.csv")?;
+    for k in 0..(end - start).div_ceil(CHUNK) {
+        let mut r = fs::File::open(file(k)).map_err(io(format!("reading chunk {k}")))?;
+        std::io::copy(&mut r, &mut w).map_err(io("writing sweep.csv"))?;
+    }
+    w.flush().map_err(io("writing sweep.csv"))?;
+    fs::remove_dir_all(&chunks).map_err(io("removing chunks"))
+}
+
+/// What [`finish`] read from a finished `sweep.csv`.
+pub struct Finished {
+    /// Rows of `sweep.csv`.
+    pub rows: u64,
+    /// The best condition of each frequency.
+    pub best: Vec<FrequencyBest>,
+    /// Points, blocks and frequencies for the plots; `None` for grids of
+    /// [`PLOT_LIMIT`] rows or more.
+    pub plot: Option<(Vec<Point>, Vec<Block>, Vec<f64>)>,
+}
+
+/// Write `dir/optima.csv` from `dir/sweep.csv`, streaming (memory stays bounded for any
+/// grid); points are kept for the plots of small grids.
+pub fn finish(dir: &Path) -> Result<Finished, StudyError> {
+    let (mut points, mut blocks, mut best, mut freqs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut w = BufWriter::new(fs::File::create(dir.join("optima.csv")).map_err(io("creating optima.csv"))?);
+    writeln!(w, "{OPTIMA_HEADER}").map_err(io("writing optima.csv"))?;
+    let file = fs::File::open(dir.join("sweep.csv")).map_err(io("reading sweep.csv"))?;
+    let rows = optima::scan(
+        BufReader::new(file),
+        "sweep.csv",
+        &mut |p| {
+            if freqs.len() < PLOT_LIMIT && !freqs.contains(&p.frequency) {
+                freqs.push(p.frequency);
+            }
+            if points.len() < PLOT_LIMIT {
+                points.push(*p);
+            }
+        },
+        &mut |b| {
+            if blocks.len() < PLOT_LIMIT {
+                blocks.push(*b);
+            }
+            if best.len() < PLOT_LIMIT {
+                optima::add_best(&mut best, b);
+            }
+            optima::optima_row(&mut w, b)
+        },
+    )?;
+    w.flush().map_err(io("writing optima.csv"))?;
+    let plot = (rows < PLOT_LIMIT as u64).then_some((points, blocks, freqs));
+    Ok(Finished { rows, best, plot })
+}
+
+/// The text of `shard.txt` for share `spec` (`I/N`) holding conditions `[start, end)` of
+/// a grid of `len`.
+pub fn shard_txt(spec: &str, (start, end): (u64, u64), len: u64) -> String {
+    format!("{spec}\n{start}\n{end}\n{len}\n")
+}
+
+/// `(i, n, grid length)` of a shard folder, from its `shard.txt`.
+fn read_shard(dir: &Path) -> Result<(u64, u64, u64), StudyError> {
+    let path = dir.join("shard.txt");
+    let mut meta = String::new();
+    fs::File::open(&path)
+        .and_then(|f| f.take(4096).read_to_string(&mut meta))
+        .map_err(|e| StudyError::Input(format!("{}: not a shard folder ({}: {e})", dir.display(), path.display())))?;
+    let l: Vec<&str> = meta.lines().collect();
+    let bad = || StudyError::Input(format!("{}: malformed", path.display()));
+    let (i, n) = parse_shard(l.first().ok_or_else(bad)?).map_err(|_| bad())?;
+    let len: u64 = l.get(3).and_then(|v| v.parse().ok()).ok_or_else(bad)?;
+    Ok((i, n, len))
+}
+
+/// Join the `sweep.csv` of shard folders (any order; each of the N exactly once, all
+/// from the same grid) into `out/sweep.csv`; returns `(N, grid length)`.
+pub fn merge(shards: &[PathBuf], out: &Path) -> Result<(u64, u64), StudyError> {
+    if shards.is_empty() {
+        return Err(StudyError::Input("merge: name the shard folders".into()));
+    }
+    let mut parts: Vec<(u64, &PathBuf)> = Vec::new();
+    let (mut total, mut count) = (None, None);
+    for dir in shards {
+        let (i, n, len) = read_shard(dir)?;
+        if *count.get_or_insert(n) != n || *total.get_or_insert(len) != len {
+            return Err(StudyError::Input(format!("{}: from a different sweep or shard count", dir.display())));
+        }
+        parts.push((i, dir));
+    }
+    parts.sort();
+    let n = count.unwrap_or(0);
+    if parts.len() as u64 != n || parts.iter().enumerate().any(|(k, (i, _))| *i != k as u64) {
+        return Err(StudyError::Input(format!("merge: need each of the {n} shards exactly once")));
+    }
+    let mut w = create(&out.join("sweep.csv"), "sweep.csv")?;
+    for (_, dir) in &parts {
+        let path = dir.join("sweep.csv");
+        let file = fs::File::open(&path).map_err(|e| StudyError::Input(format!("{}: {e}", path.display())))?;
+        let mut r = BufReader::new(file);
+        let mut head = String::new();
+        r.by_ref().take(HEADER.len() as u64 + 2).read_line(&mut head).map_err(io("reading a shard"))?;
+        if head.trim_end_matches('\n') != HEADER {
+            return Err(StudyError::Input(format!("{}, line 1: not a sweep.csv header", path.display())));
+        }
+        std::io::copy(&mut r, &mut w).map_err(io(format!("copying {} into sweep.csv", path.display())))?;
+    }
+    w.flush().map_err(io("writing sweep.csv"))?;
+    Ok((n, total.unwrap_or(0)))
+}
