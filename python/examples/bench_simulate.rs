@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use hillfit_model::{Config, simulate_summary};
+use hillfit_model::simulate_summary;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -13,7 +13,7 @@ fn main() {
     let n: u32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(200);
     let repeats: u32 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(7);
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let cfg = Config::from_toml_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let cfg = hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut best = f64::INFINITY;
     let mut sink = 0.0;
     for _ in 0..repeats {

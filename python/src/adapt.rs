@@ -276,7 +276,7 @@ pub fn config_with_data(config: Option<&Bound<'_, PyAny>>, options: Option<&Boun
         Some(c) => {
             let src = crate::source_of(c)?;
             if options.is_none() {
-                return Config::from_toml_str(&src.text).map_err(|e| bad(format!("{}: {e}", src.name)));
+                return hillfit_config::parse(&src.text).map_err(|e| bad(format!("{}: {e}", src.name)));
             }
             let t = toml::from_str(&src.text).map_err(|e| bad(format!("{}: {}", src.name, e.to_string().trim())))?;
             (src.name, t)
@@ -291,7 +291,7 @@ pub fn config_with_data(config: Option<&Bound<'_, PyAny>>, options: Option<&Boun
         }
     }
     let text = toml::to_string(&table).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    Config::from_toml_str(&text).map_err(|e| bad(format!("{name}: {e}")))
+    hillfit_config::parse(&text).map_err(|e| bad(format!("{name}: {e}")))
 }
 
 // --- crates/cli/src/analyze.rs (one file) ----------------------------------------------

@@ -159,7 +159,7 @@ impl PyConfig {
 
 /// The `hillfit simulate` reading of a config: messages `SOURCE: <what>`.
 fn parse_config(src: &Source) -> PyResult<Config> {
-    Config::from_toml_str(&src.text).map_err(|e| bad(format!("{}: {e}", src.name)))
+    hillfit_config::parse(&src.text).map_err(|e| bad(format!("{}: {e}", src.name)))
 }
 
 /// A config from anything accepted, without copying an already loaded one.

@@ -26,7 +26,7 @@ pub struct Args {
 /// Read and validate a config; every failure is bad input naming the file.
 pub fn load_config(path: &Path) -> Result<Config> {
     let text = crate::input::read_text(path)?;
-    Config::from_toml_str(&text).map_err(|e| bad_input(format!("{}: {e}", path.display())))
+    hillfit_config::parse(&text).map_err(|e| bad_input(format!("{}: {e}", path.display())))
 }
 
 /// Units of `trace.csv`.

@@ -21,7 +21,9 @@
 //! | [`columns`] | the columns of `trace.csv` |
 //!
 //! Units are normalised throughout (`P0`, `L0`, s), velocities shortening-positive.
-//! No files are opened here ([`columns`] writes rows to any `io::Write`); [`params::Config::from_toml_str`] parses text handed to it.
+//! No files are opened here ([`columns`] writes rows to any `io::Write`), and no TOML is
+//! parsed: the config's schema is the `serde` structs of [`params`], read from text by
+//! the `hillfit-config` crate.
 
 pub mod activation;
 pub mod columns;

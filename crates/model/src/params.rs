@@ -490,14 +490,6 @@ pub struct Config {
 }
 
 impl Config {
-    /// Parse a TOML config and validate it. Errors name the line (syntax, unknown or
-    /// mistyped keys) or the key (values out of range).
-    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string().trim().to_owned()))?;
-        cfg.validate()?;
-        Ok(cfg)
-    }
-
     /// Check every value against its documented range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.muscle.validate()?;

@@ -105,9 +105,9 @@ fn passive_work_over_part_of_a_cycle_is_the_integral_of_force_times_velocity() {
 #[test]
 fn passive_keys_are_validated_and_baseline_is_refused_with_them() {
     use hillfit_model::ConfigError;
-    let c = Config::from_toml_str("[passive]\n").unwrap();
+    let c = hillfit_config::parse("[passive]\n").unwrap();
     assert_eq!(c.passive, Some(Passive::default()));
-    assert_eq!(Config::from_toml_str("").unwrap().passive, None);
+    assert_eq!(hillfit_config::parse("").unwrap().passive, None);
     for (text, key) in [
         ("[passive]\nk_pe = -1", "passive.k_pe"),
         ("[passive]\ns_pe = 0", "passive.s_pe"),
@@ -115,11 +115,11 @@ fn passive_keys_are_validated_and_baseline_is_refused_with_them() {
         ("[passive]\nc_pe = -0.1", "passive.c_pe"),
         ("[passive]\n[data]\nforce_offset = \"baseline\"", "data.force_offset"),
     ] {
-        let e = Config::from_toml_str(text).unwrap_err();
+        let e = hillfit_config::parse(text).unwrap_err();
         assert!(matches!(&e, ConfigError::Invalid { key: k, .. } if k == key), "{text}: {e}");
     }
-    assert!(Config::from_toml_str("[data]\nforce_offset = \"baseline\"").is_ok());
-    assert!(Config::from_toml_str("[passive]\nk_pe = 0.1\n[data]\nforce_offset = 0.2").is_ok());
+    assert!(hillfit_config::parse("[data]\nforce_offset = \"baseline\"").is_ok());
+    assert!(hillfit_config::parse("[passive]\nk_pe = 0.1\n[data]\nforce_offset = 0.2").is_ok());
 }
 
 fn with_fl(mut c: Config, offset: f64) -> Config {
@@ -216,19 +216,19 @@ fn velocity_dependent_k_lowers_work_while_shortening() {
 #[test]
 fn extension_keys_are_validated() {
     use hillfit_model::ConfigError;
-    let c = Config::from_toml_str(
+    let c = hillfit_config::parse(
         "[muscle]\nforce_length = \"gaussian\"\nfl_gamma = 0.3\nlce_offset = -0.1\n[activation]\nk_velocity = 1.5",
     )
     .unwrap();
     assert_eq!(c.muscle.force_length, hillfit_model::params::ForceLength::Gaussian);
     assert_eq!((c.muscle.fl_gamma, c.muscle.lce_offset, c.activation.k_velocity), (0.3, -0.1, 1.5));
-    assert!(Config::from_toml_str("[muscle]\nforce_length = \"linear\"").is_err());
+    assert!(hillfit_config::parse("[muscle]\nforce_length = \"linear\"").is_err());
     for (text, key) in [
         ("[muscle]\nfl_gamma = 0", "muscle.fl_gamma"),
         ("[muscle]\nlce_offset = 1.5", "muscle.lce_offset"),
         ("[activation]\nk_velocity = -1", "activation.k_velocity"),
     ] {
-        let e = Config::from_toml_str(text).unwrap_err();
+        let e = hillfit_config::parse(text).unwrap_err();
         assert!(matches!(&e, ConfigError::Invalid { key: k, .. } if k == key), "{text}: {e}");
     }
 }

@@ -31,13 +31,13 @@ proptest! {
 
     #[test]
     fn arbitrary_text_never_panics_the_config_parser(text in "\\PC{0,200}") {
-        let _ = Config::from_toml_str(&text);
+        let _ = hillfit_config::parse(&text);
     }
 
     #[test]
     fn mutated_configs_are_accepted_or_rejected_cleanly(key in 0..KEYS.len(), value in "[-+0-9.eE\\[\\]\"a-z, ]{0,12}") {
         let text = format!("{}{}\n", KEYS[key], value);
-        if let Ok(cfg) = Config::from_toml_str(&text) {
+        if let Ok(cfg) = hillfit_config::parse(&text) {
             prop_assert!(cfg.validate().is_ok());
         }
     }

@@ -3,7 +3,7 @@
 use hillfit_model::{Config, ConfigError};
 
 fn err(text: &str) -> String {
-    match Config::from_toml_str(text) {
+    match hillfit_config::parse(text) {
         Err(e) => e.to_string(),
         Ok(_) => panic!("accepted: {text}"),
     }
@@ -11,7 +11,7 @@ fn err(text: &str) -> String {
 
 #[test]
 fn an_empty_config_is_the_default_dogfish_row() {
-    let c = Config::from_toml_str("").unwrap();
+    let c = hillfit_config::parse("").unwrap();
     assert_eq!(c, Config::default());
     assert_eq!(c.activation.tau1, 0.035);
     assert_eq!(c.protocol.duty, 0.121);
@@ -50,7 +50,7 @@ fn out_of_range_values_name_the_key() {
         ("[solver]\nrtol = 0", "solver.rtol"),
         ("[output]\ndt = 0", "output.dt"),
     ] {
-        let e = Config::from_toml_str(text).unwrap_err();
+        let e = hillfit_config::parse(text).unwrap_err();
         assert!(matches!(&e, ConfigError::Invalid { key: k, .. } if k == key), "{text}: {e}");
         assert!(e.to_string().starts_with(key), "{e}");
     }
@@ -58,7 +58,7 @@ fn out_of_range_values_name_the_key() {
 
 #[test]
 fn all_is_accepted_for_stimulated_cycles() {
-    let c = Config::from_toml_str("[protocol]\ncycles = 3\nstimulated_cycles = \"all\"").unwrap();
+    let c = hillfit_config::parse("[protocol]\ncycles = 3\nstimulated_cycles = \"all\"").unwrap();
     assert_eq!(c.protocol.stimulated_cycles.indices(3), vec![0, 1, 2]);
 }
 
@@ -72,9 +72,9 @@ fn the_removed_energetics_key_is_refused_naming_its_replacements() {
         assert!(e.contains("line 1") || e.contains("line 2"), "{e}");
     }
     let c =
-        Config::from_toml_str("[energetics]\nthermoelastic = \"shortening\"\nlengthening_adds_labile = true").unwrap();
+        hillfit_config::parse("[energetics]\nthermoelastic = \"shortening\"\nlengthening_adds_labile = true").unwrap();
     assert_eq!(c.energetics.thermoelastic, hillfit_model::params::Thermoelastic::Shortening);
     assert!(c.energetics.lengthening_adds_labile);
-    assert!(Config::from_toml_str("[energetics]\nthermoelastic = \"never\"").is_err());
-    assert!(Config::from_toml_str("[protocol]\nphase = -50").is_ok());
+    assert!(hillfit_config::parse("[energetics]\nthermoelastic = \"never\"").is_err());
+    assert!(hillfit_config::parse("[protocol]\nphase = -50").is_ok());
 }
