@@ -73,19 +73,6 @@ pub(crate) struct ExtAt<T> {
     labile_factor: T,
 }
 
-impl<T: Copy> ExtAt<T> {
-    /// Its six values in a fixed order (the run shares one time-part type).
-    #[inline(always)]
-    pub(crate) fn slots(&self) -> [T; 6] {
-        [self.act0, self.r0, self.n_rate, self.v_mtu, self.l_c, self.labile_factor]
-    }
-
-    #[inline(always)]
-    pub(crate) fn pack(v: [T; 6]) -> Self {
-        ExtAt { act0: v[0], r0: v[1], n_rate: v[2], v_mtu: v[3], l_c: v[4], labile_factor: v[5] }
-    }
-}
-
 /// The state part at one instant.
 struct Stiff<T> {
     act: T,

@@ -8,7 +8,7 @@
 use crate::activation::{self, Train};
 use crate::energetics::{HeatInputs, HeatModel};
 use crate::error::SimError;
-use crate::extended::{ExtAt, ExtPiece};
+use crate::extended::ExtPiece;
 use crate::force_velocity::ForceVelocity;
 use crate::params::Method;
 use crate::params::{Activation, Config, Energetics, Muscle, Passive, SolverOptions};
@@ -597,7 +597,14 @@ pub fn run_with<L: LengthInput>(
         intervals: &mut intervals,
         pulses_in: &pulses_in,
     };
-    run.pieces::<L, AnyPiece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
+    // Each piece type has its own instantiation of the integrators: L&W's model runs
+    // the code it had before the extensions existed (`radau.rs` inlines its helpers
+    // into each, so neither instantiation pays for the other).
+    if model.extended() {
+        run.pieces::<L, ExtPiece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
+    } else {
+        run.pieces::<L, Piece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
+    }
     let (y, peak, final_force, mark) = (run.y, run.peak, run.final_force, run.mark);
     intervals.push(Interval {
         t_start: mark.0,
@@ -664,141 +671,6 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for Piece<'a, L> {
     fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
         self.sample(t, y, force_only)
     }
-}
-
-/// Either piece, behind one type, so that the integrators are instantiated once: a
-/// second instantiation of the Radau integrator for the extended piece made L&W's
-/// model 17–21 % slower (its shared helpers were no longer inlined, measured). Both
-/// share the time-part type [`PieceAt`] (the extended piece packs its six values
-/// into it), and the extended piece's functions stay out of line, so the plain
-/// piece's code is what it was, plus one predictable branch per call.
-pub(crate) enum AnyPiece<'a, L> {
-    Plain(Piece<'a, L>),
-    Ext(ExtPiece<'a, L>),
-}
-
-impl<T: Copy> PieceAt<T> {
-    /// The extended piece's time part in the same six slots.
-    #[inline(always)]
-    fn pack(v: [T; 6]) -> Self {
-        PieceAt { act: v[0], act_e: v[1], inv_act_e: v[2], dact_e: v[3], v_mtu: v[4], labile_factor: v[5] }
-    }
-
-    #[inline(always)]
-    fn slots(&self) -> [T; 6] {
-        [self.act, self.act_e, self.inv_act_e, self.dact_e, self.v_mtu, self.labile_factor]
-    }
-}
-
-impl<'a, L: LengthInput> RunPiece<'a, L> for AnyPiece<'a, L> {
-    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
-        if model.extended() {
-            AnyPiece::Ext(ExtPiece::make(model, length, pc))
-        } else {
-            AnyPiece::Plain(Piece::make(model, length, pc))
-        }
-    }
-    fn force_of(&self, t: f64, y0: f64) -> f64 {
-        match self {
-            AnyPiece::Plain(p) => p.force_of(t, y0),
-            AnyPiece::Ext(e) => e.force_of(t, y0),
-        }
-    }
-    fn step_peak(&self, step: &Step<N>) -> f64 {
-        match self {
-            AnyPiece::Plain(p) => p.step_peak(step),
-            AnyPiece::Ext(e) => e.step_peak(step),
-        }
-    }
-    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
-        match self {
-            AnyPiece::Plain(p) => p.row_of(t, y, force_only),
-            AnyPiece::Ext(e) => e.row_of(t, y, force_only),
-        }
-    }
-}
-
-#[cold]
-#[inline(never)]
-fn ext_at<L: LengthInput, T: Real>(e: &ExtPiece<'_, L>, t: T) -> PieceAt<T> {
-    PieceAt::pack(ExtAt::slots(&e.at(t)))
-}
-
-#[cold]
-#[inline(never)]
-fn ext_rates<L: LengthInput, T: Real>(e: &ExtPiece<'_, L>, at: &PieceAt<T>, y0: T, above: bool) -> [T; N] {
-    e.rates(&ExtAt::pack(at.slots()), y0, above)
-}
-
-#[cold]
-#[inline(never)]
-fn ext_rates_jac0<L: LengthInput>(e: &ExtPiece<'_, L>, at: &PieceAt<f64>, y0: f64, above: bool) -> ([f64; N], f64) {
-    e.rates_jac0(&ExtAt::pack(at.slots()), y0, above)
-}
-
-impl<L: LengthInput> System<N> for AnyPiece<'_, L> {
-    type At<T: Real> = PieceAt<T>;
-
-    #[inline(always)]
-    fn at<T: Real>(&self, t: T) -> PieceAt<T> {
-        match self {
-            AnyPiece::Plain(p) => p.at(t),
-            AnyPiece::Ext(e) => ext_at(e, t),
-        }
-    }
-
-    /// Slot by slot, for either piece.
-    fn value_of(at: &PieceAt<Dual2>) -> PieceAt<f64> {
-        Piece::<'_, L>::value_of(at)
-    }
-
-    fn lift(at: &PieceAt<f64>) -> PieceAt<Dual1> {
-        Piece::<'_, L>::lift(at)
-    }
-
-    #[inline(always)]
-    fn rates<T: Real>(&self, at: &PieceAt<T>, y0: T, above: bool) -> [T; N] {
-        match self {
-            AnyPiece::Plain(p) => p.rates(at, y0, above),
-            AnyPiece::Ext(e) => ext_rates(e, at, y0, above),
-        }
-    }
-
-    #[inline(always)]
-    fn rates_jac0(&self, at: &PieceAt<f64>, y0: f64, above: bool) -> ([f64; N], f64) {
-        match self {
-            AnyPiece::Plain(p) => p.rates_jac0(at, y0, above),
-            AnyPiece::Ext(e) => ext_rates_jac0(e, at, y0, above),
-        }
-    }
-
-    fn project0(&self, p: f64) -> f64 {
-        p.max(0.0)
-    }
-
-    fn floor0(&self) -> Option<f64> {
-        Some(0.0)
-    }
-
-    fn switch_level(&self) -> Option<f64> {
-        Some(1.0)
-    }
-
-    fn scale0(&self, at: &PieceAt<f64>) -> f64 {
-        match self {
-            AnyPiece::Plain(p) => p.scale0(at),
-            AnyPiece::Ext(e) => e.scale0(&ExtAt::pack(at.slots())),
-        }
-    }
-
-    fn scale0_rate(&self, at: &PieceAt<f64>) -> f64 {
-        match self {
-            AnyPiece::Plain(p) => p.scale0_rate(at),
-            AnyPiece::Ext(e) => e.scale0_rate(&ExtAt::pack(at.slots())),
-        }
-    }
-
-    const CONTROLLED: usize = 3;
 }
 
 /// The run loop's state across pieces.

@@ -152,6 +152,7 @@ fn ipow(x: f64, k: usize) -> f64 {
 /// (`cargo bench -p hillfit-model --bench simulate -- dogfish_1.25`, divan, medians of 7
 /// alternating runs in one session), and its always-pivoting arithmetic moved the
 /// outputs by up to 1.3e-12 relative.
+#[inline(always)]
 fn factor_m<const S: usize>(tab: &Tableau<S>, h: f64, jac: &[f64; S]) -> Option<([[f64; S]; S], [usize; S])> {
     let mut m = [[0.0; S]; S];
     for i in 0..S {
@@ -163,6 +164,7 @@ fn factor_m<const S: usize>(tab: &Tableau<S>, h: f64, jac: &[f64; S]) -> Option<
     if plain.is_some() { plain } else { eliminate(m, true) }
 }
 
+#[inline(always)]
 fn eliminate<const S: usize>(mut m: [[f64; S]; S], pivoting: bool) -> Option<([[f64; S]; S], [usize; S])> {
     let mut perm: [usize; S] = std::array::from_fn(|i| i);
     for col in 0..S {
@@ -197,6 +199,7 @@ fn eliminate<const S: usize>(mut m: [[f64; S]; S], pivoting: bool) -> Option<([[
 
 /// `M⁻¹` from the factors of [`factor_m`]: each Newton iteration is then a
 /// matrix–vector product, whose rows are independent (a triangular solve is a chain).
+#[inline(always)]
 fn inverse<const S: usize>(lu: &([[f64; S]; S], [usize; S])) -> [[f64; S]; S] {
     let mut inv = [[0.0; S]; S];
     for j in 0..S {
@@ -211,6 +214,7 @@ fn inverse<const S: usize>(lu: &([[f64; S]; S], [usize; S])) -> [[f64; S]; S] {
 }
 
 /// Solve with the factors of [`factor_m`].
+#[inline(always)]
 fn lu_solve<const S: usize>(lu: &([[f64; S]; S], [usize; S]), r: [f64; S]) -> [f64; S] {
     let (m, perm) = lu;
     let mut x: [f64; S] = std::array::from_fn(|i| r[perm[i]]);
@@ -297,6 +301,7 @@ impl<const N: usize, const S: usize, A> Attempt<N, S, A> {
     /// they depend on the stiff state through `P`, `V_CE` and `dP/dt`, so the
     /// linearised rates of the estimate are not accurate enough to keep (their error
     /// is the Newton correction times a stiff derivative).
+    #[inline(always)]
     fn finish<Y: System<N, At<f64> = A>>(
         &mut self,
         sys: &Y,
@@ -314,6 +319,7 @@ impl<const N: usize, const S: usize, A> Attempt<N, S, A> {
 
 /// Stage values of every component: the stiff one from its increments, the
 /// quadratures by the collocation weights on their stage rates.
+#[inline(always)]
 fn quadrature_stages<const N: usize, const S: usize>(
     tab: &Tableau<S>,
     h: f64,
@@ -544,6 +550,7 @@ impl<const S: usize> Radau<S> {
 
     /// The first stage on the other side of the switching level than the step's branch
     /// (beyond the landing tolerance).
+    #[inline(always)]
     fn first_off_side<const N: usize>(&self, level: f64, stage: &[[f64; N]; S], above: bool) -> Option<usize> {
         let tol = LANDED * (1.0 + level.abs());
         // Inside the step only an excursion that matters: a brush with the level costs
@@ -593,6 +600,7 @@ impl<const S: usize> Radau<S> {
     }
 
     /// The stiff rate and its Jacobian at a state, on a branch.
+    #[inline(always)]
     fn rate_and_jacobian<const N: usize, Y: System<N>>(sys: &Y, at: &Y::At<f64>, y0: f64, above: bool) -> (f64, f64) {
         let (f, j) = sys.rates_jac0(at, y0, above);
         (f[0], j)
@@ -604,6 +612,7 @@ impl<const S: usize> Radau<S> {
     /// `|Δf/J| + |f·Δ(1/J)|`; where that exceeds the tolerance the step starts at one
     /// time constant `1/|J|` instead of at the previous piece's length, which would
     /// only be halved through Newton failures.
+    #[inline(always)]
     fn start_after_switch(&mut self, before: (f64, f64), f0: f64, j0: f64, y0: f64, w0: f64) {
         let (f_old, j_old) = before;
         if !(j0 < 0.0 && j_old < 0.0 && w0 > 0.0) {
@@ -617,6 +626,7 @@ impl<const S: usize> Radau<S> {
     }
 
     /// `0.9·err^(−1/(S+1))`: the estimate is of order `S`.
+    #[inline(always)]
     fn factor(&self, err: f64) -> f64 {
         0.9 * (-err.ln() / (S as f64 + 1.0)).exp()
     }
@@ -624,6 +634,7 @@ impl<const S: usize> Radau<S> {
     /// One collocation step from `t` to `t_new`; `None` when Newton fails or a value is
     /// not finite.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn attempt<const N: usize, Y: System<N>>(
         &mut self,
         sys: &Y,
