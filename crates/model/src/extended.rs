@@ -70,8 +70,25 @@ pub(crate) struct ExtAt<T> {
     v_mtu: T,
     /// `1 + lce_offset + L_MTU(t)`: the CE length with a slack SEE.
     l_c: T,
+    /// `f_L(l_c)` (1 without force–length): the root's first guess, once per time.
+    fl_c: f64,
     labile_factor: T,
 }
+
+/// A Newton iterate of the force–length root and what the final step needs there:
+/// `x(p)`, `S(p)`, `dS/dP(p)`, and `f_L`, `f_L'` at `c − x(p)`.
+struct Root {
+    p: f64,
+    x: f64,
+    s: f64,
+    ds: f64,
+    f: f64,
+    df: f64,
+}
+
+/// Relative Newton step below which the force–length root's iterate is close enough
+/// for the final dual-number step (its error is then about the square of this).
+const ROOT_STEP: f64 = 1e-9;
 
 /// The state part at one instant.
 struct Stiff<T> {
@@ -93,24 +110,29 @@ impl<L: LengthInput> ExtPiece<'_, L> {
     }
 
     /// The root `P*` of `P = q·A·f_L(c − x(P))` (f64), bracketed by `[0, q·A]` (or
-    /// `[q·A, 0]` for `q < 0`) because `0 < f_L ≤ 1`: safeguarded Newton.
-    fn solve_force(&self, inv_gamma: f64, q: f64, a: f64, c: f64) -> f64 {
+    /// `[q·A, 0]` for `q < 0`) because `0 < f_L ≤ 1`: safeguarded Newton from one
+    /// fixed-point step (`fl_c = f_L(c)`), stopped at the iterate whose next step is below
+    /// [`ROOT_STEP`] (relative). The caller's Newton step on dual numbers from that
+    /// iterate finishes it, to rounding; the iterate comes with everything that step
+    /// needs, so the step evaluates no transcendental function.
+    fn solve_force(&self, inv_gamma: f64, q: f64, a: f64, c: f64, fl_c: f64) -> Root {
         let see = &self.model.see;
+        let eval = |p: f64| {
+            let (x, s, ds) = see.extension_stiffness(p);
+            let (f, df) = Self::fl(inv_gamma, c - x);
+            Root { p, x, s, ds, f, df }
+        };
         let qa = q * a;
         if qa == 0.0 {
-            return 0.0;
+            return eval(0.0);
         }
-        let g = |p: f64| {
-            let l = c - see.extension(p);
-            let (f, df) = Self::fl(inv_gamma, l);
-            (p - qa * f, 1.0 + qa * df / see.stiffness(p))
-        };
         let (mut lo, mut hi) = if qa > 0.0 { (0.0, qa) } else { (qa, 0.0) };
-        let mut p = qa * Self::fl(inv_gamma, c - see.extension(qa * Self::fl(inv_gamma, c).0)).0;
+        let mut p = qa * Self::fl(inv_gamma, c - see.extension(qa * fl_c)).0;
         for _ in 0..60 {
-            let (r, dr) = g(p);
+            let e = eval(p);
+            let (r, dr) = (p - qa * e.f, 1.0 + qa * e.df / e.s);
             if r == 0.0 {
-                return p;
+                return e;
             }
             if r > 0.0 {
                 hi = hi.min(p);
@@ -119,12 +141,12 @@ impl<L: LengthInput> ExtPiece<'_, L> {
             }
             let newton = p - r / dr;
             let next = if dr > 0.0 && newton >= lo && newton <= hi { newton } else { 0.5 * (lo + hi) };
-            if (next - p).abs() <= 2.0 * f64::EPSILON * p.abs() {
-                return next;
+            if (next - p).abs() <= ROOT_STEP * p.abs() {
+                return e;
             }
             p = next;
         }
-        p
+        eval(p)
     }
 
     #[inline(always)]
@@ -153,25 +175,32 @@ impl<L: LengthInput> ExtPiece<'_, L> {
             (act, act * (-act + 1.0) * at.n_rate, dact_dv)
         };
         // §9.1: P from q, with f_L at l_CE = c − x(P).
-        let (force, fl, d_p, d_t) = match self.inv_gamma {
-            None => (q * act_e, T::cst(1.0), T::cst(0.0), dact_t),
+        let (force, fl, d_p, d_t, stiffness) = match self.inv_gamma {
+            None => {
+                let force = q * act_e;
+                (force, T::cst(1.0), T::cst(0.0), dact_t, m.see.stiffness(force))
+            }
             Some(ig) => {
-                let see = &m.see;
-                let p_star = self.solve_force(ig, q.value(), act_e.value(), at.l_c.value());
-                let (x_star, s_star) = (see.extension(p_star), see.stiffness(p_star));
-                let (_, df_star) = Self::fl(ig, at.l_c.value() - x_star);
-                let slope = 1.0 + q.value() * act_e.value() * df_star / s_star;
-                // One Newton step on dual numbers at the root: exact first derivatives.
-                let (f_c, _) = Self::fl(ig, at.l_c - x_star);
-                let resid = -(q * act_e * f_c) + p_star;
-                let force = -(resid / slope) + p_star;
-                let l = at.l_c - x_star - (force - p_star) / s_star;
-                let (fl, dfl) = Self::fl(ig, l);
-                let s = see.stiffness(force);
-                (force, fl, -(act_e * dfl) / s, dact_t * fl + act_e * dfl * -at.v_mtu)
+                let rt = self.solve_force(ig, q.value(), act_e.value(), at.l_c.value(), at.fl_c);
+                let slope = 1.0 + q.value() * act_e.value() * rt.df / rt.s;
+                // One Newton step on dual numbers at the iterate: exact first derivatives
+                // (implicit function theorem). The step moves P by at most ROOT_STEP
+                // (relative), so f_L, f_L' and S after it are the iterate's continued to
+                // first order: exact for the derivatives, and for the values to ~1e-19.
+                let f_c = (at.l_c - at.l_c.value()) * rt.df + rt.f;
+                let resid = -(q * act_e * f_c) + rt.p;
+                let force = -(resid / slope) + rt.p;
+                let dp = force - rt.p;
+                let dl = at.l_c - at.l_c.value() - dp / rt.s;
+                let u = at.l_c.value() - rt.x - 1.0;
+                let d2f = rt.f * (4.0 * u * u * ig * ig - 2.0 * ig);
+                let fl = dl * rt.df + rt.f;
+                let dfl = dl * d2f + rt.df;
+                let s = dp * rt.ds + rt.s;
+                (force, fl, -(act_e * dfl) / s, dact_t * fl + act_e * dfl * -at.v_mtu, s)
             }
         };
-        let mut dforce = m.see.stiffness(force) * (v_ce - at.v_mtu);
+        let mut dforce = stiffness * (v_ce - at.v_mtu);
         // A slack SEE cannot push: P stays ≥ 0 (§6).
         if q.value() <= 0.0 && dforce.value() < 0.0 {
             dforce = T::cst(0.0);
@@ -321,7 +350,8 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
         let tv = t.value();
         // L_MTU(t) with its time derivative −V_MTU.
         let l_c = (t - tv) * -v_mtu + (1.0 + m.muscle.lce_offset + self.length.length(tv));
-        ExtAt { act0, r0, n_rate, v_mtu, l_c, labile_factor }
+        let fl_c = self.inv_gamma.map_or(1.0, |ig| Self::fl(ig, l_c.value()).0);
+        ExtAt { act0, r0, n_rate, v_mtu, l_c, fl_c, labile_factor }
     }
 
     fn lift(at: &ExtAt<f64>) -> ExtAt<Dual1> {
@@ -331,6 +361,7 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
             n_rate: Dual1::cst(at.n_rate),
             v_mtu: Dual1::cst(at.v_mtu),
             l_c: Dual1::cst(at.l_c),
+            fl_c: at.fl_c,
             labile_factor: Dual1::cst(at.labile_factor),
         }
     }
@@ -342,6 +373,7 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
             n_rate: at.n_rate.v,
             v_mtu: at.v_mtu.v,
             l_c: at.l_c.v,
+            fl_c: at.fl_c,
             labile_factor: at.labile_factor.v,
         }
     }

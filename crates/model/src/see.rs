@@ -85,6 +85,33 @@ impl See {
         }
     }
 
+    /// `x(P)`, `S(P)` and `dS/dP` together: the three share one exponential (the values
+    /// are those of [`See::extension`] and [`See::stiffness`] bit for bit).
+    #[inline(always)]
+    pub fn extension_stiffness(&self, force_p0: f64) -> (f64, f64, f64) {
+        let p = force_p0;
+        let d = p - self.x0;
+        let kd = d.abs() * self.k;
+        let e = (-kd).exp();
+        let x = if p <= self.x0 {
+            let num = self.s_l + self.h * self.e_x0;
+            let den = self.s_l + self.h * e;
+            p / self.s_l + (num / den).ln() / (self.k * self.s_l)
+        } else {
+            let num = self.s_h - self.h * e;
+            let den = self.s_h - self.h;
+            self.ext_x0 + d / self.s_h + (num / den).ln() / (self.k * self.s_h)
+        };
+        // As in `stiffness`: beyond k·|P − X0| = 40 the exponential does not count.
+        if kd > 40.0 {
+            (x, if d >= 0.0 { self.s_h } else { self.s_l }, 0.0)
+        } else if d >= 0.0 {
+            (x, e * (-self.h) + self.s_h, self.h * self.k * e)
+        } else {
+            (x, e * self.h + self.s_l, self.h * self.k * e)
+        }
+    }
+
     /// L&W's secant estimate `P/S(P)` (Eq. 12), the option `see_extension = "secant"`.
     pub fn extension_secant(&self, force_p0: f64) -> f64 {
         force_p0 / self.stiffness(force_p0)
@@ -138,6 +165,24 @@ mod tests {
 
     fn dogfish() -> See {
         See::from_muscle(&Muscle::default())
+    }
+
+    #[test]
+    fn extension_stiffness_is_extension_and_stiffness_bit_for_bit() {
+        for see in [dogfish(), See::new(10.0, 40.0, 0.3, 20.0), See::new(16.0, 16.0, 0.2, 50.0)] {
+            for i in 0..=2000 {
+                let p = -0.5 + i as f64 * 0.001;
+                for p in [p, see.x0, see.x0 + 40.0 / see.k, see.x0 - 40.0 / see.k] {
+                    let (x, s, ds) = see.extension_stiffness(p);
+                    assert_eq!(x.to_bits(), see.extension(p).to_bits(), "x at {p}");
+                    assert_eq!(s.to_bits(), see.stiffness(p).to_bits(), "S at {p}");
+                    // Central differences (at X0, where S'' jumps, off by ~k²·h·step/2).
+                    let step = 1e-7;
+                    let fd = (see.stiffness(p + step) - see.stiffness(p - step)) / (2.0 * step);
+                    assert!((ds - fd).abs() < 1e-5 * (1.0 + fd.abs()), "dS/dP at {p}: {ds} vs {fd}");
+                }
+            }
+        }
     }
 
     #[test]
