@@ -218,6 +218,23 @@ impl<'p, R: Read> LineReader<'p, R> {
         Ok(true)
     }
 
+    /// The bytes read but not yet consumed, for a caller that parses whole lines straight
+    /// from the buffer ([`LineReader::skip`] consumes them). Only the caller's own checks
+    /// apply to what it takes: it must take no NUL byte, no line over [`MAX_LINE`] bytes,
+    /// and only lines ended by `\n` or `\r\n`.
+    pub(crate) fn buffered(&self) -> &[u8] {
+        &self.buf[self.start..self.end]
+    }
+
+    /// Consume the first `bytes` of [`LineReader::buffered`], which hold `lines` whole
+    /// lines with their terminators.
+    pub(crate) fn skip(&mut self, bytes: usize, lines: u64) {
+        debug_assert!(self.start + bytes <= self.end);
+        debug_assert!(self.nul.is_none_or(|p| p >= self.start + bytes));
+        self.start += bytes;
+        self.line += lines;
+    }
+
     /// Whether a line so far ended in a lone `\r` (old Mac files).
     pub(crate) fn saw_lone_cr(&self) -> bool {
         self.lone_cr

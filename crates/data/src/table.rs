@@ -475,34 +475,58 @@ fn digits(s: &[u8], i: &mut usize, m: &mut u64) -> usize {
 /// Column slot of a row: time, length, force, stim, or not read.
 const SKIP: u8 = u8::MAX;
 
-/// A plain row (numbers as [`fast_number`] reads them, no quotes, no blanks, exactly
-/// `slots.len()` fields) read in one pass; `None` sends the line to the general path,
-/// which reads everything else and words the errors.
-#[inline]
-fn fast_row(l: &[u8], delim: u8, slots: &[u8], dec: u8) -> Option<[f64; 4]> {
+/// The fields of a plain row at `s[p..]` (numbers as [`fast_number`] reads them, no
+/// quotes, no blanks, exactly `slots.len()` fields; a column not read holds no quote, NUL
+/// or line terminator): the values read and where the last field ends. `None` sends
+/// the line to the general path, which reads everything else and words the errors.
+#[inline(always)]
+fn fast_fields(s: &[u8], mut p: usize, delim: u8, slots: &[u8], dec: u8) -> Option<([f64; 4], usize)> {
     let mut v = [0.0; 4];
-    let mut p = 0;
     let last = slots.len() - 1;
     for (c, &slot) in slots.iter().enumerate() {
         if slot == SKIP {
-            match memchr::memchr2(delim, b'"', &l[p..]) {
-                Some(d) if l[p + d] == delim => p += d,
-                Some(_) => return None,
-                None => p = l.len(),
+            while let Some(&b) = s.get(p) {
+                if b == delim || b == b'\n' || b == b'\r' {
+                    break;
+                }
+                if b == b'"' || b == 0 {
+                    return None;
+                }
+                p += 1;
             }
         } else {
-            v[slot as usize] = fast_number(l, &mut p, dec)?;
+            v[slot as usize] = fast_number(s, &mut p, dec)?;
         }
         if c < last {
-            if l.get(p) != Some(&delim) {
+            if s.get(p) != Some(&delim) {
                 return None;
             }
             p += 1;
-        } else if p != l.len() {
-            return None;
         }
     }
-    Some(v)
+    Some((v, p))
+}
+
+/// [`fast_fields`] for the line `l` (without its terminator).
+#[inline]
+fn fast_row(l: &[u8], delim: u8, slots: &[u8], dec: u8) -> Option<[f64; 4]> {
+    fast_fields(l, 0, delim, slots, dec).filter(|&(_, e)| e == l.len()).map(|(v, _)| v)
+}
+
+/// [`fast_fields`] for the line at `s[p..]` of a buffer of lines: the values and where
+/// the next line starts. Only a line ended by `\n` or `\r\n` within `s`, of at most
+/// [`lines::MAX_LINE`] bytes, is taken (it holds no NUL: see [`fast_fields`]), so what
+/// this reads meets the bounds of [`LineReader::next_line`]; a lone `\r`, a line cut
+/// by the end of `s` and a blank line are left to it.
+#[inline(always)]
+fn fast_line(s: &[u8], p: usize, delim: u8, slots: &[u8], dec: u8) -> Option<([f64; 4], usize)> {
+    let (v, e) = fast_fields(s, p, delim, slots, dec)?;
+    let next = match s.get(e) {
+        Some(b'\n') => e + 1,
+        Some(b'\r') if s.get(e + 1) == Some(&b'\n') => e + 2,
+        _ => return None,
+    };
+    (e - p <= lines::MAX_LINE).then_some((v, next))
 }
 
 /// What the header of a CSV file said and how its numbers were read
@@ -606,6 +630,8 @@ struct RowParser<'a> {
     nums: Numbers<'a>,
     ranges: Vec<(usize, usize)>,
     last_t: f64,
+    /// Whether [`RowParser::plain_rows`] reads (see [`Par`]).
+    plain: bool,
 }
 
 impl RowParser<'_> {
@@ -667,6 +693,35 @@ impl RowParser<'_> {
     }
 }
 
+impl RowParser<'_> {
+    /// The plain rows at the start of `buf` (see [`fast_line`]) handed to `each`, up to
+    /// the first line the general path must read (one that is not plain, a time that does
+    /// not increase, a line cut by the end of `buf`): the bytes and lines taken. The same
+    /// rows as [`RowParser::row`] gives line by line, without finding each line first.
+    #[inline]
+    fn plain_rows(&mut self, buf: &[u8], mut each: impl FnMut(Row)) -> (usize, u64) {
+        let dec = match self.nums.decimal {
+            Decimal::Point(_) if self.plain => b'.',
+            Decimal::Comma(_) if self.plain => b',',
+            _ => return (0, 0),
+        };
+        let has_stim = self.stim.is_some();
+        let (mut p, mut n) = (0, 0);
+        while let Some((v, next)) = fast_line(buf, p, self.delim, &self.slots, dec) {
+            let time = if self.time_div != 1.0 { v[0] / self.time_div } else { v[0] };
+            if time <= self.last_t {
+                break;
+            }
+            self.last_t = time;
+            let length = if self.length_div != 1.0 { v[1] / self.length_div } else { v[1] };
+            each(Row { time, length, force: v[2], stim: has_stim.then_some(v[3] != 0.0) });
+            p = next;
+            n += 1;
+        }
+        (p, n)
+    }
+}
+
 /// The rows of a block of lines read by a worker of [`parallel`], line numbers counted
 /// from the block's start.
 #[derive(Default)]
@@ -695,6 +750,19 @@ fn parse_block(parser: &RowParser<'_>, bytes: Vec<u8>, b: &mut Block) -> Vec<u8>
     b.fault = None;
     let mut rd = LineReader::from_vec(p.name, bytes);
     loop {
+        let (time, length, force, stim) = (&mut b.time, &mut b.length, &mut b.force, &mut b.stim);
+        let (bytes, k) = p.plain_rows(rd.buffered(), |r| {
+            time.push(r.time);
+            length.push(r.length);
+            force.push(r.force);
+            if let Some(s) = r.stim {
+                stim.push(s);
+            }
+        });
+        if k > 0 && b.first_row_line == 0 {
+            b.first_row_line = rd.line_number() + 1;
+        }
+        rd.skip(bytes, k);
         let r = match rd.next_line() {
             Ok(None) => break,
             Ok(Some((line, l))) => p.row(line, l).map(|r| (line, r)),
@@ -827,22 +895,26 @@ fn parallel<R: std::io::Read, S: Sink>(
     result.map(|()| rows)
 }
 
-/// When [`scan`] reads in parallel: from this many bytes of data left after the first
+/// How [`scan`] reads: in parallel from this many bytes of data left after the first
 /// 64 rows, in blocks of this size (`None`: an eighth of the rest per thread, 64 KiB to
-/// 4 MiB).
+/// 4 MiB); `chunk` bytes read at a time; `plain`: plain rows straight from the read
+/// buffer ([`RowParser::plain_rows`]; off only in tests, for the line-by-line reading
+/// it must equal).
 #[derive(Clone, Copy)]
 struct Par {
     min_bytes: u64,
     block: Option<usize>,
+    chunk: usize,
+    plain: bool,
 }
 
-const PAR: Par = Par { min_bytes: 1 << 20, block: None };
+const PAR: Par = Par { min_bytes: 1 << 20, block: None, chunk: 1 << 17, plain: true };
 
 fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<CsvLayout, ReadError> {
     let name = path.display().to_string();
     let file = lines::open(path, &name)?;
     let size = file.metadata().ok().filter(|m| m.is_file()).map_or(0, |m| m.len());
-    let mut rd = LineReader::new(&name, file, 1 << 17);
+    let mut rd = LineReader::new(&name, file, par.chunk);
     // The header: the first line that is neither blank nor a `#` comment.
     let (hl, header) = loop {
         match rd.next_line()? {
@@ -898,9 +970,19 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
         nums: Numbers { path: &name, decimal: if delim == b',' { Decimal::Point(hl) } else { Decimal::Unknown } },
         ranges: Vec::with_capacity(width),
         last_t: f64::NEG_INFINITY,
+        plain: par.plain,
     };
     let mut n = 0u64;
-    while let Some((line, l)) = rd.next_line()? {
+    // Whether the choice of reading in parallel has been made (after 64 rows).
+    let mut chosen = threads <= 1;
+    loop {
+        // After the first row, plain rows straight from the read buffer.
+        if n > 0 && chosen {
+            let (bytes, k) = p.plain_rows(rd.buffered(), |r| sink.row(r));
+            rd.skip(bytes, k);
+            n += k;
+        }
+        let Some((line, l)) = rd.next_line()? else { break };
         let line_len = l.len();
         let Some(r) = p.row(line, l)? else { continue };
         sink.row(r);
@@ -911,7 +993,11 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
         }
         // With the decimal separator known, the rest of a large file may be read in
         // blocks by several threads.
-        if n == 64 && threads > 1 && p.nums.decimal != Decimal::Unknown && !rd.saw_lone_cr() {
+        if chosen || n < 64 {
+            continue;
+        }
+        chosen = true;
+        if p.nums.decimal != Decimal::Unknown && !rd.saw_lone_cr() {
             let rest = size.saturating_sub(rd.consumed());
             if rest >= par.min_bytes {
                 let block = par.block.unwrap_or((rest / (8 * threads as u64)).clamp(64 << 10, 4 << 20) as usize);
@@ -984,16 +1070,18 @@ mod tests {
         Ok(r.iter().map(|&(a, b)| line[a..b].to_owned()).collect())
     }
 
-    fn read_with(path: &Path, threads: usize, block: usize) -> Result<Trace, String> {
+    fn read_with(path: &Path, threads: usize, block: usize, chunk: usize, plain: bool) -> Result<Trace, String> {
         let mut tr = Trace { source: path.display().to_string(), ..Default::default() };
-        let par = Par { min_bytes: 0, block: Some(block) };
+        let par = Par { min_bytes: 0, block: Some(block), chunk, plain };
         let layout = scan(path, &mut Columns(&mut tr), threads, par).map_err(|e| e.to_string())?;
         tr.notes = layout.notes;
         Ok(tr)
     }
 
+    /// Reading plain rows straight from the buffer, and in parallel, gives what reading
+    /// line by line gives: the same rows, and the same first error.
     #[test]
-    fn parallel_reading_gives_the_same_rows_and_errors() {
+    fn parallel_and_plain_reading_give_the_same_rows_and_errors() {
         let dir = std::env::temp_dir().join(format!("hillfit-par-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let mut base: Vec<String> = vec!["time;x;length;force;stim".into()];
@@ -1005,7 +1093,8 @@ mod tests {
             };
             base.push(row);
         }
-        let faults: [&str; 9] = [
+        let long_skipped = format!("650;{};1;2;0", "x".repeat(crate::lines::MAX_LINE));
+        let faults: [&str; 15] = [
             "1;2;3;4;0",
             "x;1;2;3;0",
             "500;1;2\0;3;0",
@@ -1015,6 +1104,12 @@ mod tests {
             "700;1;nan;3;0",
             "800;1;2;3;0;9",
             "5,5;1;2;3;0",
+            "505;a\0b;1;2;0",
+            "510;1;2;3;0\r511;1;2;3;0",
+            &long_skipped,
+            "520;\"q\";1;2;0",
+            "530;1;1e3;2;0",
+            "540;1;2;3;0\r",
         ];
         let mut state = 99u64;
         let mut next = || {
@@ -1030,12 +1125,19 @@ mod tests {
             if case % 10 == 7 {
                 lines[k + 1] = "9".repeat(MAX_LINE_FOR_TEST);
             }
+            if case % 4 == 1 {
+                lines[0] = "time (ms);x;length [um];force;stim".into();
+            }
             let eol = if case % 3 == 0 { "\r\n" } else { "\n" };
             let p = dir.join(format!("par{case}.csv"));
             std::fs::write(&p, lines.join(eol) + eol).unwrap();
-            let want = read_with(&p, 1, 1 << 20);
+            let want = read_with(&p, 1, 1 << 20, 1 << 17, false);
+            for chunk in [64, 100, 4096, 1 << 17] {
+                let got = read_with(&p, 1, 1 << 20, chunk, true);
+                assert_eq!(got, want, "case {case}, line {k}, one thread, chunks of {chunk}");
+            }
             for (threads, block) in [(2, 1), (2, 7), (3, 64), (2, 1000), (4, 333)] {
-                let got = read_with(&p, threads, block);
+                let got = read_with(&p, threads, block, 1 << 17, true);
                 assert_eq!(got, want, "case {case}, line {k}, {threads} threads, blocks of {block}");
             }
         }
