@@ -391,7 +391,7 @@ const POW10: [f64; 23] = [
 /// power of ten are exact and the one division rounds correctly (the value a full
 /// parser gives). `None` for anything else (exponents, more digits, text), which the
 /// caller hands to `fast-float2`.
-#[inline]
+#[inline(always)]
 fn fast_number(s: &[u8], p: &mut usize, dec: u8) -> Option<f64> {
     let mut i = *p;
     let neg = match s.get(i) {
@@ -424,7 +424,7 @@ fn fast_number(s: &[u8], p: &mut usize, dec: u8) -> Option<f64> {
 /// The run of ASCII digits at `s[i..]`, up to eight, read from one 8-byte word (the
 /// SWAR method of fast_float: three multiplications instead of one per digit): its
 /// value and length. `None` when fewer than eight bytes are left.
-#[inline]
+#[inline(always)]
 fn digit_run(s: &[u8], i: usize) -> Option<(u64, usize)> {
     let b: [u8; 8] = s.get(i..i + 8)?.try_into().ok()?;
     let v = u64::from_le_bytes(b);
@@ -451,7 +451,7 @@ fn digit_run(s: &[u8], i: usize) -> Option<(u64, usize)> {
 const POW10_U64: [u64; 9] = [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
 
 /// Read the digits at `s[*i..]` into `m`; returns how many.
-#[inline]
+#[inline(always)]
 fn digits(s: &[u8], i: &mut usize, m: &mut u64) -> usize {
     let start = *i;
     while let Some((d, n)) = digit_run(s, *i) {
@@ -479,10 +479,19 @@ const SKIP: u8 = u8::MAX;
 /// quotes, no blanks, exactly `slots.len()` fields; a column not read holds no quote, NUL
 /// or line terminator): the values read and where the last field ends. `None` sends
 /// the line to the general path, which reads everything else and words the errors.
+/// Where each field ended is put in `ends` (offsets from `p`, the first [`SHAPE`]).
 #[inline(always)]
-fn fast_fields(s: &[u8], mut p: usize, delim: u8, slots: &[u8], dec: u8) -> Option<([f64; 4], usize)> {
+fn fast_fields(
+    s: &[u8],
+    mut p: usize,
+    delim: u8,
+    slots: &[u8],
+    dec: u8,
+    ends: &mut [usize; SHAPE],
+) -> Option<([f64; 4], usize)> {
     let mut v = [0.0; 4];
     let last = slots.len() - 1;
+    let start = p;
     for (c, &slot) in slots.iter().enumerate() {
         if slot == SKIP {
             while let Some(&b) = s.get(p) {
@@ -497,6 +506,9 @@ fn fast_fields(s: &[u8], mut p: usize, delim: u8, slots: &[u8], dec: u8) -> Opti
         } else {
             v[slot as usize] = fast_number(s, &mut p, dec)?;
         }
+        if let Some(e) = ends.get_mut(c) {
+            *e = p - start;
+        }
         if c < last {
             if s.get(p) != Some(&delim) {
                 return None;
@@ -507,10 +519,56 @@ fn fast_fields(s: &[u8], mut p: usize, delim: u8, slots: &[u8], dec: u8) -> Opti
     Some((v, p))
 }
 
+/// Rows of at most this many fields have their shape remembered ([`same_shape`]).
+const SHAPE: usize = 8;
+
+/// The line at `s[p..]` read as [`fast_line`] reads it, for a line of the same shape as
+/// the last (its fields end at `ends`, offsets from `p`, as in files written with a
+/// fixed number of decimals): each field is read from where it must start, not from
+/// where the field before it ended, so the fields are read at once rather than one
+/// after the other; each must end where `ends` says, else `None` (and the caller reads
+/// the line field by field). The same values and bounds as [`fast_line`].
+#[inline(always)]
+fn same_shape(
+    s: &[u8],
+    p: usize,
+    delim: u8,
+    slots: &[u8],
+    dec: u8,
+    ends: &[usize; SHAPE],
+) -> Option<([f64; 4], usize)> {
+    let last = slots.len() - 1;
+    let e = p + *ends.get(last)?;
+    let next = match s.get(e..e + 2) {
+        Some([b'\n', _]) => e + 1,
+        Some(b"\r\n") => e + 2,
+        // The last line of `s` without a byte after it: field by field.
+        _ => return None,
+    };
+    let mut v = [0.0; 4];
+    let mut ok = true;
+    let mut start = p;
+    for (c, (&slot, &end)) in slots.iter().zip(ends).enumerate() {
+        let end = p + end;
+        if slot == SKIP {
+            ok &= s[start..end].iter().all(|&b| b != delim && b != b'"' && b != 0 && b != b'\n' && b != b'\r');
+        } else {
+            let mut q = start;
+            v[slot as usize] = fast_number(s, &mut q, dec)?;
+            ok &= q == end;
+        }
+        if c < last {
+            ok &= s[end] == delim;
+        }
+        start = end + 1;
+    }
+    ok.then_some((v, next))
+}
+
 /// [`fast_fields`] for the line `l` (without its terminator).
 #[inline]
 fn fast_row(l: &[u8], delim: u8, slots: &[u8], dec: u8) -> Option<[f64; 4]> {
-    fast_fields(l, 0, delim, slots, dec).filter(|&(_, e)| e == l.len()).map(|(v, _)| v)
+    fast_fields(l, 0, delim, slots, dec, &mut [0; SHAPE]).filter(|&(_, e)| e == l.len()).map(|(v, _)| v)
 }
 
 /// [`fast_fields`] for the line at `s[p..]` of a buffer of lines: the values and where
@@ -519,8 +577,15 @@ fn fast_row(l: &[u8], delim: u8, slots: &[u8], dec: u8) -> Option<[f64; 4]> {
 /// this reads meets the bounds of [`LineReader::next_line`]; a lone `\r`, a line cut
 /// by the end of `s` and a blank line are left to it.
 #[inline(always)]
-fn fast_line(s: &[u8], p: usize, delim: u8, slots: &[u8], dec: u8) -> Option<([f64; 4], usize)> {
-    let (v, e) = fast_fields(s, p, delim, slots, dec)?;
+fn fast_line(
+    s: &[u8],
+    p: usize,
+    delim: u8,
+    slots: &[u8],
+    dec: u8,
+    ends: &mut [usize; SHAPE],
+) -> Option<([f64; 4], usize)> {
+    let (v, e) = fast_fields(s, p, delim, slots, dec, ends)?;
     let next = match s.get(e) {
         Some(b'\n') => e + 1,
         Some(b'\r') if s.get(e + 1) == Some(&b'\n') => e + 2,
@@ -707,7 +772,22 @@ impl RowParser<'_> {
         };
         let has_stim = self.stim.is_some();
         let (mut p, mut n) = (0, 0);
-        while let Some((v, next)) = fast_line(buf, p, self.delim, &self.slots, dec) {
+        // The shape of the last row, when it can be remembered.
+        let mut ends = [0; SHAPE];
+        let mut shaped = false;
+        loop {
+            let (delim, slots) = (self.delim, &self.slots[..]);
+            let r = match shaped.then(|| same_shape(buf, p, delim, slots, dec, &ends)).flatten() {
+                Some(r) => r,
+                None => match fast_line(buf, p, delim, slots, dec, &mut ends) {
+                    Some(r) => {
+                        shaped = slots.len() <= SHAPE;
+                        r
+                    }
+                    None => break,
+                },
+            };
+            let (v, next) = r;
             let time = if self.time_div != 1.0 { v[0] / self.time_div } else { v[0] };
             if time <= self.last_t {
                 break;
@@ -1116,11 +1196,30 @@ mod tests {
             state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (state >> 33) as usize
         };
+        // Rows of one shape (fixed decimals), as most rigs write them: read by `same_shape`.
+        let mut fixed: Vec<String> = vec!["time;x;length;force;stim".into()];
+        for i in 0..400 {
+            fixed.push(format!(
+                "{:06.1};{};{:.4};{:08.3};{}",
+                i as f64 + 0.5,
+                i % 10,
+                (i as f64 * 0.01).sin(),
+                i,
+                i % 2
+            ));
+        }
         for case in 0..120 {
-            let mut lines = base.clone();
+            let mut lines = if case % 2 == 0 { fixed.clone() } else { base.clone() };
             let k = 60 + next() % 340;
             if case > 0 {
                 lines[k] = faults[case % faults.len()].to_owned();
+            }
+            if case % 6 == 4 {
+                // The shape of its neighbours, but not a number where one must end.
+                let t = k as f64 - 0.5;
+                lines[k] = [format!("{t:06.1};3;0.12x4;{k:08.3};1"), format!("{t:06.1};3;0.1234;{k:08.3};1x")]
+                    [case % 12 / 6]
+                    .clone();
             }
             if case % 10 == 7 {
                 lines[k + 1] = "9".repeat(MAX_LINE_FOR_TEST);
