@@ -552,6 +552,11 @@ fn same_shape(
         let end = p + end;
         if slot == SKIP {
             ok &= s[start..end].iter().all(|&b| b != delim && b != b'"' && b != 0 && b != b'\n' && b != b'\r');
+        } else if end == start + 1 {
+            // One digit (a stim column): the value `fast_number` gives.
+            let d = s[start].wrapping_sub(b'0');
+            ok &= d <= 9;
+            v[slot as usize] = f64::from(d);
         } else {
             let mut q = start;
             v[slot as usize] = fast_number(s, &mut q, dec)?;
@@ -643,6 +648,12 @@ trait Sink {
     /// Called once, after the first data row, with about how many rows are still to come
     /// (from the file's size and that row's length).
     fn reserve(&mut self, _rows: usize) {}
+    /// Rows in columns, in order (`stim`: when the file has the column).
+    fn rows(&mut self, time: &[f64], length: &[f64], force: &[f64], stim: Option<&[bool]>) {
+        for i in 0..time.len() {
+            self.row(Row { time: time[i], length: length[i], force: force[i], stim: stim.map(|s| s[i]) });
+        }
+    }
     /// Rows parsed by another thread, in order (only sinks that [`scan`] is asked to
     /// read in parallel need it).
     fn append(&mut self, b: &Block) {
@@ -670,6 +681,14 @@ impl Sink for Columns<'_> {
         self.0.force.reserve(rows);
         if !self.0.stim.is_empty() {
             self.0.stim.reserve(rows);
+        }
+    }
+    fn rows(&mut self, time: &[f64], length: &[f64], force: &[f64], stim: Option<&[bool]>) {
+        self.0.time_s.extend_from_slice(time);
+        self.0.length.extend_from_slice(length);
+        self.0.force.extend_from_slice(force);
+        if let Some(s) = stim {
+            self.0.stim.extend_from_slice(s);
         }
     }
     fn append(&mut self, b: &Block) {
@@ -759,12 +778,18 @@ impl RowParser<'_> {
 }
 
 impl RowParser<'_> {
-    /// The plain rows at the start of `buf` (see [`fast_line`]) handed to `each`, up to
-    /// the first line the general path must read (one that is not plain, a time that does
-    /// not increase, a line cut by the end of `buf`): the bytes and lines taken. The same
-    /// rows as [`RowParser::row`] gives line by line, without finding each line first.
+    /// The plain rows at the start of `buf` (see [`fast_line`]) handed to `each` in
+    /// columns (time, length, force, stim when the file has it), up to [`BATCH`] at a
+    /// time, up to the first line the general path must read (one that is not plain, a
+    /// time that does not increase, a line cut by the end of `buf`): the bytes and lines
+    /// taken. The same rows as [`RowParser::row`] gives line by line, without finding
+    /// each line first.
     #[inline]
-    fn plain_rows(&mut self, buf: &[u8], mut each: impl FnMut(Row)) -> (usize, u64) {
+    fn plain_rows(
+        &mut self,
+        buf: &[u8],
+        mut each: impl FnMut(&[f64], &[f64], &[f64], Option<&[bool]>),
+    ) -> (usize, u64) {
         let dec = match self.nums.decimal {
             Decimal::Point(_) if self.plain => b'.',
             Decimal::Comma(_) if self.plain => b',',
@@ -772,6 +797,8 @@ impl RowParser<'_> {
         };
         let has_stim = self.stim.is_some();
         let (mut p, mut n) = (0, 0);
+        let mut batch = Batch { time: [0.0; BATCH], length: [0.0; BATCH], force: [0.0; BATCH], stim: [false; BATCH] };
+        let mut k = 0;
         // The shape of the last row, when it can be remembered.
         let mut ends = [0; SHAPE];
         let mut shaped = false;
@@ -794,11 +821,40 @@ impl RowParser<'_> {
             }
             self.last_t = time;
             let length = if self.length_div != 1.0 { v[1] / self.length_div } else { v[1] };
-            each(Row { time, length, force: v[2], stim: has_stim.then_some(v[3] != 0.0) });
+            batch.time[k % BATCH] = time;
+            batch.length[k % BATCH] = length;
+            batch.force[k % BATCH] = v[2];
+            batch.stim[k % BATCH] = v[3] != 0.0;
+            k += 1;
+            if k == BATCH {
+                batch.hand(k, has_stim, &mut each);
+                k = 0;
+            }
             p = next;
             n += 1;
         }
+        batch.hand(k, has_stim, &mut each);
         (p, n)
+    }
+}
+
+/// Rows handed on together by [`RowParser::plain_rows`].
+const BATCH: usize = 256;
+
+struct Batch {
+    time: [f64; BATCH],
+    length: [f64; BATCH],
+    force: [f64; BATCH],
+    stim: [bool; BATCH],
+}
+
+impl Batch {
+    /// The first `k` rows to `each`.
+    #[inline]
+    fn hand(&self, k: usize, has_stim: bool, each: &mut impl FnMut(&[f64], &[f64], &[f64], Option<&[bool]>)) {
+        if k > 0 {
+            each(&self.time[..k], &self.length[..k], &self.force[..k], has_stim.then(|| &self.stim[..k]));
+        }
     }
 }
 
@@ -831,12 +887,12 @@ fn parse_block(parser: &RowParser<'_>, bytes: Vec<u8>, b: &mut Block) -> Vec<u8>
     let mut rd = LineReader::from_vec(p.name, bytes);
     loop {
         let (time, length, force, stim) = (&mut b.time, &mut b.length, &mut b.force, &mut b.stim);
-        let (bytes, k) = p.plain_rows(rd.buffered(), |r| {
-            time.push(r.time);
-            length.push(r.length);
-            force.push(r.force);
-            if let Some(s) = r.stim {
-                stim.push(s);
+        let (bytes, k) = p.plain_rows(rd.buffered(), |t, l, f, s| {
+            time.extend_from_slice(t);
+            length.extend_from_slice(l);
+            force.extend_from_slice(f);
+            if let Some(s) = s {
+                stim.extend_from_slice(s);
             }
         });
         if k > 0 && b.first_row_line == 0 {
@@ -1058,7 +1114,7 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
     loop {
         // After the first row, plain rows straight from the read buffer.
         if n > 0 && chosen {
-            let (bytes, k) = p.plain_rows(rd.buffered(), |r| sink.row(r));
+            let (bytes, k) = p.plain_rows(rd.buffered(), |t, l, f, s| sink.rows(t, l, f, s));
             rd.skip(bytes, k);
             n += k;
         }
