@@ -785,7 +785,19 @@ impl RowParser<'_> {
     /// taken. The same rows as [`RowParser::row`] gives line by line, without finding
     /// each line first.
     #[inline]
-    fn plain_rows(
+    fn plain_rows(&mut self, buf: &[u8], each: impl FnMut(&[f64], &[f64], &[f64], Option<&[bool]>)) -> (usize, u64) {
+        // For the usual widths a loop over a known number of fields, unrolled.
+        match self.slots.len() {
+            3 => self.plain_rows_of::<3>(buf, each),
+            4 => self.plain_rows_of::<4>(buf, each),
+            5 => self.plain_rows_of::<5>(buf, each),
+            _ => self.plain_rows_of::<0>(buf, each),
+        }
+    }
+
+    /// [`RowParser::plain_rows`] for rows of `N` fields (`0`: any number).
+    #[inline(always)]
+    fn plain_rows_of<const N: usize>(
         &mut self,
         buf: &[u8],
         mut each: impl FnMut(&[f64], &[f64], &[f64], Option<&[bool]>),
@@ -803,7 +815,7 @@ impl RowParser<'_> {
         let mut ends = [0; SHAPE];
         let mut shaped = false;
         loop {
-            let (delim, slots) = (self.delim, &self.slots[..]);
+            let (delim, slots) = (self.delim, if N == 0 { &self.slots[..] } else { &self.slots[..N] });
             let r = match shaped.then(|| same_shape(buf, p, delim, slots, dec, &ends)).flatten() {
                 Some(r) => r,
                 None => match fast_line(buf, p, delim, slots, dec, &mut ends) {
