@@ -504,7 +504,7 @@ fn fast_fields(
                 p += 1;
             }
         } else {
-            v[slot as usize] = fast_number(s, &mut p, dec)?;
+            put(&mut v, slot, fast_number(s, &mut p, dec)?);
         }
         if let Some(e) = ends.get_mut(c) {
             *e = p - start;
@@ -517,6 +517,18 @@ fn fast_fields(
         }
     }
     Some((v, p))
+}
+
+/// `v[slot] = x`, with constant indices: `v` stays in registers (indexed by the slot it
+/// went through the stack, and reading it back as a pair of values stalled).
+#[inline(always)]
+fn put(v: &mut [f64; 4], slot: u8, x: f64) {
+    match slot {
+        0 => v[0] = x,
+        1 => v[1] = x,
+        2 => v[2] = x,
+        _ => v[3] = x,
+    }
 }
 
 /// Rows of at most this many fields have their shape remembered ([`same_shape`]).
@@ -556,10 +568,10 @@ fn same_shape(
             // One digit (a stim column): the value `fast_number` gives.
             let d = s[start].wrapping_sub(b'0');
             ok &= d <= 9;
-            v[slot as usize] = f64::from(d);
+            put(&mut v, slot, f64::from(d));
         } else {
             let mut q = start;
-            v[slot as usize] = fast_number(s, &mut q, dec)?;
+            put(&mut v, slot, fast_number(s, &mut q, dec)?);
             ok &= q == end;
         }
         if c < last {
