@@ -3,14 +3,39 @@
 #   scripts/bench.sh            all benchmarks
 #   scripts/bench.sh simulate   one simulation per bundled config, summary only
 #   scripts/bench.sh read       reading a 1-million-row CSV
+#   scripts/bench.sh read-rounds [N] [BENCH]
+#                               the old reader and BENCH (default read_csv_1m_rows)
+#                               alternately, one process each, N rounds (default 5): each
+#                               round's median, then the median of those and the ratio
 set -euo pipefail
 cd "$(dirname "$0")/.."
 case "${1:-all}" in
   simulate) cargo bench -p hillfit-model --bench simulate ;;
   read) cargo bench -p hillfit-data --bench read ;;
+  read-rounds)
+    rounds=${2:-5}
+    new=${3:-read_csv_1m_rows}
+    cargo bench -q -p hillfit-data --bench read --no-run
+    log=$(mktemp)
+    trap 'rm -f "$log"' EXIT
+    for r in $(seq "$rounds"); do
+      for b in old_read_csv_1m_rows "$new"; do
+        cargo bench -q -p hillfit-data --bench read -- --exact "read::$b" 2>/dev/null |
+          awk -F'│' -v r="$r" -v b="$b" '/_1m_rows/ {
+            split($3, m, " "); v = m[1]; u = m[2]
+            if (u == "s") v *= 1000; else if (u == "µs") v /= 1000
+            printf "round %d %s %.2f\n", r, b, v }' | tee -a "$log"
+      done
+    done
+    median() { awk -v b="$1" '$3 == b { print $4 }' "$log" | sort -n |
+      awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
+    old=$(median old_read_csv_1m_rows)
+    now=$(median "$new")
+    echo "medians of $rounds rounds (wall ms): old_read_csv_1m_rows $old, $new $now; ratio $(awk -v a="$now" -v b="$old" 'BEGIN { printf "%.3f", a / b }')"
+    ;;
   all)
     cargo bench -p hillfit-model --bench simulate
     cargo bench -p hillfit-data --bench read
     ;;
-  *) echo "unknown benchmark: $1 (simulate, read)" >&2; exit 2 ;;
+  *) echo "unknown benchmark: $1 (simulate, read, read-rounds)" >&2; exit 2 ;;
 esac
