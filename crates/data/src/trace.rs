@@ -48,6 +48,16 @@ pub struct Measured {
 }
 
 impl Trace {
+    /// workloopR's `invert_position`: every position sample × −1, for a rig whose length
+    /// axis runs the other way. Nothing else changes (units, protocol, stimulus, and so
+    /// the `.ddf` metadata taken before it, as workloopR keeps its attributes); inverting
+    /// twice gives the trace back.
+    pub fn invert_position(&mut self) {
+        for x in &mut self.length {
+            *x = -*x;
+        }
+    }
+
     /// Pulse times: the times of the rising edges of the stimulus channel (a first
     /// sample that is already on counts as an edge).
     pub fn pulse_times(&self) -> Vec<f64> {
