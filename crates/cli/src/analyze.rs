@@ -52,6 +52,10 @@ pub struct Args {
     /// Lever gear ratio: position ÷ ratio, force × ratio.
     #[arg(long, default_value_t = 1.0)]
     gear_ratio: f64,
+    /// Position × −1, for a rig whose length axis runs the other way (workloopR's
+    /// `invert_position`; a `.ddf`'s phase and amplitude are read before it, as there).
+    #[arg(long)]
+    invert_position: bool,
     /// Cycle frequency, Hz (default: the `.ddf` protocol's sine wave).
     #[arg(long)]
     frequency: Option<f64>,
@@ -85,6 +89,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
                 Cycles::T2t => "t2t",
             },
             gear_ratio: args.gear_ratio,
+            invert_position: args.invert_position,
             frequency: args.frequency,
             length_unit: match args.length_unit {
                 LengthArg::Mm => LengthUnit::Mm,
@@ -101,6 +106,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         return Err(bad_input(format!("{flag} applies when DATA is a folder; {src} is a file")));
     }
     let mut tr = read_trace(&args.data).map_err(|e| bad_input(e.to_string()))?;
+    if args.invert_position {
+        tr.invert_position();
+    }
     // A unit the file states (a .ddf, a CSV header) wins over the flags' defaults.
     tr.length_unit.get_or_insert(match args.length_unit {
         LengthArg::Mm => LengthUnit::Mm,

@@ -84,6 +84,7 @@ pub struct Common<'a> {
     pub def: CycleDef,
     pub def_name: &'a str,
     pub gear_ratio: f64,
+    pub invert_position: bool,
     pub frequency: Option<f64>,
     /// Units of CSV files (a `.ddf` states its own).
     pub length_unit: LengthUnit,
@@ -123,6 +124,9 @@ fn one(
     tr.force_unit.get_or_insert(c.force_unit);
     let dt = tr.sample_interval().map_err(|e| e.to_string())?;
     let meta = batch::trial_meta(&tr, 1.0 / dt, c.gear_ratio, phase_from_peak);
+    if c.invert_position {
+        tr.invert_position();
+    }
     let freq = match c.frequency.or(meta.cycle_frequency) {
         Some(f) if f > 0.0 && f.is_finite() => f,
         _ => return Err("no sine-wave protocol; give the cycle frequency with --frequency".into()),

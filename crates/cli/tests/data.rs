@@ -116,3 +116,50 @@ fn bundled_synthetic_fixtures_regenerate_byte_for_byte() {
         assert!(made == kept, "fixtures/synth/{name}.csv differs from a fresh synth run");
     }
 }
+
+#[test]
+fn invert_position_analyses_as_a_file_with_the_position_negated() {
+    let dir = scratch("invert");
+    // workloop.ddf with its position channel (AI0: offset 0, 1 mm/V) negated as text,
+    // so that each position is exactly −x.
+    let text = fs::read_to_string(workspace("fixtures/workloopR/workloop.ddf")).unwrap();
+    let (head, data) = text.split_at(text.find("Sample\tAI0").unwrap());
+    let mut neg = head.to_owned();
+    for (i, line) in data.lines().enumerate() {
+        let mut f: Vec<String> = line.split('\t').map(str::to_owned).collect();
+        if i > 0 && f.len() > 1 {
+            f[1] = f[1].strip_prefix('-').map_or_else(|| format!("-{}", f[1]), str::to_owned);
+        }
+        neg += &(f.join("\t") + "\n");
+    }
+    for (sub, body) in [("raw", &text), ("neg", &neg)] {
+        fs::create_dir_all(dir.join(sub)).unwrap();
+        fs::write(dir.join(sub).join("w.ddf"), body).unwrap();
+    }
+    fs::write(dir.join("mt.csv"), "file_id,mtime\nw.ddf,0\n").unwrap();
+    let run = |args: &[&str], out: &str, file: &str| {
+        let o = hillfit(&dir, &[args, &["--gear-ratio", "2", "--out", out]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        fs::read_to_string(dir.join(out).join(file)).unwrap()
+    };
+    let inverted = run(&["analyze", "raw/w.ddf", "--invert-position"], "a", "cycles.csv");
+    assert_eq!(inverted, run(&["analyze", "neg/w.ddf"], "b", "cycles.csv"));
+    assert_ne!(inverted, run(&["analyze", "raw/w.ddf"], "c", "cycles.csv"));
+    // A folder: the same cycles; the phase is read before the inversion, as workloopR's
+    // read_ddf computes it and invert_position keeps it.
+    let folder = |d: &str, flag: &[&str], out: &str| {
+        let t =
+            run(&[&["analyze", d, "--keep-cycles", "2:4", "--mtimes", "mt.csv"][..], flag].concat(), out, "trials.csv");
+        let f = fs::read_to_string(dir.join(out).join("files/w.ddf/cycles.csv")).unwrap();
+        (t.lines().nth(1).unwrap().split(',').map(str::to_owned).collect::<Vec<_>>(), f)
+    };
+    let (inv, inv_cycles) = folder("raw", &["--invert-position"], "d");
+    let (neg, neg_cycles) = folder("neg", &[], "e");
+    let (raw, _) = folder("raw", &[], "f");
+    assert_eq!(inv_cycles, neg_cycles);
+    // file_id, cycle_frequency, amplitude, phase, stimulus_pulses, stimulus_frequency,
+    // mtime, mean_work, mean_power
+    assert_eq!((&inv[..3], &inv[4..]), (&neg[..3], &neg[4..]));
+    assert_eq!(inv[3], raw[3], "phase as read");
+    assert_ne!(inv[7], raw[7], "mean work of the inverted loops");
+}
