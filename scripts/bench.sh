@@ -4,7 +4,8 @@
 #   scripts/bench.sh simulate   one simulation per bundled config, summary only
 #   scripts/bench.sh read       reading a 1-million-row CSV
 #   scripts/bench.sh read-rounds [N] [BENCH]
-#                               the old reader and BENCH (default read_csv_1m_rows)
+#                               the old reader and BENCH (default read_csv_1m_rows; a
+#                               scan_* bench is compared with old_scan_csv_1m_rows)
 #                               alternately, one process each, N rounds (default 5): each
 #                               round's median, then the median of those and the ratio
 set -euo pipefail
@@ -15,11 +16,12 @@ case "${1:-all}" in
   read-rounds)
     rounds=${2:-5}
     new=${3:-read_csv_1m_rows}
+    case "$new" in scan_*) base=old_scan_csv_1m_rows ;; *) base=old_read_csv_1m_rows ;; esac
     cargo bench -q -p hillfit-data --bench read --no-run
     log=$(mktemp)
     trap 'rm -f "$log"' EXIT
     for r in $(seq "$rounds"); do
-      for b in old_read_csv_1m_rows "$new"; do
+      for b in "$base" "$new"; do
         cargo bench -q -p hillfit-data --bench read -- --exact "read::$b" 2>/dev/null |
           awk -F'│' -v r="$r" -v b="$b" '/_1m_rows/ {
             split($3, m, " "); v = m[1]; u = m[2]
@@ -29,9 +31,9 @@ case "${1:-all}" in
     done
     median() { awk -v b="$1" '$3 == b { print $4 }' "$log" | sort -n |
       awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
-    old=$(median old_read_csv_1m_rows)
+    old=$(median "$base")
     now=$(median "$new")
-    echo "medians of $rounds rounds (wall ms): old_read_csv_1m_rows $old, $new $now; ratio $(awk -v a="$now" -v b="$old" 'BEGIN { printf "%.3f", a / b }')"
+    echo "medians of $rounds rounds (wall ms): $base $old, $new $now; ratio $(awk -v a="$now" -v b="$old" 'BEGIN { printf "%.3f", a / b }')"
     ;;
   all)
     cargo bench -p hillfit-model --bench simulate
