@@ -2,8 +2,10 @@
 //! `scripts/bench.sh read` or `cargo bench -p hillfit-data --bench read`. The `old_*`
 //! benches run the reader as it was before issue #13 (`benches/old_reader.rs`: the
 //! `csv` crate and `str::parse`) on the same file, as the baseline; run one bench per
-//! process, alternating, e.g. `cargo bench -p hillfit-data --bench read -- old_read_csv`
-//! then `-- read_csv_1m`, to compare them under the same load.
+//! process, alternating, to compare them under the same load: `scripts/bench.sh
+//! read-rounds [N] [BENCH]` does that (each run is `cargo bench -p hillfit-data --bench
+//! read -- --exact read::old_read_csv_1m_rows`, then `read::read_csv_1m_rows`; a plain
+//! filter is a pattern, and `read_csv_1m` would match both).
 
 use std::io::Write;
 use std::path::PathBuf;

@@ -27,7 +27,12 @@
 //! that line, before the rest is read (issue #10). Numbers are parsed from the bytes in
 //! place, no `String` per field: a plain row (`[-+]digits.digits` fields, no quotes or
 //! blanks) by an exact fast path (Clinger's, digits eight at a time), anything else by
-//! `fast-float2`, with the same values. [`read_csv_threads`] can hand the rest of a
+//! `fast-float2`, with the same values. Plain rows are parsed straight from the read
+//! buffer, each ending at its own `\n` or `\r\n` (no line is found first), and a row
+//! shaped as the one before it (fields ending at the same offsets, as fixed-decimal
+//! writers make them) has its fields read from where they must start; any other line
+//! goes through the bounded line reader, so the bounds and messages are the same
+//! (unit tests compare the two readings). [`read_csv_threads`] can hand the rest of a
 //! large file, once its first 64 rows have fixed the decimal separator, to several
 //! threads in blocks of whole lines; [`read_csv`] and [`scan_csv`] stay on the calling
 //! thread.
