@@ -803,7 +803,8 @@ impl RowParser<'_> {
     /// each line first.
     #[inline]
     fn plain_rows(&mut self, buf: &[u8], each: impl FnMut(&[f64], &[f64], &[f64], Option<&[bool]>)) -> (usize, u64) {
-        // For the usual widths a loop over a known number of fields, unrolled.
+        // For the usual widths a loop over a known number of fields: not unrolled (perf
+        // annotate), but 1-2 % faster than the general loop (scan_csv, 4 alternating runs).
         match self.slots.len() {
             3 => self.plain_rows_of::<3>(buf, each),
             4 => self.plain_rows_of::<4>(buf, each),
