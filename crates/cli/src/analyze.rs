@@ -47,6 +47,10 @@ pub struct Args {
     /// Lever gear ratio: position ÷ ratio, force × ratio.
     #[arg(long, default_value_t = 1.0)]
     gear_ratio: f64,
+    /// Position × −1, for a rig whose length axis runs the other way (workloopR's
+    /// `invert_position`; a `.ddf`'s phase and amplitude are read before it, as there).
+    #[arg(long)]
+    invert_position: bool,
     /// Cycle frequency, Hz (default: the `.ddf` protocol's sine wave).
     #[arg(long)]
     frequency: Option<f64>,
@@ -82,6 +86,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         let base = FolderOptions {
             def,
             gear_ratio: args.gear_ratio,
+            invert_position: args.invert_position,
             frequency: args.frequency,
             length_unit,
             force_unit,
@@ -95,6 +100,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         return Err(bad_input(format!("{flag} applies when DATA is a folder; {src} is a file")));
     }
     let mut tr = read_trace(&args.data).map_err(|e| bad_input(e.to_string()))?;
+    if args.invert_position {
+        tr.invert_position();
+    }
     // A unit the file states (a .ddf, a CSV header) wins over the flags' defaults.
     tr.length_unit.get_or_insert(length_unit);
     tr.force_unit.get_or_insert(force_unit);

@@ -29,6 +29,8 @@ pub enum SortBy {
 pub struct FolderOptions {
     pub def: CycleDef,
     pub gear_ratio: f64,
+    /// Position × −1 after the `.ddf` metadata are read (workloopR's `invert_position`).
+    pub invert_position: bool,
     /// Cycle frequency, Hz, for files without a sine-wave protocol.
     pub frequency: Option<f64>,
     /// Units of CSV files (a `.ddf` states its own).
@@ -71,6 +73,9 @@ pub fn trial(path: &Path, o: &FolderOptions) -> Result<FolderTrial, String> {
     tr.force_unit.get_or_insert(o.force_unit);
     let dt = tr.sample_interval().map_err(|e| e.to_string())?;
     let meta = batch::trial_meta(&tr, 1.0 / dt, o.gear_ratio, o.phase_from_peak);
+    if o.invert_position {
+        tr.invert_position();
+    }
     let freq = match o.frequency.or(meta.cycle_frequency) {
         Some(f) if f > 0.0 && f.is_finite() => f,
         _ => return Err("no sine-wave protocol; give the cycle frequency with --frequency".into()),

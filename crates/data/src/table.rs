@@ -27,7 +27,12 @@
 //! that line, before the rest is read (issue #10). Numbers are parsed from the bytes in
 //! place, no `String` per field: a plain row (`[-+]digits.digits` fields, no quotes or
 //! blanks) by an exact fast path (Clinger's, digits eight at a time), anything else by
-//! `fast-float2`, with the same values. [`read_csv_threads`] can hand the rest of a
+//! `fast-float2`, with the same values. Plain rows are parsed straight from the read
+//! buffer, each ending at its own `\n` or `\r\n` (no line is found first), and a row
+//! shaped as the one before it (fields ending at the same offsets, as fixed-decimal
+//! writers make them) has its fields read from where they must start; any other line
+//! goes through the bounded line reader, so the bounds and messages are the same
+//! (unit tests compare the two readings). [`read_csv_threads`] can hand the rest of a
 //! large file, once its first 64 rows have fixed the decimal separator, to several
 //! threads in blocks of whole lines; [`read_csv`] and [`scan_csv`] stay on the calling
 //! thread.
@@ -391,7 +396,7 @@ const POW10: [f64; 23] = [
 /// power of ten are exact and the one division rounds correctly (the value a full
 /// parser gives). `None` for anything else (exponents, more digits, text), which the
 /// caller hands to `fast-float2`.
-#[inline]
+#[inline(always)]
 fn fast_number(s: &[u8], p: &mut usize, dec: u8) -> Option<f64> {
     let mut i = *p;
     let neg = match s.get(i) {
@@ -424,7 +429,7 @@ fn fast_number(s: &[u8], p: &mut usize, dec: u8) -> Option<f64> {
 /// The run of ASCII digits at `s[i..]`, up to eight, read from one 8-byte word (the
 /// SWAR method of fast_float: three multiplications instead of one per digit): its
 /// value and length. `None` when fewer than eight bytes are left.
-#[inline]
+#[inline(always)]
 fn digit_run(s: &[u8], i: usize) -> Option<(u64, usize)> {
     let b: [u8; 8] = s.get(i..i + 8)?.try_into().ok()?;
     let v = u64::from_le_bytes(b);
@@ -451,7 +456,7 @@ fn digit_run(s: &[u8], i: usize) -> Option<(u64, usize)> {
 const POW10_U64: [u64; 9] = [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
 
 /// Read the digits at `s[*i..]` into `m`; returns how many.
-#[inline]
+#[inline(always)]
 fn digits(s: &[u8], i: &mut usize, m: &mut u64) -> usize {
     let start = *i;
     while let Some((d, n)) = digit_run(s, *i) {
@@ -475,34 +480,140 @@ fn digits(s: &[u8], i: &mut usize, m: &mut u64) -> usize {
 /// Column slot of a row: time, length, force, stim, or not read.
 const SKIP: u8 = u8::MAX;
 
-/// A plain row (numbers as [`fast_number`] reads them, no quotes, no blanks, exactly
-/// `slots.len()` fields) read in one pass; `None` sends the line to the general path,
-/// which reads everything else and words the errors.
-#[inline]
-fn fast_row(l: &[u8], delim: u8, slots: &[u8], dec: u8) -> Option<[f64; 4]> {
+/// The fields of a plain row at `s[p..]` (numbers as [`fast_number`] reads them, no
+/// quotes, no blanks, exactly `slots.len()` fields; a column not read holds no quote, NUL
+/// or line terminator): the values read and where the last field ends. `None` sends
+/// the line to the general path, which reads everything else and words the errors.
+/// Where each field ended is put in `ends` (offsets from `p`, the first [`SHAPE`]).
+#[inline(always)]
+fn fast_fields(
+    s: &[u8],
+    mut p: usize,
+    delim: u8,
+    slots: &[u8],
+    dec: u8,
+    ends: &mut [usize; SHAPE],
+) -> Option<([f64; 4], usize)> {
     let mut v = [0.0; 4];
-    let mut p = 0;
     let last = slots.len() - 1;
+    let start = p;
     for (c, &slot) in slots.iter().enumerate() {
         if slot == SKIP {
-            match memchr::memchr2(delim, b'"', &l[p..]) {
-                Some(d) if l[p + d] == delim => p += d,
-                Some(_) => return None,
-                None => p = l.len(),
+            while let Some(&b) = s.get(p) {
+                if b == delim || b == b'\n' || b == b'\r' {
+                    break;
+                }
+                if b == b'"' || b == 0 {
+                    return None;
+                }
+                p += 1;
             }
         } else {
-            v[slot as usize] = fast_number(l, &mut p, dec)?;
+            put(&mut v, slot, fast_number(s, &mut p, dec)?);
+        }
+        if let Some(e) = ends.get_mut(c) {
+            *e = p - start;
         }
         if c < last {
-            if l.get(p) != Some(&delim) {
+            if s.get(p) != Some(&delim) {
                 return None;
             }
             p += 1;
-        } else if p != l.len() {
-            return None;
         }
     }
-    Some(v)
+    Some((v, p))
+}
+
+/// `v[slot] = x`, with constant indices: `v` stays in registers (indexed by the slot it
+/// went through the stack, and reading it back as a pair of values stalled).
+#[inline(always)]
+fn put(v: &mut [f64; 4], slot: u8, x: f64) {
+    match slot {
+        0 => v[0] = x,
+        1 => v[1] = x,
+        2 => v[2] = x,
+        _ => v[3] = x,
+    }
+}
+
+/// Rows of at most this many fields have their shape remembered ([`same_shape`]).
+const SHAPE: usize = 8;
+
+/// The line at `s[p..]` read as [`fast_line`] reads it, for a line of the same shape as
+/// the last (its fields end at `ends`, offsets from `p`, as in files written with a
+/// fixed number of decimals): each field is read from where it must start, not from
+/// where the field before it ended, so the fields are read at once rather than one
+/// after the other; each must end where `ends` says, else `None` (and the caller reads
+/// the line field by field). The same values and bounds as [`fast_line`].
+#[inline(always)]
+fn same_shape(
+    s: &[u8],
+    p: usize,
+    delim: u8,
+    slots: &[u8],
+    dec: u8,
+    ends: &[usize; SHAPE],
+) -> Option<([f64; 4], usize)> {
+    let last = slots.len() - 1;
+    let e = p + *ends.get(last)?;
+    let next = match s.get(e..e + 2) {
+        Some([b'\n', _]) => e + 1,
+        Some(b"\r\n") => e + 2,
+        // The last line of `s` without a byte after it: field by field.
+        _ => return None,
+    };
+    let mut v = [0.0; 4];
+    let mut ok = true;
+    let mut start = p;
+    for (c, (&slot, &end)) in slots.iter().zip(ends).enumerate() {
+        let end = p + end;
+        if slot == SKIP {
+            ok &= s[start..end].iter().all(|&b| b != delim && b != b'"' && b != 0 && b != b'\n' && b != b'\r');
+        } else if end == start + 1 {
+            // One digit (a stim column): the value `fast_number` gives.
+            let d = s[start].wrapping_sub(b'0');
+            ok &= d <= 9;
+            put(&mut v, slot, f64::from(d));
+        } else {
+            let mut q = start;
+            put(&mut v, slot, fast_number(s, &mut q, dec)?);
+            ok &= q == end;
+        }
+        if c < last {
+            ok &= s[end] == delim;
+        }
+        start = end + 1;
+    }
+    ok.then_some((v, next))
+}
+
+/// [`fast_fields`] for the line `l` (without its terminator).
+#[inline]
+fn fast_row(l: &[u8], delim: u8, slots: &[u8], dec: u8) -> Option<[f64; 4]> {
+    fast_fields(l, 0, delim, slots, dec, &mut [0; SHAPE]).filter(|&(_, e)| e == l.len()).map(|(v, _)| v)
+}
+
+/// [`fast_fields`] for the line at `s[p..]` of a buffer of lines: the values and where
+/// the next line starts. Only a line ended by `\n` or `\r\n` within `s`, of at most
+/// [`lines::MAX_LINE`] bytes, is taken (it holds no NUL: see [`fast_fields`]), so what
+/// this reads meets the bounds of [`LineReader::next_line`]; a lone `\r`, a line cut
+/// by the end of `s` and a blank line are left to it.
+#[inline(always)]
+fn fast_line(
+    s: &[u8],
+    p: usize,
+    delim: u8,
+    slots: &[u8],
+    dec: u8,
+    ends: &mut [usize; SHAPE],
+) -> Option<([f64; 4], usize)> {
+    let (v, e) = fast_fields(s, p, delim, slots, dec, ends)?;
+    let next = match s.get(e) {
+        Some(b'\n') => e + 1,
+        Some(b'\r') if s.get(e + 1) == Some(&b'\n') => e + 2,
+        _ => return None,
+    };
+    (e - p <= lines::MAX_LINE).then_some((v, next))
 }
 
 /// What the header of a CSV file said and how its numbers were read
@@ -554,6 +665,12 @@ trait Sink {
     /// Called once, after the first data row, with about how many rows are still to come
     /// (from the file's size and that row's length).
     fn reserve(&mut self, _rows: usize) {}
+    /// Rows in columns, in order (`stim`: when the file has the column).
+    fn rows(&mut self, time: &[f64], length: &[f64], force: &[f64], stim: Option<&[bool]>) {
+        for i in 0..time.len() {
+            self.row(Row { time: time[i], length: length[i], force: force[i], stim: stim.map(|s| s[i]) });
+        }
+    }
     /// Rows parsed by another thread, in order (only sinks that [`scan`] is asked to
     /// read in parallel need it).
     fn append(&mut self, b: &Block) {
@@ -583,6 +700,14 @@ impl Sink for Columns<'_> {
             self.0.stim.reserve(rows);
         }
     }
+    fn rows(&mut self, time: &[f64], length: &[f64], force: &[f64], stim: Option<&[bool]>) {
+        self.0.time_s.extend_from_slice(time);
+        self.0.length.extend_from_slice(length);
+        self.0.force.extend_from_slice(force);
+        if let Some(s) = stim {
+            self.0.stim.extend_from_slice(s);
+        }
+    }
     fn append(&mut self, b: &Block) {
         self.0.time_s.extend_from_slice(&b.time);
         self.0.length.extend_from_slice(&b.length);
@@ -606,6 +731,8 @@ struct RowParser<'a> {
     nums: Numbers<'a>,
     ranges: Vec<(usize, usize)>,
     last_t: f64,
+    /// Whether [`RowParser::plain_rows`] reads (see [`Par`]).
+    plain: bool,
 }
 
 impl RowParser<'_> {
@@ -667,6 +794,100 @@ impl RowParser<'_> {
     }
 }
 
+impl RowParser<'_> {
+    /// The plain rows at the start of `buf` (see [`fast_line`]) handed to `each` in
+    /// columns (time, length, force, stim when the file has it), up to [`BATCH`] at a
+    /// time, up to the first line the general path must read (one that is not plain, a
+    /// time that does not increase, a line cut by the end of `buf`): the bytes and lines
+    /// taken. The same rows as [`RowParser::row`] gives line by line, without finding
+    /// each line first.
+    #[inline]
+    fn plain_rows(&mut self, buf: &[u8], each: impl FnMut(&[f64], &[f64], &[f64], Option<&[bool]>)) -> (usize, u64) {
+        // For the usual widths a loop over a known number of fields: not unrolled (perf
+        // annotate), but 1-2 % faster than the general loop (scan_csv, 4 alternating runs).
+        match self.slots.len() {
+            3 => self.plain_rows_of::<3>(buf, each),
+            4 => self.plain_rows_of::<4>(buf, each),
+            5 => self.plain_rows_of::<5>(buf, each),
+            _ => self.plain_rows_of::<0>(buf, each),
+        }
+    }
+
+    /// [`RowParser::plain_rows`] for rows of `N` fields (`0`: any number).
+    #[inline(always)]
+    fn plain_rows_of<const N: usize>(
+        &mut self,
+        buf: &[u8],
+        mut each: impl FnMut(&[f64], &[f64], &[f64], Option<&[bool]>),
+    ) -> (usize, u64) {
+        let dec = match self.nums.decimal {
+            Decimal::Point(_) if self.plain => b'.',
+            Decimal::Comma(_) if self.plain => b',',
+            _ => return (0, 0),
+        };
+        let has_stim = self.stim.is_some();
+        let (mut p, mut n) = (0, 0);
+        let mut batch = Batch { time: [0.0; BATCH], length: [0.0; BATCH], force: [0.0; BATCH], stim: [false; BATCH] };
+        let mut k = 0;
+        // The shape of the last row, when it can be remembered.
+        let mut ends = [0; SHAPE];
+        let mut shaped = false;
+        loop {
+            let (delim, slots) = (self.delim, if N == 0 { &self.slots[..] } else { &self.slots[..N] });
+            let r = match shaped.then(|| same_shape(buf, p, delim, slots, dec, &ends)).flatten() {
+                Some(r) => r,
+                None => match fast_line(buf, p, delim, slots, dec, &mut ends) {
+                    Some(r) => {
+                        shaped = slots.len() <= SHAPE;
+                        r
+                    }
+                    None => break,
+                },
+            };
+            let (v, next) = r;
+            let time = if self.time_div != 1.0 { v[0] / self.time_div } else { v[0] };
+            if time <= self.last_t {
+                break;
+            }
+            self.last_t = time;
+            let length = if self.length_div != 1.0 { v[1] / self.length_div } else { v[1] };
+            batch.time[k % BATCH] = time;
+            batch.length[k % BATCH] = length;
+            batch.force[k % BATCH] = v[2];
+            batch.stim[k % BATCH] = v[3] != 0.0;
+            k += 1;
+            if k == BATCH {
+                batch.hand(k, has_stim, &mut each);
+                k = 0;
+            }
+            p = next;
+            n += 1;
+        }
+        batch.hand(k, has_stim, &mut each);
+        (p, n)
+    }
+}
+
+/// Rows handed on together by [`RowParser::plain_rows`].
+const BATCH: usize = 256;
+
+struct Batch {
+    time: [f64; BATCH],
+    length: [f64; BATCH],
+    force: [f64; BATCH],
+    stim: [bool; BATCH],
+}
+
+impl Batch {
+    /// The first `k` rows to `each`.
+    #[inline]
+    fn hand(&self, k: usize, has_stim: bool, each: &mut impl FnMut(&[f64], &[f64], &[f64], Option<&[bool]>)) {
+        if k > 0 {
+            each(&self.time[..k], &self.length[..k], &self.force[..k], has_stim.then(|| &self.stim[..k]));
+        }
+    }
+}
+
 /// The rows of a block of lines read by a worker of [`parallel`], line numbers counted
 /// from the block's start.
 #[derive(Default)]
@@ -695,6 +916,19 @@ fn parse_block(parser: &RowParser<'_>, bytes: Vec<u8>, b: &mut Block) -> Vec<u8>
     b.fault = None;
     let mut rd = LineReader::from_vec(p.name, bytes);
     loop {
+        let (time, length, force, stim) = (&mut b.time, &mut b.length, &mut b.force, &mut b.stim);
+        let (bytes, k) = p.plain_rows(rd.buffered(), |t, l, f, s| {
+            time.extend_from_slice(t);
+            length.extend_from_slice(l);
+            force.extend_from_slice(f);
+            if let Some(s) = s {
+                stim.extend_from_slice(s);
+            }
+        });
+        if k > 0 && b.first_row_line == 0 {
+            b.first_row_line = rd.line_number() + 1;
+        }
+        rd.skip(bytes, k);
         let r = match rd.next_line() {
             Ok(None) => break,
             Ok(Some((line, l))) => p.row(line, l).map(|r| (line, r)),
@@ -827,22 +1061,26 @@ fn parallel<R: std::io::Read, S: Sink>(
     result.map(|()| rows)
 }
 
-/// When [`scan`] reads in parallel: from this many bytes of data left after the first
+/// How [`scan`] reads: in parallel from this many bytes of data left after the first
 /// 64 rows, in blocks of this size (`None`: an eighth of the rest per thread, 64 KiB to
-/// 4 MiB).
+/// 4 MiB); `chunk` bytes read at a time; `plain`: plain rows straight from the read
+/// buffer ([`RowParser::plain_rows`]; off only in tests, for the line-by-line reading
+/// it must equal).
 #[derive(Clone, Copy)]
 struct Par {
     min_bytes: u64,
     block: Option<usize>,
+    chunk: usize,
+    plain: bool,
 }
 
-const PAR: Par = Par { min_bytes: 1 << 20, block: None };
+const PAR: Par = Par { min_bytes: 1 << 20, block: None, chunk: 1 << 17, plain: true };
 
 fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<CsvLayout, ReadError> {
     let name = path.display().to_string();
     let file = lines::open(path, &name)?;
     let size = file.metadata().ok().filter(|m| m.is_file()).map_or(0, |m| m.len());
-    let mut rd = LineReader::new(&name, file, 1 << 17);
+    let mut rd = LineReader::new(&name, file, par.chunk);
     // The header: the first line that is neither blank nor a `#` comment.
     let (hl, header) = loop {
         match rd.next_line()? {
@@ -898,9 +1136,19 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
         nums: Numbers { path: &name, decimal: if delim == b',' { Decimal::Point(hl) } else { Decimal::Unknown } },
         ranges: Vec::with_capacity(width),
         last_t: f64::NEG_INFINITY,
+        plain: par.plain,
     };
     let mut n = 0u64;
-    while let Some((line, l)) = rd.next_line()? {
+    // Whether the choice of reading in parallel has been made (after 64 rows).
+    let mut chosen = threads <= 1;
+    loop {
+        // After the first row, plain rows straight from the read buffer.
+        if n > 0 && chosen {
+            let (bytes, k) = p.plain_rows(rd.buffered(), |t, l, f, s| sink.rows(t, l, f, s));
+            rd.skip(bytes, k);
+            n += k;
+        }
+        let Some((line, l)) = rd.next_line()? else { break };
         let line_len = l.len();
         let Some(r) = p.row(line, l)? else { continue };
         sink.row(r);
@@ -911,7 +1159,11 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
         }
         // With the decimal separator known, the rest of a large file may be read in
         // blocks by several threads.
-        if n == 64 && threads > 1 && p.nums.decimal != Decimal::Unknown && !rd.saw_lone_cr() {
+        if chosen || n < 64 {
+            continue;
+        }
+        chosen = true;
+        if p.nums.decimal != Decimal::Unknown && !rd.saw_lone_cr() {
             let rest = size.saturating_sub(rd.consumed());
             if rest >= par.min_bytes {
                 let block = par.block.unwrap_or((rest / (8 * threads as u64)).clamp(64 << 10, 4 << 20) as usize);
@@ -984,16 +1236,18 @@ mod tests {
         Ok(r.iter().map(|&(a, b)| line[a..b].to_owned()).collect())
     }
 
-    fn read_with(path: &Path, threads: usize, block: usize) -> Result<Trace, String> {
+    fn read_with(path: &Path, threads: usize, block: usize, chunk: usize, plain: bool) -> Result<Trace, String> {
         let mut tr = Trace { source: path.display().to_string(), ..Default::default() };
-        let par = Par { min_bytes: 0, block: Some(block) };
+        let par = Par { min_bytes: 0, block: Some(block), chunk, plain };
         let layout = scan(path, &mut Columns(&mut tr), threads, par).map_err(|e| e.to_string())?;
         tr.notes = layout.notes;
         Ok(tr)
     }
 
+    /// Reading plain rows straight from the buffer, and in parallel, gives what reading
+    /// line by line gives: the same rows, and the same first error.
     #[test]
-    fn parallel_reading_gives_the_same_rows_and_errors() {
+    fn parallel_and_plain_reading_give_the_same_rows_and_errors() {
         let dir = std::env::temp_dir().join(format!("hillfit-par-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let mut base: Vec<String> = vec!["time;x;length;force;stim".into()];
@@ -1005,7 +1259,8 @@ mod tests {
             };
             base.push(row);
         }
-        let faults: [&str; 9] = [
+        let long_skipped = format!("650;{};1;2;0", "x".repeat(crate::lines::MAX_LINE));
+        let faults: [&str; 15] = [
             "1;2;3;4;0",
             "x;1;2;3;0",
             "500;1;2\0;3;0",
@@ -1015,27 +1270,59 @@ mod tests {
             "700;1;nan;3;0",
             "800;1;2;3;0;9",
             "5,5;1;2;3;0",
+            "505;a\0b;1;2;0",
+            "510;1;2;3;0\r511;1;2;3;0",
+            &long_skipped,
+            "520;\"q\";1;2;0",
+            "530;1;1e3;2;0",
+            "540;1;2;3;0\r",
         ];
         let mut state = 99u64;
         let mut next = || {
             state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (state >> 33) as usize
         };
+        // Rows of one shape (fixed decimals), as most rigs write them: read by `same_shape`.
+        let mut fixed: Vec<String> = vec!["time;x;length;force;stim".into()];
+        for i in 0..400 {
+            fixed.push(format!(
+                "{:06.1};{};{:.4};{:08.3};{}",
+                i as f64 + 0.5,
+                i % 10,
+                (i as f64 * 0.01).sin(),
+                i,
+                i % 2
+            ));
+        }
         for case in 0..120 {
-            let mut lines = base.clone();
+            let mut lines = if case % 2 == 0 { fixed.clone() } else { base.clone() };
             let k = 60 + next() % 340;
             if case > 0 {
                 lines[k] = faults[case % faults.len()].to_owned();
             }
+            if case % 6 == 4 {
+                // The shape of its neighbours, but not a number where one must end.
+                let t = k as f64 - 0.5;
+                lines[k] = [format!("{t:06.1};3;0.12x4;{k:08.3};1"), format!("{t:06.1};3;0.1234;{k:08.3};1x")]
+                    [case % 12 / 6]
+                    .clone();
+            }
             if case % 10 == 7 {
                 lines[k + 1] = "9".repeat(MAX_LINE_FOR_TEST);
+            }
+            if case % 4 == 1 {
+                lines[0] = "time (ms);x;length [um];force;stim".into();
             }
             let eol = if case % 3 == 0 { "\r\n" } else { "\n" };
             let p = dir.join(format!("par{case}.csv"));
             std::fs::write(&p, lines.join(eol) + eol).unwrap();
-            let want = read_with(&p, 1, 1 << 20);
+            let want = read_with(&p, 1, 1 << 20, 1 << 17, false);
+            for chunk in [64, 100, 4096, 1 << 17] {
+                let got = read_with(&p, 1, 1 << 20, chunk, true);
+                assert_eq!(got, want, "case {case}, line {k}, one thread, chunks of {chunk}");
+            }
             for (threads, block) in [(2, 1), (2, 7), (3, 64), (2, 1000), (4, 333)] {
-                let got = read_with(&p, threads, block);
+                let got = read_with(&p, threads, block, 1 << 17, true);
                 assert_eq!(got, want, "case {case}, line {k}, {threads} threads, blocks of {block}");
             }
         }
