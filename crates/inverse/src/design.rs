@@ -681,6 +681,7 @@ impl DesignPlan {
             force_p0,
             length,
             trains: drive.trains,
+            p0_ref: None,
         })
     }
 }

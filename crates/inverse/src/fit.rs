@@ -87,6 +87,11 @@ pub struct Trial {
     pub force_p0: Vec<f64>,
     pub length: SampledLength,
     pub trains: Vec<Train>,
+    /// The `p0` (N) that normalised a force recorded in physical units (N or mN);
+    /// `None` for data already in `P0`. With it, a model whose `p0` differs predicts
+    /// `p0 / p0_ref` times its normalised force, so `p0` can be fitted (MODEL.md §9.5):
+    /// residuals stay in units of `p0_ref` (multiply by it for N).
+    pub p0_ref: Option<f64>,
 }
 
 impl Trial {
@@ -104,6 +109,7 @@ impl Trial {
             force_p0: m.force_p0.clone(),
             length,
             trains: m.trains.clone(),
+            p0_ref: None,
         })
     }
 }
@@ -138,8 +144,12 @@ pub fn model_force(p: &ModelParams, trial: &Trial) -> Option<Vec<f64>> {
     };
     let mut integrator = Integrator::new(&p.solver).with_max_steps(STEP_BUDGET);
     let mut out = Vec::with_capacity(trial.time_s.len());
-    ode::run_with(&model, &drive, &mut integrator, Sampling::ForceAt(&trial.time_s), &mut |r| out.push(r.total_force))
-        .ok()?;
+    // 1 exactly when p0 is not fitted (x / x), so plain fits are unchanged.
+    let scale = trial.p0_ref.map_or(1.0, |r| p.muscle.p0 / r);
+    ode::run_with(&model, &drive, &mut integrator, Sampling::ForceAt(&trial.time_s), &mut |r| {
+        out.push(scale * r.total_force)
+    })
+    .ok()?;
     (out.len() == trial.time_s.len() && out.iter().all(|f| f.is_finite())).then_some(out)
 }
 
@@ -224,6 +234,8 @@ pub struct FitOptions {
 #[derive(Clone, Debug, Serialize)]
 pub struct StartResult {
     pub start: Vec<f64>,
+    /// The loss at `start` (a fit started at known values reports their cost).
+    pub start_cost: f64,
     pub values: Vec<f64>,
     pub cost: f64,
     pub iterations: u64,
@@ -241,6 +253,9 @@ pub struct FitResult {
     pub se: Vec<Option<f64>>,
     /// Correlation of `k` and `n` when both are free.
     pub corr_k_n: Option<f64>,
+    /// The correlation matrix of the free parameters, in `free` order (`None` when a
+    /// parameter is unpinned or a solve failed).
+    pub corr: Option<Vec<Vec<f64>>>,
     /// The loss at `values` over the trials.
     pub cost: f64,
     /// Root mean square force residual, `P0`.
@@ -267,8 +282,9 @@ fn simplex(x: &[f64], step: f64) -> Vec<Vec<f64>> {
 /// Nelder–Mead from `x`, restarted from its best point with a fresh simplex until a
 /// restart no longer improves the cost by more than 1e-7 of itself, or the cost reaches
 /// `floor` (the forward solver's own noise level).
-fn minimise(obj: &Objective, x: Vec<f64>, max_iters: u64, floor: f64) -> (Vec<f64>, f64, u64, u32, bool) {
+fn minimise(obj: &Objective, x: Vec<f64>, max_iters: u64, floor: f64) -> (Vec<f64>, f64, f64, u64, u32, bool) {
     let (mut x, mut f) = (x.clone(), obj.eval(&x));
+    let f_start = f;
     let (mut iters, mut restarts, mut converged) = (0u64, 0u32, false);
     let mut step = 0.1;
     while iters < max_iters {
@@ -297,7 +313,7 @@ fn minimise(obj: &Objective, x: Vec<f64>, max_iters: u64, floor: f64) -> (Vec<f6
         restarts += 1;
         step = 0.05;
     }
-    (x, f, iters, restarts, converged)
+    (x, f, f_start, iters, restarts, converged)
 }
 
 /// Fit `opts.free` jointly over `trials`, starting from `base`.
@@ -340,9 +356,10 @@ pub fn fit(
     let results: Vec<StartResult> = starts
         .par_iter()
         .map(|s| {
-            let (x, f, iterations, restarts, converged) = minimise(&obj, s.clone(), opts.max_iters, floor);
+            let (x, f, start_cost, iterations, restarts, converged) = minimise(&obj, s.clone(), opts.max_iters, floor);
             StartResult {
                 start: opts.free.iter().zip(s).map(|(q, v)| q.from_search(*v)).collect(),
+                start_cost,
                 values: opts.free.iter().zip(&x).map(|(q, v)| q.from_search(*v)).collect(),
                 cost: f,
                 iterations,
@@ -389,6 +406,7 @@ pub fn fit(
         values: best.values.clone(),
         se,
         corr_k_n,
+        corr,
         cost,
         rmse,
         r2,

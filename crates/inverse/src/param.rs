@@ -32,6 +32,7 @@ pub enum Param {
     SPe,
     LSlack,
     CPe,
+    P0,
 }
 
 /// How a parameter is searched: in log space (positive parameters: a step is a ratio)
@@ -89,7 +90,7 @@ macro_rules! passive {
 }
 
 /// Every fittable parameter.
-pub const REGISTRY: [Info; 21] = [
+pub const REGISTRY: [Info; 22] = [
     entry!(Tau1, "tau1", "activation", "s", 1e-3, 1.0, Log, activation.tau1),
     entry!(Tau2, "tau2", "activation", "s", 1e-3, 1.0, Log, activation.tau2),
     entry!(K, "k", "activation", "", 1e-3, 1.0, Log, activation.k),
@@ -111,14 +112,18 @@ pub const REGISTRY: [Info; 21] = [
     passive!(SPe, "s_pe", "1/L0", 0.1, 200.0, Log, s_pe),
     passive!(LSlack, "l_slack", "L0", -0.5, 0.5, Linear, l_slack),
     passive!(CPe, "c_pe", "P0·s/L0", 0.0, 10.0, Linear, c_pe),
+    // A force scale only (the model is normalised by P0), so freeing it needs data in
+    // physical units: the model's force is then `p0 · (P + P_PE)` against the recorded
+    // force (MODEL.md §9.5; `Trial::p0_ref`).
+    entry!(P0, "p0", "muscle", "N", 1e-4, 1e5, Log, muscle.p0),
 ];
 
 impl Param {
     /// Every fittable parameter, in registry order.
-    pub const ALL: [Param; 21] = {
-        let mut out = [Param::Tau1; 21];
+    pub const ALL: [Param; 22] = {
+        let mut out = [Param::Tau1; 22];
         let mut i = 0;
-        while i < 21 {
+        while i < 22 {
             out[i] = REGISTRY[i].param;
             i += 1;
         }

@@ -369,6 +369,16 @@ impl FitPlan {
                 q.name()
             )));
         }
+        if stages.iter().any(|s| s.0.contains(&Param::P0)) {
+            if let Some(t) = trials.iter().chain(&predicted).find(|t| t.p0_ref.is_none()) {
+                return Err(bad_input(format!(
+                    "{}: fit.free: p0 needs force in physical units (N or mN: the file's unit or data.force_unit), \
+                     but trial {:?} is in P0 (MODEL.md §9.5)",
+                    path.display(),
+                    t.name
+                )));
+            }
+        }
         let mut starts = BTreeMap::new();
         for g in &groups {
             starts.insert(g.clone(), start_of(path, g, &base, file.fit.start.get(g))?);
@@ -530,6 +540,7 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
             .into()));
     }
     let tr = read_trace(&p).map_err(|e| bad_input(e.to_string()))?;
+    let physical = opts.force_unit.or(tr.force_unit).is_some_and(|u| u != hillfit_model::params::ForceUnit::P0);
     let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
     if let Some(w) = t.smooth_length {
         if !(w > 0.0 && w < 1.0) {
@@ -542,7 +553,9 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
         .clone()
         .unwrap_or_else(|| p.file_stem().map_or(format!("{kind}{}", i + 1), |s| s.to_string_lossy().into_owned()));
     let group = t.group.clone().unwrap_or_else(|| format!("{}", t.frequency));
-    Trial::new(&name, &group, t.frequency, &m).map_err(|e| bad_input(e.to_string()))
+    let mut trial = Trial::new(&name, &group, t.frequency, &m).map_err(|e| bad_input(e.to_string()))?;
+    trial.p0_ref = physical.then_some(base.muscle.p0);
+    Ok(trial)
 }
 
 /// How well fitted parameters predict a trial that was not fitted.
@@ -639,6 +652,7 @@ fn average(start: &ModelParams, opts: &FitOptions, members: &[&Trial], fits: &[F
         values: mean,
         se,
         corr_k_n: None,
+        corr: None,
         cost,
         rmse,
         r2,

@@ -184,7 +184,24 @@ pub fn trial_jacobian(
     opts: &SensOptions,
 ) -> Result<Vec<Vec<f64>>, SensError> {
     let drive = trial_drive(trial).ok_or_else(|| SensError::Options(format!("trial {}: no samples", trial.name)))?;
-    jacobian(p, free, &drive, &trial.time_s, opts)
+    let mut cols = jacobian(p, free, &drive, &trial.time_s, opts)?;
+    // Force recorded in N: the model predicts `p0 / p0_ref · G(θ)` with `G` normalised
+    // (and independent of p0), so every column scales and p0's is `G / p0_ref`.
+    if let Some(r) = trial.p0_ref {
+        for (c, q) in cols.iter_mut().zip(free) {
+            if *q == Param::P0 {
+                let g = forces(p, &drive, &trial.time_s).ok_or_else(|| SensError::Solve {
+                    name: "p0".into(),
+                    value: p.muscle.p0,
+                    msg: "the solve failed or gave a non-finite force".into(),
+                })?;
+                *c = g.iter().map(|v| v / r).collect();
+            } else {
+                c.iter_mut().for_each(|x| *x *= p.muscle.p0 / r);
+            }
+        }
+    }
+    Ok(cols)
 }
 
 /// Largest per-column relative difference `‖a_j − b_j‖/‖b_j‖` of two Jacobians.
