@@ -4,3 +4,4 @@ mod covariance;
 mod design;
 mod estimator;
 mod fitting;
+mod recovery;
