@@ -40,9 +40,13 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
     }
     let predictions: Vec<_> = predictions.into_iter().map(|(p, _)| p).collect();
     if !predictions.is_empty() {
-        let mut csv = String::from("trial,group,rmse,r2\n");
+        let mut csv = String::from("trial,group,rmse,r2,cycle,measured_work_j,predicted_work_j,work_rel_error\n");
         for p in &predictions {
-            writeln!(csv, "{},{},{},{}", p.trial, p.group, p.rmse, p.r2)?;
+            writeln!(csv, "{},{},{},{},,,,", p.trial, p.group, p.rmse, p.r2)?;
+            for c in &p.cycles {
+                let (a, b, e) = (c.measured_j, c.predicted_j, c.rel_error);
+                writeln!(csv, "{},{},,,{},{a},{b},{e}", p.trial, p.group, c.cycle)?;
+            }
         }
         fs::write(dir.join("predictions.csv"), csv).context("writing predictions.csv")?;
     }
@@ -110,7 +114,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         say!("warning: group {}: {} ended on a search bound", o.group, o.at_bounds.join(", "))?;
     }
     for p in &predictions {
-        say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}", p.trial, p.group, p.rmse, p.r2)?;
+        let worst =
+            p.cycles.iter().map(|c| c.rel_error.abs()).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e))));
+        let work = worst.map_or(String::new(), |w| format!(", cycle work within {:.1} % of measured", 100.0 * w));
+        say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}{work}", p.trial, p.group, p.rmse, p.r2)?;
     }
     say!("wrote {}/table.csv, table.md, fit.json and one plot per trial", out.display())?;
     Ok(())
@@ -127,6 +134,23 @@ fn plot_trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) -
     let model = fit::model_force(p, t).unwrap_or_default();
     let safe: String =
         t.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect();
+    // A trial whose length moves gets its work loops too: force against length.
+    if hillfit_inverse::plan::is_work_loop(t) {
+        let length = hillfit_inverse::plan::trial_length(t);
+        let series = |name: &str, f: &[f64], color| Series {
+            name: name.into(),
+            points: length.iter().copied().zip(f.iter().copied()).collect(),
+            style: Style::Line,
+            color,
+        };
+        let chart = Chart {
+            title: format!("{} (group {}): work loops", t.name, t.group),
+            x_label: "Length (L0, from the mean)".into(),
+            y_label: "Force (P0)".into(),
+            series: vec![series("measured", &t.force_p0, plot::PALETTE[0]), series(label, &model, plot::PALETTE[1])],
+        };
+        plot::write(&dir.join(format!("{kind}_{safe}_loops")), &chart)?;
+    }
     plot::write(
         &dir.join(format!("{kind}_{safe}")),
         &Chart {

@@ -497,7 +497,8 @@ impl FitPlan {
             .filter_map(|t| {
                 let o = outputs.iter().find(|o| o.group == t.group)?;
                 let (rmse, r2, _) = fit::goodness(&o.params, &[t]);
-                Some((Prediction { trial: t.name.clone(), group: t.group.clone(), rmse, r2 }, o.params.clone()))
+                let cycles = cycle_work(&self.base, &o.params, t);
+                Some((Prediction { trial: t.name.clone(), group: t.group.clone(), rmse, r2, cycles }, o.params.clone()))
             })
             .collect()
     }
@@ -565,6 +566,64 @@ pub struct Prediction {
     pub group: String,
     pub rmse: f64,
     pub r2: f64,
+    /// Per-cycle work of a trial whose length moves (empty for an isometric one).
+    pub cycles: Vec<CycleWork>,
+}
+
+/// One cycle's net work, measured and predicted, by `hillfit analyze`'s rule
+/// ([`workloop::analyze`], L0-to-L0 cycles, `−∮F dL`) on the trial's own samples: the
+/// measured force and the model's total force `P + P_PE` (the work of the MTU and the
+/// passive element, MODEL.md §9.2 `total_work`) against the same (smoothed) length.
+#[derive(Clone, Debug, Serialize)]
+pub struct CycleWork {
+    pub cycle: usize,
+    pub measured_j: f64,
+    pub predicted_j: f64,
+    /// `(predicted − measured) / |measured|`.
+    pub rel_error: f64,
+}
+
+/// The trial's length at its sample times, `L0`.
+pub fn trial_length(t: &Trial) -> Vec<f64> {
+    t.time_s.iter().map(|&s| hillfit_model::protocol::LengthInput::length(&t.length, s)).collect()
+}
+
+fn sample_hz(t: &Trial) -> f64 {
+    let n = t.time_s.len();
+    (n - 1) as f64 / (t.time_s[n - 1] - t.time_s[0])
+}
+
+/// Whether the trial's length runs through cycles at its frequency (by `hillfit
+/// analyze`'s cycle rule), so it has work loops; an isometric trial has none.
+pub fn is_work_loop(t: &Trial) -> bool {
+    t.time_s.len() >= 2
+        && !workloop::cycle_bounds(&trial_length(t), sample_hz(t), t.frequency, workloop::CycleDef::Lo).is_empty()
+}
+
+/// The cycles' work of trial `t` measured and predicted at `p`; forces in N with the
+/// `p0` that normalised them (`base`'s, or the trial's `p0_ref`), lengths in m.
+pub fn cycle_work(base: &ModelParams, p: &ModelParams, t: &Trial) -> Vec<CycleWork> {
+    if !is_work_loop(t) {
+        return Vec::new();
+    }
+    let length = trial_length(t);
+    let Some(model) = fit::model_force(p, t) else { return Vec::new() };
+    let (f_n, l_m) = (t.p0_ref.unwrap_or(base.muscle.p0), base.muscle.l0 * 1e-3);
+    let length_m: Vec<f64> = length.iter().map(|l| l * l_m).collect();
+    let newtons = |f: &[f64]| f.iter().map(|v| v * f_n).collect::<Vec<f64>>();
+    let hz = sample_hz(t);
+    let cycles =
+        |f: &[f64]| workloop::analyze(&t.time_s, &length_m, &newtons(f), hz, t.frequency, workloop::CycleDef::Lo);
+    cycles(&t.force_p0)
+        .iter()
+        .zip(cycles(&model))
+        .map(|(m, q)| CycleWork {
+            cycle: m.cycle,
+            measured_j: m.work_j,
+            predicted_j: q.work_j,
+            rel_error: (q.work_j - m.work_j) / m.work_j.abs(),
+        })
+        .collect()
 }
 
 /// Fit one group in the given mode.
