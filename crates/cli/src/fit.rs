@@ -59,6 +59,7 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
         "loss": plan.loss,
         "groups": outputs,
         "predictions": predictions,
+        "twitch_starts": plan.twitch_starts,
     });
     fs::write(dir.join("fit.json"), serde_json::to_string_pretty(&json)? + "\n").context("writing fit.json")?;
     Ok((md, predictions))
@@ -119,7 +120,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         let work = worst.map_or(String::new(), |w| format!(", cycle work within {:.1} % of measured", 100.0 * w));
         say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}{work}", p.trial, p.group, p.rmse, p.r2)?;
     }
-    say!("wrote {}/table.csv, table.md, fit.json and one plot per trial", out.display())?;
+    say!("wrote {}/table.csv, table.md, fit.json and per trial a plot and its samples (CSV)", out.display())?;
     Ok(())
 }
 
@@ -134,9 +135,15 @@ fn plot_trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) -
     let model = fit::model_force(p, t).unwrap_or_default();
     let safe: String =
         t.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect();
+    // The samples behind the plots, for residual analyses.
+    let length = hillfit_inverse::plan::trial_length(t);
+    let mut csv = String::from("time_s,length_l0,measured_p0,model_p0\n");
+    for (i, (s, f)) in t.time_s.iter().zip(&t.force_p0).enumerate() {
+        writeln!(csv, "{s},{},{f},{}", length[i], model.get(i).copied().unwrap_or(f64::NAN))?;
+    }
+    fs::write(dir.join(format!("{kind}_{safe}.csv")), csv).with_context(|| format!("writing {kind}_{safe}.csv"))?;
     // A trial whose length moves gets its work loops too: force against length.
     if hillfit_inverse::plan::is_work_loop(t) {
-        let length = hillfit_inverse::plan::trial_length(t);
         let series = |name: &str, f: &[f64], color| Series {
             name: name.into(),
             points: length.iter().copied().zip(f.iter().copied()).collect(),

@@ -12,5 +12,6 @@ pub mod plan;
 pub mod polish;
 pub mod sensitivity;
 pub mod sg;
+pub mod twitch;
 
 pub use estimate::{EstimateError, EstimateRow, EstimateSummary, estimate};

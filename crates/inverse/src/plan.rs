@@ -80,6 +80,9 @@ pub struct FitTable {
     pub polish: bool,
     /// Profile-likelihood intervals of these free parameters (last stage; polish.rs).
     pub profile: Vec<String>,
+    /// A `[[trial]]` name: every group starts with the `τ1, τ2` at which the model's
+    /// twitch has that trial's time to peak and half-relaxation time (twitch.rs).
+    pub start_from_twitch: Option<String>,
 }
 
 impl Default for FitTable {
@@ -96,6 +99,7 @@ impl Default for FitTable {
             stage: Vec::new(),
             polish: false,
             profile: Vec::new(),
+            start_from_twitch: None,
         }
     }
 }
@@ -288,6 +292,8 @@ pub struct FitPlan {
     pub starts: BTreeMap<String, ModelParams>,
     /// Every file the plan reads (the fit file, each trial's data).
     pub inputs: Vec<PathBuf>,
+    /// Per group, the `τ1, τ2` start derived from a twitch (`fit.start_from_twitch`).
+    pub twitch_starts: Vec<(String, crate::twitch::TwitchStart)>,
     table: FitTable,
 }
 
@@ -383,6 +389,19 @@ impl FitPlan {
         for g in &groups {
             starts.insert(g.clone(), start_of(path, g, &base, file.fit.start.get(g))?);
         }
+        let mut twitch_starts = Vec::new();
+        if let Some(name) = &file.fit.start_from_twitch {
+            let at = |e: String| bad_input(format!("{}: fit.start_from_twitch = {name:?}: {e}", path.display()));
+            let names = || trials.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ");
+            let t =
+                trials.iter().find(|t| &t.name == name).ok_or_else(|| at(format!("no such trial ({})", names())))?;
+            for g in &groups {
+                let Some(p) = starts.get_mut(g) else { continue };
+                let s = crate::twitch::start_from_twitch(p, t).map_err(at)?;
+                (p.activation.tau1, p.activation.tau2) = (s.tau1, s.tau2);
+                twitch_starts.push((g.clone(), s));
+            }
+        }
         for t in &predicted {
             if !groups.contains(&t.group) {
                 return Err(bad_input(format!(
@@ -403,6 +422,7 @@ impl FitPlan {
             groups,
             starts,
             inputs,
+            twitch_starts,
             table: file.fit,
         })
     }

@@ -5,3 +5,4 @@ mod design;
 mod estimator;
 mod fitting;
 mod recovery;
+mod twitch;
