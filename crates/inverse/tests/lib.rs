@@ -4,5 +4,6 @@ mod covariance;
 mod design;
 mod estimator;
 mod fitting;
+mod real;
 mod recovery;
 mod twitch;
