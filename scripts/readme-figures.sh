@@ -16,5 +16,6 @@ run sweep configs/sweep_dogfish.toml
 run isometric fixtures/workloopR/twitch.ddf fixtures/workloopR/tetanus.ddf
 run analyze fixtures/workloopR/wl_duration_trials --keep-cycles 2:4 --cycles p2p --gear-ratio 2 \
   --mtimes fixtures/workloopR/wl_duration_trials/ddfmtimes.csv --time-correct
+run fit configs/fit_workloopR_isometric.toml
 run fit configs/fit_workloopR.toml
 run design configs/design_dogfish.toml

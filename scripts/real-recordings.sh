@@ -32,6 +32,11 @@ sed -e 's/^free = \["tau1", "tau2", "k", "n", "delay", "vmax", /free = ["tau1", 
   -e 's/^k_pe = .*/k_pe = 0.3238/' -e 's/^s_pe = .*/s_pe = 2.516/' -e 's/^l_slack = .*/l_slack = -0.0742/' \
   -e 's/^c_pe = .*/c_pe = 0.0006686/' -e "s|\"\.\./fixtures|\"$PWD/fixtures|" configs/fit_workloopR.toml > "$out/fit_gfree.toml"
 /usr/bin/time -f "gfree: %e s" $bin fit "$out/fit_gfree.toml" --out "$out/gfree" --force --quiet > "$out/gfree.log"
+# Issue #13: tau1, tau2 from twitch.ddf's kinetics with the fitted K, n and delay (one
+# evaluation: fit.json's twitch_starts).
+sed -e 's/^max_iters = .*/max_iters = 1\nstart_from_twitch = "twitch"/' -e "s|\"\.\./fixtures|\"$PWD/fixtures|" \
+  configs/fit_workloopR.toml > "$out/fit_twitch_start.toml"
+$bin fit "$out/fit_twitch_start.toml" --out "$out/twitch_start" --force --quiet > /dev/null
 for f in $loops; do
   name=$(basename "$f" .ddf)
   $bin analyze "$f" --gear-ratio 2 --out "$out/analyze/$name" --force --quiet > /dev/null
@@ -104,6 +109,13 @@ for p in sorted(glob.glob(f"{out}/after/predict_*.csv")):
     print("  per cycle RMSE:         " + " ".join(f"{math.sqrt(mean([v * v for v in c])):.3f}" for c in per_cycle))
     print("  peak force meas/pred:   " + " ".join(f"{a:.2f}/{b:.2f}" for a, b in peaks))
     print(f"  after the loops (rest, t > {t0 + 6.5 / f:.3f} s): mean {mean(rest):+.4f}")
+
+print("\n## start_from_twitch on twitch.ddf (K, n, delay of the after fit's start)")
+for g, t in fit("twitch_start")["twitch_starts"]:
+    m, q = t["measured"], t["model"]
+    print(f"  tau1 {t['tau1']:.4g} s, tau2 {t['tau2']:.4g} s; time to peak measured {m['time_to_peak'] * 1e3:.2f} ms, "
+          f"model {q['time_to_peak'] * 1e3:.2f} ms; half-relaxation measured {m['half_relaxation'] * 1e3:.2f} ms, "
+          f"model {q['half_relaxation'] * 1e3:.2f} ms")
 
 print("\n## analyze (measured work per cycle, mJ, gear ratio 2)")
 for c in sorted(glob.glob(f"{out}/analyze/*/cycles.csv")):

@@ -167,5 +167,8 @@ fn trial_data_tables_carry_path_and_units() {
     let rows = table(&dir.join("hillfit-out/fit/table.csv"));
     assert!(rows[0].contains_key("k_se") && !rows[0].contains_key("n_se"));
     let pred = fs::read_to_string(dir.join("hillfit-out/fit/predictions.csv")).unwrap();
-    assert!(pred.starts_with("trial,group,rmse,r2\ndogfish_5_c3,5,"), "{pred}");
+    assert!(
+        pred.starts_with("trial,group,rmse,r2,cycle,measured_work_j,predicted_work_j,work_rel_error\ndogfish_5_c3,5,"),
+        "{pred}"
+    );
 }
