@@ -13,7 +13,7 @@
 #   estimate every work-loop file with configs/workloopR_muscle.toml (the `after` fit's
 #           muscle, no force offset), clamps counted where P > 0.05 P0 and elsewhere
 #   scripts/real-recordings.sh [OUT_DIR]     (default hillfit-out/real-recordings)
-# About 3 minutes on one core.
+# About 80 s on one core.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-hillfit-out/real-recordings}
