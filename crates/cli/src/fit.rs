@@ -9,6 +9,7 @@ use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use hillfit_data::outdir::Staging;
+use hillfit_inverse::fit::{ModelParams, Trial};
 use hillfit_inverse::plan::{FitPlan, GroupOut, Prediction};
 use hillfit_plot::figures;
 
@@ -37,10 +38,10 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
     figures::design::profiles(dir, outputs)?;
     for t in &plan.trials {
         let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| &o.params);
-        figures::runs::trial(dir, t, p, "trial", "fitted model")?;
+        write_trial(dir, t, p, "trial", "fitted model")?;
     }
     for (t, (_, p)) in plan.predicted.iter().zip(&predictions) {
-        figures::runs::trial(dir, t, p, "predict", "predicted by the fit")?;
+        write_trial(dir, t, p, "predict", "predicted by the fit")?;
     }
     let predictions: Vec<_> = predictions.into_iter().map(|(p, _)| p).collect();
     if !predictions.is_empty() {
@@ -108,8 +109,22 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         say!("warning: group {}: {} ended on a search bound", o.group, o.at_bounds.join(", "))?;
     }
     for p in &predictions {
-        say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}", p.trial, p.group, p.rmse, p.r2)?;
+        let worst =
+            p.cycles.iter().map(|c| c.rel_error.abs()).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e))));
+        let work = worst.map_or(String::new(), |w| format!(", cycle work within {:.1} % of measured", 100.0 * w));
+        say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}{work}", p.trial, p.group, p.rmse, p.r2)?;
     }
-    say!("wrote {}/table.csv, table.md, fit.json and one plot per trial", out.display())?;
+    say!("wrote {}/table.csv, table.md, fit.json and per trial a plot and its samples (CSV)", out.display())?;
     Ok(())
+}
+
+/// A trial's samples (CSV) and plots at `p`.
+fn write_trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) -> Result<()> {
+    let model = hillfit_inverse::fit::model_force(p, t).unwrap_or_default();
+    let length = hillfit_inverse::plan::trial_length(t);
+    let name = format!("{kind}_{}.csv", figures::safe_name(&t.name));
+    let csv = hillfit_inverse::outputs::trial_samples(t, &length, &model);
+    fs::write(dir.join(&name), csv).with_context(|| format!("writing {name}"))?;
+    let loops = hillfit_inverse::plan::is_work_loop(t).then_some(length.as_slice());
+    figures::runs::trial(dir, t, &model, kind, label, loops).map_err(Into::into)
 }

@@ -56,11 +56,26 @@ pub fn refinements(outputs: &[GroupOut]) -> (Option<String>, Option<String>) {
     (any_prof.then_some(prof), any_pol.then_some(pol))
 }
 
-/// `predictions.csv`: how well the fit predicts each trial it did not fit.
+/// `predictions.csv`: how well the fit predicts each trial it did not fit, a row per
+/// trial and one per cycle of a work loop (measured against predicted work).
 pub fn predictions(p: &[Prediction]) -> String {
-    let mut csv = String::from("trial,group,rmse,r2\n");
+    let mut csv = String::from("trial,group,rmse,r2,cycle,measured_work_j,predicted_work_j,work_rel_error\n");
     for p in p {
-        let _ = writeln!(csv, "{},{},{},{}", p.trial, p.group, p.rmse, p.r2);
+        let _ = writeln!(csv, "{},{},{},{},,,,", p.trial, p.group, p.rmse, p.r2);
+        for c in &p.cycles {
+            let (a, b, e) = (c.measured_j, c.predicted_j, c.rel_error);
+            let _ = writeln!(csv, "{},{},,,{},{a},{b},{e}", p.trial, p.group, c.cycle);
+        }
+    }
+    csv
+}
+
+/// A trial's samples behind its plots (`<kind>_<name>.csv`, for residual analyses):
+/// time, length, measured and model force.
+pub fn trial_samples(t: &crate::fit::Trial, length: &[f64], model: &[f64]) -> String {
+    let mut csv = String::from("time_s,length_l0,measured_p0,model_p0\n");
+    for (i, (s, f)) in t.time_s.iter().zip(&t.force_p0).enumerate() {
+        let _ = writeln!(csv, "{s},{},{f},{}", length[i], model.get(i).copied().unwrap_or(f64::NAN));
     }
     csv
 }

@@ -80,6 +80,9 @@ pub struct FitTable {
     pub polish: bool,
     /// Profile-likelihood intervals of these free parameters (last stage; polish.rs).
     pub profile: Vec<String>,
+    /// A `[[trial]]` name: every group starts with the `τ1, τ2` at which the model's
+    /// twitch has that trial's time to peak and half-relaxation time (twitch.rs).
+    pub start_from_twitch: Option<String>,
 }
 
 impl Default for FitTable {
@@ -96,6 +99,7 @@ impl Default for FitTable {
             stage: Vec::new(),
             polish: false,
             profile: Vec::new(),
+            start_from_twitch: None,
         }
     }
 }
@@ -288,6 +292,8 @@ pub struct FitPlan {
     pub starts: BTreeMap<String, ModelParams>,
     /// Every file the plan reads (the fit file, each trial's data).
     pub inputs: Vec<PathBuf>,
+    /// Per group, the `τ1, τ2` start derived from a twitch (`fit.start_from_twitch`).
+    pub twitch_starts: Vec<(String, crate::twitch::TwitchStart)>,
     table: FitTable,
 }
 
@@ -369,9 +375,32 @@ impl FitPlan {
                 q.name()
             )));
         }
+        if stages.iter().any(|s| s.0.contains(&Param::P0)) {
+            if let Some(t) = trials.iter().chain(&predicted).find(|t| t.p0_ref.is_none()) {
+                return Err(bad_input(format!(
+                    "{}: fit.free: p0 needs force in physical units (N or mN: the file's unit or data.force_unit), \
+                     but trial {:?} is in P0 (MODEL.md §9.5)",
+                    path.display(),
+                    t.name
+                )));
+            }
+        }
         let mut starts = BTreeMap::new();
         for g in &groups {
             starts.insert(g.clone(), start_of(path, g, &base, file.fit.start.get(g))?);
+        }
+        let mut twitch_starts = Vec::new();
+        if let Some(name) = &file.fit.start_from_twitch {
+            let at = |e: String| bad_input(format!("{}: fit.start_from_twitch = {name:?}: {e}", path.display()));
+            let names = || trials.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ");
+            let t =
+                trials.iter().find(|t| &t.name == name).ok_or_else(|| at(format!("no such trial ({})", names())))?;
+            for g in &groups {
+                let Some(p) = starts.get_mut(g) else { continue };
+                let s = crate::twitch::start_from_twitch(p, t).map_err(at)?;
+                (p.activation.tau1, p.activation.tau2) = (s.tau1, s.tau2);
+                twitch_starts.push((g.clone(), s));
+            }
         }
         for t in &predicted {
             if !groups.contains(&t.group) {
@@ -393,6 +422,7 @@ impl FitPlan {
             groups,
             starts,
             inputs,
+            twitch_starts,
             table: file.fit,
         })
     }
@@ -487,7 +517,8 @@ impl FitPlan {
             .filter_map(|t| {
                 let o = outputs.iter().find(|o| o.group == t.group)?;
                 let (rmse, r2, _) = fit::goodness(&o.params, &[t]);
-                Some((Prediction { trial: t.name.clone(), group: t.group.clone(), rmse, r2 }, o.params.clone()))
+                let cycles = cycle_work(&self.base, &o.params, t);
+                Some((Prediction { trial: t.name.clone(), group: t.group.clone(), rmse, r2, cycles }, o.params.clone()))
             })
             .collect()
     }
@@ -530,6 +561,7 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
             .into()));
     }
     let tr = read_trace(&p).map_err(|e| bad_input(e.to_string()))?;
+    let physical = opts.force_unit.or(tr.force_unit).is_some_and(|u| u != hillfit_model::params::ForceUnit::P0);
     let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
     if let Some(w) = t.smooth_length {
         if !(w > 0.0 && w < 1.0) {
@@ -542,7 +574,9 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
         .clone()
         .unwrap_or_else(|| p.file_stem().map_or(format!("{kind}{}", i + 1), |s| s.to_string_lossy().into_owned()));
     let group = t.group.clone().unwrap_or_else(|| format!("{}", t.frequency));
-    Trial::new(&name, &group, t.frequency, &m).map_err(|e| bad_input(e.to_string()))
+    let mut trial = Trial::new(&name, &group, t.frequency, &m).map_err(|e| bad_input(e.to_string()))?;
+    trial.p0_ref = physical.then_some(base.muscle.p0);
+    Ok(trial)
 }
 
 /// How well fitted parameters predict a trial that was not fitted.
@@ -552,6 +586,64 @@ pub struct Prediction {
     pub group: String,
     pub rmse: f64,
     pub r2: f64,
+    /// Per-cycle work of a trial whose length moves (empty for an isometric one).
+    pub cycles: Vec<CycleWork>,
+}
+
+/// One cycle's net work, measured and predicted, by `hillfit analyze`'s rule
+/// ([`workloop::analyze`], L0-to-L0 cycles, `−∮F dL`) on the trial's own samples: the
+/// measured force and the model's total force `P + P_PE` (the work of the MTU and the
+/// passive element, MODEL.md §9.2 `total_work`) against the same (smoothed) length.
+#[derive(Clone, Debug, Serialize)]
+pub struct CycleWork {
+    pub cycle: usize,
+    pub measured_j: f64,
+    pub predicted_j: f64,
+    /// `(predicted − measured) / |measured|`.
+    pub rel_error: f64,
+}
+
+/// The trial's length at its sample times, `L0`.
+pub fn trial_length(t: &Trial) -> Vec<f64> {
+    t.time_s.iter().map(|&s| hillfit_model::protocol::LengthInput::length(&t.length, s)).collect()
+}
+
+fn sample_hz(t: &Trial) -> f64 {
+    let n = t.time_s.len();
+    (n - 1) as f64 / (t.time_s[n - 1] - t.time_s[0])
+}
+
+/// Whether the trial's length runs through cycles at its frequency (by `hillfit
+/// analyze`'s cycle rule), so it has work loops; an isometric trial has none.
+pub fn is_work_loop(t: &Trial) -> bool {
+    t.time_s.len() >= 2
+        && !workloop::cycle_bounds(&trial_length(t), sample_hz(t), t.frequency, workloop::CycleDef::Lo).is_empty()
+}
+
+/// The cycles' work of trial `t` measured and predicted at `p`; forces in N with the
+/// `p0` that normalised them (`base`'s, or the trial's `p0_ref`), lengths in m.
+pub fn cycle_work(base: &ModelParams, p: &ModelParams, t: &Trial) -> Vec<CycleWork> {
+    if !is_work_loop(t) {
+        return Vec::new();
+    }
+    let length = trial_length(t);
+    let Some(model) = fit::model_force(p, t) else { return Vec::new() };
+    let (f_n, l_m) = (t.p0_ref.unwrap_or(base.muscle.p0), base.muscle.l0 * 1e-3);
+    let length_m: Vec<f64> = length.iter().map(|l| l * l_m).collect();
+    let newtons = |f: &[f64]| f.iter().map(|v| v * f_n).collect::<Vec<f64>>();
+    let hz = sample_hz(t);
+    let cycles =
+        |f: &[f64]| workloop::analyze(&t.time_s, &length_m, &newtons(f), hz, t.frequency, workloop::CycleDef::Lo);
+    cycles(&t.force_p0)
+        .iter()
+        .zip(cycles(&model))
+        .map(|(m, q)| CycleWork {
+            cycle: m.cycle,
+            measured_j: m.work_j,
+            predicted_j: q.work_j,
+            rel_error: (q.work_j - m.work_j) / m.work_j.abs(),
+        })
+        .collect()
 }
 
 /// Fit one group in the given mode.
@@ -639,6 +731,7 @@ fn average(start: &ModelParams, opts: &FitOptions, members: &[&Trial], fits: &[F
         values: mean,
         se,
         corr_k_n: None,
+        corr: None,
         cost,
         rmse,
         r2,

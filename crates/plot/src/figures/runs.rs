@@ -5,7 +5,7 @@ use std::path::Path;
 
 use hillfit_data::workloop::CycleResult;
 use hillfit_inverse::EstimateRow;
-use hillfit_inverse::fit::{ModelParams, Trial, model_force};
+use hillfit_inverse::fit::Trial;
 
 use super::safe_name;
 use crate::{Chart, MARK, PALETTE, Result, Series, Span, Style, write};
@@ -117,11 +117,28 @@ pub fn activation(stem: &Path, name: &str, rows: &[EstimateRow], (clamped, sampl
     .write(stem)
 }
 
-/// `fit`: a trial's measured force and the model's at `p`, into `dir/<kind>_<name>`.
-pub fn trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) -> Result<()> {
-    let model = model_force(p, t).unwrap_or_default();
+/// `fit`: a trial's measured force and the `model`'s, into `dir/<kind>_<name>`; with
+/// the trial's `length` (a work loop), also force against length, `<kind>_<name>_loops`.
+pub fn trial(dir: &Path, t: &Trial, model: &[f64], kind: &str, label: &str, length: Option<&[f64]>) -> Result<()> {
+    let safe = safe_name(&t.name);
+    let pair = |x: &[f64], y: &[f64]| x.iter().copied().zip(y.iter().copied()).collect::<Vec<_>>();
+    if let Some(length) = length {
+        let series = |name: &str, f: &[f64], color| Series {
+            name: name.into(),
+            points: pair(length, f),
+            style: Style::Line,
+            color,
+        };
+        let chart = Chart {
+            title: format!("{} (group {}): work loops", t.name, t.group),
+            x_label: "Length (L0, from the mean)".into(),
+            y_label: "Force (P0)".into(),
+            series: vec![series("measured", &t.force_p0, PALETTE[0]), series(label, model, PALETTE[1])],
+        };
+        write(&dir.join(format!("{kind}_{safe}_loops")), &chart)?;
+    }
     write(
-        &dir.join(format!("{kind}_{}", safe_name(&t.name))),
+        &dir.join(format!("{kind}_{safe}")),
         &Chart {
             title: format!("{} (group {}): measured and fitted force", t.name, t.group),
             x_label: "Time (s)".into(),
@@ -129,16 +146,11 @@ pub fn trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) ->
             series: vec![
                 Series {
                     name: "measured".into(),
-                    points: t.time_s.iter().copied().zip(t.force_p0.iter().copied()).collect(),
+                    points: pair(&t.time_s, &t.force_p0),
                     style: Style::Line,
                     color: PALETTE[0],
                 },
-                Series {
-                    name: label.into(),
-                    points: t.time_s.iter().copied().zip(model).collect(),
-                    style: Style::Line,
-                    color: PALETTE[1],
-                },
+                Series { name: label.into(), points: pair(&t.time_s, model), style: Style::Line, color: PALETTE[1] },
             ],
         },
     )
