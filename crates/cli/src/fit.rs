@@ -109,8 +109,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         say!("warning: group {}: {} ended on a search bound", o.group, o.at_bounds.join(", "))?;
     }
     for p in &predictions {
-        let worst =
-            p.cycles.iter().map(|c| c.rel_error.abs()).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e))));
+        let worst = p.cycles.iter().map(|c| c.rel_error.abs()).reduce(f64::max);
         let work = worst.map_or(String::new(), |w| format!(", cycle work within {:.1} % of measured", 100.0 * w));
         say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}{work}", p.trial, p.group, p.rmse, p.r2)?;
     }

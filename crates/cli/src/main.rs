@@ -98,15 +98,11 @@ pub fn bad_input(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(BadInput(msg.into()))
 }
 
-/// A study's error, naming `source` (the file it came from): bad input unless the
-/// machine failed.
+/// A study's error, naming `source` (the file it came from; empty when the message
+/// names it): bad input unless the machine failed.
 pub fn study_error(source: &str, e: hillfit_study::StudyError) -> anyhow::Error {
-    if e.is_input() { bad_input(format!("{source}: {e}")) } else { anyhow::Error::new(e) }
-}
-
-/// A study's error whose message names its source itself.
-pub fn study_plain(e: hillfit_study::StudyError) -> anyhow::Error {
-    if e.is_input() { bad_input(e.to_string()) } else { anyhow::Error::new(e) }
+    let msg = if source.is_empty() { e.to_string() } else { format!("{source}: {e}") };
+    if e.is_input() { bad_input(msg) } else { anyhow::Error::new(e) }
 }
 
 fn main() -> ExitCode {

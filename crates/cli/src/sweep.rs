@@ -109,7 +109,7 @@ pub fn merge(args: &MergeArgs, global: &Global) -> Result<()> {
         return Err(bad_input("merge: name the shard folders"));
     }
     let stage = Staging::new(&global.out_dir("sweep"), global.force, &args.shards)?;
-    let (n, total) = files::merge(&args.shards, stage.dir()).map_err(crate::study_plain)?;
+    let (n, total) = files::merge(&args.shards, stage.dir()).map_err(|e| study_error("", e))?;
     let rows = finish(stage.dir())?.rows;
     let shards: Vec<PathBuf> = args.shards.iter().map(|d| d.join("sweep.csv")).collect();
     let shard_refs: Vec<&Path> = shards.iter().map(PathBuf::as_path).collect();
