@@ -965,6 +965,31 @@ fn shifted(e: ReadError, by: u64) -> ReadError {
     }
 }
 
+/// A reading thread of [`parallel`]: parse the blocks it is handed until the jobs end,
+/// reusing spare buffers and blocks.
+fn worker(
+    template: &RowParser<'_>,
+    jobs: &std::sync::Mutex<std::sync::mpsc::Receiver<(usize, Vec<u8>)>>,
+    results: &std::sync::mpsc::Sender<(usize, Block)>,
+    (spare_bytes, spare_blocks): (&std::sync::Mutex<Vec<Vec<u8>>>, &std::sync::Mutex<Vec<Block>>),
+) {
+    loop {
+        let job = match jobs.lock() {
+            Ok(rx) => rx.recv(),
+            Err(_) => return,
+        };
+        let Ok((i, bytes)) = job else { return };
+        let mut b = spare_blocks.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+        let bytes = parse_block(template, bytes, &mut b);
+        if let Ok(mut v) = spare_bytes.lock() {
+            v.push(bytes);
+        }
+        if results.send((i, b)).is_err() {
+            return;
+        }
+    }
+}
+
 /// Read the rest of `rd` in blocks of whole lines parsed by `threads` workers, merged
 /// into `sink` in order; the same rows, checks and errors (the first in file order) as
 /// reading line by line. Returns the rows read.
@@ -991,23 +1016,7 @@ fn parallel<R: std::io::Read, S: Sink>(
         let (res_tx, res_rx) = mpsc::channel::<(usize, Block)>();
         for _ in 0..threads {
             let (job_rx, res_tx, spare_bytes, spare_blocks) = (&job_rx, res_tx.clone(), &spare_bytes, &spare_blocks);
-            scope.spawn(move || {
-                loop {
-                    let job = match job_rx.lock() {
-                        Ok(rx) => rx.recv(),
-                        Err(_) => return,
-                    };
-                    let Ok((i, bytes)) = job else { return };
-                    let mut b = spare_blocks.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
-                    let bytes = parse_block(template, bytes, &mut b);
-                    if let Ok(mut v) = spare_bytes.lock() {
-                        v.push(bytes);
-                    }
-                    if res_tx.send((i, b)).is_err() {
-                        return;
-                    }
-                }
-            });
+            scope.spawn(move || worker(template, job_rx, &res_tx, (spare_bytes, spare_blocks)));
         }
         drop(res_tx);
         let (mut sent, mut merged, mut done) = (0usize, 0usize, false);
@@ -1076,17 +1085,14 @@ struct Par {
 
 const PAR: Par = Par { min_bytes: 1 << 20, block: None, chunk: 1 << 17, plain: true };
 
-fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<CsvLayout, ReadError> {
-    let name = path.display().to_string();
-    let file = lines::open(path, &name)?;
-    let size = file.metadata().ok().filter(|m| m.is_file()).map_or(0, |m| m.len());
-    let mut rd = LineReader::new(&name, file, par.chunk);
-    // The header: the first line that is neither blank nor a `#` comment.
-    let (hl, header) = loop {
+/// The header: the first line that is neither blank nor a `#` comment (a UTF-8 byte
+/// order mark dropped), sniffed.
+fn read_header<R: std::io::Read>(rd: &mut LineReader<'_, R>, name: &str) -> Result<(u64, Header), ReadError> {
+    loop {
         match rd.next_line()? {
             None => {
                 return Err(ReadError::line(
-                    &name,
+                    name,
                     rd.line_number().max(1),
                     "no header row (the file is empty or holds only comments): header has no time column",
                 ));
@@ -1100,16 +1106,28 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
                     Ok(t) => t.to_owned(),
                     Err(_) => l.iter().map(|&b| b as char).collect(),
                 };
-                break (n, sniff(&name, n, &text)?);
+                return Ok((n, sniff(name, n, &text)?));
             }
         }
-    };
+    }
+}
+
+/// The header's time, length, force and stimulus columns with their units.
+struct HeaderColumns {
+    /// Index and divisor to seconds.
+    time: (usize, f64),
+    /// Index, unit named in the header, and divisor to that unit.
+    length: (usize, Option<LengthUnit>, f64),
+    force: (usize, Option<ForceUnit>),
+    stim: Option<usize>,
+}
+
+fn columns_of(header: &Header, name: &str, hl: u64) -> Result<HeaderColumns, ReadError> {
     let col = |k: Kind| header.found[k as usize];
     let (Some((ti, tu)), Some((li, lu)), Some((fi, fu))) = (col(Kind::Time), col(Kind::Length), col(Kind::Force))
     else {
-        return Err(ReadError::line(&name, hl, "header has no time column"));
+        return Err(ReadError::line(name, hl, "header has no time column"));
     };
-    let si = col(Kind::Stim).map(|(i, _)| i);
     let time_div = match tu {
         Some(Unit::Time(d)) => d,
         _ => 1.0,
@@ -1122,6 +1140,48 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
         Some(Unit::Force(u)) => Some(u),
         _ => None,
     };
+    Ok(HeaderColumns {
+        time: (ti, time_div),
+        length: (li, length_unit, length_div),
+        force: (fi, force_unit),
+        stim: col(Kind::Stim).map(|(i, _)| i),
+    })
+}
+
+/// What the reader did that the user should know: decimal commas, converted units.
+fn notes_of(name: &str, delim: u8, decimal: Decimal, time_div: f64, length_div: f64) -> Vec<String> {
+    let mut notes = Vec::new();
+    let delim_name = match delim {
+        b';' => "semicolon",
+        b'\t' => "tab",
+        _ => "comma",
+    };
+    if let Decimal::Comma(l) = decimal {
+        notes.push(format!(
+            "{name}: decimal commas read as decimal points ({delim_name}-delimited file, from line {l})"
+        ));
+    }
+    if time_div != 1.0 {
+        notes.push(format!("{name}: time read in ms and converted to s"));
+    }
+    if length_div != 1.0 {
+        notes.push(format!("{name}: length read in µm and converted to mm"));
+    }
+    notes
+}
+
+fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<CsvLayout, ReadError> {
+    let name = path.display().to_string();
+    let file = lines::open(path, &name)?;
+    let size = file.metadata().ok().filter(|m| m.is_file()).map_or(0, |m| m.len());
+    let mut rd = LineReader::new(&name, file, par.chunk);
+    let (hl, header) = read_header(&mut rd, &name)?;
+    let HeaderColumns {
+        time: (ti, time_div),
+        length: (li, length_unit, length_div),
+        force: (fi, force_unit),
+        stim: si,
+    } = columns_of(&header, &name, hl)?;
     let delim = header.delim;
     let width = header.columns.len();
     let slot = |i: usize| [Some(ti), Some(li), Some(fi), si].iter().position(|&c| c == Some(i));
@@ -1175,23 +1235,7 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
     if n == 0 {
         return Err(ReadError::file(&name, "no data rows"));
     }
-    let mut notes = Vec::new();
-    let delim_name = match delim {
-        b';' => "semicolon",
-        b'\t' => "tab",
-        _ => "comma",
-    };
-    if let Decimal::Comma(l) = p.nums.decimal {
-        notes.push(format!(
-            "{name}: decimal commas read as decimal points ({delim_name}-delimited file, from line {l})"
-        ));
-    }
-    if time_div != 1.0 {
-        notes.push(format!("{name}: time read in ms and converted to s"));
-    }
-    if length_div != 1.0 {
-        notes.push(format!("{name}: length read in µm and converted to mm"));
-    }
+    let notes = notes_of(&name, delim, p.nums.decimal, time_div, length_div);
     Ok(CsvLayout {
         header_line: hl,
         columns: header.columns,

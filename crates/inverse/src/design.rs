@@ -380,6 +380,25 @@ fn free_of(d: &DesignTable, prior: &ModelParams) -> Result<Vec<Param>, DesignErr
     Ok(free)
 }
 
+/// Candidates of the grid (work loops × stimulus frequencies, plus the isometric
+/// trials), at most [`MAX_CANDIDATES`].
+fn candidate_count(g: &GridTable, stim: &Axis, twitch: bool, tetanus: bool) -> Result<u128, DesignError> {
+    let count = g.frequency.len() as u128 * g.duty.len() as u128 * g.phase.len() as u128 * stim.len() as u128
+        + u128::from(twitch)
+        + u128::from(tetanus);
+    if count > MAX_CANDIDATES as u128 {
+        return Err(bad(format!(
+            "design.grid has {count} candidates ({} frequencies × {} duties × {} phases × {} stimulus \
+             frequencies, plus isometric trials), more than the limit of {MAX_CANDIDATES}",
+            g.frequency.len(),
+            g.duty.len(),
+            g.phase.len(),
+            stim.len()
+        )));
+    }
+    Ok(count)
+}
+
 /// `design.isometric`: whether a twitch and a tetanus are candidates.
 fn isometric_of(d: &DesignTable) -> Result<(bool, bool), DesignError> {
     let (mut twitch, mut tetanus) = (false, false);
@@ -449,19 +468,7 @@ impl DesignPlan {
         axis(&g.phase, "phase")?;
         let stim = g.stim_frequency.clone().unwrap_or(Axis::List(vec![f.protocol.stim_frequency]));
         axis(&stim, "stim_frequency")?;
-        let count = g.frequency.len() as u128 * g.duty.len() as u128 * g.phase.len() as u128 * stim.len() as u128
-            + u128::from(twitch)
-            + u128::from(tetanus);
-        if count > MAX_CANDIDATES as u128 {
-            return Err(bad(format!(
-                "design.grid has {count} candidates ({} frequencies × {} duties × {} phases × {} stimulus \
-                 frequencies, plus isometric trials), more than the limit of {MAX_CANDIDATES}",
-                g.frequency.len(),
-                g.duty.len(),
-                g.phase.len(),
-                stim.len()
-            )));
-        }
+        let count = candidate_count(g, &stim, twitch, tetanus)?;
         if !(1..=MAX_TRIALS as i64).contains(&d.n_trials) || d.n_trials as u128 > count {
             return Err(bad(format!(
                 "design.n_trials = {}: must be in 1..={} (at most the {count} candidates and {MAX_TRIALS})",

@@ -80,6 +80,83 @@ pub fn see_extension(see: &See, how: SeeExtension, force_p0: f64) -> f64 {
     }
 }
 
+/// The estimate's signals before the per-sample step: passive force, CE/SEE force,
+/// SEE extension, CE length and the derivatives `dL_CE/dt`, `dP/dt` (MODEL.md §8 steps
+/// 0–2).
+struct Signals {
+    passive: Vec<f64>,
+    force: Vec<f64>,
+    x: Vec<f64>,
+    l_ce: Vec<f64>,
+    dl_ce: Vec<f64>,
+    dp: Vec<f64>,
+}
+
+impl Signals {
+    fn of(model: &Model, m: &Measured, opts: &EstimateOptions) -> Result<Signals, EstimateError> {
+        let n = m.time_s.len();
+        if m.length_l0.len() != n || m.force_p0.len() != n {
+            return Err(EstimateError::Ragged);
+        }
+        let window = opts.window as usize;
+        if n < window {
+            return Err(EstimateError::TooShort { samples: n, window });
+        }
+        let order = opts.poly_order as usize;
+        let too_short = || EstimateError::TooShort { samples: n, window };
+        // MODEL.md §9.2: the passive element carries F − P; V_MTU for its viscous part.
+        let passive: Vec<f64> = match &model.passive {
+            Some(pe) => {
+                let dl = sg::derivative(&m.time_s, &m.length_l0, window, order).ok_or_else(too_short)?;
+                m.length_l0.iter().zip(&dl).map(|(&l, &d)| pe.force(l, -d)).collect()
+            }
+            None => vec![0.0; n],
+        };
+        let force: Vec<f64> = m.force_p0.iter().zip(&passive).map(|(f, pp)| f - pp).collect();
+        let x: Vec<f64> = force.iter().map(|&p| see_extension(&model.see, opts.see_extension, p)).collect();
+        let l_opt = 1.0 + model.muscle.lce_offset;
+        let l_ce: Vec<f64> = m.length_l0.iter().zip(&x).map(|(l, x)| l_opt + l - x).collect();
+        // Activation has kinks at the model's gate edges; derivatives are taken on each
+        // side separately (off with `estimate.split_at_gate_edges = false`).
+        let mut cuts: Vec<f64> = if opts.split_at_gate_edges {
+            activation::gate_windows(&model.activation, &m.trains).into_iter().flat_map(|(a, b)| [a, b]).collect()
+        } else {
+            Vec::new()
+        };
+        let mut dl_ce = sg::derivative_with_cuts(&m.time_s, &l_ce, window, order, &cuts).ok_or_else(too_short)?;
+        // V_CE = 0 is a kink too (the force–velocity curve's slope changes there, §3):
+        // locate its crossings on the first pass and differentiate again without
+        // straddling them.
+        let crossings = zero_crossings(&m.time_s, &dl_ce);
+        if opts.split_at_gate_edges && !crossings.is_empty() {
+            let mut all = cuts.clone();
+            all.extend(&crossings);
+            all.sort_by(f64::total_cmp);
+            cuts = all;
+            dl_ce = sg::derivative_with_cuts(&m.time_s, &l_ce, window, order, &cuts).ok_or_else(too_short)?;
+        }
+        let dp = sg::derivative_with_cuts(&m.time_s, &force, window, order, &cuts).ok_or_else(too_short)?;
+        Ok(Signals { passive, force, x, l_ce, dl_ce, dp })
+    }
+}
+
+/// `Act = P/P′` clamped to [0, 1], and whether it was clamped; at and just above the
+/// resting floor `act_floor` it reads 0: the forward model's force only carries
+/// `Act_e = max(Act, act_min)` (§3), so there (a 0.1 % band for differentiation error)
+/// the activation is not observable, and the floor is the model at rest.
+fn activation_of(p: f64, p_full: f64, act_floor: f64) -> (f64, bool) {
+    let raw = if p_full > 0.0 {
+        p / p_full
+    } else if p > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    };
+    let act = raw.clamp(0.0, 1.0);
+    let clamped = raw != act || raw.is_nan();
+    (if act <= act_floor { 0.0 } else { act }, clamped)
+}
+
 /// MODEL.md §8 on a measured trace:
 /// 0. with a `[passive]` element (§9.2), `P = F − P_PE(L_MTU, V_MTU)` (`V_MTU = −dL/dt`
 ///    by the same differentiator), so the steps below see the CE/SEE force;
@@ -97,53 +174,13 @@ pub fn estimate(
     m: &Measured,
     opts: &EstimateOptions,
 ) -> Result<(Vec<EstimateRow>, EstimateSummary), EstimateError> {
+    let d = Signals::of(model, m, opts)?;
     let n = m.time_s.len();
-    if m.length_l0.len() != n || m.force_p0.len() != n {
-        return Err(EstimateError::Ragged);
-    }
-    let window = opts.window as usize;
-    if n < window {
-        return Err(EstimateError::TooShort { samples: n, window });
-    }
-    let order = opts.poly_order as usize;
-    let too_short = || EstimateError::TooShort { samples: n, window };
-    // MODEL.md §9.2: the passive element carries F − P; V_MTU for its viscous part.
-    let passive: Vec<f64> = match &model.passive {
-        Some(pe) => {
-            let dl = sg::derivative(&m.time_s, &m.length_l0, window, order).ok_or_else(too_short)?;
-            m.length_l0.iter().zip(&dl).map(|(&l, &d)| pe.force(l, -d)).collect()
-        }
-        None => vec![0.0; n],
-    };
-    let force: Vec<f64> = m.force_p0.iter().zip(&passive).map(|(f, pp)| f - pp).collect();
-    let x: Vec<f64> = force.iter().map(|&p| see_extension(&model.see, opts.see_extension, p)).collect();
-    let l_opt = 1.0 + model.muscle.lce_offset;
-    let l_ce: Vec<f64> = m.length_l0.iter().zip(&x).map(|(l, x)| l_opt + l - x).collect();
-    // §9.1: the CE's force–length factor at each sample (1 without it).
     let fl = |l: f64| match model.muscle.force_length {
         ForceLength::None => 1.0,
         ForceLength::Gaussian => (-(l - 1.0) * (l - 1.0) / model.muscle.fl_gamma).exp(),
     };
-    // Activation has kinks at the model's gate edges; derivatives are taken on each
-    // side separately (off with `estimate.split_at_gate_edges = false`).
-    let mut cuts: Vec<f64> = if opts.split_at_gate_edges {
-        activation::gate_windows(&model.activation, &m.trains).into_iter().flat_map(|(a, b)| [a, b]).collect()
-    } else {
-        Vec::new()
-    };
-    let mut dl_ce = sg::derivative_with_cuts(&m.time_s, &l_ce, window, order, &cuts).ok_or_else(too_short)?;
-    // V_CE = 0 is a kink too (the force–velocity curve's slope changes there, §3):
-    // locate its crossings on the first pass and differentiate again without
-    // straddling them.
-    let crossings = zero_crossings(&m.time_s, &dl_ce);
-    if opts.split_at_gate_edges && !crossings.is_empty() {
-        let mut all = cuts.clone();
-        all.extend(&crossings);
-        all.sort_by(f64::total_cmp);
-        cuts = all;
-        dl_ce = sg::derivative_with_cuts(&m.time_s, &l_ce, window, order, &cuts).ok_or_else(too_short)?;
-    }
-    let dp = sg::derivative_with_cuts(&m.time_s, &force, window, order, &cuts).ok_or_else(too_short)?;
+    let Signals { passive, force, x, l_ce, dl_ce, dp } = d;
     let mut onsets: Vec<f64> = m.trains.iter().map(|t| t.onset).collect();
     onsets.sort_by(f64::total_cmp);
     let vmax = model.muscle.vmax;
@@ -159,23 +196,8 @@ pub fn estimate(
         let f_l = fl(l_ce[i]);
         // Force at full activation at this speed and length (§8 step 3, §9.1).
         let p_full = f_l * model.fv.force(v_ce / vmax);
-        let raw = if p_full > 0.0 {
-            p / p_full
-        } else if p > 0.0 {
-            f64::INFINITY
-        } else {
-            0.0
-        };
-        let mut act = raw.clamp(0.0, 1.0);
-        if raw != act || raw.is_nan() {
-            clamped += 1;
-        }
-        // The forward model's force only carries Act_e = max(Act, act_min) (§3): at and
-        // just above the floor (0.1 % band for differentiation error) the activation
-        // is not observable, and the floor is the model at rest, Act = 0.
-        if act <= act_floor {
-            act = 0.0;
-        }
+        let (act, was_clamped) = activation_of(p, p_full, act_floor);
+        clamped += usize::from(was_clamped);
         while k < onsets.len() && onsets[k] <= t {
             k += 1;
         }

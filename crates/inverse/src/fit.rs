@@ -316,6 +316,35 @@ fn minimise(obj: &Objective, x: Vec<f64>, max_iters: u64, floor: f64) -> (Vec<f6
     (x, f, f_start, iters, restarts, converged)
 }
 
+/// The starts of a fit in search coordinates: `x0`, then `opts.starts − 1` points
+/// jittered by up to `±opts.spread` (ChaCha8 from `opts.seed`).
+fn starts_around(x0: &[f64], opts: &FitOptions) -> Vec<Vec<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    (0..opts.starts.max(1))
+        .map(|i| {
+            let jitter: Vec<f64> = x0.iter().map(|_| rng.random_range(-1.0..=1.0) * opts.spread).collect();
+            if i == 0 { x0.to_vec() } else { x0.iter().zip(&jitter).map(|(a, b)| a + b).collect() }
+        })
+        .collect()
+}
+
+/// The parameters within 0.1 % of a search bound (of the range, or of the factor for a
+/// log-scale one).
+fn at_bounds(free: &[Param], values: &[f64]) -> Vec<Param> {
+    free.iter()
+        .zip(values)
+        .filter(|(q, v)| {
+            let (lo, hi) = q.bounds();
+            let near = 1e-3 * (hi - lo);
+            match q.scale() {
+                Scale::Log => **v <= lo * 1.001 || **v >= hi / 1.001,
+                Scale::Linear => **v <= lo + near || **v >= hi - near,
+            }
+        })
+        .map(|(q, _)| *q)
+        .collect()
+}
+
 /// Fit `opts.free` jointly over `trials`, starting from `base`.
 pub fn fit(
     base: &ModelParams,
@@ -337,13 +366,7 @@ pub fn fit(
         }
     }
     let x0: Vec<f64> = opts.free.iter().map(|q| q.to_search(q.get(base))).collect();
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-    let starts: Vec<Vec<f64>> = (0..opts.starts.max(1))
-        .map(|i| {
-            let jitter: Vec<f64> = x0.iter().map(|_| rng.random_range(-1.0..=1.0) * opts.spread).collect();
-            if i == 0 { x0.clone() } else { x0.iter().zip(&jitter).map(|(a, b)| a + b).collect() }
-        })
-        .collect();
+    let starts = starts_around(&x0, opts);
     // The solver's tolerance sets how far any cost can be trusted: force errors of
     // ~10·rtol of the data's scale.
     let scale: f64 = trials.iter().flat_map(|t| t.force_p0.iter()).map(|d| d * d).sum();
@@ -386,20 +409,7 @@ pub fn fit(
         Loss::Sse => sse,
         Loss::Sae => trials.iter().map(|t| trial_cost(&p, t, Loss::Sae)).sum(),
     };
-    let at_bounds = opts
-        .free
-        .iter()
-        .zip(&best.values)
-        .filter(|(q, v)| {
-            let (lo, hi) = q.bounds();
-            let near = 1e-3 * (hi - lo);
-            match q.scale() {
-                Scale::Log => **v <= lo * 1.001 || **v >= hi / 1.001,
-                Scale::Linear => **v <= lo + near || **v >= hi - near,
-            }
-        })
-        .map(|(q, _)| *q)
-        .collect();
+    let at_bounds = at_bounds(&opts.free, &best.values);
     Ok(FitResult {
         at_bounds,
         free: opts.free.clone(),

@@ -80,7 +80,7 @@ pub fn trial_samples(t: &crate::fit::Trial, length: &[f64], model: &[f64]) -> St
     csv
 }
 
-/// What [`design`] found: the candidates, the choice, and the predicted SEs and
+/// What [`design()`] found: the candidates, the choice, and the predicted SEs and
 /// correlations of the chosen and the baseline designs (MODEL.md §10).
 pub struct DesignOutcome {
     pub candidates: Vec<Candidate>,
@@ -300,7 +300,7 @@ pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
     s
 }
 
-/// The columns of `estimate.csv`, in the order of [`EstimateRow::columns`].
+/// The columns of `estimate.csv`, in the order of [`crate::EstimateRow::columns`].
 pub const ESTIMATE_HEADER: &str = "t,l_mtu,force,x_see,l_ce,v_ce,act,heat_rate,work,heat,energy";
 
 impl crate::EstimateRow {

@@ -231,6 +231,118 @@ pub struct GroupOut {
 pub const MAX_STARTS: usize = 1000;
 pub const MAX_ITERS: u64 = 10_000_000;
 
+/// A stage: its free parameters, the groups it fits (`None`: all) and the mode.
+type Stage = (Vec<Param>, Option<Vec<String>>, Mode);
+
+/// The loss and the stages of `[fit]`, with the profiled parameters free in the last
+/// stage and polish or profiles only on least squares.
+fn stages_of(fit: &FitTable, path: &Path) -> Result<(Loss, Vec<Stage>)> {
+    let loss = match fit.loss.as_str() {
+        "sse" => Loss::Sse,
+        "sae" => Loss::Sae,
+        other => {
+            return Err(bad_input(format!("{}: fit.loss = {other:?}: must be \"sse\" or \"sae\"", path.display())));
+        }
+    };
+    let tables: Vec<StageTable> = if fit.stage.is_empty() {
+        vec![StageTable { free: fit.free.clone(), groups: None, mode: Some(fit.mode) }]
+    } else {
+        fit.stage.clone()
+    };
+    let mut stages = Vec::with_capacity(tables.len());
+    for s in &tables {
+        stages.push((params_of(&s.free, path)?, s.groups.clone(), s.mode.unwrap_or(fit.mode)));
+    }
+    let last: &[Param] = stages.last().map_or(&[], |s: &(Vec<Param>, _, _)| &s.0);
+    for q in params_of_opt(&fit.profile, path)? {
+        if !last.contains(&q) {
+            return Err(bad_input(format!(
+                "{}: fit.profile: {} is not free in the last stage",
+                path.display(),
+                q.name()
+            )));
+        }
+    }
+    if (fit.polish || !fit.profile.is_empty()) && loss != Loss::Sse {
+        return Err(bad_input(format!("{}: fit.polish and fit.profile need loss = \"sse\"", path.display())));
+    }
+    Ok((loss, stages))
+}
+
+/// Every name the file uses exists: start and stage groups, predicted trials' groups;
+/// passive parameters need `[passive]`, a free `p0` needs trials in physical units.
+fn check_names(
+    path: &Path,
+    fit: &FitTable,
+    stages: &[Stage],
+    groups: &[String],
+    base: &ModelParams,
+    (trials, predicted): (&[Trial], &[Trial]),
+) -> Result<()> {
+    for g in fit.start.keys() {
+        if !groups.contains(g) {
+            return Err(bad_input(format!(
+                "{}: fit.start.{g:?} names no group (groups: {})",
+                path.display(),
+                groups.join(", ")
+            )));
+        }
+    }
+    for (si, (_, chosen, _)) in stages.iter().enumerate() {
+        if let Some(g) = chosen.iter().flatten().find(|g| !groups.contains(g)) {
+            return Err(bad_input(format!("{}: stage {}: unknown group {g:?}", path.display(), si + 1)));
+        }
+    }
+    let passive_free = stages.iter().flat_map(|s| s.0.iter()).find(|q| q.is_passive());
+    if let (Some(q), None) = (passive_free, &base.passive) {
+        return Err(bad_input(format!(
+            "{}: fit.free: {} belongs to the passive element; add a [passive] table (MODEL.md §9.2)",
+            path.display(),
+            q.name()
+        )));
+    }
+    if stages.iter().any(|s| s.0.contains(&Param::P0)) {
+        if let Some(t) = trials.iter().chain(predicted).find(|t| t.p0_ref.is_none()) {
+            return Err(bad_input(format!(
+                "{}: fit.free: p0 needs force in physical units (N or mN: the file's unit or data.force_unit), \
+                 but trial {:?} is in P0 (MODEL.md §9.5)",
+                path.display(),
+                t.name
+            )));
+        }
+    }
+    for t in predicted {
+        if !groups.contains(&t.group) {
+            return Err(bad_input(format!("{}: predict {:?}: no fitted group {:?}", path.display(), t.name, t.group)));
+        }
+    }
+    Ok(())
+}
+
+/// `[fit] start_from_twitch`: τ1, τ2 starts of every group from the named trial's
+/// twitch kinetics.
+fn twitch_starts(
+    path: &Path,
+    name: Option<&str>,
+    trials: &[Trial],
+    groups: &[String],
+    starts: &mut BTreeMap<String, ModelParams>,
+) -> Result<Vec<(String, crate::twitch::TwitchStart)>> {
+    let mut twitch_starts = Vec::new();
+    if let Some(name) = name {
+        let at = |e: String| bad_input(format!("{}: fit.start_from_twitch = {name:?}: {e}", path.display()));
+        let names = || trials.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ");
+        let t = trials.iter().find(|t| t.name == name).ok_or_else(|| at(format!("no such trial ({})", names())))?;
+        for g in groups {
+            let Some(p) = starts.get_mut(g) else { continue };
+            let s = crate::twitch::start_from_twitch(p, t).map_err(at)?;
+            (p.activation.tau1, p.activation.tau2) = (s.tau1, s.tau2);
+            twitch_starts.push((g.clone(), s));
+        }
+    }
+    Ok(twitch_starts)
+}
+
 fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
     let file: FitFile = toml::from_str(text).map_err(|e| {
         let msg = e.to_string();
@@ -302,35 +414,7 @@ impl FitPlan {
     /// relative to the file). Every fault is a [`PlanError`] naming the file and key.
     pub fn from_file(path: &Path, text: &str) -> Result<FitPlan> {
         let file = parse_file(path, text)?;
-        let loss = match file.fit.loss.as_str() {
-            "sse" => Loss::Sse,
-            "sae" => Loss::Sae,
-            other => {
-                return Err(bad_input(format!("{}: fit.loss = {other:?}: must be \"sse\" or \"sae\"", path.display())));
-            }
-        };
-        let tables: Vec<StageTable> = if file.fit.stage.is_empty() {
-            vec![StageTable { free: file.fit.free.clone(), groups: None, mode: Some(file.fit.mode) }]
-        } else {
-            file.fit.stage.clone()
-        };
-        let mut stages = Vec::with_capacity(tables.len());
-        for s in &tables {
-            stages.push((params_of(&s.free, path)?, s.groups.clone(), s.mode.unwrap_or(file.fit.mode)));
-        }
-        let last: &[Param] = stages.last().map_or(&[], |s: &(Vec<Param>, _, _)| &s.0);
-        for q in params_of_opt(&file.fit.profile, path)? {
-            if !last.contains(&q) {
-                return Err(bad_input(format!(
-                    "{}: fit.profile: {} is not free in the last stage",
-                    path.display(),
-                    q.name()
-                )));
-            }
-        }
-        if (file.fit.polish || !file.fit.profile.is_empty()) && loss != Loss::Sse {
-            return Err(bad_input(format!("{}: fit.polish and fit.profile need loss = \"sse\"", path.display())));
-        }
+        let (loss, stages) = stages_of(&file.fit, path)?;
         let base = ModelParams {
             muscle: file.muscle.clone(),
             activation: file.activation.clone(),
@@ -353,65 +437,12 @@ impl FitPlan {
                 groups.push(t.group.clone());
             }
         }
-        for g in file.fit.start.keys() {
-            if !groups.contains(g) {
-                return Err(bad_input(format!(
-                    "{}: fit.start.{g:?} names no group (groups: {})",
-                    path.display(),
-                    groups.join(", ")
-                )));
-            }
-        }
-        for (si, (_, chosen, _)) in stages.iter().enumerate() {
-            if let Some(g) = chosen.iter().flatten().find(|g| !groups.contains(g)) {
-                return Err(bad_input(format!("{}: stage {}: unknown group {g:?}", path.display(), si + 1)));
-            }
-        }
-        let passive_free = stages.iter().flat_map(|s| s.0.iter()).find(|q| q.is_passive());
-        if let (Some(q), None) = (passive_free, &base.passive) {
-            return Err(bad_input(format!(
-                "{}: fit.free: {} belongs to the passive element; add a [passive] table (MODEL.md §9.2)",
-                path.display(),
-                q.name()
-            )));
-        }
-        if stages.iter().any(|s| s.0.contains(&Param::P0)) {
-            if let Some(t) = trials.iter().chain(&predicted).find(|t| t.p0_ref.is_none()) {
-                return Err(bad_input(format!(
-                    "{}: fit.free: p0 needs force in physical units (N or mN: the file's unit or data.force_unit), \
-                     but trial {:?} is in P0 (MODEL.md §9.5)",
-                    path.display(),
-                    t.name
-                )));
-            }
-        }
+        check_names(path, &file.fit, &stages, &groups, &base, (&trials, &predicted))?;
         let mut starts = BTreeMap::new();
         for g in &groups {
             starts.insert(g.clone(), start_of(path, g, &base, file.fit.start.get(g))?);
         }
-        let mut twitch_starts = Vec::new();
-        if let Some(name) = &file.fit.start_from_twitch {
-            let at = |e: String| bad_input(format!("{}: fit.start_from_twitch = {name:?}: {e}", path.display()));
-            let names = || trials.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ");
-            let t =
-                trials.iter().find(|t| &t.name == name).ok_or_else(|| at(format!("no such trial ({})", names())))?;
-            for g in &groups {
-                let Some(p) = starts.get_mut(g) else { continue };
-                let s = crate::twitch::start_from_twitch(p, t).map_err(at)?;
-                (p.activation.tau1, p.activation.tau2) = (s.tau1, s.tau2);
-                twitch_starts.push((g.clone(), s));
-            }
-        }
-        for t in &predicted {
-            if !groups.contains(&t.group) {
-                return Err(bad_input(format!(
-                    "{}: predict {:?}: no fitted group {:?}",
-                    path.display(),
-                    t.name,
-                    t.group
-                )));
-            }
-        }
+        let twitch_starts = twitch_starts(path, file.fit.start_from_twitch.as_deref(), &trials, &groups, &mut starts)?;
         Ok(FitPlan {
             path: path.to_path_buf(),
             loss,

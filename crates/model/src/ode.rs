@@ -536,15 +536,8 @@ pub fn run<L: LengthInput>(
     run_with(model, drive, &mut Integrator::new(solver), sampling, sink)
 }
 
-/// [`run`] with a caller-configured integrator (step budget).
-pub fn run_with<L: LengthInput>(
-    model: &Model,
-    drive: &Drive<L>,
-    integrator: &mut Integrator,
-    sampling: Sampling<'_>,
-    sink: &mut dyn FnMut(&TraceRow),
-) -> Result<Outcome, SimError> {
-    let (t_start, t_end) = (drive.t_start, drive.t_end);
+/// A run's span and sampling must make sense.
+fn check_run(t_start: f64, t_end: f64, sampling: Sampling<'_>) -> Result<(), SimError> {
     if !(t_start.is_finite() && t_end.is_finite() && t_end > t_start) {
         return Err(SimError::Input(format!("run span [{t_start}, {t_end}] s is empty or not finite")));
     }
@@ -558,6 +551,34 @@ pub fn run_with<L: LengthInput>(
     {
         return Err(SimError::Input("sample times must be ascending".into()));
     }
+    Ok(())
+}
+
+/// Cut points of the pieces: the span's ends, gate edges, train onsets and the drive's
+/// boundaries, inside `[t_start, t_end]`, sorted, each once.
+fn cut_points((t_start, t_end): (f64, f64), windows: &[(f64, f64)], onsets: &[f64], boundaries: &[f64]) -> Vec<f64> {
+    let mut cuts: Vec<f64> = Vec::with_capacity(2 * windows.len() + onsets.len() + boundaries.len() + 2);
+    cuts.push(t_start);
+    cuts.extend(windows.iter().flat_map(|&(a, b)| [a, b]));
+    cuts.extend(onsets);
+    cuts.extend(boundaries);
+    cuts.push(t_end);
+    cuts.retain(|&c| c >= t_start && c <= t_end);
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup();
+    cuts
+}
+
+/// [`run`] with a caller-configured integrator (step budget).
+pub fn run_with<L: LengthInput>(
+    model: &Model,
+    drive: &Drive<L>,
+    integrator: &mut Integrator,
+    sampling: Sampling<'_>,
+    sink: &mut dyn FnMut(&TraceRow),
+) -> Result<Outcome, SimError> {
+    check_run(drive.t_start, drive.t_end, sampling)?;
+    let (t_start, t_end) = (drive.t_start, drive.t_end);
     let windows = activation::gate_windows(&model.activation, &drive.trains);
     let mut onsets: Vec<f64> = drive.trains.iter().map(|t| t.onset).collect();
     onsets.sort_by(f64::total_cmp);
@@ -569,16 +590,7 @@ pub fn run_with<L: LengthInput>(
     let pulses_in =
         |from: f64, to: f64| pulse_times.partition_point(|&t| t < to) - pulse_times.partition_point(|&t| t < from);
 
-    // Cut points: boundaries, gate edges, onsets; all inside (t_start, t_end).
-    let mut cuts: Vec<f64> = Vec::with_capacity(2 * windows.len() + onsets.len() + drive.boundaries.len() + 2);
-    cuts.push(t_start);
-    cuts.extend(windows.iter().flat_map(|&(a, b)| [a, b]));
-    cuts.extend(&onsets);
-    cuts.extend(&drive.boundaries);
-    cuts.push(t_end);
-    cuts.retain(|&c| c >= t_start && c <= t_end);
-    cuts.sort_by(f64::total_cmp);
-    cuts.dedup();
+    let cuts = cut_points((t_start, t_end), &windows, &onsets, &drive.boundaries);
     let pieces = plan_pieces(model, &cuts, &windows, &onsets);
     let force_only = matches!(sampling, Sampling::ForceAt(_));
 

@@ -172,8 +172,8 @@ struct QuadWeights {
 
 const QUAD: QuadWeights = quad_weights();
 
-const fn quad_weights() -> QuadWeights {
-    // M = I + γ·C·M, unit lower triangular.
+/// `M = I + γ·C·M`, unit lower triangular.
+const fn quad_m() -> [[f64; STAGES]; STAGES] {
     let mut m = [[0.0; STAGES]; STAGES];
     let mut i = 0;
     while i < STAGES {
@@ -190,19 +190,12 @@ const fn quad_weights() -> QuadWeights {
         }
         i += 1;
     }
-    // M·d, with d = D on the first five stages and 0 on the last three.
-    let mut md = [0.0; STAGES];
-    let mut i = 0;
-    while i < STAGES {
-        let mut j = 0;
-        while j < 5 {
-            md[i] += m[i][j] * D[j];
-            j += 1;
-        }
-        i += 1;
-    }
-    // Row vectors: γ·wᵀ·M and γ·wᵀ·M·d for the update (w = last row of A, then 1), the
-    // error (w = e₈) and the dense output (w = Hᵣ).
+    m
+}
+
+/// Row vectors `w` of the update (the last row of `A`, then 1), the error (`e₈`) and
+/// the dense output (`Hᵣ`).
+const fn quad_rows() -> [[f64; STAGES]; 5] {
     let mut rows = [[0.0; STAGES]; 5];
     let mut r = 0;
     while r < 5 {
@@ -229,6 +222,24 @@ const fn quad_weights() -> QuadWeights {
         }
         r += 1;
     }
+    rows
+}
+
+const fn quad_weights() -> QuadWeights {
+    let m = quad_m();
+    // M·d, with d = D on the first five stages and 0 on the last three.
+    let mut md = [0.0; STAGES];
+    let mut i = 0;
+    while i < STAGES {
+        let mut j = 0;
+        while j < 5 {
+            md[i] += m[i][j] * D[j];
+            j += 1;
+        }
+        i += 1;
+    }
+    // γ·wᵀ·M and γ·wᵀ·M·d for each row vector w.
+    let rows = quad_rows();
     let mut out = [[0.0; STAGES]; 5];
     let mut out_t = [0.0; 5];
     let mut r = 0;
