@@ -16,7 +16,6 @@ use argmin::solver::neldermead::NelderMead;
 use hillfit_data::Measured;
 use hillfit_model::activation::Train;
 use hillfit_model::ode::{self, Drive, Integrator, Model, Sampling};
-use hillfit_model::params::{Activation, Energetics, Muscle, SolverOptions};
 use hillfit_model::protocol::SampledLength;
 use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
@@ -28,8 +27,8 @@ use thiserror::Error;
 /// A fit that cannot be set up.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum FitError {
-    #[error("unknown parameter {0:?} (known: {known})", known = Param::ALL.map(|p| p.name()).join(", "))]
-    UnknownParam(String),
+    #[error(transparent)]
+    UnknownParam(#[from] hillfit_model::registry::UnknownParam),
     #[error("trial {trial}: {msg}")]
     Trial { trial: String, msg: String },
     #[error("nothing to fit: {0}")]
@@ -40,41 +39,7 @@ pub enum FitError {
 
 pub use crate::param::{Param, Scale};
 
-/// Everything the forward model needs besides the drive.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ModelParams {
-    pub muscle: Muscle,
-    pub activation: Activation,
-    pub energetics: Energetics,
-    pub solver: SolverOptions,
-    /// The passive parallel element (MODEL.md §9.2), if the muscle has one: the model's
-    /// force compared with the data is then `P + P_PE`.
-    pub passive: Option<hillfit_model::params::Passive>,
-}
-
-impl ModelParams {
-    /// The model parameters of a config.
-    pub fn of(cfg: &hillfit_model::Config) -> Self {
-        ModelParams {
-            muscle: cfg.muscle.clone(),
-            activation: cfg.activation.clone(),
-            energetics: cfg.energetics.clone(),
-            solver: cfg.solver.clone(),
-            passive: cfg.passive.clone(),
-        }
-    }
-}
-
-impl ModelParams {
-    /// These parameters with `free[i]` set to `values[i]`.
-    pub fn with(&self, free: &[Param], values: &[f64]) -> ModelParams {
-        let mut p = self.clone();
-        for (q, &v) in free.iter().zip(values) {
-            q.set(&mut p, v);
-        }
-        p
-    }
-}
+pub use hillfit_model::registry::ModelParams;
 
 /// One measured trial in model units, ready to drive the model.
 #[derive(Clone, Debug)]

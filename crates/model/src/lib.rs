@@ -19,6 +19,7 @@
 //! | [`passive`] | §9.2 passive parallel element |
 //! | [`mod@simulate`] | §5–7 a config's work-loop run and its summary |
 //! | [`columns`] | the columns of `trace.csv` |
+//! | [`registry`] | §9.5 every numeric parameter: key, section, unit, bounds, accessors |
 //!
 //! Units are normalised throughout (`P0`, `L0`, s), velocities shortening-positive.
 //! No files are opened here ([`columns`] writes rows to any `io::Write`), and no TOML is
@@ -38,6 +39,7 @@ pub mod protocol;
 pub mod quad;
 pub mod radau;
 pub mod real;
+pub mod registry;
 pub mod see;
 pub mod simulate;
 pub mod solver;

@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 
 use hillfit_model::params::{Activation, Config, Energetics, Muscle, OutputOptions, Protocol, SolverOptions};
+use hillfit_model::registry::{ModelParams, Param};
 use serde::Deserialize;
 
 use crate::StudyError;
@@ -212,7 +213,7 @@ impl Grid {
         c.protocol.frequency = f;
         if let Some((_, over)) = self.overrides.iter().find(|(g, _)| same_frequency(*g, f)) {
             for (k, v) in over {
-                set_activation(&mut c.activation, k, *v)?;
+                set_activation(&mut c, k, *v)?;
             }
         }
         Ok(c)
@@ -257,17 +258,17 @@ impl Grid {
     }
 }
 
-fn set_activation(a: &mut Activation, key: &str, v: f64) -> Result<(), StudyError> {
-    match key {
-        "tau1" => a.tau1 = v,
-        "tau2" => a.tau2 = v,
-        "k" => a.k = v,
-        "n" => a.n = v,
-        "delay" => a.delay = v,
-        "gate_width" => a.gate_width = v,
-        "k_velocity" => a.k_velocity = v,
-        other => return Err(StudyError::Input(format!("sweep.activation: unknown key {other:?}"))),
+/// Set activation key `key` of `c` to `v`, by the parameter registry (MODEL.md §9.5):
+/// any numeric key of `[activation]`.
+fn set_activation(c: &mut Config, key: &str, v: f64) -> Result<(), StudyError> {
+    let unknown = || StudyError::Input(format!("sweep.activation: unknown key {key:?}"));
+    let q = Param::parse(key).map_err(|_| unknown())?;
+    if q.info().section != "activation" {
+        return Err(unknown());
     }
+    let mut p = ModelParams::of(c);
+    q.set(&mut p, v);
+    c.activation = p.activation;
     Ok(())
 }
 

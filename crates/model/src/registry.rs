@@ -1,0 +1,265 @@
+//! The registry of the model's numeric parameters (MODEL.md §9.5): one entry per
+//! parameter with its config key and section, unit, search bounds, search scale and
+//! accessors, and [`ModelParams`], everything the forward model needs besides the drive.
+//! `fit.free`, `fit.start`, `design.free`, a sweep's per-frequency overrides, the fit
+//! tables and messages all read it; adding a parameter is one entry here plus its config
+//! field ([`crate::params`]) and its physics.
+
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::params::{Activation, Config, Energetics, Muscle, Passive, SolverOptions};
+
+/// Everything the forward model needs besides the drive.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelParams {
+    pub muscle: Muscle,
+    pub activation: Activation,
+    pub energetics: Energetics,
+    pub solver: SolverOptions,
+    /// The passive parallel element (MODEL.md §9.2), if the muscle has one: the model's
+    /// force compared with the data is then `P + P_PE`.
+    pub passive: Option<Passive>,
+}
+
+impl ModelParams {
+    /// The model parameters of a config.
+    pub fn of(cfg: &Config) -> Self {
+        ModelParams {
+            muscle: cfg.muscle.clone(),
+            activation: cfg.activation.clone(),
+            energetics: cfg.energetics.clone(),
+            solver: cfg.solver.clone(),
+            passive: cfg.passive.clone(),
+        }
+    }
+
+    /// These parameters with `free[i]` set to `values[i]`.
+    pub fn with(&self, free: &[Param], values: &[f64]) -> ModelParams {
+        let mut p = self.clone();
+        for (q, &v) in free.iter().zip(values) {
+            q.set(&mut p, v);
+        }
+        p
+    }
+}
+
+/// A name that is not a parameter of the registry.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("unknown parameter {0:?} (known: {known})", known = Param::ALL.map(|p| p.name()).join(", "))]
+pub struct UnknownParam(pub String);
+
+/// A parameter that can be fitted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Param {
+    Tau1,
+    Tau2,
+    K,
+    N,
+    Delay,
+    GateWidth,
+    KVelocity,
+    Vmax,
+    G,
+    SL,
+    SH,
+    X0,
+    SeeK,
+    EccForceMax,
+    EccCurvature,
+    FlGamma,
+    LceOffset,
+    KPe,
+    SPe,
+    LSlack,
+    CPe,
+    P0,
+}
+
+/// How a parameter is searched: in log space (positive parameters: a step is a ratio)
+/// or linearly in its own unit (parameters whose range includes values ≤ 0).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    Log,
+    Linear,
+}
+
+/// One registry entry.
+pub struct Info {
+    pub param: Param,
+    /// The config key.
+    pub name: &'static str,
+    /// The config section it belongs to.
+    pub section: &'static str,
+    pub unit: &'static str,
+    /// Default search bounds: wide enough for vertebrate skeletal muscle, narrow enough
+    /// that the forward solve stays fast and finite.
+    pub bounds: (f64, f64),
+    pub scale: Scale,
+    get: fn(&ModelParams) -> f64,
+    set: fn(&mut ModelParams, f64),
+}
+
+macro_rules! entry {
+    ($p:ident, $name:literal, $section:literal, $unit:literal, $lo:expr, $hi:expr, $scale:ident, $($field:tt)+) => {
+        Info {
+            param: Param::$p,
+            name: $name,
+            section: $section,
+            unit: $unit,
+            bounds: ($lo, $hi),
+            scale: Scale::$scale,
+            get: |m| m.$($field)+,
+            set: |m, v| m.$($field)+ = v,
+        }
+    };
+}
+
+macro_rules! passive {
+    ($p:ident, $name:literal, $unit:literal, $lo:expr, $hi:expr, $scale:ident, $field:ident) => {
+        Info {
+            param: Param::$p,
+            name: $name,
+            section: "passive",
+            unit: $unit,
+            bounds: ($lo, $hi),
+            scale: Scale::$scale,
+            get: |m| m.passive.as_ref().map_or(Passive::default().$field, |p| p.$field),
+            set: |m, v| m.passive.get_or_insert_with(Default::default).$field = v,
+        }
+    };
+}
+
+/// Every fittable parameter.
+pub const REGISTRY: [Info; 22] = [
+    entry!(Tau1, "tau1", "activation", "s", 1e-3, 1.0, Log, activation.tau1),
+    entry!(Tau2, "tau2", "activation", "s", 1e-3, 1.0, Log, activation.tau2),
+    entry!(K, "k", "activation", "", 1e-3, 1.0, Log, activation.k),
+    entry!(N, "n", "activation", "", 0.5, 15.0, Log, activation.n),
+    entry!(Delay, "delay", "activation", "s", 1e-4, 0.1, Log, activation.delay),
+    entry!(GateWidth, "gate_width", "activation", "s", 1e-4, 0.2, Log, activation.gate_width),
+    entry!(KVelocity, "k_velocity", "activation", "", 0.0, 20.0, Linear, activation.k_velocity),
+    entry!(Vmax, "vmax", "muscle", "L0/s", 0.1, 100.0, Log, muscle.vmax),
+    entry!(G, "g", "muscle", "", 0.2, 50.0, Log, muscle.g),
+    entry!(SL, "s_l", "muscle", "P0/L0", 0.5, 1000.0, Log, muscle.s_l),
+    entry!(SH, "s_h", "muscle", "P0/L0", 0.5, 1000.0, Log, muscle.s_h),
+    entry!(X0, "x0", "muscle", "P0", 1e-3, 2.0, Log, muscle.x0),
+    entry!(SeeK, "see_k", "muscle", "1/P0", 1.0, 500.0, Log, muscle.see_k),
+    entry!(EccForceMax, "ecc_force_max", "muscle", "P0", 1.01, 3.0, Log, muscle.ecc_force_max),
+    entry!(EccCurvature, "ecc_curvature", "muscle", "", 0.1, 100.0, Log, muscle.ecc_curvature),
+    entry!(FlGamma, "fl_gamma", "muscle", "L0²", 0.01, 10.0, Log, muscle.fl_gamma),
+    entry!(LceOffset, "lce_offset", "muscle", "L0", -0.5, 0.5, Linear, muscle.lce_offset),
+    passive!(KPe, "k_pe", "P0", 0.0, 10.0, Linear, k_pe),
+    passive!(SPe, "s_pe", "1/L0", 0.1, 200.0, Log, s_pe),
+    passive!(LSlack, "l_slack", "L0", -0.5, 0.5, Linear, l_slack),
+    passive!(CPe, "c_pe", "P0·s/L0", 0.0, 10.0, Linear, c_pe),
+    // A force scale only (the model is normalised by P0), so freeing it needs data in
+    // physical units: the model's force is then `p0 · (P + P_PE)` against the recorded
+    // force (MODEL.md §9.5; `Trial::p0_ref`).
+    entry!(P0, "p0", "muscle", "N", 1e-4, 1e5, Log, muscle.p0),
+];
+
+impl Param {
+    /// Every fittable parameter, in registry order.
+    pub const ALL: [Param; 22] = {
+        let mut out = [Param::Tau1; 22];
+        let mut i = 0;
+        while i < 22 {
+            out[i] = REGISTRY[i].param;
+            i += 1;
+        }
+        out
+    };
+
+    /// The registry entry.
+    pub fn info(self) -> &'static Info {
+        &REGISTRY[self as usize]
+    }
+
+    /// The config key (`tau1`, `k`, `s_l`, …).
+    pub fn name(self) -> &'static str {
+        self.info().name
+    }
+
+    /// The parameter of a config key.
+    pub fn parse(name: &str) -> Result<Param, UnknownParam> {
+        Param::ALL.into_iter().find(|p| p.name() == name).ok_or_else(|| UnknownParam(name.to_owned()))
+    }
+
+    /// Search bounds in the parameter's unit. A fit that ends on a bound says so.
+    pub fn bounds(self) -> (f64, f64) {
+        self.info().bounds
+    }
+
+    pub fn scale(self) -> Scale {
+        self.info().scale
+    }
+
+    pub fn get(self, p: &ModelParams) -> f64 {
+        (self.info().get)(p)
+    }
+
+    pub fn set(self, p: &mut ModelParams, v: f64) {
+        (self.info().set)(p, v)
+    }
+
+    /// The search coordinate of value `v`: `ln v` on a log scale, `v` on a linear one.
+    pub fn to_search(self, v: f64) -> f64 {
+        match self.scale() {
+            Scale::Log => v.ln(),
+            Scale::Linear => v,
+        }
+    }
+
+    /// The value at search coordinate `x` (inverse of [`Param::to_search`]).
+    pub fn from_search(self, x: f64) -> f64 {
+        match self.scale() {
+            Scale::Log => x.exp(),
+            Scale::Linear => x,
+        }
+    }
+
+    /// `dv/dx` at value `v`: `v` on a log scale, 1 on a linear one.
+    pub fn search_slope(self, v: f64) -> f64 {
+        match self.scale() {
+            Scale::Log => v,
+            Scale::Linear => 1.0,
+        }
+    }
+
+    /// Whether the parameter belongs to the passive element (a `[passive]` table).
+    pub fn is_passive(self) -> bool {
+        self.info().section == "passive"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_registry_is_in_enum_order_and_names_are_config_keys() {
+        for (i, e) in REGISTRY.iter().enumerate() {
+            assert_eq!(e.param as usize, i, "{}", e.name);
+            assert_eq!(Param::parse(e.name), Ok(e.param));
+            assert!(e.bounds.0 < e.bounds.1, "{}", e.name);
+            if e.scale == Scale::Log {
+                assert!(e.bounds.0 > 0.0, "{}: a log-scale parameter must be positive", e.name);
+            }
+        }
+    }
+
+    #[test]
+    fn get_set_round_trip_every_parameter() {
+        let mut p = ModelParams::of(&Config::default());
+        for q in Param::ALL {
+            let (lo, hi) = q.bounds();
+            let v = 0.5 * (lo + hi);
+            q.set(&mut p, v);
+            assert_eq!(q.get(&p), v, "{}", q.name());
+            assert!((q.from_search(q.to_search(v)) - v).abs() <= 1e-15 * v.abs().max(1.0));
+        }
+        assert!(p.passive.is_some(), "setting a passive parameter adds the element");
+    }
+}
