@@ -1,6 +1,8 @@
-//! What the `hillfit` commands do beyond calling the library (`crates/cli/src/*.rs`),
-//! repeated here so that the Python functions give the same numbers and messages. Each
-//! block names the command file it follows; each is a candidate library entry point.
+//! The Python side of each `hillfit` command: the library calls the command makes
+//! (`crates/cli/src/*.rs`), with Python's argument names in the messages, turned into
+//! numpy arrays and dicts. Each block names the command file it follows. Where a command
+//! still does work beyond one library call, that work is repeated here (the estimate's
+//! finiteness checks, the fit's correlations, the sweep's columns).
 
 use std::path::PathBuf;
 
@@ -23,7 +25,7 @@ use rayon::prelude::*;
 
 use crate::{Ctl, Source, arr, bad, nan_if_none, vec_bool, vec_f64};
 
-// --- crates/cli/src/input.rs -----------------------------------------------------------
+// --- crates/cli/src/input.rs (hillfit_data::text) -------------------------------------
 
 pub use hillfit_data::text::read_text;
 
@@ -294,7 +296,7 @@ pub fn config_with_data(config: Option<&Bound<'_, PyAny>>, options: Option<&Boun
     hillfit_config::parse(&text).map_err(|e| bad(format!("{name}: {e}")))
 }
 
-// --- crates/cli/src/analyze.rs (one file) ----------------------------------------------
+// --- crates/cli/src/analyze.rs (one file: hillfit_data::workloop::analyze_trace) --------
 
 pub struct AnalyzeOptions {
     def: CycleDef,
@@ -357,7 +359,7 @@ pub fn analyze<'py>(py: Python<'py>, mut tr: Trace, o: &AnalyzeOptions) -> PyRes
     Ok(d)
 }
 
-// --- crates/cli/src/isometric.rs -------------------------------------------------------
+// --- crates/cli/src/isometric.rs (hillfit_data::isometric::{analyze_file, columns}) ----
 
 pub fn isometric<'py>(
     py: Python<'py>,
