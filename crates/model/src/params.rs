@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
+use crate::registry::{self, ModelParams};
 
 /// Muscle properties (`[muscle]`): one row of L&W Table 1, plus the numerical
 /// regularisations of MODEL.md §3. All normalised (`P0`, `L0`, s) except `p0`, `l0`.
@@ -273,10 +274,8 @@ impl Default for Passive {
 impl Passive {
     /// Check every value against its documented range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check("passive.k_pe", self.k_pe, (0.0..=100.0).contains(&self.k_pe), "must be in [0, 100] (P0)")?;
-        check("passive.s_pe", self.s_pe, self.s_pe > 0.0 && self.s_pe <= 1000.0, "must be in (0, 1000] (1/L0)")?;
-        check("passive.l_slack", self.l_slack, (-1.0..=1.0).contains(&self.l_slack), "must be in [-1, 1] (L0)")?;
-        check("passive.c_pe", self.c_pe, (0.0..=100.0).contains(&self.c_pe), "must be in [0, 100] (P0·s/L0)")
+        let p = ModelParams { passive: Some(self.clone()), ..ModelParams::default() };
+        registry::check_section("passive", &p)
     }
 }
 
@@ -531,42 +530,19 @@ pub(crate) fn check(key: &str, value: f64, ok: bool, rule: &str) -> Result<(), C
 impl Muscle {
     /// Check every value against its documented range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let positive = [
-            ("muscle.p0", self.p0),
-            ("muscle.l0", self.l0),
-            ("muscle.vmax", self.vmax),
-            ("muscle.g", self.g),
-            ("muscle.s_l", self.s_l),
-            ("muscle.see_k", self.see_k),
-            ("muscle.ecc_curvature", self.ecc_curvature),
-            ("muscle.v_ecc_cap", self.v_ecc_cap),
-        ];
-        for (key, v) in positive {
-            check(key, v, v > 0.0, "must be > 0")?;
-        }
-        check("muscle.s_h", self.s_h, self.s_h >= self.s_l, "must be >= muscle.s_l")?;
-        check("muscle.x0", self.x0, self.x0 >= 0.0, "must be >= 0")?;
-        check("muscle.ecc_force_max", self.ecc_force_max, self.ecc_force_max > 1.0, "must be > 1")?;
+        registry::check_section("muscle", &ModelParams { muscle: self.clone(), ..ModelParams::default() })?;
+        // Keys that are not fitted, and the one rule between two keys.
+        check("muscle.l0", self.l0, self.l0 > 0.0, "must be > 0")?;
+        check("muscle.v_ecc_cap", self.v_ecc_cap, self.v_ecc_cap > 0.0, "must be > 0")?;
         check("muscle.act_min", self.act_min, self.act_min > 0.0 && self.act_min < 1.0, "must be in (0, 1)")?;
-        check("muscle.fl_gamma", self.fl_gamma, self.fl_gamma > 0.0 && self.fl_gamma <= 10.0, "must be in (0, 10]")?;
-        check("muscle.lce_offset", self.lce_offset, (-1.0..=1.0).contains(&self.lce_offset), "must be in [-1, 1] (L0)")
+        check("muscle.s_h", self.s_h, self.s_h >= self.s_l, "must be >= muscle.s_l")
     }
 }
 
 impl Activation {
     /// Check every value against its documented range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        for (key, v) in [
-            ("activation.tau1", self.tau1),
-            ("activation.tau2", self.tau2),
-            ("activation.k", self.k),
-            ("activation.n", self.n),
-            ("activation.gate_width", self.gate_width),
-        ] {
-            check(key, v, v > 0.0, "must be > 0")?;
-        }
-        check("activation.delay", self.delay, self.delay >= 0.0, "must be >= 0")?;
-        check("activation.k_velocity", self.k_velocity, (0.0..=100.0).contains(&self.k_velocity), "must be in [0, 100]")
+        registry::check_section("activation", &ModelParams { activation: self.clone(), ..ModelParams::default() })
     }
 }
 

@@ -44,6 +44,23 @@ impl ModelParams {
     }
 }
 
+impl Default for ModelParams {
+    /// The parameters of the default config.
+    fn default() -> Self {
+        ModelParams::of(&Config::default())
+    }
+}
+
+/// Check every registry parameter of config section `section` in `p` against its
+/// validity rule, in registry order; the error names `section.key`.
+pub fn check_section(section: &str, p: &ModelParams) -> Result<(), crate::ConfigError> {
+    for e in REGISTRY.iter().filter(|e| e.section == section) {
+        let v = (e.get)(p);
+        crate::params::check(&format!("{section}.{}", e.name), v, (e.valid.0)(v), e.valid.1)?;
+    }
+    Ok(())
+}
+
 /// A name that is not a parameter of the registry.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[error("unknown parameter {0:?} (known: {known})", known = Param::ALL.map(|p| p.name()).join(", "))]
@@ -97,12 +114,15 @@ pub struct Info {
     /// that the forward solve stays fast and finite.
     pub bounds: (f64, f64),
     pub scale: Scale,
+    /// The config's validity rule: whether a value is allowed, and the rule as the
+    /// message says it (checked at load by the section's `validate`).
+    pub valid: (fn(f64) -> bool, &'static str),
     get: fn(&ModelParams) -> f64,
     set: fn(&mut ModelParams, f64),
 }
 
 macro_rules! entry {
-    ($p:ident, $name:literal, $section:literal, $unit:literal, $lo:expr, $hi:expr, $scale:ident, $($field:tt)+) => {
+    ($p:ident, $name:literal, $section:literal, $unit:literal, $lo:expr, $hi:expr, $scale:ident, $valid:expr, $($field:tt)+) => {
         Info {
             param: Param::$p,
             name: $name,
@@ -110,6 +130,7 @@ macro_rules! entry {
             unit: $unit,
             bounds: ($lo, $hi),
             scale: Scale::$scale,
+            valid: $valid,
             get: |m| m.$($field)+,
             set: |m, v| m.$($field)+ = v,
         }
@@ -117,7 +138,7 @@ macro_rules! entry {
 }
 
 macro_rules! passive {
-    ($p:ident, $name:literal, $unit:literal, $lo:expr, $hi:expr, $scale:ident, $field:ident) => {
+    ($p:ident, $name:literal, $unit:literal, $lo:expr, $hi:expr, $scale:ident, $valid:expr, $field:ident) => {
         Info {
             param: Param::$p,
             name: $name,
@@ -125,39 +146,101 @@ macro_rules! passive {
             unit: $unit,
             bounds: ($lo, $hi),
             scale: Scale::$scale,
+            valid: $valid,
             get: |m| m.passive.as_ref().map_or(Passive::default().$field, |p| p.$field),
             set: |m, v| m.passive.get_or_insert_with(Default::default).$field = v,
         }
     };
 }
 
+const POSITIVE: (fn(f64) -> bool, &str) = (|v| v > 0.0, "must be > 0");
+const NON_NEGATIVE: (fn(f64) -> bool, &str) = (|v| v >= 0.0, "must be >= 0");
+
 /// Every fittable parameter.
 pub const REGISTRY: [Info; 22] = [
-    entry!(Tau1, "tau1", "activation", "s", 1e-3, 1.0, Log, activation.tau1),
-    entry!(Tau2, "tau2", "activation", "s", 1e-3, 1.0, Log, activation.tau2),
-    entry!(K, "k", "activation", "", 1e-3, 1.0, Log, activation.k),
-    entry!(N, "n", "activation", "", 0.5, 15.0, Log, activation.n),
-    entry!(Delay, "delay", "activation", "s", 1e-4, 0.1, Log, activation.delay),
-    entry!(GateWidth, "gate_width", "activation", "s", 1e-4, 0.2, Log, activation.gate_width),
-    entry!(KVelocity, "k_velocity", "activation", "", 0.0, 20.0, Linear, activation.k_velocity),
-    entry!(Vmax, "vmax", "muscle", "L0/s", 0.1, 100.0, Log, muscle.vmax),
-    entry!(G, "g", "muscle", "", 0.2, 50.0, Log, muscle.g),
-    entry!(SL, "s_l", "muscle", "P0/L0", 0.5, 1000.0, Log, muscle.s_l),
-    entry!(SH, "s_h", "muscle", "P0/L0", 0.5, 1000.0, Log, muscle.s_h),
-    entry!(X0, "x0", "muscle", "P0", 1e-3, 2.0, Log, muscle.x0),
-    entry!(SeeK, "see_k", "muscle", "1/P0", 1.0, 500.0, Log, muscle.see_k),
-    entry!(EccForceMax, "ecc_force_max", "muscle", "P0", 1.01, 3.0, Log, muscle.ecc_force_max),
-    entry!(EccCurvature, "ecc_curvature", "muscle", "", 0.1, 100.0, Log, muscle.ecc_curvature),
-    entry!(FlGamma, "fl_gamma", "muscle", "L0²", 0.01, 10.0, Log, muscle.fl_gamma),
-    entry!(LceOffset, "lce_offset", "muscle", "L0", -0.5, 0.5, Linear, muscle.lce_offset),
-    passive!(KPe, "k_pe", "P0", 0.0, 10.0, Linear, k_pe),
-    passive!(SPe, "s_pe", "1/L0", 0.1, 200.0, Log, s_pe),
-    passive!(LSlack, "l_slack", "L0", -0.5, 0.5, Linear, l_slack),
-    passive!(CPe, "c_pe", "P0·s/L0", 0.0, 10.0, Linear, c_pe),
+    entry!(Tau1, "tau1", "activation", "s", 1e-3, 1.0, Log, POSITIVE, activation.tau1),
+    entry!(Tau2, "tau2", "activation", "s", 1e-3, 1.0, Log, POSITIVE, activation.tau2),
+    entry!(K, "k", "activation", "", 1e-3, 1.0, Log, POSITIVE, activation.k),
+    entry!(N, "n", "activation", "", 0.5, 15.0, Log, POSITIVE, activation.n),
+    entry!(Delay, "delay", "activation", "s", 1e-4, 0.1, Log, NON_NEGATIVE, activation.delay),
+    entry!(GateWidth, "gate_width", "activation", "s", 1e-4, 0.2, Log, POSITIVE, activation.gate_width),
+    entry!(
+        KVelocity,
+        "k_velocity",
+        "activation",
+        "",
+        0.0,
+        20.0,
+        Linear,
+        (|v| (0.0..=100.0).contains(&v), "must be in [0, 100]"),
+        activation.k_velocity
+    ),
+    entry!(Vmax, "vmax", "muscle", "L0/s", 0.1, 100.0, Log, POSITIVE, muscle.vmax),
+    entry!(G, "g", "muscle", "", 0.2, 50.0, Log, POSITIVE, muscle.g),
+    entry!(SL, "s_l", "muscle", "P0/L0", 0.5, 1000.0, Log, POSITIVE, muscle.s_l),
+    entry!(SH, "s_h", "muscle", "P0/L0", 0.5, 1000.0, Log, POSITIVE, muscle.s_h),
+    entry!(X0, "x0", "muscle", "P0", 1e-3, 2.0, Log, NON_NEGATIVE, muscle.x0),
+    entry!(SeeK, "see_k", "muscle", "1/P0", 1.0, 500.0, Log, POSITIVE, muscle.see_k),
+    entry!(
+        EccForceMax,
+        "ecc_force_max",
+        "muscle",
+        "P0",
+        1.01,
+        3.0,
+        Log,
+        (|v| v > 1.0, "must be > 1"),
+        muscle.ecc_force_max
+    ),
+    entry!(EccCurvature, "ecc_curvature", "muscle", "", 0.1, 100.0, Log, POSITIVE, muscle.ecc_curvature),
+    entry!(
+        FlGamma,
+        "fl_gamma",
+        "muscle",
+        "L0²",
+        0.01,
+        10.0,
+        Log,
+        (|v| v > 0.0 && v <= 10.0, "must be in (0, 10]"),
+        muscle.fl_gamma
+    ),
+    entry!(
+        LceOffset,
+        "lce_offset",
+        "muscle",
+        "L0",
+        -0.5,
+        0.5,
+        Linear,
+        (|v| (-1.0..=1.0).contains(&v), "must be in [-1, 1] (L0)"),
+        muscle.lce_offset
+    ),
+    passive!(KPe, "k_pe", "P0", 0.0, 10.0, Linear, (|v| (0.0..=100.0).contains(&v), "must be in [0, 100] (P0)"), k_pe),
+    passive!(SPe, "s_pe", "1/L0", 0.1, 200.0, Log, (|v| v > 0.0 && v <= 1000.0, "must be in (0, 1000] (1/L0)"), s_pe),
+    passive!(
+        LSlack,
+        "l_slack",
+        "L0",
+        -0.5,
+        0.5,
+        Linear,
+        (|v| (-1.0..=1.0).contains(&v), "must be in [-1, 1] (L0)"),
+        l_slack
+    ),
+    passive!(
+        CPe,
+        "c_pe",
+        "P0·s/L0",
+        0.0,
+        10.0,
+        Linear,
+        (|v| (0.0..=100.0).contains(&v), "must be in [0, 100] (P0·s/L0)"),
+        c_pe
+    ),
     // A force scale only (the model is normalised by P0), so freeing it needs data in
     // physical units: the model's force is then `p0 · (P + P_PE)` against the recorded
     // force (MODEL.md §9.5; `Trial::p0_ref`).
-    entry!(P0, "p0", "muscle", "N", 1e-4, 1e5, Log, muscle.p0),
+    entry!(P0, "p0", "muscle", "N", 1e-4, 1e5, Log, POSITIVE, muscle.p0),
 ];
 
 impl Param {
@@ -248,6 +331,22 @@ mod tests {
                 assert!(e.bounds.0 > 0.0, "{}: a log-scale parameter must be positive", e.name);
             }
         }
+    }
+
+    #[test]
+    fn defaults_and_search_bounds_are_valid_config_values() {
+        let p = ModelParams::default();
+        for e in &REGISTRY {
+            let (ok, rule) = e.valid;
+            let v = (e.get)(&p);
+            assert!(ok(v), "{}: default {v} breaks {rule}", e.name);
+            assert!(ok(e.bounds.0) && ok(e.bounds.1), "{}: search bounds {:?} outside {rule}", e.name, e.bounds);
+        }
+        // A value outside the rule is refused, naming section.key and the rule.
+        let mut a = p.activation.clone();
+        a.tau1 = -1.0;
+        let e = a.validate().unwrap_err().to_string();
+        assert!(e.contains("activation.tau1") && e.contains("must be > 0"), "{e}");
     }
 
     #[test]
