@@ -43,6 +43,8 @@ pub mod registry;
 pub mod see;
 pub mod simulate;
 pub mod solver;
+#[cfg(test)]
+mod test_problems;
 pub mod whole;
 
 pub use error::{ConfigError, SimError};

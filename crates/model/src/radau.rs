@@ -788,49 +788,6 @@ mod tests {
     use nalgebra::{DMatrix, DVector};
 
     use super::*;
-    use crate::real::Real;
-
-    /// Prothero–Robinson: `y' = λ(y − sin t) + cos t`, solution `y = sin t`;
-    /// component 1 integrates `y` (exact `1 − cos t`).
-    struct Prothero {
-        lambda: f64,
-    }
-    impl System<2> for Prothero {
-        type At<T: Real> = T;
-        fn at<T: Real>(&self, t: T) -> T {
-            t
-        }
-        fn value_of(at: &crate::real::Dual2) -> f64 {
-            at.v
-        }
-        fn lift(at: &f64) -> Dual1 {
-            Dual1::cst(*at)
-        }
-        fn rates<T: Real>(&self, t: &T, y: T, _above: bool) -> [T; 2] {
-            [(y - t.sin()) * self.lambda + t.cos(), y]
-        }
-    }
-
-    #[test]
-    fn adaptive_runs_meet_the_tolerance_stiff_or_not_with_few_steps() {
-        for lambda in [-1.0, -1e3, -1e7] {
-            let sys = Prothero { lambda };
-            let mut r = Radau::new(tableau5(), 1e-9, 1e-12);
-            let mut y = [0.0, 0.0];
-            let mut worst_dense = 0.0f64;
-            r.integrate(&sys, 0.0, 10.0, &mut y, |s| {
-                let tm = 0.5 * (s.t0 + s.t1);
-                worst_dense =
-                    worst_dense.max((s.at(tm)[0] - tm.sin()).abs()).max((s.at(tm)[1] - (1.0 - tm.cos())).abs());
-            })
-            .unwrap();
-            assert!((y[0] - 10f64.sin()).abs() < 1e-9, "λ = {lambda}: y error {:e}", y[0] - 10f64.sin());
-            assert!((y[1] - (1.0 - 10f64.cos())).abs() < 1e-9, "λ = {lambda}: quadrature error");
-            assert!(worst_dense < 1e-8, "λ = {lambda}: dense output error {worst_dense:e}");
-            // Order 9: a smooth solution over ten radians takes a few dozen steps.
-            assert!(r.stats.steps < 80, "λ = {lambda}: {} steps", r.stats.steps);
-        }
-    }
 
     /// Bisection of `g` on `[a, b]` (opposite signs at the ends) to machine precision.
     fn bisect(g: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {

@@ -703,27 +703,7 @@ impl<const N: usize, A> Attempt<N, A> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Prothero–Robinson: `y' = λ(y − sin t) + cos t`, solution `y = sin t` from 0;
-    /// component 1 integrates `y` (exact `1 − cos t`).
-    struct Prothero {
-        lambda: f64,
-    }
-    impl System<2> for Prothero {
-        type At<T: Real> = T;
-        fn at<T: Real>(&self, t: T) -> T {
-            t
-        }
-        fn value_of(at: &Dual2) -> f64 {
-            at.v
-        }
-        fn lift(at: &f64) -> Dual1 {
-            Dual1::cst(*at)
-        }
-        fn rates<T: Real>(&self, t: &T, y: T, _above: bool) -> [T; 2] {
-            [(y - t.sin()) * self.lambda + t.cos(), y]
-        }
-    }
+    use crate::test_problems::Prothero;
 
     fn fixed_step_error(sys: &Prothero, h: f64) -> [f64; 2] {
         let mut r = Rodas::new(1.0, 1.0);
@@ -752,27 +732,6 @@ mod tests {
         let sys = Prothero { lambda: -1e6 };
         let e = fixed_step_error(&sys, 0.05);
         assert!(e[0].abs() < 1e-12 && e[1].abs() < 1e-11, "stiff errors {e:?}");
-    }
-
-    #[test]
-    fn adaptive_run_meets_tolerance_and_dense_output_is_accurate() {
-        for lambda in [-1.0, -1e3, -1e7] {
-            let sys = Prothero { lambda };
-            let mut r = Rodas::new(1e-9, 1e-12);
-            let mut y = [0.0, 0.0];
-            let mut worst_dense = 0.0f64;
-            r.integrate(&sys, 0.0, 10.0, &mut y, |s| {
-                let tm = 0.5 * (s.t0 + s.t1);
-                worst_dense = worst_dense.max((s.at(tm)[0] - tm.sin()).abs());
-                worst_dense = worst_dense.max((s.rate_at(0, tm) - tm.cos()).abs() * (s.t1 - s.t0));
-            })
-            .unwrap();
-            assert!((y[0] - 10f64.sin()).abs() < 1e-8, "λ = {lambda}: y error {}", y[0] - 10f64.sin());
-            assert!((y[1] - (1.0 - 10f64.cos())).abs() < 1e-8, "λ = {lambda}: quadrature error");
-            // Interpolating the stiff quasi-steady state between long steps is less exact.
-            let limit = if lambda < -1e6 { 1e-6 } else { 1e-8 };
-            assert!(worst_dense < limit, "λ = {lambda}: dense output error {worst_dense}");
-        }
     }
 
     #[test]
