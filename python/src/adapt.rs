@@ -11,7 +11,9 @@ use hillfit_data::ddf::{Action, ProtocolStep};
 use hillfit_data::isometric::{self, Kind};
 use hillfit_data::workloop::{self, CycleDef};
 use hillfit_inverse::fit::{Param, Trial};
+use hillfit_inverse::outputs;
 use hillfit_inverse::plan::{FitPlan, GroupOut, Mode};
+use hillfit_model::columns;
 use hillfit_model::params::{ForceUnit, LengthUnit};
 use hillfit_model::{Config, Model, Summary, simulate_summary};
 use hillfit_study::StudyError;
@@ -45,24 +47,6 @@ fn study_error(source: &str, e: StudyError) -> PyErr {
 }
 
 // --- crates/cli/src/simulate.rs --------------------------------------------------------
-
-const TRACE_COLUMNS: [&str; 15] = [
-    "t",
-    "l_mtu",
-    "v_mtu",
-    "gate",
-    "a",
-    "act",
-    "force",
-    "x_see",
-    "l_ce",
-    "v_ce",
-    "work_rate",
-    "heat_rate",
-    "work",
-    "heat",
-    "energy",
-];
 
 fn summary_dict<'py>(py: Python<'py>, s: &Summary, d: &Bound<'py, PyDict>) -> PyResult<()> {
     d.set_item("work", s.work)?;
@@ -105,27 +89,10 @@ pub fn simulate<'py>(py: Python<'py>, cfg: &Config, source: &str, trace: bool) -
     let summary = py
         .allow_threads(|| {
             hillfit_model::simulate(cfg, trace, &mut |r| {
-                let v = [
-                    r.t,
-                    r.l_mtu,
-                    r.v_mtu,
-                    0.0,
-                    r.a,
-                    r.act,
-                    r.force,
-                    r.x_see,
-                    r.l_ce,
-                    r.v_ce,
-                    r.work_rate,
-                    r.heat_rate,
-                    r.work,
-                    r.heat,
-                    r.energy,
-                ];
-                if bad_row.is_none() && !v[..14].iter().all(|x| x.is_finite()) {
+                if bad_row.is_none() && !columns::row_is_finite(r) {
                     bad_row = Some(r.t);
                 }
-                for (c, x) in cols.iter_mut().zip(v) {
+                for (c, x) in cols.iter_mut().zip(columns::values(r)) {
                     c.push(x);
                 }
                 gate.push(r.gate as i8);
@@ -142,11 +109,11 @@ pub fn simulate<'py>(py: Python<'py>, cfg: &Config, source: &str, trace: bool) -
     summary_dict(py, &summary, &d)?;
     if trace {
         let t = PyDict::new(py);
-        for (name, c) in TRACE_COLUMNS.iter().zip(cols) {
-            if *name == "gate" {
-                t.set_item(*name, std::mem::take(&mut gate).into_pyarray(py))?;
+        for (name, c) in columns::names().zip(cols) {
+            if name == "gate" {
+                t.set_item(name, std::mem::take(&mut gate).into_pyarray(py))?;
             } else {
-                t.set_item(*name, arr(py, c))?;
+                t.set_item(name, arr(py, c))?;
             }
         }
         d.set_item("trace", t)?;
@@ -425,24 +392,10 @@ pub fn estimate<'py>(py: Python<'py>, tr: &Trace, cfg: &Config) -> PyResult<Boun
     let (rows, summary) = py
         .allow_threads(|| hillfit_inverse::estimate(&model, &m, &cfg.estimate))
         .map_err(|e| bad(format!("{src}: {e}")))?;
-    for r in &rows {
-        let vals = [r.t, r.l_mtu, r.force, r.x_see, r.l_ce, r.v_ce, r.act, r.heat_rate, r.work, r.heat, r.energy];
-        if vals.iter().any(|v| !v.is_finite()) {
-            finite(&src, &[(&format!("estimate.csv row at t = {} s", r.t), f64::NAN)])?;
-        }
+    let si = outputs::EstimateSi::of(&summary, cfg.muscle.p0, cfg.muscle.l0);
+    if let Some((name, v)) = outputs::estimate_non_finite(&rows, &summary, &si) {
+        finite(&src, &[(&name, v)])?;
     }
-    let scale = cfg.muscle.p0 * cfg.muscle.l0 * 1e-3;
-    finite(
-        &src,
-        &[
-            ("work", summary.work),
-            ("heat", summary.heat),
-            ("energy", summary.energy),
-            ("work_j", summary.work * scale),
-            ("heat_j", summary.heat * scale),
-            ("energy_j", summary.energy * scale),
-        ],
-    )?;
     let d = PyDict::new(py);
     d.set_item("work", summary.work)?;
     d.set_item("heat", summary.heat)?;
@@ -450,28 +403,15 @@ pub fn estimate<'py>(py: Python<'py>, tr: &Trace, cfg: &Config) -> PyResult<Boun
     d.set_item("efficiency", summary.efficiency)?;
     d.set_item("clamped_samples", summary.clamped_samples)?;
     d.set_item("samples", summary.samples)?;
-    let si = PyDict::new(py);
-    si.set_item("work_j", summary.work * scale)?;
-    si.set_item("heat_j", summary.heat * scale)?;
-    si.set_item("energy_j", summary.energy * scale)?;
-    d.set_item("si", si)?;
+    let s = PyDict::new(py);
+    s.set_item("work_j", si.work_j)?;
+    s.set_item("heat_j", si.heat_j)?;
+    s.set_item("energy_j", si.energy_j)?;
+    d.set_item("si", s)?;
     let t = PyDict::new(py);
-    type Get = fn(&hillfit_inverse::EstimateRow) -> f64;
-    let cols: [(&str, Get); 11] = [
-        ("t", |r| r.t),
-        ("l_mtu", |r| r.l_mtu),
-        ("force", |r| r.force),
-        ("x_see", |r| r.x_see),
-        ("l_ce", |r| r.l_ce),
-        ("v_ce", |r| r.v_ce),
-        ("act", |r| r.act),
-        ("heat_rate", |r| r.heat_rate),
-        ("work", |r| r.work),
-        ("heat", |r| r.heat),
-        ("energy", |r| r.energy),
-    ];
-    for (name, get) in cols {
-        t.set_item(name, arr(py, rows.iter().map(get).collect()))?;
+    let cols: Vec<[f64; 11]> = rows.iter().map(|r| r.columns()).collect();
+    for (j, name) in outputs::ESTIMATE_HEADER.split(',').enumerate() {
+        t.set_item(name, arr(py, cols.iter().map(|c| c[j]).collect()))?;
     }
     d.set_item("trace", t)?;
     Ok(d)

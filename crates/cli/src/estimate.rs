@@ -14,7 +14,7 @@ use serde::Serialize;
 use crate::simulate::load_config;
 use crate::{Global, bad_input};
 use hillfit_data::outdir::Staging;
-use hillfit_inverse::outputs::ESTIMATE_HEADER;
+use hillfit_inverse::outputs::{self, ESTIMATE_HEADER, EstimateSi};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -29,16 +29,9 @@ pub struct Args {
 struct Json<'a> {
     #[serde(flatten)]
     summary: &'a hillfit_inverse::EstimateSummary,
-    si: Si,
+    si: EstimateSi,
     #[serde(flatten)]
     provenance: crate::input::Provenance,
-}
-
-#[derive(Serialize)]
-struct Si {
-    work_j: f64,
-    heat_j: f64,
-    energy_j: f64,
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
@@ -49,23 +42,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let (rows, summary) =
         estimate(&model, &m, &cfg.estimate).map_err(|e| bad_input(format!("{}: {e}", args.data.display())))?;
     let src = args.data.display().to_string();
-    for r in &rows {
-        if r.columns().iter().any(|v| !v.is_finite()) {
-            crate::input::finite(&src, &[(&format!("estimate.csv row at t = {} s", r.t), f64::NAN)])?;
-        }
+    let si = EstimateSi::of(&summary, cfg.muscle.p0, cfg.muscle.l0);
+    if let Some((name, v)) = outputs::estimate_non_finite(&rows, &summary, &si) {
+        crate::input::finite(&src, &[(&name, v)])?;
     }
-    let scale = cfg.muscle.p0 * cfg.muscle.l0 * 1e-3;
-    crate::input::finite(
-        &src,
-        &[
-            ("work", summary.work),
-            ("heat", summary.heat),
-            ("energy", summary.energy),
-            ("work_j", summary.work * scale),
-            ("heat_j", summary.heat * scale),
-            ("energy_j", summary.energy * scale),
-        ],
-    )?;
     let stage = Staging::new(&global.out_dir("estimate"), global.force, &[args.data.clone(), args.config.clone()])?;
     let mut w = BufWriter::new(fs::File::create(stage.path("estimate.csv")).context("creating estimate.csv")?);
     writeln!(w, "{ESTIMATE_HEADER}").context("writing estimate.csv")?;
@@ -76,7 +56,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     w.flush().context("writing estimate.csv")?;
     let json = Json {
         summary: &summary,
-        si: Si { work_j: summary.work * scale, heat_j: summary.heat * scale, energy_j: summary.energy * scale },
+        si,
         provenance: crate::input::provenance(Some(&args.config), Some(&cfg.energetics))?,
     };
     fs::write(stage.path("estimate.json"), serde_json::to_string_pretty(&json)? + "\n")

@@ -310,3 +310,41 @@ impl crate::EstimateRow {
         [r.t, r.l_mtu, r.force, r.x_see, r.l_ce, r.v_ce, r.act, r.heat_rate, r.work, r.heat, r.energy]
     }
 }
+
+/// An estimate's totals in SI units (`estimate.json`'s `si`), from `P0` (N) and `L0` (mm).
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct EstimateSi {
+    pub work_j: f64,
+    pub heat_j: f64,
+    pub energy_j: f64,
+}
+
+impl EstimateSi {
+    pub fn of(s: &crate::EstimateSummary, p0_n: f64, l0_mm: f64) -> EstimateSi {
+        let j = p0_n * l0_mm * 1e-3;
+        EstimateSi { work_j: s.work * j, heat_j: s.heat * j, energy_j: s.energy * j }
+    }
+}
+
+/// The first value of an estimate that is not finite, by name (outputs are finite or
+/// refused): a row of `estimate.csv` (named by its time), then the totals.
+pub fn estimate_non_finite(
+    rows: &[crate::EstimateRow],
+    s: &crate::EstimateSummary,
+    si: &EstimateSi,
+) -> Option<(String, f64)> {
+    if let Some(r) = rows.iter().find(|r| r.columns().iter().any(|v| !v.is_finite())) {
+        return Some((format!("estimate.csv row at t = {} s", r.t), f64::NAN));
+    }
+    [
+        ("work", s.work),
+        ("heat", s.heat),
+        ("energy", s.energy),
+        ("work_j", si.work_j),
+        ("heat_j", si.heat_j),
+        ("energy_j", si.energy_j),
+    ]
+    .into_iter()
+    .find(|(_, v)| !v.is_finite())
+    .map(|(n, v)| (n.to_owned(), v))
+}

@@ -32,25 +32,11 @@ impl TraceColumns {
 
     /// One row, with its newline.
     pub fn write(&self, w: &mut impl Write, r: &TraceRow) -> io::Result<()> {
-        write!(
-            w,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.t,
-            r.l_mtu,
-            r.v_mtu,
-            r.gate,
-            r.a,
-            r.act,
-            r.force,
-            r.x_see,
-            r.l_ce,
-            r.v_ce,
-            r.work_rate,
-            r.heat_rate,
-            r.work,
-            r.heat,
-            r.energy
-        )?;
+        let v = values(r);
+        write!(w, "{}", v[0])?;
+        for x in &v[1..] {
+            write!(w, ",{x}")?;
+        }
         if self.passive {
             write!(w, ",{},{}", r.passive_force, r.total_force)?;
         }
@@ -64,9 +50,33 @@ impl TraceColumns {
     }
 }
 
-/// Whether every value a trace row writes is finite.
+/// The values of [`TRACE_HEADER`]'s columns, in its order (the gate as 0 or 1).
+pub fn values(r: &TraceRow) -> [f64; 15] {
+    [
+        r.t,
+        r.l_mtu,
+        r.v_mtu,
+        f64::from(r.gate),
+        r.a,
+        r.act,
+        r.force,
+        r.x_see,
+        r.l_ce,
+        r.v_ce,
+        r.work_rate,
+        r.heat_rate,
+        r.work,
+        r.heat,
+        r.energy,
+    ]
+}
+
+/// The names of [`TRACE_HEADER`]'s columns.
+pub fn names() -> impl Iterator<Item = &'static str> {
+    TRACE_HEADER.split(',')
+}
+
+/// Whether every value of a trace row is finite (`energy`, their sum, aside).
 pub fn row_is_finite(r: &TraceRow) -> bool {
-    [r.t, r.l_mtu, r.v_mtu, r.a, r.act, r.force, r.x_see, r.l_ce, r.v_ce, r.work_rate, r.heat_rate, r.work, r.heat]
-        .iter()
-        .all(|v| v.is_finite())
+    values(r)[..14].iter().all(|v| v.is_finite())
 }
