@@ -110,7 +110,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     for p in &predictions {
         let worst = p.cycles.iter().map(|c| c.rel_error.abs()).reduce(f64::max);
-        let work = worst.map_or(String::new(), |w| format!(", cycle work within {:.1} % of measured", 100.0 * w));
+        let work = worst.map_or(String::new(), |w| format!(", worst cycle work off by {:.1} % of measured", 100.0 * w));
         say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}{work}", p.trial, p.group, p.rmse, p.r2)?;
     }
     say!("wrote {}/table.csv, table.md, fit.json and per trial a plot and its samples (CSV)", out.display())?;

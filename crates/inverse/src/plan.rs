@@ -806,9 +806,19 @@ pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
         let _ = write!(csv, ",{}", q.name());
     }
     csv.push('\n');
-    let mut md =
-        String::from("| group | f (Hz) | τ1 (s) | τ2 (s) | K | n | RMSE (P0) | R² | cost | evals | converged |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    // The Markdown table: L&W Table 1's columns, then any other free parameter.
+    let shown = [Param::Tau1, Param::Tau2, Param::K, Param::N];
+    let more: Vec<Param> = free.iter().copied().filter(|q| !shown.contains(q)).collect();
+    let mut md = String::from("| group | f (Hz) | τ1 (s) | τ2 (s) | K | n |");
+    let mut rule = String::from("|---|---|---|---|---|---|");
+    for q in &more {
+        let unit = q.info().unit;
+        let _ = if unit.is_empty() { write!(md, " {} |", q.name()) } else { write!(md, " {} ({unit}) |", q.name()) };
+        rule.push_str("---|");
+    }
+    md.push_str(" RMSE (P0) | R² | cost | evals | converged |\n");
+    md.push_str(&rule);
+    md.push_str("---|---|---|---|---|\n");
     for o in outputs {
         let p = &o.params;
         let (m, a) = (&p.muscle, &p.activation);
@@ -852,21 +862,21 @@ pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
             None if o.values.contains_key(q.name()) => format!("{v:.4} ± ?"),
             None => format!("{v:.4} (fixed)"),
         };
-        let _ = writeln!(
+        let _ = write!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
             o.group,
             o.frequency,
             cell(Param::Tau1, a.tau1),
             cell(Param::Tau2, a.tau2),
             cell(Param::K, a.k),
-            cell(Param::N, a.n),
-            o.rmse,
-            o.r2,
-            readable(o.cost),
-            o.evaluations,
-            o.converged
+            cell(Param::N, a.n)
         );
+        for &q in &more {
+            let _ = write!(md, " {} |", cell(q, q.get(p)));
+        }
+        let _ =
+            writeln!(md, " {:.4} | {:.4} | {} | {} | {} |", o.rmse, o.r2, readable(o.cost), o.evaluations, o.converged);
     }
     (csv, md)
 }

@@ -523,7 +523,14 @@ pub(crate) fn check(key: &str, value: f64, ok: bool, rule: &str) -> Result<(), C
     if ok && value.is_finite() {
         Ok(())
     } else {
-        Err(ConfigError::Invalid { key: key.to_owned(), value: value.to_string(), rule: rule.to_owned() })
+        // Very large or small values in exponent form: a message stays one readable line.
+        let a = value.abs();
+        let shown = if a.is_finite() && (a >= 1e15 || (a > 0.0 && a < 1e-6)) {
+            format!("{value:e}")
+        } else {
+            value.to_string()
+        };
+        Err(ConfigError::Invalid { key: key.to_owned(), value: shown, rule: rule.to_owned() })
     }
 }
 
