@@ -383,10 +383,6 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
         self.rates_on(at, q, above).0
     }
 
-    fn project0(&self, q: f64) -> f64 {
-        q.max(0.0)
-    }
-
     fn floor0(&self) -> Option<f64> {
         Some(0.0)
     }

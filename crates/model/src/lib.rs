@@ -37,7 +37,6 @@ pub mod params;
 pub mod passive;
 pub mod protocol;
 pub mod quad;
-pub mod radau;
 pub mod real;
 pub mod registry;
 pub mod see;

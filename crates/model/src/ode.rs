@@ -14,10 +14,9 @@ use crate::params::Method;
 use crate::params::{Activation, Config, Energetics, Muscle, Passive, SolverOptions};
 use crate::passive::PassiveTotals;
 use crate::protocol::LengthInput;
-use crate::radau::Radau;
 use crate::real::{Dual1, Dual2, Real};
 use crate::see::See;
-use crate::solver::{Rodas, Stats, Step, System};
+use crate::solver::{Radau, Rodas, Stats, Step, System};
 
 /// Indices in the state vector: `p`, then the quadratures.
 pub(crate) const P: usize = 0;
@@ -400,11 +399,6 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         ([dp.v, force * at.v_mtu, heat, force * v_ce], dp.d[0])
     }
 
-    /// Force cannot go negative (§6).
-    fn project0(&self, p: f64) -> f64 {
-        p.max(0.0)
-    }
-
     /// A slack SEE: `P = 0` while `dP/dt` would be negative (§6).
     fn floor0(&self) -> Option<f64> {
         Some(0.0)
@@ -482,15 +476,15 @@ impl<'a> Sampler<'a> {
 /// The stiff integrator of a run (`[solver] method`).
 #[derive(Clone, Debug)]
 pub enum Integrator {
-    Radau5(Radau<5>),
+    Radau5(Radau),
     Rodas5p(Rodas),
 }
 
 impl Integrator {
     pub fn new(solver: &SolverOptions) -> Self {
         match solver.method {
-            Method::Radau5 => Integrator::Radau5(Radau::new(crate::radau::tableau5(), solver.rtol, solver.atol)),
-            Method::Rodas5p => Integrator::Rodas5p(Rodas::new(solver.rtol, solver.atol)),
+            Method::Radau5 => Integrator::Radau5(Radau::radau5(solver.rtol, solver.atol)),
+            Method::Rodas5p => Integrator::Rodas5p(Rodas::rodas5p(solver.rtol, solver.atol)),
         }
     }
 
@@ -610,8 +604,8 @@ pub fn run_with<L: LengthInput>(
         pulses_in: &pulses_in,
     };
     // Each piece type has its own instantiation of the integrators: L&W's model runs
-    // the code it had before the extensions existed (`radau.rs` inlines its helpers
-    // into each, so neither instantiation pays for the other).
+    // the code it had before the extensions existed (the solver driver inlines its
+    // helpers into each, so neither instantiation pays for the other).
     if model.extended() {
         run.pieces::<L, ExtPiece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
     } else {

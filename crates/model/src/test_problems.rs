@@ -1,9 +1,8 @@
 //! Test problems with analytic solutions, defined once and run by every integrator
-//! (Radau IIA of [`crate::radau`], Rodas5P of [`crate::solver`]).
+//! (Radau IIA and Rodas5P of [`crate::solver`]).
 
-use crate::radau::{Radau, tableau5};
 use crate::real::{Dual1, Dual2, Real};
-use crate::solver::{Rodas, Step, System};
+use crate::solver::{Radau, Rodas, Step, System};
 
 /// Prothero–Robinson: `y' = λ(y − sin t) + cos t`, solution `y = sin t` from 0;
 /// component 1 integrates `y` (exact `1 − cos t`). Stiff for large `−λ`, with a slowly
@@ -49,12 +48,12 @@ fn adaptive(
 fn every_method_meets_its_tolerance_on_prothero_robinson_stiff_or_not() {
     for lambda in [-1.0, -1e3, -1e7] {
         let radau = adaptive(lambda, |sys, y, obs| {
-            let mut r = Radau::new(tableau5(), 1e-9, 1e-12);
+            let mut r = Radau::radau5(1e-9, 1e-12);
             r.integrate(sys, 0.0, 10.0, y, |s| obs(s)).unwrap();
             r.stats.steps
         });
         let rodas = adaptive(lambda, |sys, y, obs| {
-            let mut r = Rodas::new(1e-9, 1e-12);
+            let mut r = Rodas::rodas5p(1e-9, 1e-12);
             r.integrate(sys, 0.0, 10.0, y, |s| obs(s)).unwrap();
             r.stats.steps
         });

@@ -154,13 +154,14 @@ proptest! {
     fn default_tolerances_meet_the_contract_on_random_protocols(cfg in with_extensions()) {
         use hillfit_model::params::Method;
         use hillfit_model::simulate_summary;
-        // The default integrator; Rodas5P, without Radau's landing on a slack SEE, is
-        // off by up to ~4e-5 of the turnover where the MTU shortens faster than Vmax
-        // (README).
-        let method = Method::Radau5;
+        // Both integrators run under the same controller (landings on V_CE = 0 and on a
+        // slack SEE, branch holding, the hold on the floor), so both meet the contract.
         let mut c = cfg.clone();
-        c.solver.method = method;
-        let s = simulate_summary(&c).expect("default tolerances");
+        c.solver.method = Method::Radau5;
+        let radau = simulate_summary(&c).expect("default tolerances, radau5");
+        c.solver.method = Method::Rodas5p;
+        let rodas = simulate_summary(&c).expect("default tolerances, rodas5p");
+        c.solver.method = Method::Radau5;
         // With §9.3 the act_min kink inside a piece is not landed on; at rtol = 1e-12 the
         // step can collapse on it (seen with force–length and kv together), so those
         // cases are checked against rtol = 1e-11 (where they converge to ~1e-12).
@@ -169,20 +170,26 @@ proptest! {
         c.solver.atol = if kv { 1e-13 } else { 1e-14 };
         let r = simulate_summary(&c).unwrap_or_else(|e| panic!("tight tolerances: {e:?} {:?} {:?} {} {} kv {}", c.protocol, c.muscle.force_length, c.muscle.lce_offset, c.muscle.fl_gamma, c.activation.k_velocity));
         let turnover = r.work.abs() + r.heat.abs();
-        for (what, a, b, scale) in [
-            ("work", s.work, r.work, turnover),
-            ("heat", s.heat, r.heat, turnover),
-            ("peak force", s.peak_force, r.peak_force, r.peak_force),
-        ] {
-            prop_assert!(
-                // Peak forces near act_min (a twitch that §9.3 nearly suppresses) meet
-                // the solver's absolute tolerance (atol = 1e-10 P0) instead.
-                (a - b).abs() <= 1e-6 * scale + if what == "peak force" { 10.0 * cfg.solver.atol } else { 1e-14 },
-                "{what} {a} vs {b} (scale {scale}, {:?} {:?} {:?} kv {})",
-                c.protocol, c.muscle.force_length, c.muscle.lce_offset, c.activation.k_velocity
-            );
+        for (method, s) in [("radau5", &radau), ("rodas5p", &rodas)] {
+            for (what, a, b, scale) in [
+                ("work", s.work, r.work, turnover),
+                ("heat", s.heat, r.heat, turnover),
+                ("peak force", s.peak_force, r.peak_force, r.peak_force),
+            ] {
+                prop_assert!(
+                    // Peak forces near act_min (a twitch that §9.3 nearly suppresses) meet
+                    // the solver's absolute tolerance (atol = 1e-10 P0) instead, and so do
+                    // work and heat of runs whose turnover is so small (below ~1e-4 P0·L0)
+                    // that 1e-6 of it lies below the absolute tolerance each step holds
+                    // those quadratures to (seen: Rodas5P's heat 1.6e-10 off in a run of
+                    // turnover 1.8e-5; Radau IIA's 2.6e-11 in one of 1.8e-5).
+                    (a - b).abs() <= 1e-6 * scale + if what == "peak force" { 10.0 } else { 2.0 } * cfg.solver.atol,
+                    "{method}: {what} {a} vs {b} (scale {scale}, {:?} {:?} {:?} kv {})",
+                    c.protocol, c.muscle.force_length, c.muscle.lce_offset, c.activation.k_velocity
+                );
+            }
+            // The passive element's totals do not depend on the solve.
+            prop_assert_eq!(s.passive_work, r.passive_work);
         }
-        // The passive element's totals do not depend on the solve.
-        prop_assert_eq!(s.passive_work, r.passive_work);
     }
 }

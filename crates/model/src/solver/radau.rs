@@ -16,20 +16,17 @@
 //! ODEs II*, §IV.8; Hairer & Wanner 1999, *J. Comput. Appl. Math.* 111:93). The
 //! collocation polynomial is the dense output and predicts the next step's stages.
 //!
-//! Like [`crate::solver::Rodas`], the integrator works on one smooth piece at a time and
-//! holds the branch of a switching level fixed over a step; it lands on the first
-//! crossing any stage shows (a step may cross and come back), on the floor of the stiff
-//! component (a slack SEE), and keeps a state on the floor there without Newton
-//! iterations while its rate does not leave it. After a change of the right-hand side
-//! (a new piece, a landing) that starts a transient, the next step starts at one stiff
-//! time constant.
+//! It runs under the shared controller ([`super::Driver`]), which holds the branch of a
+//! switching level over a step, lands on the first crossing any stage shows (a step may
+//! cross and come back; [`Method::off_side`] finds it on the collocation polynomial) and
+//! on the floor of the stiff component (a slack SEE). On the floor, while its rate does
+//! not leave it, the state stays there without Newton iterations.
 
 // The small dense linear algebra below reads as the matrix formulas it implements.
 #![allow(clippy::needless_range_loop)]
 
-use crate::error::SimError;
+use super::{Attempted, Crossing, LANDED, MAX_COEFFS, Method, StartRates, Stats, Step, System, find_root};
 use crate::real::Dual1;
-use crate::solver::{Crossing, LANDED, MAX_COEFFS, Stats, Step, System, crossing, find_root, next_step};
 
 /// The coefficients of the `S`-stage method and its error estimate.
 #[derive(Clone, Debug)]
@@ -252,28 +249,24 @@ const MAX_GROWTH: f64 = 4.0;
 /// Newton iterations allowed per attempt.
 const MAX_NEWTON: usize = 7;
 
-/// The adaptive Radau IIA integrator; keeps its step size between calls.
+/// Radau IIA with `S` stages as a [`Method`] of the [`super::Driver`].
 #[derive(Clone, Debug)]
-pub struct Radau<const S: usize> {
-    pub rtol: f64,
-    pub atol: f64,
-    /// Step budget over the integrator's life.
-    pub max_steps: usize,
-    h: f64,
+pub struct RadauIia<const S: usize> {
+    tab: &'static Tableau<S>,
     /// Newton contraction estimate carried between steps.
     eta: f64,
-    /// Stiff rate and Jacobian where the last regime (piece or branch) ended.
-    regime_end: Option<(f64, f64)>,
-    /// The branch of the last step (which side of the switching level).
-    branch: Option<bool>,
-    /// Whether accepted steps carry the interpolant of every component (for sampling);
-    /// otherwise of component 0 only.
-    pub dense_all: bool,
-    pub stats: Stats,
-    tab: &'static Tableau<S>,
+    /// The last accepted step's stiff interpolant and length, to predict stages.
+    prev: Option<Prediction>,
+}
+
+impl<const S: usize> RadauIia<S> {
+    pub fn new(tab: &'static Tableau<S>) -> Self {
+        Self { tab, eta: 1.0, prev: None }
+    }
 }
 
 /// The last accepted step's interpolant of component 0, to predict the next stages.
+#[derive(Clone, Debug)]
 struct Prediction {
     t0: f64,
     h: f64,
@@ -281,7 +274,7 @@ struct Prediction {
 }
 
 /// What one attempted step produced.
-struct Attempt<const N: usize, const S: usize, A> {
+pub struct Attempt<const N: usize, const S: usize, A> {
     y: [f64; N],
     err: f64,
     /// Stage values of every component.
@@ -296,24 +289,18 @@ struct Attempt<const N: usize, const S: usize, A> {
     last_norm: f64,
 }
 
-impl<const N: usize, const S: usize, A> Attempt<N, S, A> {
-    /// The quadratures of an accepted step from their rates at the converged stages:
-    /// they depend on the stiff state through `P`, `V_CE` and `dP/dt`, so the
-    /// linearised rates of the estimate are not accurate enough to keep (their error
-    /// is the Newton correction times a stiff derivative).
+impl<const N: usize, const S: usize, A: Copy> Attempted<N, A> for Attempt<N, S, A> {
     #[inline(always)]
-    fn finish<Y: System<N, At<f64> = A>>(
-        &mut self,
-        sys: &Y,
-        tab: &Tableau<S>,
-        y: &[f64; N],
-        above: bool,
-        stats: &mut Stats,
-    ) {
-        let f: [[f64; N]; S] = std::array::from_fn(|i| sys.rates(&self.ats[i], y[0] + self.z[i], above));
-        stats.evaluations += S;
-        self.stage = quadrature_stages(tab, self.h, y, &self.z, &f);
-        self.y = self.stage[S - 1];
+    fn end_state(&self) -> [f64; N] {
+        self.y
+    }
+    #[inline(always)]
+    fn err(&self) -> f64 {
+        self.err
+    }
+    #[inline(always)]
+    fn end_at(&self) -> A {
+        self.end
     }
 }
 
@@ -341,25 +328,234 @@ fn quadrature_stages<const N: usize, const S: usize>(
     stage
 }
 
-impl<const S: usize> Radau<S> {
-    pub fn new(tab: &'static Tableau<S>, rtol: f64, atol: f64) -> Self {
-        Self {
-            rtol,
-            atol,
-            max_steps: 5_000_000,
-            h: 0.0,
-            eta: 1.0,
-            regime_end: None,
-            branch: None,
-            dense_all: true,
-            stats: Stats::default(),
-            tab,
+impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> {
+    type At = Y::At<f64>;
+    type Attempt = Attempt<N, S, Y::At<f64>>;
+    const MAX_GROWTH: f64 = MAX_GROWTH;
+
+    /// `0.9·err^(−1/(S+1))`: the estimate is of order `S`.
+    #[inline(always)]
+    fn factor(err: f64) -> f64 {
+        0.9 * (-err.ln() / (S as f64 + 1.0)).exp()
+    }
+
+    #[inline(always)]
+    fn at(sys: &Y, t: f64) -> Y::At<f64> {
+        sys.at(t)
+    }
+
+    #[inline(always)]
+    fn value(at: &Y::At<f64>) -> Y::At<f64> {
+        *at
+    }
+
+    #[inline(always)]
+    fn start_rates(sys: &Y, at: &Y::At<f64>, y0: f64, above: bool) -> StartRates<N> {
+        let fd = sys.rates(&Y::lift(at), Dual1::variable(y0, 0), above);
+        StartRates { f0: std::array::from_fn(|i| fd[i].v), jac: std::array::from_fn(|i| fd[i].d[0]), ft: [0.0; N] }
+    }
+
+    fn begin(&mut self) {
+        self.prev = None;
+    }
+
+    /// One collocation step from `t` to `t_new`; `None` when Newton fails or a value is
+    /// not finite.
+    #[inline(always)]
+    fn attempt(
+        &mut self,
+        tol: (f64, f64),
+        stats: &mut Stats,
+        sys: &Y,
+        t: f64,
+        t_new: f64,
+        y: &[f64; N],
+        f: &StartRates<N>,
+        above: bool,
+    ) -> Option<Self::Attempt> {
+        let tab = self.tab;
+        let h = t_new - t;
+        let ats: [Y::At<f64>; S] =
+            std::array::from_fn(|i| if i == S - 1 { sys.at(t_new) } else { sys.at(t + tab.c[i] * h) });
+        let mut z = self.predict(t, h, y[0], f.f0[0]);
+        // Newton on the stiff component, in units of the tolerance on P.
+        let w: [f64; S] = std::array::from_fn(|i| sys.scale0(&ats[i]));
+        let (rtol, atol) = tol;
+        let sc: [f64; S] = std::array::from_fn(|i| (atol + rtol * w[i] * y[0].abs()) / w[i]);
+        let mut rates = [[0.0; N]; S];
+        let newton = self.newton(stats, sys, &ats, h, y, f.f0[0], above, &sc, &mut z, &mut rates)?;
+        // Quadrature rates at the converged stages, linearised in the last correction,
+        // for the estimate; an accepted step re-evaluates them (`Method::finish`).
+        for i in 0..S {
+            for q in 1..N {
+                rates[i][q] += f.jac[q] * newton.dz[i];
+            }
         }
+        let stage = quadrature_stages(tab, h, y, &z, &rates);
+        let ynew = stage[S - 1];
+        let err = estimate::<N, S, Y>(tab, tol, h, y, &ynew, &z, &rates, f, w[S - 1]);
+        if !err.is_finite() || ynew.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let end = ats[S - 1];
+        Some(Attempt { y: ynew, err, stage, end, ats, h, z, last_norm: newton.last_norm })
+    }
+
+    /// The first stage on the other side of the switching level than the step's branch
+    /// (beyond the landing tolerance), and the crossing before it.
+    #[inline(always)]
+    fn off_side(
+        &self,
+        level: f64,
+        a: &Self::Attempt,
+        t: f64,
+        t_new: f64,
+        y: &[f64; N],
+        above: bool,
+    ) -> Option<Crossing> {
+        let tol = LANDED * (1.0 + level.abs());
+        // Inside the step only an excursion that matters: a brush with the level costs
+        // less than landing on it (noisy measured lengths make many).
+        let inside = EXCURSION * (1.0 + level.abs());
+        let k = (0..S).find(|&i| {
+            let off = (a.stage[i][0] - level).abs();
+            (a.stage[i][0] > level) != above && off > if i == S - 1 { tol } else { inside }
+        })?;
+        Some(self.crossing_before(level, k, t, t_new, y, &a.stage, above))
+    }
+
+    #[inline(always)]
+    fn step(&self, a: &Self::Attempt, t: f64, t_new: f64, y: &[f64; N], y1: &[f64; N], all: bool) -> Step<N> {
+        self.interpolant(t, t_new, y, &a.stage, y1, all)
+    }
+
+    /// The quadratures of an accepted step from their rates at the converged stages
+    /// when the last Newton correction was not negligible: they depend on the stiff
+    /// state through `P`, `V_CE` and `dP/dt`, so the linearised rates of the estimate
+    /// are not accurate enough to keep (their error is the Newton correction times a
+    /// stiff derivative).
+    #[inline(always)]
+    fn finish(&mut self, sys: &Y, stats: &mut Stats, a: &mut Self::Attempt, y: &[f64; N], above: bool) {
+        if a.last_norm <= FINISH_ABOVE {
+            return;
+        }
+        let f: [[f64; N]; S] = std::array::from_fn(|i| sys.rates(&a.ats[i], y[0] + a.z[i], above));
+        stats.evaluations += S;
+        a.stage = quadrature_stages(self.tab, a.h, y, &a.z, &f);
+        a.y = a.stage[S - 1];
+    }
+
+    #[inline(always)]
+    fn accepted(&mut self, t: f64, h: f64, step: &Step<N>) {
+        self.prev = Some(Prediction { t0: t, h, poly: step.poly0() });
+    }
+}
+
+/// What Newton's iteration ended with.
+struct Newton<const S: usize> {
+    /// The last correction, and its size in units of the tolerance.
+    dz: [f64; S],
+    last_norm: f64,
+}
+
+impl<const S: usize> RadauIia<S> {
+    /// The stiff stage increments predicted from the previous step's interpolant, or
+    /// from the rate at the start.
+    #[inline(always)]
+    fn predict(&self, t: f64, h: f64, y0: f64, f0: f64) -> [f64; S] {
+        let c = &self.tab.c;
+        match &self.prev {
+            Some(p) if h <= PREDICT_RATIO * p.h => std::array::from_fn(|i| {
+                // Extrapolate the polynomial in θ beyond 1.
+                let th = (t + c[i] * h - p.t0) / p.h;
+                p.poly.iter().rev().fold(0.0, |acc, &c| acc * th + c) - y0
+            }),
+            _ => std::array::from_fn(|i| c[i] * h * f0),
+        }
+    }
+
+    /// Newton's iteration on the stiff stage increments `z` (in units of the tolerance
+    /// scales `sc`), leaving the stage rates in `f`; `None` when it diverges or is too
+    /// slow.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn newton<const N: usize, Y: System<N>>(
+        &mut self,
+        stats: &mut Stats,
+        sys: &Y,
+        ats: &[Y::At<f64>; S],
+        h: f64,
+        y: &[f64; N],
+        f0: f64,
+        above: bool,
+        sc: &[f64; S],
+        z: &mut [f64; S],
+        f: &mut [[f64; N]; S],
+    ) -> Option<Newton<S>> {
+        let tab = self.tab;
+        let mut eta = (0.8 * self.eta.max(f64::EPSILON).ln()).exp();
+        let mut norm_prev = f64::INFINITY;
+        let mut dz = [0.0; S];
+        let mut converged = hold_on_floor(stats, sys, ats, y, f0, above, z, f);
+        let mut last_norm = 0.0;
+        let mut lu = None;
+        for it in 0..if converged { 0 } else { MAX_NEWTON } {
+            // The first pass also takes the stage-wise Jacobians at the predicted stages:
+            // the stiffness follows the activation and the state, both of which may
+            // change severalfold over a step.
+            if it == 0 {
+                let mut js = [0.0; S];
+                for i in 0..S {
+                    (f[i], js[i]) = sys.rates_jac0(&ats[i], y[0] + z[i], above);
+                }
+                lu = Some(inverse(&factor_m(tab, h, &js)?));
+            } else {
+                for i in 0..S {
+                    f[i] = sys.rates(&ats[i], y[0] + z[i], above);
+                }
+            }
+            stats.evaluations += S;
+            let r: [f64; S] = std::array::from_fn(|i| {
+                let mut v = -z[i];
+                for j in 0..S {
+                    v += h * tab.a[i][j] * f[j][0];
+                }
+                v
+            });
+            if r.iter().any(|v| !v.is_finite()) {
+                return None;
+            }
+            let minv = lu.as_ref()?;
+            dz = std::array::from_fn(|i| (0..S).map(|j| minv[i][j] * r[j]).sum::<f64>());
+            let norm = apply(z, &dz, sc);
+            last_norm = norm;
+            if norm_prev.is_finite() {
+                let theta = norm / norm_prev;
+                if theta >= 0.99 {
+                    return None;
+                }
+                eta = theta / (1.0 - theta);
+                if eta * ipow(theta, MAX_NEWTON - 1 - it) * norm > KAPPA {
+                    return None;
+                }
+            }
+            if eta * norm <= KAPPA || norm == 0.0 {
+                converged = true;
+                break;
+            }
+            norm_prev = norm;
+        }
+        if !converged {
+            return None;
+        }
+        self.eta = eta;
+        Some(Newton { dz, last_norm })
     }
 
     /// The step's interpolant through `y` at `t` and the stage values (`y1` replacing the
     /// last stage, e.g. after projection); of component 0 only unless `all`.
-    fn step<const N: usize>(
+    #[inline(always)]
+    fn interpolant<const N: usize>(
         &self,
         t: f64,
         t_new: f64,
@@ -383,183 +579,6 @@ impl<const S: usize> Radau<S> {
             pi[0] = y[i];
         }
         Step::bare(t, t_new, *y, *y1, poly, S + 1)
-    }
-
-    /// Integrate `sys` from `t0` to `t1`, updating `y`, calling `observe` on every
-    /// accepted step.
-    pub fn integrate<const N: usize, Y: System<N>, F: FnMut(&Step<N>)>(
-        &mut self,
-        sys: &Y,
-        t0: f64,
-        t1: f64,
-        y: &mut [f64; N],
-        mut observe: F,
-    ) -> Result<(), SimError> {
-        let mut t = t0;
-        let first = self.h <= 0.0;
-        let level = sys.switch_level();
-        let mut start = sys.at(t);
-        let mut start_scale = (sys.scale0(&start), sys.scale0_rate(&start));
-        let mut landed: Option<bool> = None;
-        let mut flipped_at = f64::NAN;
-        // The last accepted step's stiff interpolant and length, to predict stages.
-        let mut prev: Option<Prediction> = None;
-        let mut last_above = false;
-        'steps: while t < t1 {
-            let above = match (landed.take(), level) {
-                (Some(side), _) => side,
-                // On the level (within the landing tolerance) the branch carries on, also
-                // into a new piece: only a crossing changes it.
-                (None, Some(l)) => match self.branch {
-                    Some(b) if (y[0] - l).abs() <= LANDED * (1.0 + l.abs()) => b,
-                    _ => y[0] > l,
-                },
-                (None, None) => false,
-            };
-            self.branch = Some(above);
-            // Within the landing tolerance of the floor is on it (a landing on a slack
-            // SEE stops a hair above).
-            if let Some(fl) = sys.floor0()
-                && y[0] > fl
-                && y[0] <= fl + LANDED * (1.0 + fl.abs())
-            {
-                y[0] = fl;
-            }
-            let fd = sys.rates(&Y::lift(&start), Dual1::variable(y[0], 0), above);
-            self.stats.evaluations += 1;
-            let f0: [f64; N] = std::array::from_fn(|i| fd[i].v);
-            let jac: [f64; N] = std::array::from_fn(|i| fd[i].d[0]);
-            if f0.iter().chain(&jac).any(|v| !v.is_finite()) {
-                return Err(SimError::NonFinite { time: t });
-            }
-            if first && t == t0 {
-                // The first step: a tenth of the time the stiff component (O(1)) takes
-                // to change by its own size at its initial rate.
-                self.h = (0.1 * y[0].abs().max(1.0) / f0[0].abs()).min(1e-5).min(t1 - t0);
-            }
-            if let Some(before) = self.regime_end.take() {
-                self.start_after_switch(before, f0[0], jac[0], y[0], start_scale.0);
-            }
-            last_above = above;
-            let mut target: Option<(f64, bool)> = None;
-            let mut relocations = 0;
-            // Step cuts where both branches cross back at once (a tangency).
-            let mut tangent_cuts = 0;
-            // Rejections of this step so far (Newton failures shrink faster when repeated).
-            let mut failures = 0;
-            loop {
-                let (h, last, t_new) =
-                    next_step(&self.stats, self.max_steps, self.h, t, target.map_or(t1, |(tr, _)| tr))?;
-                let Some(mut a) = self.attempt(sys, t, t_new, y, &f0, &jac, above, prev.as_ref()) else {
-                    self.stats.rejected += 1;
-                    self.h = if failures == 0 { 0.5 } else { 0.2 } * h;
-                    failures += 1;
-                    continue;
-                };
-                // A step that ends below the floor (a slack SEE begins) lands on it.
-                if let Some(fl) = sys.floor0()
-                    && relocations < 4
-                    && y[0] > fl
-                    && a.y[0] < fl
-                    && let Crossing::At(tr) = crossing(fl, &self.step(t, t_new, y, &a.stage, &a.y, false))
-                {
-                    self.stats.rejected += 1;
-                    target = Some((tr, above));
-                    relocations += 1;
-                    if a.err > 1.0 {
-                        self.h = self.factor(a.err).clamp(0.2, 1.0) * h;
-                    }
-                    continue;
-                }
-                // A step whose stages left its branch's side (at the end, or inside and
-                // back: the collocation polynomial shows both): land on the first
-                // crossing, or switch branch when it is at the start.
-                if let Some(l) = level
-                    && relocations < 4
-                    && let Some(k) = self.first_off_side(l, &a.stage, above)
-                {
-                    match self.crossing_before(l, k, t, t_new, y, &a.stage, above) {
-                        Crossing::At(tr) => {
-                            self.stats.rejected += 1;
-                            target = Some((tr, !above));
-                            relocations += 1;
-                            if a.err > 1.0 {
-                                self.h = self.factor(a.err).clamp(0.2, 1.0) * h;
-                            }
-                            continue;
-                        }
-                        Crossing::AtStart if flipped_at != t => {
-                            self.stats.rejected += 1;
-                            flipped_at = t;
-                            landed = Some(!above);
-                            self.regime_end = Some((f0[0], jac[0]));
-                            continue 'steps;
-                        }
-                        Crossing::AtStart if tangent_cuts < 8 => {
-                            // Both branches leave their side at once: the solution touches
-                            // the level here. Take shorter steps until one stays on its
-                            // side, rather than a long one on a branch that is wrong.
-                            self.stats.rejected += 1;
-                            tangent_cuts += 1;
-                            self.h = 0.25 * h;
-                            continue;
-                        }
-                        _ => {}
-                    }
-                }
-                if a.err <= 1.0 {
-                    if a.last_norm > FINISH_ABOVE {
-                        a.finish(sys, self.tab, y, above, &mut self.stats);
-                    }
-                    self.stats.steps += 1;
-                    let mut ynew = a.y;
-                    ynew[0] = sys.project0(ynew[0]);
-                    let end_scale = (sys.scale0(&a.end), sys.scale0_rate(&a.end));
-                    let mut step = self.step(t, t_new, y, &a.stage, &ynew, self.dense_all);
-                    step.scale = [start_scale.0, end_scale.0];
-                    step.scale_rate = [start_scale.1, end_scale.1];
-                    observe(&step);
-                    prev = Some(Prediction { t0: t, h, poly: step.poly0() });
-                    *y = ynew;
-                    t = t_new;
-                    if last
-                        && let (Some((_, side)), Some(l)) = (target, level)
-                        && ((y[0] - l).abs() <= LANDED * (1.0 + l.abs()) || (y[0] > l) == side)
-                    {
-                        landed = Some(side);
-                        self.regime_end = Some(Self::rate_and_jacobian(sys, &a.end, y[0], above));
-                    }
-                    start = a.end;
-                    start_scale = end_scale;
-                    // No growth right after a rejection (Hairer & Wanner's rule).
-                    let grow = if failures > 0 { 1.0 } else { MAX_GROWTH };
-                    let fac = self.factor(a.err.max(1e-12)).clamp(0.2, grow);
-                    if !last || fac * h > self.h {
-                        self.h = fac * h;
-                    }
-                    break;
-                }
-                self.stats.rejected += 1;
-                failures += 1;
-                self.h = self.factor(a.err).clamp(0.2, 1.0) * h;
-            }
-        }
-        self.regime_end = Some(Self::rate_and_jacobian(sys, &start, y[0], last_above));
-        Ok(())
-    }
-
-    /// The first stage on the other side of the switching level than the step's branch
-    /// (beyond the landing tolerance).
-    #[inline(always)]
-    fn first_off_side<const N: usize>(&self, level: f64, stage: &[[f64; N]; S], above: bool) -> Option<usize> {
-        let tol = LANDED * (1.0 + level.abs());
-        // Inside the step only an excursion that matters: a brush with the level costs
-        // less than landing on it (noisy measured lengths make many).
-        let inside = EXCURSION * (1.0 + level.abs());
-        (0..S).find(|&i| {
-            let off = (stage[i][0] - level).abs();
-            (stage[i][0] > level) != above && off > if i == S - 1 { tol } else { inside }
-        })
     }
 
     /// The crossing of the switching level between the node before stage `k` (the
@@ -588,7 +607,7 @@ impl<const S: usize> Radau<S> {
             // The node before is on the level (within the tolerance): the crossing is there.
             return if ta - t <= 1e-6 * h { Crossing::AtStart } else { Crossing::At(ta) };
         }
-        let step = self.step(t, t_new, y, stage, &stage[S - 1], false);
+        let step = self.interpolant(t, t_new, y, stage, &stage[S - 1], false);
         let tr = find_root(|tt| step.at0(tt) - level, ta, tb, ga, gb, 1e-12 * h);
         if tr - t <= 1e-6 * h {
             Crossing::AtStart
@@ -598,189 +617,80 @@ impl<const S: usize> Radau<S> {
             Crossing::None
         }
     }
+}
 
-    /// The stiff rate and its Jacobian at a state, on a branch.
-    #[inline(always)]
-    fn rate_and_jacobian<const N: usize, Y: System<N>>(sys: &Y, at: &Y::At<f64>, y0: f64, above: bool) -> (f64, f64) {
-        let (f, j) = sys.rates_jac0(at, y0, above);
-        (f[0], j)
+/// On the floor with a rate that does not leave it (a slack SEE), the stiff component
+/// stays there if it does so at every stage: no Newton iteration (`true`). Else the
+/// iteration starts from the floor, or from the prediction when the state is above it.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn hold_on_floor<const N: usize, const S: usize, Y: System<N>>(
+    stats: &mut Stats,
+    sys: &Y,
+    ats: &[Y::At<f64>; S],
+    y: &[f64; N],
+    f0: f64,
+    above: bool,
+    z: &mut [f64; S],
+    f: &mut [[f64; N]; S],
+) -> bool {
+    let Some(floor) = sys.floor0() else { return false };
+    if !(y[0] <= floor && f0 <= 0.0) {
+        return false;
     }
-
-    /// Limit the first step after a change of the right-hand side (a new piece, or a
-    /// landing on the switching level). A jump of the stiff rate, or of its Jacobian
-    /// (which moves the quasi-steady lag `f/J`), starts a transient of about
-    /// `|Δf/J| + |f·Δ(1/J)|`; where that exceeds the tolerance the step starts at one
-    /// time constant `1/|J|` instead of at the previous piece's length, which would
-    /// only be halved through Newton failures.
-    #[inline(always)]
-    fn start_after_switch(&mut self, before: (f64, f64), f0: f64, j0: f64, y0: f64, w0: f64) {
-        let (f_old, j_old) = before;
-        if !(j0 < 0.0 && j_old < 0.0 && w0 > 0.0) {
-            return;
-        }
-        let jump = ((f0 - f_old) / j0).abs() + (f_old * (1.0 / j0 - 1.0 / j_old)).abs();
-        let sc = (self.atol + self.rtol * w0 * y0.abs()) / w0;
-        if jump > sc {
-            self.h = self.h.min(-1.0 / j0);
-        }
+    *z = [floor - y[0]; S];
+    for i in 0..S {
+        f[i] = sys.rates(&ats[i], floor, above);
     }
+    stats.evaluations += S;
+    f.iter().all(|fi| fi[0] <= 0.0)
+}
 
-    /// `0.9·err^(−1/(S+1))`: the estimate is of order `S`.
-    #[inline(always)]
-    fn factor(&self, err: f64) -> f64 {
-        0.9 * (-err.ln() / (S as f64 + 1.0)).exp()
+/// Add the Newton correction `dz` to `z`; its RMS size in units of the scales `sc`.
+#[inline(always)]
+fn apply<const S: usize>(z: &mut [f64; S], dz: &[f64; S], sc: &[f64; S]) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..S {
+        z[i] += dz[i];
+        sum += (dz[i] / sc[i]).powi(2);
     }
+    (sum / S as f64).sqrt()
+}
 
-    /// One collocation step from `t` to `t_new`; `None` when Newton fails or a value is
-    /// not finite.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn attempt<const N: usize, Y: System<N>>(
-        &mut self,
-        sys: &Y,
-        t: f64,
-        t_new: f64,
-        y: &[f64; N],
-        f0: &[f64; N],
-        jac: &[f64; N],
-        above: bool,
-        prev: Option<&Prediction>,
-    ) -> Option<Attempt<N, S, Y::At<f64>>> {
-        let tab = self.tab;
-        let h = t_new - t;
-        let ats: [Y::At<f64>; S] =
-            std::array::from_fn(|i| if i == S - 1 { sys.at(t_new) } else { sys.at(t + tab.c[i] * h) });
-        // Predicted stages from the previous step's interpolant.
-        let mut z = [0.0; S];
-        if let Some(p) = prev
-            && h <= PREDICT_RATIO * p.h
-        {
-            for i in 0..S {
-                // Extrapolate the polynomial in θ beyond 1.
-                let th = (t + tab.c[i] * h - p.t0) / p.h;
-                z[i] = p.poly.iter().rev().fold(0.0, |acc, &c| acc * th + c) - y[0];
-            }
-        } else {
-            for i in 0..S {
-                z[i] = tab.c[i] * h * f0[0];
-            }
-        }
-        // Newton on the stiff component, in units of the tolerance on P.
-        let w: [f64; S] = std::array::from_fn(|i| sys.scale0(&ats[i]));
-        let sc: [f64; S] = std::array::from_fn(|i| (self.atol + self.rtol * w[i] * y[0].abs()) / w[i]);
-        let mut eta = (0.8 * self.eta.max(f64::EPSILON).ln()).exp();
-        let mut norm_prev = f64::INFINITY;
-        let mut f = [[0.0; N]; S];
-        let mut dz = [0.0; S];
-        let mut converged = false;
-        // On the floor with a rate that does not leave it (a slack SEE), the stiff
-        // component stays there if it does so at every stage: no Newton iteration. Else
-        // the iteration starts from the floor.
-        if let Some(floor) = sys.floor0()
-            && y[0] <= floor
-            && f0[0] <= 0.0
-        {
-            z = [floor - y[0]; S];
-            for i in 0..S {
-                f[i] = sys.rates(&ats[i], floor, above);
-            }
-            self.stats.evaluations += S;
-            converged = f.iter().all(|fi| fi[0] <= 0.0);
-        }
-        let mut last_norm = 0.0;
-        let mut lu = None;
-        for it in 0..if converged { 0 } else { MAX_NEWTON } {
-            // The first pass also takes the stage-wise Jacobians at the predicted stages:
-            // the stiffness follows the activation and the state, both of which may
-            // change severalfold over a step.
-            if it == 0 {
-                let mut js = [0.0; S];
-                for i in 0..S {
-                    (f[i], js[i]) = sys.rates_jac0(&ats[i], y[0] + z[i], above);
-                }
-                lu = Some(inverse(&factor_m(tab, h, &js)?));
-            } else {
-                for i in 0..S {
-                    f[i] = sys.rates(&ats[i], y[0] + z[i], above);
-                }
-            }
-            self.stats.evaluations += S;
-            let r: [f64; S] = std::array::from_fn(|i| {
-                let mut v = -z[i];
-                for j in 0..S {
-                    v += h * tab.a[i][j] * f[j][0];
-                }
-                v
-            });
-            if r.iter().any(|v| !v.is_finite()) {
-                return None;
-            }
-            let minv = lu.as_ref()?;
-            dz = std::array::from_fn(|i| (0..S).map(|j| minv[i][j] * r[j]).sum::<f64>());
-            let mut sum = 0.0;
-            for i in 0..S {
-                z[i] += dz[i];
-                sum += (dz[i] / sc[i]).powi(2);
-            }
-            let norm = (sum / S as f64).sqrt();
-            last_norm = norm;
-            if norm_prev.is_finite() {
-                let theta = norm / norm_prev;
-                if theta >= 0.99 {
-                    return None;
-                }
-                eta = theta / (1.0 - theta);
-                if eta * ipow(theta, MAX_NEWTON - 1 - it) * norm > KAPPA {
-                    return None;
-                }
-            }
-            if eta * norm <= KAPPA || norm == 0.0 {
-                converged = true;
-                break;
-            }
-            norm_prev = norm;
-        }
-        if !converged {
-            return None;
-        }
-        self.eta = eta;
-        // Quadrature rates at the converged stages, linearised in the last correction,
-        // for the estimate; an accepted step re-evaluates them (`Attempt::finish`).
+/// The filtered embedded error estimate (scaled RMS) of a collocation step from the
+/// rates `f` at its start, the stage increments `z` and stage rates `rates`; `w_end` is
+/// the tolerance scale of component 0 at the end.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn estimate<const N: usize, const S: usize, Y: System<N>>(
+    tab: &Tableau<S>,
+    (rtol, atol): (f64, f64),
+    h: f64,
+    y: &[f64; N],
+    ynew: &[f64; N],
+    z: &[f64; S],
+    rates: &[[f64; N]; S],
+    f: &StartRates<N>,
+    w_end: f64,
+) -> f64 {
+    let (fs, jac) = (&f.f0, &f.jac);
+    let mut raw0 = tab.gamma0 * h * fs[0];
+    for i in 0..S {
+        raw0 += tab.e[i] * z[i];
+    }
+    let x0 = raw0 / (1.0 - h * tab.gamma0 * jac[0]);
+    let sc = atol + rtol * w_end * y[0].abs().max(ynew[0].abs());
+    let mut sum = (w_end * x0 / sc).powi(2);
+    for q in 1..Y::CONTROLLED {
+        let mut v = tab.gamma0 * fs[q];
         for i in 0..S {
-            for q in 1..N {
-                f[i][q] += jac[q] * dz[i];
-            }
+            v += tab.d[i] * rates[i][q];
         }
-        let stage = quadrature_stages(tab, h, y, &z, &f);
-        let ynew = stage[S - 1];
-        // Filtered embedded estimate, from the rates `fs` at the start.
-        let w_end = w[S - 1];
-        let estimate = |fs: &[f64; N]| -> f64 {
-            let mut raw0 = tab.gamma0 * h * fs[0];
-            for i in 0..S {
-                raw0 += tab.e[i] * z[i];
-            }
-            let x0 = raw0 / (1.0 - h * tab.gamma0 * jac[0]);
-            let sc = self.atol + self.rtol * w_end * y[0].abs().max(ynew[0].abs());
-            let mut sum = (w_end * x0 / sc).powi(2);
-            for q in 1..Y::CONTROLLED {
-                let mut v = tab.gamma0 * fs[q];
-                for i in 0..S {
-                    v += tab.d[i] * f[i][q];
-                }
-                let xq = h * v + h * tab.gamma0 * jac[q] * x0;
-                let sc = self.atol + self.rtol * y[q].abs().max(ynew[q].abs());
-                sum += (xq / sc).powi(2);
-            }
-            (sum / Y::CONTROLLED as f64).sqrt()
-        };
-        let err = estimate(f0);
-        if !err.is_finite() || ynew.iter().any(|v| !v.is_finite()) {
-            return None;
-        }
-        let end = ats[S - 1];
-        Some(Attempt { y: ynew, err, stage, end, ats, h, z, last_norm })
+        let xq = h * v + h * tab.gamma0 * jac[q] * x0;
+        let sc = atol + rtol * y[q].abs().max(ynew[q].abs());
+        sum += (xq / sc).powi(2);
     }
+    (sum / Y::CONTROLLED as f64).sqrt()
 }
 
 #[cfg(test)]
