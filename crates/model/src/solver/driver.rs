@@ -19,6 +19,25 @@ pub struct StartRates<const N: usize> {
     pub ft: [f64; N],
 }
 
+/// An attempted step: from `t` (state `y`, rates `f` there) to `t_new`, on the branch
+/// `above` of the switching level.
+#[derive(Clone, Copy, Debug)]
+pub struct Span<'a, const N: usize> {
+    pub t: f64,
+    pub t_new: f64,
+    pub y: &'a [f64; N],
+    pub f: &'a StartRates<N>,
+    pub above: bool,
+}
+
+impl<const N: usize> Span<'_, N> {
+    /// The step's length.
+    #[inline(always)]
+    pub fn h(&self) -> f64 {
+        self.t_new - self.t
+    }
+}
+
 /// What an attempted step gives the controller.
 pub trait Attempted<const N: usize, A> {
     /// The state at the end.
@@ -47,34 +66,15 @@ pub trait Method<const N: usize, Y: System<N>> {
     fn start_rates(sys: &Y, at: &Self::At, y0: f64, above: bool) -> StartRates<N>;
     /// A new piece begins (the previous piece's steps no longer predict).
     fn begin(&mut self);
-    /// One step from `t` (state `y`, rates `f`) to `t_new`; `None` when it fails.
-    #[allow(clippy::too_many_arguments)]
-    fn attempt(
-        &mut self,
-        tol: (f64, f64),
-        stats: &mut Stats,
-        sys: &Y,
-        t: f64,
-        t_new: f64,
-        y: &[f64; N],
-        f: &StartRates<N>,
-        above: bool,
-    ) -> Option<Self::Attempt>;
+    /// One attempted step; `None` when it fails.
+    fn attempt(&mut self, sys: &Y, span: Span<'_, N>, tol: (f64, f64), stats: &mut Stats) -> Option<Self::Attempt>;
     /// Where the step leaves its branch's side of `level`: `None` when it stays.
-    fn off_side(
-        &self,
-        level: f64,
-        a: &Self::Attempt,
-        t: f64,
-        t_new: f64,
-        y: &[f64; N],
-        above: bool,
-    ) -> Option<Crossing>;
-    /// The step's interpolant from `y`, ending at `y1`; of component 0 only unless
-    /// `all` (methods may give more).
-    fn step(&self, a: &Self::Attempt, t: f64, t_new: f64, y: &[f64; N], y1: &[f64; N], all: bool) -> Step<N>;
+    fn off_side(&self, level: f64, a: &Self::Attempt, span: Span<'_, N>) -> Option<Crossing>;
+    /// The step's interpolant, ending at `y1`; of component 0 only unless `all`
+    /// (methods may give more).
+    fn step(&self, a: &Self::Attempt, span: Span<'_, N>, y1: &[f64; N], all: bool) -> Step<N>;
     /// An attempt is accepted: final corrections before its end state is used.
-    fn finish(&mut self, sys: &Y, stats: &mut Stats, a: &mut Self::Attempt, y: &[f64; N], above: bool);
+    fn finish(&mut self, sys: &Y, a: &mut Self::Attempt, span: Span<'_, N>, stats: &mut Stats);
     /// The accepted step as observed.
     fn accepted(&mut self, t: f64, h: f64, step: &Step<N>);
 }
@@ -243,21 +243,21 @@ impl<M> Driver<M> {
         loop {
             let (h, last, t_new) =
                 next_step(&self.stats, self.max_steps, self.h, run.t, tries.target.map_or(t1, |(tr, _)| tr))?;
-            let tol = (self.rtol, self.atol);
-            let Some(mut a) = self.method.attempt(tol, &mut self.stats, sys, run.t, t_new, y, f, above) else {
+            let span = Span { t: run.t, t_new, y: &*y, f, above };
+            let Some(mut a) = self.method.attempt(sys, span, (self.rtol, self.atol), &mut self.stats) else {
                 self.stats.rejected += 1;
                 self.h = if tries.failures == 0 { 0.5 } else { 0.2 } * h;
                 tries.failures += 1;
                 continue;
             };
-            match self.verdict(sys, run, &a, y, (t_new, h), f, above, &mut tries) {
+            match self.verdict(sys, run, &a, (span, h), &mut tries) {
                 Verdict::Retry => continue,
                 Verdict::Flip => return Ok(()),
                 Verdict::Judge => {}
             }
             if a.err() <= 1.0 {
-                self.method.finish(sys, &mut self.stats, &mut a, y, above);
-                self.accept(sys, run, &a, y, (t_new, h, last), above, &tries, observe);
+                self.method.finish(sys, &mut a, span, &mut self.stats);
+                *y = self.accept(sys, run, &a, (span, h, last), &tries, observe);
                 return Ok(());
             }
             self.stats.rejected += 1;
@@ -267,29 +267,25 @@ impl<M> Driver<M> {
     }
 
     /// The floor and switching-level checks of an attempt.
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn verdict<const N: usize, Y: System<N>>(
         &mut self,
         sys: &Y,
         run: &mut Run<M::At>,
         a: &M::Attempt,
-        y: &[f64; N],
-        (t_new, h): (f64, f64),
-        f: &StartRates<N>,
-        above: bool,
+        (span, h): (Span<'_, N>, f64),
         tries: &mut Tries,
     ) -> Verdict
     where
         M: Method<N, Y>,
     {
-        let t = run.t;
+        let (t, y, above) = (span.t, span.y, span.above);
         // A step that ends below the floor (a slack SEE begins) lands on it.
         if let Some(fl) = sys.floor0()
             && tries.relocations < 4
             && y[0] > fl
             && a.end_state()[0] < fl
-            && let Crossing::At(tr) = crossing(fl, &self.method.step(a, t, t_new, y, &a.end_state(), false))
+            && let Crossing::At(tr) = crossing(fl, &self.method.step(a, span, &a.end_state(), false))
         {
             self.land(tries, (tr, above), a.err(), h);
             tries.to_floor = true;
@@ -301,7 +297,7 @@ impl<M> Driver<M> {
         if tries.relocations >= 4 {
             return Verdict::Judge;
         }
-        match self.method.off_side(l, a, t, t_new, y, above) {
+        match self.method.off_side(l, a, span) {
             Some(Crossing::At(tr)) => {
                 self.land(tries, (tr, !above), a.err(), h);
                 tries.to_floor = false;
@@ -311,7 +307,7 @@ impl<M> Driver<M> {
                 self.stats.rejected += 1;
                 run.flipped_at = t;
                 run.landed = Some(!above);
-                self.regime_end = Some((f.f0[0], f.jac[0]));
+                self.regime_end = Some((span.f.f0[0], span.f.jac[0]));
                 Verdict::Flip
             }
             Some(Crossing::AtStart) if tries.tangent_cuts < 8 => {
@@ -341,20 +337,19 @@ impl<M> Driver<M> {
         }
     }
 
-    /// Take an accepted attempt: project, observe, move on, and choose the next step.
-    #[allow(clippy::too_many_arguments)]
+    /// Take an accepted attempt (`h` the controller's step, `last` whether it reaches
+    /// its target): project, observe, move on, and choose the next step; the new state.
     #[inline(always)]
     fn accept<const N: usize, Y: System<N>, F: FnMut(&Step<N>)>(
         &mut self,
         sys: &Y,
         run: &mut Run<M::At>,
         a: &M::Attempt,
-        y: &mut [f64; N],
-        (t_new, h, last): (f64, f64, bool),
-        above: bool,
+        (span, h, last): (Span<'_, N>, f64, bool),
         tries: &Tries,
         observe: &mut F,
-    ) where
+    ) -> [f64; N]
+    where
         M: Method<N, Y>,
     {
         self.stats.steps += 1;
@@ -373,21 +368,20 @@ impl<M> Driver<M> {
         {
             ynew[0] = fl;
         }
-        let mut step = self.method.step(a, run.t, t_new, y, &ynew, self.dense_all);
+        let mut step = self.method.step(a, span, &ynew, self.dense_all);
         step.scale = [run.start_scale.0, end_scale.0];
         step.scale_rate = [run.start_scale.1, end_scale.1];
         observe(&step);
         self.method.accepted(run.t, h, &step);
-        *y = ynew;
-        run.t = t_new;
+        run.t = span.t_new;
         // A landing that stopped short of the level leaves the branch as it is: the next
         // step finds the crossing again, on a shorter step.
         if last
             && let (Some((_, side)), Some(l)) = (tries.target, sys.switch_level())
-            && ((y[0] - l).abs() <= LANDED * (1.0 + l.abs()) || (y[0] > l) == side)
+            && ((ynew[0] - l).abs() <= LANDED * (1.0 + l.abs()) || (ynew[0] > l) == side)
         {
             run.landed = Some(side);
-            self.regime_end = Some(rate_and_jacobian(sys, &end_value, y[0], above));
+            self.regime_end = Some(rate_and_jacobian(sys, &end_value, ynew[0], span.above));
         }
         run.start = end;
         run.start_scale = end_scale;
@@ -398,6 +392,7 @@ impl<M> Driver<M> {
         if !last || fac * h > self.h {
             self.h = fac * h;
         }
+        ynew
     }
 
     /// Limit the first step after a change of the right-hand side (a new piece, or a

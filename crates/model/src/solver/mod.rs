@@ -16,7 +16,7 @@ mod driver;
 pub mod radau;
 pub mod rodas;
 
-pub use driver::{Attempted, Driver, Method, StartRates};
+pub use driver::{Attempted, Driver, Method, Span, StartRates};
 pub use radau::RadauIia;
 pub use rodas::Rodas5p;
 
@@ -177,7 +177,6 @@ pub enum Crossing {
 /// Locate the crossing of `level` by component 0 on the interpolant of an attempted step.
 pub(crate) fn crossing<const N: usize>(level: f64, step: &Step<N>) -> Crossing {
     let tol = LANDED * (1.0 + level.abs());
-    let (t, t_new) = (step.t0, step.t1);
     let (g0, g1) = (step.y0[0] - level, step.y1[0] - level);
     if g1.abs() <= tol {
         return Crossing::None;
@@ -185,11 +184,24 @@ pub(crate) fn crossing<const N: usize>(level: f64, step: &Step<N>) -> Crossing {
     if g0.abs() <= tol || (g0 > 0.0) == (g1 > 0.0) {
         return Crossing::AtStart;
     }
-    let h = t_new - t;
-    let tr = find_root(|tt| step.at0(tt) - level, t, t_new, g0, g1, 1e-12 * h);
-    if tr - t <= 1e-6 * h {
+    crossing_between(step, level, (step.t0, g0), (step.t1, g1))
+}
+
+/// The crossing of `level` by component 0 of `step` between `ta` and `tb`, where it
+/// lies `ga` and `gb` (opposite signs) from the level: `AtStart` within 1e-6 of the
+/// step's start, `None` at its end.
+#[inline(always)]
+pub(crate) fn crossing_between<const N: usize>(
+    step: &Step<N>,
+    level: f64,
+    (ta, ga): (f64, f64),
+    (tb, gb): (f64, f64),
+) -> Crossing {
+    let h = step.t1 - step.t0;
+    let tr = find_root(|tt| step.at0(tt) - level, ta, tb, ga, gb, 1e-12 * h);
+    if tr - step.t0 <= 1e-6 * h {
         Crossing::AtStart
-    } else if tr < t_new {
+    } else if tr < step.t1 {
         Crossing::At(tr)
     } else {
         Crossing::None

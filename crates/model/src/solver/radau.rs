@@ -25,7 +25,7 @@
 // The small dense linear algebra below reads as the matrix formulas it implements.
 #![allow(clippy::needless_range_loop)]
 
-use super::{Attempted, Crossing, LANDED, MAX_COEFFS, Method, StartRates, Stats, Step, System, find_root};
+use super::{Attempted, Crossing, LANDED, MAX_COEFFS, Method, Span, StartRates, Stats, Step, System, crossing_between};
 use crate::real::Dual1;
 
 /// The coefficients of the `S`-stage method and its error estimate.
@@ -362,19 +362,10 @@ impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> 
     /// One collocation step from `t` to `t_new`; `None` when Newton fails or a value is
     /// not finite.
     #[inline(always)]
-    fn attempt(
-        &mut self,
-        tol: (f64, f64),
-        stats: &mut Stats,
-        sys: &Y,
-        t: f64,
-        t_new: f64,
-        y: &[f64; N],
-        f: &StartRates<N>,
-        above: bool,
-    ) -> Option<Self::Attempt> {
+    fn attempt(&mut self, sys: &Y, span: Span<'_, N>, tol: (f64, f64), stats: &mut Stats) -> Option<Self::Attempt> {
+        let Span { t, t_new, y, f, above } = span;
         let tab = self.tab;
-        let h = t_new - t;
+        let h = span.h();
         let ats: [Y::At<f64>; S] =
             std::array::from_fn(|i| if i == S - 1 { sys.at(t_new) } else { sys.at(t + tab.c[i] * h) });
         let mut z = self.predict(t, h, y[0], f.f0[0]);
@@ -404,15 +395,8 @@ impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> 
     /// The first stage on the other side of the switching level than the step's branch
     /// (beyond the landing tolerance), and the crossing before it.
     #[inline(always)]
-    fn off_side(
-        &self,
-        level: f64,
-        a: &Self::Attempt,
-        t: f64,
-        t_new: f64,
-        y: &[f64; N],
-        above: bool,
-    ) -> Option<Crossing> {
+    fn off_side(&self, level: f64, a: &Self::Attempt, span: Span<'_, N>) -> Option<Crossing> {
+        let above = span.above;
         let tol = LANDED * (1.0 + level.abs());
         // Inside the step only an excursion that matters: a brush with the level costs
         // less than landing on it (noisy measured lengths make many).
@@ -421,12 +405,12 @@ impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> 
             let off = (a.stage[i][0] - level).abs();
             (a.stage[i][0] > level) != above && off > if i == S - 1 { tol } else { inside }
         })?;
-        Some(self.crossing_before(level, k, t, t_new, y, &a.stage, above))
+        Some(self.crossing_before(level, k, span, &a.stage))
     }
 
     #[inline(always)]
-    fn step(&self, a: &Self::Attempt, t: f64, t_new: f64, y: &[f64; N], y1: &[f64; N], all: bool) -> Step<N> {
-        self.interpolant(t, t_new, y, &a.stage, y1, all)
+    fn step(&self, a: &Self::Attempt, span: Span<'_, N>, y1: &[f64; N], all: bool) -> Step<N> {
+        self.interpolant(span.t, span.t_new, span.y, &a.stage, y1, all)
     }
 
     /// The quadratures of an accepted step from their rates at the converged stages
@@ -435,10 +419,11 @@ impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> 
     /// are not accurate enough to keep (their error is the Newton correction times a
     /// stiff derivative).
     #[inline(always)]
-    fn finish(&mut self, sys: &Y, stats: &mut Stats, a: &mut Self::Attempt, y: &[f64; N], above: bool) {
+    fn finish(&mut self, sys: &Y, a: &mut Self::Attempt, span: Span<'_, N>, stats: &mut Stats) {
         if a.last_norm <= FINISH_ABOVE {
             return;
         }
+        let (y, above) = (span.y, span.above);
         let f: [[f64; N]; S] = std::array::from_fn(|i| sys.rates(&a.ats[i], y[0] + a.z[i], above));
         stats.evaluations += S;
         a.stage = quadrature_stages(self.tab, a.h, y, &a.z, &f);
@@ -584,17 +569,14 @@ impl<const S: usize> RadauIia<S> {
     /// The crossing of the switching level between the node before stage `k` (the
     /// start, or stage `k − 1`) and stage `k`, on the step's polynomial; `AtStart` when
     /// the step starts on the other side of its branch already.
-    #[allow(clippy::too_many_arguments)]
     fn crossing_before<const N: usize>(
         &self,
         level: f64,
         k: usize,
-        t: f64,
-        t_new: f64,
-        y: &[f64; N],
+        span: Span<'_, N>,
         stage: &[[f64; N]; S],
-        above: bool,
     ) -> Crossing {
+        let Span { t, t_new, y, above, .. } = span;
         let h = t_new - t;
         let tol = LANDED * (1.0 + level.abs());
         if (y[0] > level) != above && (y[0] - level).abs() > tol {
@@ -608,14 +590,7 @@ impl<const S: usize> RadauIia<S> {
             return if ta - t <= 1e-6 * h { Crossing::AtStart } else { Crossing::At(ta) };
         }
         let step = self.interpolant(t, t_new, y, stage, &stage[S - 1], false);
-        let tr = find_root(|tt| step.at0(tt) - level, ta, tb, ga, gb, 1e-12 * h);
-        if tr - t <= 1e-6 * h {
-            Crossing::AtStart
-        } else if tr < t_new {
-            Crossing::At(tr)
-        } else {
-            Crossing::None
-        }
+        crossing_between(&step, level, (ta, ga), (tb, gb))
     }
 }
 

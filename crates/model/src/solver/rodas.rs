@@ -16,7 +16,7 @@
 //! It runs under the shared controller ([`super::Driver`]), like Radau IIA: the same
 //! branch holding, landings and hold on the floor.
 
-use super::{Attempted, Crossing, MAX_COEFFS, Method, StartRates, Stats, Step, System, crossing};
+use super::{Attempted, Crossing, MAX_COEFFS, Method, Span, StartRates, Stats, Step, System, crossing};
 use crate::real::Dual2;
 
 /// The derivative directions of the dual numbers the solvers seed: the stiff state
@@ -283,23 +283,13 @@ impl<const N: usize, Y: System<N>> Method<N, Y> for Rodas5p {
     fn begin(&mut self) {}
 
     /// One Rodas5P step from `t` to `t_new`; `None` when a stage is not finite.
-    fn attempt(
-        &mut self,
-        tol: (f64, f64),
-        stats: &mut Stats,
-        sys: &Y,
-        t: f64,
-        t_new: f64,
-        y: &[f64; N],
-        f: &StartRates<N>,
-        above: bool,
-    ) -> Option<Self::Attempt> {
-        let h = t_new - t;
-        let end = sys.at(Dual2::variable(t_new, TIME));
+    fn attempt(&mut self, sys: &Y, span: Span<'_, N>, tol: (f64, f64), stats: &mut Stats) -> Option<Self::Attempt> {
+        let (h, y, f) = (span.h(), span.y, span.f);
+        let end = sys.at(Dual2::variable(span.t_new, TIME));
         let end_value = Y::value_of(&end);
-        let (kappa, g, y_last) = match held_on_floor(stats, sys, t, h, &end_value, y, f, above) {
+        let (kappa, g, y_last) = match held_on_floor(sys, span, &end_value, stats) {
             Some(held) => held,
-            None => stages(stats, sys, t, h, &end_value, y, f, above)?,
+            None => stages(sys, span, &end_value, stats)?,
         };
         let mut ynew = [0.0; N];
         let mut est = [0.0; N];
@@ -323,23 +313,15 @@ impl<const N: usize, Y: System<N>> Method<N, Y> for Rodas5p {
     }
 
     /// Where the step's end left its branch's side, the crossing on its dense output.
-    fn off_side(
-        &self,
-        level: f64,
-        a: &Self::Attempt,
-        t: f64,
-        t_new: f64,
-        y: &[f64; N],
-        above: bool,
-    ) -> Option<Crossing> {
-        ((a.y[0] > level) != above).then(|| crossing(level, &a.step(t, t_new, y, &a.y)))
+    fn off_side(&self, level: f64, a: &Self::Attempt, span: Span<'_, N>) -> Option<Crossing> {
+        ((a.y[0] > level) != span.above).then(|| crossing(level, &a.step(span.t, span.t_new, span.y, &a.y)))
     }
 
-    fn step(&self, a: &Self::Attempt, t: f64, t_new: f64, y: &[f64; N], y1: &[f64; N], _all: bool) -> Step<N> {
-        a.step(t, t_new, y, y1)
+    fn step(&self, a: &Self::Attempt, span: Span<'_, N>, y1: &[f64; N], _all: bool) -> Step<N> {
+        a.step(span.t, span.t_new, span.y, y1)
     }
 
-    fn finish(&mut self, _sys: &Y, _stats: &mut Stats, _a: &mut Self::Attempt, _y: &[f64; N], _above: bool) {}
+    fn finish(&mut self, _sys: &Y, _a: &mut Self::Attempt, _span: Span<'_, N>, _stats: &mut Stats) {}
 
     fn accepted(&mut self, _t: f64, _h: f64, _step: &Step<N>) {}
 }
@@ -350,17 +332,14 @@ type Stages<const N: usize> = ([f64; STAGES], [[f64; N]; STAGES], f64);
 /// On the floor with a rate that does not leave it (a slack SEE), the stiff component
 /// stays there if it does so at every stage: `κ = 0`, and the quadratures integrate
 /// their rates on the floor. `None` when the state is not held.
-#[allow(clippy::too_many_arguments)]
 fn held_on_floor<const N: usize, Y: System<N>>(
-    stats: &mut Stats,
     sys: &Y,
-    t: f64,
-    h: f64,
+    span: Span<'_, N>,
     end_value: &Y::At<f64>,
-    y: &[f64; N],
-    f: &StartRates<N>,
-    above: bool,
+    stats: &mut Stats,
 ) -> Option<Stages<N>> {
+    let Span { t, y, f, above, .. } = span;
+    let h = span.h();
     let floor = sys.floor0()?;
     if !(y[0] <= floor && f.f0[0] <= 0.0) {
         return None;
@@ -377,17 +356,14 @@ fn held_on_floor<const N: usize, Y: System<N>>(
 /// The eight stages of a step. `(I/(hγ) − J)·k = r` with `J = [jac, 0, …]`: the stiff
 /// stage is `κ = r₀/denom`; the quadratures follow from their stage terms `Gᵢ` by fixed
 /// weights ([`QuadWeights`]). `None` when the stiff system is singular.
-#[allow(clippy::too_many_arguments)]
 fn stages<const N: usize, Y: System<N>>(
-    stats: &mut Stats,
     sys: &Y,
-    t: f64,
-    h: f64,
+    span: Span<'_, N>,
     end_value: &Y::At<f64>,
-    y: &[f64; N],
-    f: &StartRates<N>,
-    above: bool,
+    stats: &mut Stats,
 ) -> Option<Stages<N>> {
+    let Span { t, y, f, above, .. } = span;
+    let h = span.h();
     let (jac, ft) = (&f.jac, &f.ft);
     let denom = 1.0 / (h * GAMMA) - jac[0];
     if !(denom.is_finite() && denom.abs() > 1e-300) {
@@ -480,7 +456,8 @@ mod tests {
         for _ in 0..(1.0 / h).round() as usize {
             let at = <Rodas5p as Method<2, Prothero>>::at(sys, t);
             let f = <Rodas5p as Method<2, Prothero>>::start_rates(sys, &at, y[0], false);
-            y = Rodas5p.attempt((1.0, 1.0), &mut stats, sys, t, t + h, &y, &f, false).map_or([f64::NAN; 2], |a| a.y);
+            let span = Span { t, t_new: t + h, y: &y, f: &f, above: false };
+            y = Rodas5p.attempt(sys, span, (1.0, 1.0), &mut stats).map_or([f64::NAN; 2], |a| a.y);
             t += h;
         }
         [y[0] - t.sin(), y[1] - (1.0 - t.cos())]
