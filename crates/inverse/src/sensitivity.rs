@@ -90,6 +90,21 @@ pub fn forces<L: LengthInput>(p: &ModelParams, drive: &Drive<L>, times: &[f64]) 
     (out.len() == times.len() && out.iter().all(|f| f.is_finite())).then_some(out)
 }
 
+/// [`forces`] at `p`, where parameter `name` is at `value`, or the error that says so.
+fn forces_at<L: LengthInput>(
+    p: &ModelParams,
+    drive: &Drive<L>,
+    times: &[f64],
+    name: &str,
+    value: f64,
+) -> Result<Vec<f64>, SensError> {
+    forces(p, drive, times).ok_or_else(|| SensError::Solve {
+        name: name.into(),
+        value,
+        msg: "the solve failed or gave a non-finite force".into(),
+    })
+}
+
 /// The drive of a measured trial (its spline of length and its pulses).
 pub fn trial_drive(trial: &Trial) -> Option<Drive<hillfit_model::protocol::SampledLength>> {
     Some(Drive {
@@ -133,11 +148,7 @@ pub fn log_jacobian<L: LengthInput + Sync>(
             let v = q.from_search(q.to_search(q.get(p)) + o);
             let mut pp = tight.clone();
             q.set(&mut pp, v);
-            forces(&pp, drive, times).ok_or_else(|| SensError::Solve {
-                name: q.name().into(),
-                value: v,
-                msg: "the solve failed or gave a non-finite force".into(),
-            })
+            forces_at(&pp, drive, times, q.name(), v)
         })
         .collect();
     let solved: Vec<Vec<f64>> = solved.into_iter().collect::<Result<_, _>>()?;
@@ -160,20 +171,14 @@ pub fn log_jacobian<L: LengthInput + Sync>(
         .collect())
 }
 
-/// Sensitivities in the parameters' own units: `cols[j][i] = ∂F(t_i)/∂θ_j`.
-pub fn jacobian<L: LengthInput + Sync>(
-    p: &ModelParams,
-    free: &[Param],
-    drive: &Drive<L>,
-    times: &[f64],
-    opts: &SensOptions,
-) -> Result<Vec<Vec<f64>>, SensError> {
-    let mut cols = log_jacobian(p, free, drive, times, opts)?;
+/// [`log_jacobian`]'s columns at `p` turned into the parameters' own units:
+/// `cols[j][i] = ∂F(t_i)/∂θ_j`.
+pub fn in_own_units(mut cols: Vec<Vec<f64>>, p: &ModelParams, free: &[Param]) -> Vec<Vec<f64>> {
     for (c, q) in cols.iter_mut().zip(free) {
         let slope = q.search_slope(q.get(p));
         c.iter_mut().for_each(|x| *x /= slope);
     }
-    Ok(cols)
+    cols
 }
 
 /// The sensitivities of a measured trial at its sample times, in the parameters' units.
@@ -184,17 +189,13 @@ pub fn trial_jacobian(
     opts: &SensOptions,
 ) -> Result<Vec<Vec<f64>>, SensError> {
     let drive = trial_drive(trial).ok_or_else(|| SensError::Options(format!("trial {}: no samples", trial.name)))?;
-    let mut cols = jacobian(p, free, &drive, &trial.time_s, opts)?;
+    let mut cols = in_own_units(log_jacobian(p, free, &drive, &trial.time_s, opts)?, p, free);
     // Force recorded in N: the model predicts `p0 / p0_ref · G(θ)` with `G` normalised
     // (and independent of p0), so every column scales and p0's is `G / p0_ref`.
     if let Some(r) = trial.p0_ref {
         for (c, q) in cols.iter_mut().zip(free) {
             if *q == Param::P0 {
-                let g = forces(p, &drive, &trial.time_s).ok_or_else(|| SensError::Solve {
-                    name: "p0".into(),
-                    value: p.muscle.p0,
-                    msg: "the solve failed or gave a non-finite force".into(),
-                })?;
+                let g = forces_at(p, &drive, &trial.time_s, "p0", p.muscle.p0)?;
                 *c = g.iter().map(|v| v / r).collect();
             } else {
                 c.iter_mut().for_each(|x| *x *= p.muscle.p0 / r);
