@@ -10,7 +10,7 @@
 
 use hillfit_model::activation::Train;
 use hillfit_model::ode::Drive;
-use hillfit_model::params::{Activation, Energetics, Muscle, Protocol, SolverOptions};
+use hillfit_model::params::Protocol;
 use hillfit_model::protocol::{self, LengthInput, SampledLength, Sinusoid};
 use hillfit_study::Axis;
 use nalgebra::DMatrix;
@@ -223,20 +223,11 @@ pub fn select(infos: &[DMatrix<f64>], n: usize, crit: Criterion) -> Result<Selec
 // ---------------------------------------------------------------------------------------
 // DESIGN.toml
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DesignFile {
-    #[serde(default)]
-    pub muscle: Muscle,
-    #[serde(default)]
-    pub activation: Activation,
-    #[serde(default)]
-    pub protocol: Protocol,
-    #[serde(default)]
-    pub energetics: Energetics,
-    #[serde(default)]
-    pub solver: SolverOptions,
-    pub design: DesignTable,
+hillfit_study::study_file! {
+    /// DESIGN.toml: the prior's config sections and `[design]`.
+    pub struct DesignFile {
+        pub design: DesignTable,
+    }
 }
 
 fn default_criterion() -> String {

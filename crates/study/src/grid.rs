@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use hillfit_model::params::{Activation, Config, Energetics, Muscle, OutputOptions, Protocol, SolverOptions};
+use hillfit_model::params::{Config, OutputOptions};
 use hillfit_model::registry::{ModelParams, Param};
 use serde::Deserialize;
 
@@ -155,22 +155,41 @@ pub struct SweepTable {
     pub activation: BTreeMap<String, BTreeMap<String, f64>>,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepFile {
-    #[serde(default)]
-    pub muscle: Muscle,
-    #[serde(default)]
-    pub activation: Activation,
-    #[serde(default)]
-    pub protocol: Protocol,
-    #[serde(default)]
-    pub energetics: Energetics,
-    #[serde(default)]
-    pub solver: SolverOptions,
-    #[serde(default)]
-    pub output: OutputOptions,
-    pub sweep: SweepTable,
+/// Declares the schema of a study file (a sweep file, DESIGN.toml): the base model's
+/// config sections `[muscle]`, `[activation]`, `[protocol]`, `[energetics]` and
+/// `[solver]`, each defaulted when absent, then the file's own tables, as given; any
+/// other key is refused. The caller depends on `serde`.
+#[macro_export]
+macro_rules! study_file {
+    ($(#[$attr:meta])* $vis:vis struct $name:ident {
+        $($(#[$fattr:meta])* $fvis:vis $field:ident: $ty:ty),* $(,)?
+    }) => {
+        $(#[$attr])*
+        #[derive(Debug, ::serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        $vis struct $name {
+            #[serde(default)]
+            pub muscle: $crate::__model::params::Muscle,
+            #[serde(default)]
+            pub activation: $crate::__model::params::Activation,
+            #[serde(default)]
+            pub protocol: $crate::__model::params::Protocol,
+            #[serde(default)]
+            pub energetics: $crate::__model::params::Energetics,
+            #[serde(default)]
+            pub solver: $crate::__model::params::SolverOptions,
+            $($(#[$fattr])* $fvis $field: $ty,)*
+        }
+    };
+}
+
+study_file! {
+    /// A sweep file: the base config's sections, `[output]` and `[sweep]`.
+    pub struct SweepFile {
+        #[serde(default)]
+        pub output: OutputOptions,
+        pub sweep: SweepTable,
+    }
 }
 
 /// A whole grid: its axes, the base config and the per-frequency activation overrides.

@@ -22,6 +22,10 @@ use thiserror::Error;
 
 pub use grid::{Axis, Grid, MAX_CONDITIONS, load_str};
 
+/// The model crate, for the paths [`study_file!`] writes.
+#[doc(hidden)]
+pub use hillfit_model as __model;
+
 /// A study that cannot be run.
 #[derive(Debug, Error)]
 pub enum StudyError {
