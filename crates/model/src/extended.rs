@@ -35,7 +35,7 @@
 
 use crate::activation;
 use crate::energetics::{HeatInputs, HeatModel};
-use crate::ode::{H, Model, N, P, PieceSpec, RunPiece, TraceRow, W};
+use crate::ode::{H, Model, N, P, PieceBase, PieceSpec, RunPiece, TraceRow, W};
 use crate::params::ForceLength;
 use crate::protocol::LengthInput;
 use crate::real::{Dual1, Dual2, Real};
@@ -43,16 +43,7 @@ use crate::solver::{LANDED, Step, System, find_root};
 
 /// One smooth piece with the §9 extensions (compare [`crate::ode`]'s piece).
 pub(crate) struct ExtPiece<'a, L> {
-    model: &'a Model,
-    length: &'a L,
-    gate_open: bool,
-    a0: f64,
-    t0: f64,
-    /// `Act > act_min` at `V_CE ≤ 0` on this piece (`K_eff = K` there).
-    follows_act: bool,
-    ln_a0: f64,
-    ln_k: f64,
-    labile0: Option<(f64, f64)>,
+    base: PieceBase<'a, L>,
     /// `1/γ` of the Gaussian force–length curve; `None` without it (`f_L = 1`).
     inv_gamma: Option<f64>,
     /// `kv` of §9.3.
@@ -116,7 +107,7 @@ impl<L: LengthInput> ExtPiece<'_, L> {
     /// iterate finishes it, to rounding; the iterate comes with everything that step
     /// needs, so the step evaluates no transcendental function.
     fn solve_force(&self, inv_gamma: f64, q: f64, a: f64, c: f64, fl_c: f64) -> Root {
-        let see = &self.model.see;
+        let see = &self.base.model.see;
         let eval = |p: f64| {
             let (x, s, ds) = see.extension_stiffness(p);
             let (f, df) = Self::fl(inv_gamma, c - x);
@@ -151,7 +142,7 @@ impl<L: LengthInput> ExtPiece<'_, L> {
 
     #[inline(always)]
     fn stiff<T: Real>(&self, at: &ExtAt<T>, q: T, lengthening: bool) -> Stiff<T> {
-        let m = self.model;
+        let m = self.base.model;
         let (fv, vmax, act_min, n) = (&m.fv, m.muscle.vmax, m.fv.act_min, m.activation.n);
         let v = fv.velocity_on(q, lengthening);
         let v_ce = v * vmax;
@@ -168,7 +159,7 @@ impl<L: LengthInput> ExtPiece<'_, L> {
         } else {
             (at.act0, T::cst(0.0))
         };
-        let floored = !self.follows_act || (self.kv > 0.0 && act.value() <= act_min);
+        let floored = !self.base.follows_act || (self.kv > 0.0 && act.value() <= act_min);
         let (act_e, dact_t, dact_v) = if floored {
             (T::cst(act_min), T::cst(0.0), T::cst(0.0))
         } else {
@@ -228,8 +219,8 @@ impl<L: LengthInput> ExtPiece<'_, L> {
             dforce: st.dforce,
             labile_factor: at.labile_factor,
         };
-        let branch = crate::ode::heat_branch(self.follows_act, at.v_mtu.value(), q.value(), lengthening);
-        let heat = self.model.heat.rate_on(&self.model.fv, inputs, branch);
+        let branch = crate::ode::heat_branch(self.base.follows_act, at.v_mtu.value(), q.value(), lengthening);
+        let heat = self.base.model.heat.rate_on(&self.base.model.fv, inputs, branch);
         ([st.dq, st.force * at.v_mtu, heat, st.force * st.v_ce], st)
     }
 
@@ -244,15 +235,7 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
     fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
         let mu = &model.muscle;
         ExtPiece {
-            model,
-            length,
-            gate_open: pc.gate_open,
-            a0: pc.a0,
-            t0: pc.s,
-            follows_act: pc.follows_act,
-            ln_a0: pc.a0.ln(),
-            ln_k: model.activation.k.ln(),
-            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
+            base: PieceBase::new(model, length, pc),
             inv_gamma: (mu.force_length == ForceLength::Gaussian).then(|| 1.0 / mu.fl_gamma),
             kv: model.activation.k_velocity,
         }
@@ -286,13 +269,16 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
     }
 
     fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
-        let m = self.model;
+        let m = self.base.model;
         let at = System::at(self, t);
         // Decision (f) at the tie, as in the plain piece.
-        let lengthening =
-            if (y[P] - 1.0).abs() <= 2.0 * LANDED { !(self.gate_open && self.follows_act) } else { y[P] > 1.0 };
+        let lengthening = if (y[P] - 1.0).abs() <= 2.0 * LANDED {
+            !(self.base.gate_open && self.base.follows_act)
+        } else {
+            y[P] > 1.0
+        };
         let (rates, st) = self.rates_on(&at, y[P], lengthening);
-        let l_mtu = self.length.length(t);
+        let l_mtu = self.base.length.length(t);
         let passive_force = m.passive_force(l_mtu, at.v_mtu);
         if force_only {
             return TraceRow { t, force: st.force, total_force: st.force + passive_force, ..Default::default() };
@@ -302,8 +288,8 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
             t,
             l_mtu,
             v_mtu: at.v_mtu,
-            gate: self.gate_open as u8,
-            a: activation::activator(&m.activation, self.gate_open, self.a0, t - self.t0),
+            gate: self.base.gate_open as u8,
+            a: activation::activator(&m.activation, self.base.gate_open, self.base.a0, t - self.base.t0),
             act: st.act,
             force: st.force,
             x_see,
@@ -325,31 +311,31 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
 
     #[inline(always)]
     fn at<T: Real>(&self, t: T) -> ExtAt<T> {
-        let m = self.model;
+        let m = self.base.model;
         let ap = &m.activation;
-        let dt = t - self.t0;
-        let (r0, n_rate) = if self.gate_open {
-            let a = activation::activator(ap, true, self.a0, dt);
+        let dt = t - self.base.t0;
+        let (r0, n_rate) = if self.base.gate_open {
+            let a = activation::activator(ap, true, self.base.a0, dt);
             if a.value() > 0.0 {
-                (((a.ln() - self.ln_k) * ap.n).exp(), (-a + 1.0) / (a * ap.tau1) * ap.n)
+                (((a.ln() - self.base.ln_k) * ap.n).exp(), (-a + 1.0) / (a * ap.tau1) * ap.n)
             } else {
                 (T::cst(0.0), T::cst(0.0))
             }
-        } else if self.a0 > 0.0 {
-            let ln_a = dt * (-1.0 / ap.tau2) + self.ln_a0;
-            (((ln_a - self.ln_k) * ap.n).exp(), T::cst(-ap.n / ap.tau2))
+        } else if self.base.a0 > 0.0 {
+            let ln_a = dt * (-1.0 / ap.tau2) + self.base.ln_a0;
+            (((ln_a - self.base.ln_k) * ap.n).exp(), T::cst(-ap.n / ap.tau2))
         } else {
             (T::cst(0.0), T::cst(0.0))
         };
         let act0 = if r0.value().is_finite() { r0 / (r0 + 1.0) } else { T::cst(1.0) };
-        let labile_factor = match self.labile0 {
+        let labile_factor = match self.base.labile0 {
             Some(base) if act0.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
             _ => T::cst(0.0),
         };
-        let v_mtu = self.length.velocity(t);
+        let v_mtu = self.base.length.velocity(t);
         let tv = t.value();
         // L_MTU(t) with its time derivative −V_MTU.
-        let l_c = (t - tv) * -v_mtu + (1.0 + m.muscle.lce_offset + self.length.length(tv));
+        let l_c = (t - tv) * -v_mtu + (1.0 + m.muscle.lce_offset + self.base.length.length(tv));
         let fl_c = self.inv_gamma.map_or(1.0, |ig| Self::fl(ig, l_c.value()).0);
         ExtAt { act0, r0, n_rate, v_mtu, l_c, fl_c, labile_factor }
     }
@@ -394,11 +380,11 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
 
     /// Tolerances apply to `P = Act_e·f_L·q`; `Act_e` at `K_eff = K` bounds it.
     fn scale0(&self, at: &ExtAt<f64>) -> f64 {
-        if self.follows_act { at.act0 } else { self.model.fv.act_min }
+        if self.base.follows_act { at.act0 } else { self.base.model.fv.act_min }
     }
 
     fn scale0_rate(&self, at: &ExtAt<f64>) -> f64 {
-        if self.follows_act { at.act0 * (1.0 - at.act0) * at.n_rate } else { 0.0 }
+        if self.base.follows_act { at.act0 * (1.0 - at.act0) * at.n_rate } else { 0.0 }
     }
 
     const CONTROLLED: usize = 3;

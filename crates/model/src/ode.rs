@@ -174,22 +174,43 @@ pub struct Outcome {
     pub stats: Stats,
 }
 
-/// The right-hand side on one smooth piece: the gate is constant, the activator starts
-/// at `a0` at `t0`, and the most recent train onset is fixed.
-pub(crate) struct Piece<'a, L> {
-    model: &'a Model,
-    length: &'a L,
-    gate_open: bool,
-    a0: f64,
-    t0: f64,
+/// What every smooth piece knows: the gate is constant, the activator starts at `a0` at
+/// `t0`, and the most recent train onset is fixed.
+pub(crate) struct PieceBase<'a, L> {
+    pub(crate) model: &'a Model,
+    pub(crate) length: &'a L,
+    pub(crate) gate_open: bool,
+    pub(crate) a0: f64,
+    pub(crate) t0: f64,
     /// Whether `Act > act_min` on this piece, so `Act_e = Act` (else `act_min`).
-    follows_act: bool,
+    pub(crate) follows_act: bool,
     /// `ln a0` (for the closed gate's log-linear decay), `−∞` when `a0 = 0`.
-    ln_a0: f64,
+    pub(crate) ln_a0: f64,
     /// `ln K`.
-    ln_k: f64,
+    pub(crate) ln_k: f64,
     /// The labile heat's two exponentials at `t0` (see [`HeatModel::labile_base`]).
-    labile0: Option<(f64, f64)>,
+    pub(crate) labile0: Option<(f64, f64)>,
+}
+
+impl<'a, L> PieceBase<'a, L> {
+    pub(crate) fn new(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
+        PieceBase {
+            model,
+            length,
+            gate_open: pc.gate_open,
+            a0: pc.a0,
+            t0: pc.s,
+            follows_act: pc.follows_act,
+            ln_a0: pc.a0.ln(),
+            ln_k: model.activation.k.ln(),
+            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
+        }
+    }
+}
+
+/// The right-hand side of L&W's model on one smooth piece.
+pub(crate) struct Piece<'a, L> {
+    base: PieceBase<'a, L>,
 }
 
 /// The time part of the right-hand side at one instant (MODEL.md §3, §4, §5, §7).
@@ -225,15 +246,15 @@ impl<L: LengthInput> Piece<'_, L> {
     fn instant<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> Instant<T> {
         let (force, v_ce, dforce, dp) = self.stiff(at, p, lengthening);
         let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat_branch = heat_branch(self.follows_act, at.v_mtu.value(), p.value(), lengthening);
-        let heat = self.model.heat.rate_on(&self.model.fv, inputs, heat_branch);
+        let heat_branch = heat_branch(self.base.follows_act, at.v_mtu.value(), p.value(), lengthening);
+        let heat = self.base.model.heat.rate_on(&self.base.model.fv, inputs, heat_branch);
         Instant { force, v_ce, rates: [dp, force * at.v_mtu, heat, force * v_ce] }
     }
 
     /// `P`, `V_CE`, `dP/dt` and `dp/dt` (§3, §6).
     #[inline(always)]
     fn stiff<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> (T, T, T, T) {
-        let m = self.model;
+        let m = self.base.model;
         let force = p * at.act_e;
         let v_ce = m.fv.velocity_on(p, lengthening) * m.muscle.vmax;
         let mut dforce = m.see.stiffness(force) * (v_ce - at.v_mtu);
@@ -272,8 +293,8 @@ impl<L: LengthInput> Piece<'_, L> {
     fn sample(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
         if force_only {
             let force = System::at(self, t).act_e * y[P];
-            let total_force = match &self.model.passive {
-                Some(pe) => force + pe.force(self.length.length(t), self.length.velocity(t)),
+            let total_force = match &self.base.model.passive {
+                Some(pe) => force + pe.force(self.base.length.length(t), self.base.length.velocity(t)),
                 None => force,
             };
             TraceRow { t, force, total_force, ..Default::default() }
@@ -290,25 +311,25 @@ impl<L: LengthInput> Piece<'_, L> {
         // 0), lengthening otherwise (an isometric relaxation), as the integrator
         // holds it; rounding does not choose.
         let lengthening = if (y[P] - 1.0).abs() <= 2.0 * crate::solver::LANDED {
-            !(self.gate_open && self.follows_act)
+            !(self.base.gate_open && self.base.follows_act)
         } else {
             y[P] > 1.0
         };
         let i = self.instant(&at, y[P], lengthening);
         let force = i.force;
-        let x_see = self.model.see.extension(force);
-        let l_mtu = self.length.length(t);
-        let passive_force = self.model.passive_force(l_mtu, at.v_mtu);
+        let x_see = self.base.model.see.extension(force);
+        let l_mtu = self.base.length.length(t);
+        let passive_force = self.base.model.passive_force(l_mtu, at.v_mtu);
         TraceRow {
             t,
             l_mtu,
             v_mtu: at.v_mtu,
-            gate: self.gate_open as u8,
-            a: activation::activator(&self.model.activation, self.gate_open, self.a0, t - self.t0),
+            gate: self.base.gate_open as u8,
+            a: activation::activator(&self.base.model.activation, self.base.gate_open, self.base.a0, t - self.base.t0),
             act: at.act,
             force,
             x_see,
-            l_ce: 1.0 + self.model.muscle.lce_offset + l_mtu - x_see,
+            l_ce: 1.0 + self.base.model.muscle.lce_offset + l_mtu - x_see,
             v_ce: i.v_ce,
             work_rate: i.rates[W],
             heat_rate: i.rates[H],
@@ -328,38 +349,45 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
     /// `V_MTU` and the labile heat factor.
     #[inline(always)]
     fn at<T: Real>(&self, t: T) -> PieceAt<T> {
-        let m = self.model;
+        let m = self.base.model;
         let ap = &m.activation;
-        let dt = t - self.t0;
+        let dt = t - self.base.t0;
         // a, Act and (da/dt)/a. While the gate is closed a decays log-linearly, so
         // Act = r/(1 + r) with ln r = n·(ln a − ln K) needs no logarithm.
-        let (act, rate_over_a) = if self.gate_open {
-            let a = activation::activator(ap, true, self.a0, dt);
+        let (act, rate_over_a) = if self.base.gate_open {
+            let a = activation::activator(ap, true, self.base.a0, dt);
             let act = if a.value() > 0.0 {
-                let r = ((a.ln() - self.ln_k) * ap.n).exp();
+                let r = ((a.ln() - self.base.ln_k) * ap.n).exp();
                 if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }
             } else {
                 T::cst(0.0)
             };
             (act, (-a + 1.0) / (a * ap.tau1))
-        } else if self.a0 > 0.0 {
-            let ln_a = dt * (-1.0 / ap.tau2) + self.ln_a0;
-            let r = ((ln_a - self.ln_k) * ap.n).exp();
+        } else if self.base.a0 > 0.0 {
+            let ln_a = dt * (-1.0 / ap.tau2) + self.base.ln_a0;
+            let r = ((ln_a - self.base.ln_k) * ap.n).exp();
             let act = if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) };
             (act, T::cst(-1.0 / ap.tau2))
         } else {
             (T::cst(0.0), T::cst(0.0))
         };
-        let (act_e, dact_e) = if self.follows_act {
+        let (act_e, dact_e) = if self.base.follows_act {
             (act, act * (-act + 1.0) * rate_over_a * ap.n)
         } else {
             (T::cst(m.fv.act_min), T::cst(0.0))
         };
-        let labile_factor = match self.labile0 {
+        let labile_factor = match self.base.labile0 {
             Some(base) if act.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
             _ => T::cst(0.0),
         };
-        PieceAt { act, act_e, inv_act_e: T::cst(1.0) / act_e, dact_e, v_mtu: self.length.velocity(t), labile_factor }
+        PieceAt {
+            act,
+            act_e,
+            inv_act_e: T::cst(1.0) / act_e,
+            dact_e,
+            v_mtu: self.base.length.velocity(t),
+            labile_factor,
+        }
     }
 
     fn lift(at: &PieceAt<f64>) -> PieceAt<Dual1> {
@@ -395,7 +423,11 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         let (force, v_ce, dforce, dp) = self.stiff(&Self::lift(at), Dual1::variable(p, 0), above);
         let (force, v_ce, dforce) = (force.v, v_ce.v, dforce.v);
         let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat = self.model.heat.rate_on(&self.model.fv, inputs, heat_branch(self.follows_act, at.v_mtu, p, above));
+        let heat = self.base.model.heat.rate_on(
+            &self.base.model.fv,
+            inputs,
+            heat_branch(self.base.follows_act, at.v_mtu, p, above),
+        );
         ([dp.v, force * at.v_mtu, heat, force * v_ce], dp.d[0])
     }
 
@@ -656,17 +688,7 @@ pub(crate) trait RunPiece<'a, L: LengthInput>: System<N> + Sized {
 
 impl<'a, L: LengthInput> RunPiece<'a, L> for Piece<'a, L> {
     fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
-        Piece {
-            model,
-            length,
-            gate_open: pc.gate_open,
-            a0: pc.a0,
-            t0: pc.s,
-            follows_act: pc.follows_act,
-            ln_a0: pc.a0.ln(),
-            ln_k: model.activation.k.ln(),
-            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
-        }
+        Piece { base: PieceBase::new(model, length, pc) }
     }
     fn force_of(&self, t: f64, y0: f64) -> f64 {
         System::at(self, t).act_e * y0

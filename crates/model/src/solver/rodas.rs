@@ -287,10 +287,7 @@ impl<const N: usize, Y: System<N>> Method<N, Y> for Rodas5p {
         let (h, y, f) = (span.h(), span.y, span.f);
         let end = sys.at(Dual2::variable(span.t_new, TIME));
         let end_value = Y::value_of(&end);
-        let (kappa, g, y_last) = match held_on_floor(sys, span, &end_value, stats) {
-            Some(held) => held,
-            None => stages(sys, span, &end_value, stats)?,
-        };
+        let (kappa, g, y_last) = stages(sys, span, &end_value, stats)?;
         let mut ynew = [0.0; N];
         let mut est = [0.0; N];
         // The last stage's argument already holds y₀ + Σ a₈ⱼκⱼ.
@@ -331,31 +328,27 @@ type Stages<const N: usize> = ([f64; STAGES], [[f64; N]; STAGES], f64);
 
 /// On the floor with a rate that does not leave it (a slack SEE), the stiff component
 /// stays there if it does so at every stage: `κ = 0`, and the quadratures integrate
-/// their rates on the floor. `None` when the state is not held.
-fn held_on_floor<const N: usize, Y: System<N>>(
-    sys: &Y,
-    span: Span<'_, N>,
-    end_value: &Y::At<f64>,
+/// their rates (`rates_at(stage, y₀)`) on the floor. `None` when the state is not held.
+#[inline(always)]
+fn held_on_floor<const N: usize>(
+    floor: Option<f64>,
+    (y0, f0): (f64, f64),
+    rates_at: impl Fn(usize, f64) -> [f64; N],
     stats: &mut Stats,
 ) -> Option<Stages<N>> {
-    let Span { t, y, f, above, .. } = span;
-    let h = span.h();
-    let floor = sys.floor0()?;
-    if !(y[0] <= floor && f.f0[0] <= 0.0) {
+    let floor = floor?;
+    if !(y0 <= floor && f0 <= 0.0) {
         return None;
     }
-    let mut g = [[0.0; N]; STAGES];
-    for (st, gs) in g.iter_mut().enumerate() {
-        *gs =
-            if st < 5 { sys.rates(&sys.at(t + CT[st] * h), floor, above) } else { sys.rates(end_value, floor, above) };
-    }
+    let g: [[f64; N]; STAGES] = std::array::from_fn(|st| rates_at(st, floor));
     stats.evaluations += STAGES;
     g.iter().all(|gs| gs[0] <= 0.0).then_some(([0.0; STAGES], g, floor))
 }
 
 /// The eight stages of a step. `(I/(hγ) − J)·k = r` with `J = [jac, 0, …]`: the stiff
 /// stage is `κ = r₀/denom`; the quadratures follow from their stage terms `Gᵢ` by fixed
-/// weights ([`QuadWeights`]). `None` when the stiff system is singular.
+/// weights ([`QuadWeights`]). A state held on the floor takes no stages. `None` when
+/// the stiff system is singular.
 fn stages<const N: usize, Y: System<N>>(
     sys: &Y,
     span: Span<'_, N>,
@@ -364,6 +357,13 @@ fn stages<const N: usize, Y: System<N>>(
 ) -> Option<Stages<N>> {
     let Span { t, y, f, above, .. } = span;
     let h = span.h();
+    // The stages' rates at a stiff state: stages 6–8 sit at the end of the step.
+    let rates_at = |st: usize, p: f64| {
+        if st < 5 { sys.rates(&sys.at(t + CT[st] * h), p, above) } else { sys.rates(end_value, p, above) }
+    };
+    if let Some(held) = held_on_floor(sys.floor0(), (y[0], f.f0[0]), rates_at, stats) {
+        return Some(held);
+    }
     let (jac, ft) = (&f.jac, &f.ft);
     let denom = 1.0 / (h * GAMMA) - jac[0];
     if !(denom.is_finite() && denom.abs() > 1e-300) {
@@ -382,13 +382,7 @@ fn stages<const N: usize, Y: System<N>>(
         r_acc[st] = h * D[st] * ft[0];
     }
     for st in 0..STAGES {
-        let fs = if st == 0 {
-            f.f0
-        } else if st < 5 {
-            sys.rates(&sys.at(t + CT[st] * h), u_acc[st], above)
-        } else {
-            sys.rates(end_value, u_acc[st], above)
-        };
+        let fs = if st == 0 { f.f0 } else { rates_at(st, u_acc[st]) };
         let k0 = (fs[0] + r_acc[st]) * inv_denom;
         kappa[st] = k0;
         for later in st + 1..STAGES {
