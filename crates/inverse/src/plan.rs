@@ -795,30 +795,22 @@ pub fn readable(x: f64) -> String {
 /// `table.csv` and `table.md` (INTERFACE.md `hillfit fit`, laid out like L&W Table 1)
 /// of a fit's results; `free` are the parameters whose SE columns the CSV carries.
 pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
+    (csv_table(outputs, free), md_table(outputs, free))
+}
+
+/// `table.csv`: every parameter of the leading columns, the fit's figures, an SE column
+/// per free parameter, then any free parameter that is not among the leading columns.
+fn csv_table(outputs: &[GroupOut], free: &[Param]) -> String {
     let mut csv = COLUMNS.join(",");
     csv.push_str(",rmse,r2,cost,evaluations,converged");
     for q in free {
         let _ = write!(csv, ",{}_se", q.name());
     }
-    // Free parameters that are not among the leading columns get one at the end.
     let extra: Vec<Param> = free.iter().copied().filter(|q| !COLUMNS.contains(&q.name())).collect();
     for q in &extra {
         let _ = write!(csv, ",{}", q.name());
     }
     csv.push('\n');
-    // The Markdown table: L&W Table 1's columns, then any other free parameter.
-    let shown = [Param::Tau1, Param::Tau2, Param::K, Param::N];
-    let more: Vec<Param> = free.iter().copied().filter(|q| !shown.contains(q)).collect();
-    let mut md = String::from("| group | f (Hz) | τ1 (s) | τ2 (s) | K | n |");
-    let mut rule = String::from("|---|---|---|---|---|---|");
-    for q in &more {
-        let unit = q.info().unit;
-        let _ = if unit.is_empty() { write!(md, " {} |", q.name()) } else { write!(md, " {} ({unit}) |", q.name()) };
-        rule.push_str("---|");
-    }
-    md.push_str(" RMSE (P0) | R² | cost | evals | converged |\n");
-    md.push_str(&rule);
-    md.push_str("---|---|---|---|---|\n");
     for o in outputs {
         let p = &o.params;
         let (m, a) = (&p.muscle, &p.activation);
@@ -856,6 +848,27 @@ pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
             let _ = write!(csv, ",{}", q.get(p));
         }
         csv.push('\n');
+    }
+    csv
+}
+
+/// `table.md`: L&W Table 1's columns (τ1, τ2, K, n with their SEs), then any other free
+/// parameter, then the fit's figures.
+fn md_table(outputs: &[GroupOut], free: &[Param]) -> String {
+    let shown = [Param::Tau1, Param::Tau2, Param::K, Param::N];
+    let more: Vec<Param> = free.iter().copied().filter(|q| !shown.contains(q)).collect();
+    let mut md = String::from("| group | f (Hz) | τ1 (s) | τ2 (s) | K | n |");
+    let mut rule = String::from("|---|---|---|---|---|---|");
+    for q in &more {
+        let unit = q.info().unit;
+        let _ = if unit.is_empty() { write!(md, " {} |", q.name()) } else { write!(md, " {} ({unit}) |", q.name()) };
+        rule.push_str("---|");
+    }
+    md.push_str(" RMSE (P0) | R² | cost | evals | converged |\n");
+    md.push_str(&rule);
+    md.push_str("---|---|---|---|---|\n");
+    for o in outputs {
+        let (p, a) = (&o.params, &o.params.activation);
         let cell = |q: Param, v: f64| match o.se.get(q.name()).copied().flatten() {
             Some(s) if s >= 1e-4 => format!("{v:.4} ± {s:.4}"),
             Some(s) => format!("{v:.6} ± {s:.1e}"),
@@ -878,5 +891,5 @@ pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
         let _ =
             writeln!(md, " {:.4} | {:.4} | {} | {} | {} |", o.rmse, o.r2, readable(o.cost), o.evaluations, o.converged);
     }
-    (csv, md)
+    md
 }
