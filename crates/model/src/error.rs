@@ -26,7 +26,24 @@ pub enum SimError {
     /// The solver exceeded its step budget.
     #[error("more than {max_steps} solver steps before t = {time} s")]
     TooManySteps { time: f64, max_steps: usize },
-    /// The drive (length input, pulses, output times) is not usable.
-    #[error("invalid input: {0}")]
-    Input(String),
+    /// A run whose span is empty or not finite.
+    #[error("invalid input: run span [{t_start}, {t_end}] s is empty or not finite")]
+    Span { t_start: f64, t_end: f64 },
+    /// A trace step that is not positive.
+    #[error("invalid input: trace step {dt} s must be > 0")]
+    TraceStep { dt: f64 },
+    /// Sample times for the trace that are not in order.
+    #[error("invalid input: sample times must be ascending")]
+    SampleOrder,
+    /// A measured length trace with fewer than two samples or unequal columns.
+    #[error(
+        "invalid input: a length trace needs at least two samples and as many lengths as times (got {times} times, {lengths} lengths)"
+    )]
+    LengthSamples { times: usize, lengths: usize },
+    /// A measured length trace whose times do not increase at `sample`.
+    #[error("invalid input: sample times must increase strictly (sample {sample})")]
+    LengthTimes { sample: usize },
+    /// A measured length trace with a non-finite time or length at `sample`.
+    #[error("invalid input: non-finite time or length at sample {sample}")]
+    LengthValue { sample: usize },
 }

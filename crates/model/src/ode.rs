@@ -565,17 +565,17 @@ pub fn run<L: LengthInput>(
 /// A run's span and sampling must make sense.
 fn check_run(t_start: f64, t_end: f64, sampling: Sampling<'_>) -> Result<(), SimError> {
     if !(t_start.is_finite() && t_end.is_finite() && t_end > t_start) {
-        return Err(SimError::Input(format!("run span [{t_start}, {t_end}] s is empty or not finite")));
+        return Err(SimError::Span { t_start, t_end });
     }
     if let Sampling::Every(dt) = sampling
         && !(dt > 0.0 && dt.is_finite())
     {
-        return Err(SimError::Input(format!("trace step {dt} s must be > 0")));
+        return Err(SimError::TraceStep { dt });
     }
     if let Sampling::At(ts) | Sampling::ForceAt(ts) = sampling
         && ts.windows(2).any(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt()))
     {
-        return Err(SimError::Input("sample times must be ascending".into()));
+        return Err(SimError::SampleOrder);
     }
     Ok(())
 }

@@ -52,16 +52,13 @@ impl SampledLength {
     pub fn new(t_s: Vec<f64>, length_l0: Vec<f64>) -> Result<Self, SimError> {
         let n = t_s.len();
         if n < 2 || length_l0.len() != n {
-            return Err(SimError::Input(format!(
-                "a length trace needs at least two samples and as many lengths as times (got {n} times, {} lengths)",
-                length_l0.len()
-            )));
+            return Err(SimError::LengthSamples { times: n, lengths: length_l0.len() });
         }
         if let Some(i) = (1..n).find(|&i| t_s[i].partial_cmp(&t_s[i - 1]) != Some(std::cmp::Ordering::Greater)) {
-            return Err(SimError::Input(format!("sample times must increase strictly (sample {i})")));
+            return Err(SimError::LengthTimes { sample: i });
         }
         if let Some(i) = (0..n).find(|&i| !t_s[i].is_finite() || !length_l0[i].is_finite()) {
-            return Err(SimError::Input(format!("non-finite time or length at sample {i}")));
+            return Err(SimError::LengthValue { sample: i });
         }
         // Natural spline: tridiagonal system for the interior second derivatives.
         let mut m = vec![0.0; n];
