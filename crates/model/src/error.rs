@@ -47,3 +47,20 @@ pub enum SimError {
     #[error("invalid input: non-finite time or length at sample {sample}")]
     LengthValue { sample: usize },
 }
+
+/// `Ok` when `ok` and `value` is finite, else the error that names `key`, the value and
+/// its `rule`.
+pub(crate) fn check(key: &str, value: f64, ok: bool, rule: &str) -> Result<(), ConfigError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        // Very large or small values in exponent form: a message stays one readable line.
+        let a = value.abs();
+        let shown = if a.is_finite() && (a >= 1e15 || (a > 0.0 && a < 1e-6)) {
+            format!("{value:e}")
+        } else {
+            value.to_string()
+        };
+        Err(ConfigError::Invalid { key: key.to_owned(), value: shown, rule: rule.to_owned() })
+    }
+}

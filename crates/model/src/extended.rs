@@ -35,8 +35,8 @@
 
 use crate::activation;
 use crate::energetics::{HeatInputs, HeatModel};
-use crate::ode::{H, Model, N, P, PieceBase, PieceSpec, RunPiece, TraceRow, W};
 use crate::params::ForceLength;
+use crate::piece::{H, Model, N, P, PieceBase, PieceSpec, RunPiece, TraceRow, W, heat_branch};
 use crate::protocol::LengthInput;
 use crate::real::{Dual1, Dual2, Real};
 use crate::solver::{LANDED, Step, System, find_root};
@@ -219,7 +219,7 @@ impl<L: LengthInput> ExtPiece<'_, L> {
             dforce: st.dforce,
             labile_factor: at.labile_factor,
         };
-        let branch = crate::ode::heat_branch(self.base.follows_act, at.v_mtu.value(), q.value(), lengthening);
+        let branch = heat_branch(self.base.follows_act, at.v_mtu.value(), q.value(), lengthening);
         let heat = self.base.model.heat.rate_on(&self.base.model.fv, inputs, branch);
         ([st.dq, st.force * at.v_mtu, heat, st.force * st.v_ce], st)
     }

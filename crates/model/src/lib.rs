@@ -35,6 +35,7 @@ pub mod force_velocity;
 pub mod ode;
 pub mod params;
 pub mod passive;
+mod piece;
 pub mod protocol;
 pub mod quad;
 pub mod real;
@@ -44,6 +45,7 @@ pub mod simulate;
 pub mod solver;
 #[cfg(test)]
 mod test_problems;
+mod validate;
 pub mod whole;
 
 pub use error::{ConfigError, SimError};

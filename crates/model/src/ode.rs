@@ -9,65 +9,14 @@ use crate::activation::{self, Train};
 use crate::energetics::{HeatInputs, HeatModel};
 use crate::error::SimError;
 use crate::extended::ExtPiece;
-use crate::force_velocity::ForceVelocity;
 use crate::params::Method;
-use crate::params::{Activation, Config, Energetics, Muscle, Passive, SolverOptions};
+use crate::params::SolverOptions;
 use crate::passive::PassiveTotals;
+use crate::piece::{H, N, P, PieceBase, PieceSpec, RunPiece, W, WCE, heat_branch};
+pub use crate::piece::{Model, TraceRow};
 use crate::protocol::LengthInput;
 use crate::real::{Dual1, Dual2, Real};
-use crate::see::See;
 use crate::solver::{Radau, Rodas, Stats, Step, System};
-
-/// Indices in the state vector: `p`, then the quadratures.
-pub(crate) const P: usize = 0;
-pub(crate) const W: usize = 1;
-pub(crate) const H: usize = 2;
-pub(crate) const WCE: usize = 3;
-pub(crate) const N: usize = 4;
-
-/// The muscle with its derived curves: everything the ODE needs except the drive.
-#[derive(Clone, Debug)]
-pub struct Model {
-    pub muscle: Muscle,
-    pub activation: Activation,
-    pub energetics: Energetics,
-    pub see: See,
-    pub fv: ForceVelocity,
-    pub heat: HeatModel,
-    /// The passive parallel element (MODEL.md §9.2), if the config has one.
-    pub passive: Option<Passive>,
-}
-
-impl Model {
-    /// The model without a passive element (add one with [`Model::with_passive`]).
-    pub fn new(muscle: Muscle, activation: Activation, energetics: Energetics) -> Self {
-        let see = See::from_muscle(&muscle);
-        let fv = ForceVelocity::from_muscle(&muscle);
-        let heat = HeatModel::new(&muscle, &energetics);
-        Self { muscle, activation, energetics, see, fv, heat, passive: None }
-    }
-
-    /// The same model with (or without) the passive element of MODEL.md §9.2.
-    pub fn with_passive(mut self, passive: Option<Passive>) -> Self {
-        self.passive = passive;
-        self
-    }
-
-    /// The model of a config: `[muscle]`, `[activation]`, `[energetics]`, `[passive]`.
-    pub fn from_config(cfg: &Config) -> Self {
-        Self::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone()).with_passive(cfg.passive.clone())
-    }
-
-    /// Whether §9.1 or §9.3 is on, so the run takes the extended piece (`extended.rs`).
-    pub fn extended(&self) -> bool {
-        self.muscle.force_length != crate::params::ForceLength::None || self.activation.k_velocity > 0.0
-    }
-
-    /// The passive force `P_PE(L_MTU, V_MTU)` (MODEL.md §9.2), 0 without the element.
-    pub fn passive_force(&self, l_mtu: f64, v_mtu: f64) -> f64 {
-        self.passive.as_ref().map_or(0.0, |p| p.force(l_mtu, v_mtu))
-    }
-}
 
 /// What drives a run: the MTU length, the stimulus trains, the time span and the
 /// boundaries of the intervals (e.g. cycles) over which work and heat are reported.
@@ -94,46 +43,6 @@ pub enum Sampling<'a> {
     /// At these times, force only: rows carry `t` and `force` and nothing else (the
     /// cheap path for fitting).
     ForceAt(&'a [f64]),
-}
-
-/// The model's state and rates at one instant (one row of `trace.csv`).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct TraceRow {
-    /// Time, s.
-    pub t: f64,
-    /// `L_MTU`, `L0` (about the input's reference length).
-    pub l_mtu: f64,
-    /// `V_MTU`, `L0/s`, shortening-positive.
-    pub v_mtu: f64,
-    /// Gate state (0 or 1).
-    pub gate: u8,
-    /// Activator `a`.
-    pub a: f64,
-    /// Crossbridge activation `Act`.
-    pub act: f64,
-    /// Force `P`, `P0`.
-    pub force: f64,
-    /// SEE extension `x(P)`, `L0`.
-    pub x_see: f64,
-    /// CE length `l_CE = 1 + lce_offset + L_MTU − x_SEE`, `L0` (MODEL.md §9.1; with a
-    /// slack SEE and `lce_offset = 0` the CE is at its optimum at the mean MTU length).
-    pub l_ce: f64,
-    /// `V_CE`, `L0/s`, shortening-positive.
-    pub v_ce: f64,
-    /// `dW/dt = P·V_MTU`, `P0·L0/s`.
-    pub work_rate: f64,
-    /// `dH/dt`, `P0·L0/s`.
-    pub heat_rate: f64,
-    /// Work so far, `P0·L0`.
-    pub work: f64,
-    /// Heat so far, `P0·L0`.
-    pub heat: f64,
-    /// `E = W + H` so far, `P0·L0`.
-    pub energy: f64,
-    /// Passive force `P_PE` (MODEL.md §9.2), `P0`; 0 without a passive element.
-    pub passive_force: f64,
-    /// Measured force `F = P + P_PE`, `P0` (`= force` without a passive element).
-    pub total_force: f64,
 }
 
 /// Work and heat over one reporting interval.
@@ -172,40 +81,6 @@ pub struct Outcome {
     /// Work and heat of the passive element over the run (MODEL.md §9.2), if there is one.
     pub passive: Option<PassiveTotals>,
     pub stats: Stats,
-}
-
-/// What every smooth piece knows: the gate is constant, the activator starts at `a0` at
-/// `t0`, and the most recent train onset is fixed.
-pub(crate) struct PieceBase<'a, L> {
-    pub(crate) model: &'a Model,
-    pub(crate) length: &'a L,
-    pub(crate) gate_open: bool,
-    pub(crate) a0: f64,
-    pub(crate) t0: f64,
-    /// Whether `Act > act_min` on this piece, so `Act_e = Act` (else `act_min`).
-    pub(crate) follows_act: bool,
-    /// `ln a0` (for the closed gate's log-linear decay), `−∞` when `a0 = 0`.
-    pub(crate) ln_a0: f64,
-    /// `ln K`.
-    pub(crate) ln_k: f64,
-    /// The labile heat's two exponentials at `t0` (see [`HeatModel::labile_base`]).
-    pub(crate) labile0: Option<(f64, f64)>,
-}
-
-impl<'a, L> PieceBase<'a, L> {
-    pub(crate) fn new(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
-        PieceBase {
-            model,
-            length,
-            gate_open: pc.gate_open,
-            a0: pc.a0,
-            t0: pc.s,
-            follows_act: pc.follows_act,
-            ln_a0: pc.a0.ln(),
-            ln_k: model.activation.k.ln(),
-            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
-        }
-    }
 }
 
 /// The right-hand side of L&W's model on one smooth piece.
@@ -455,19 +330,6 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
     const CONTROLLED: usize = 3;
 }
 
-/// The branch of the heat rate (MODEL.md §7, Decision f): the step's branch, except
-/// where an isometric muscle (`V_MTU = 0`) with `Act ≤ act_min` (constant `Act_e`) sits
-/// on the tie `V_CE = 0`: there the lengthening branch holds. On such a piece the
-/// stiff state relaxes monotonically onto `p = 1` and never crosses it, so the rule
-/// cannot shift a crossing; it decides the tie an integrator would otherwise inherit
-/// from the rest transient (which reaches `p = 1` from below). Elsewhere at the tie
-/// (a tetanus plateau, gate open, `Act > act_min`) the integrators hold the shortening
-/// branch they arrive on, and after a twitch the lengthening one.
-#[inline(always)]
-pub(crate) fn heat_branch(follows_act: bool, v_mtu: f64, p: f64, lengthening: bool) -> bool {
-    lengthening || (!follows_act && v_mtu == 0.0 && (p - 1.0).abs() <= 2.0 * crate::solver::LANDED)
-}
-
 /// Iterates the requested sample times in order.
 struct Sampler<'a> {
     sampling: Sampling<'a>,
@@ -672,20 +534,6 @@ pub fn run_with<L: LengthInput>(
     })
 }
 
-/// A smooth piece's right-hand side as the run loop uses it: built from its
-/// [`PieceSpec`], it reports the force of a state, the peak force over a step and
-/// trace rows. [`Piece`] is L&W's model (MODEL.md §1–8); [`crate::extended::ExtPiece`]
-/// adds force–length and velocity-dependent `K` (§9.1, §9.3).
-pub(crate) trait RunPiece<'a, L: LengthInput>: System<N> + Sized {
-    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self;
-    /// Force `P` at `t` for stiff state `y0`.
-    fn force_of(&self, t: f64, y0: f64) -> f64;
-    /// Largest `P` over an accepted step.
-    fn step_peak(&self, step: &Step<N>) -> f64;
-    /// A trace row (or only its forces).
-    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow;
-}
-
 impl<'a, L: LengthInput> RunPiece<'a, L> for Piece<'a, L> {
     fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
         Piece { base: PieceBase::new(model, length, pc) }
@@ -772,18 +620,6 @@ impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
         }
         Ok(())
     }
-}
-
-/// One smooth piece of the run: constant gate, activator `a0` at its start `s`.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct PieceSpec {
-    pub(crate) s: f64,
-    pub(crate) e: f64,
-    pub(crate) gate_open: bool,
-    pub(crate) a0: f64,
-    pub(crate) onset: Option<f64>,
-    /// Whether `Act > act_min` on the piece (at `V_CE ≤ 0` with §9.3's `K_eff`).
-    pub(crate) follows_act: bool,
 }
 
 /// Cut the run into smooth pieces: between consecutive `cuts`, and additionally where

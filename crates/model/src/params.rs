@@ -6,8 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::ConfigError;
-use crate::registry::{self, ModelParams};
+use crate::error::{ConfigError, check};
 
 /// Muscle properties (`[muscle]`): one row of L&W Table 1, plus the numerical
 /// regularisations of MODEL.md §3. All normalised (`P0`, `L0`, s) except `p0`, `l0`.
@@ -271,23 +270,15 @@ impl Default for Passive {
     }
 }
 
-impl Passive {
-    /// Check every value against its documented range.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let p = ModelParams { passive: Some(self.clone()), ..ModelParams::default() };
-        registry::check_section("passive", &p)
-    }
-}
-
 /// The stiff integrator (`[solver] method`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Method {
-    /// Radau IIA, 5 stages, order 9 ([`crate::radau`]): the default, fastest at the
+    /// Radau IIA, 5 stages, order 9 ([`crate::solver::radau`]): the default, fastest at the
     /// default tolerances.
     #[default]
     #[serde(rename = "radau5")]
     Radau5,
-    /// Rodas5P, a Rosenbrock method of order 5 ([`crate::solver`]): an independent
+    /// Rodas5P, a Rosenbrock method of order 5 ([`crate::solver::rodas`]): an independent
     /// second method, to cross-check results.
     #[serde(rename = "rodas5p")]
     Rodas5p,
@@ -516,40 +507,6 @@ impl Config {
             dt > 0.0 && self.protocol.cycles as f64 / self.protocol.frequency / dt <= 1e7,
             "must be > 0 and give at most 10^7 trace samples",
         )
-    }
-}
-
-pub(crate) fn check(key: &str, value: f64, ok: bool, rule: &str) -> Result<(), ConfigError> {
-    if ok && value.is_finite() {
-        Ok(())
-    } else {
-        // Very large or small values in exponent form: a message stays one readable line.
-        let a = value.abs();
-        let shown = if a.is_finite() && (a >= 1e15 || (a > 0.0 && a < 1e-6)) {
-            format!("{value:e}")
-        } else {
-            value.to_string()
-        };
-        Err(ConfigError::Invalid { key: key.to_owned(), value: shown, rule: rule.to_owned() })
-    }
-}
-
-impl Muscle {
-    /// Check every value against its documented range.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        registry::check_section("muscle", &ModelParams { muscle: self.clone(), ..ModelParams::default() })?;
-        // Keys that are not fitted, and the one rule between two keys.
-        check("muscle.l0", self.l0, self.l0 > 0.0, "must be > 0")?;
-        check("muscle.v_ecc_cap", self.v_ecc_cap, self.v_ecc_cap > 0.0, "must be > 0")?;
-        check("muscle.act_min", self.act_min, self.act_min > 0.0 && self.act_min < 1.0, "must be in (0, 1)")?;
-        check("muscle.s_h", self.s_h, self.s_h >= self.s_l, "must be >= muscle.s_l")
-    }
-}
-
-impl Activation {
-    /// Check every value against its documented range.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        registry::check_section("activation", &ModelParams { activation: self.clone(), ..ModelParams::default() })
     }
 }
 

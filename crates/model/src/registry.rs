@@ -56,7 +56,7 @@ impl Default for ModelParams {
 pub fn check_section(section: &str, p: &ModelParams) -> Result<(), crate::ConfigError> {
     for e in REGISTRY.iter().filter(|e| e.section == section) {
         let v = (e.get)(p);
-        crate::params::check(&format!("{section}.{}", e.name), v, (e.valid.0)(v), e.valid.1)?;
+        crate::error::check(&format!("{section}.{}", e.name), v, (e.valid.0)(v), e.valid.1)?;
     }
     Ok(())
 }

@@ -1,0 +1,176 @@
+//! What every smooth piece of a run shares (MODEL.md §6): the state's indices, the
+//! muscle with its derived curves ([`Model`]), the rows of `trace.csv`, a piece's plan
+//! and common fields, the heat-rate branch rule, and the interface the run loop drives
+//! ([`RunPiece`]). L&W's piece is in [`crate::ode`], the extended one in
+//! `crate::extended`; both build on this.
+
+use crate::energetics::HeatModel;
+use crate::force_velocity::ForceVelocity;
+use crate::params::{Activation, Config, Energetics, Muscle, Passive};
+use crate::protocol::LengthInput;
+use crate::see::See;
+use crate::solver::{Step, System};
+
+/// Indices in the state vector: `p`, then the quadratures.
+pub(crate) const P: usize = 0;
+pub(crate) const W: usize = 1;
+pub(crate) const H: usize = 2;
+pub(crate) const WCE: usize = 3;
+pub(crate) const N: usize = 4;
+
+/// The muscle with its derived curves: everything the ODE needs except the drive.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub muscle: Muscle,
+    pub activation: Activation,
+    pub energetics: Energetics,
+    pub see: See,
+    pub fv: ForceVelocity,
+    pub heat: HeatModel,
+    /// The passive parallel element (MODEL.md §9.2), if the config has one.
+    pub passive: Option<Passive>,
+}
+
+impl Model {
+    /// The model without a passive element (add one with [`Model::with_passive`]).
+    pub fn new(muscle: Muscle, activation: Activation, energetics: Energetics) -> Self {
+        let see = See::from_muscle(&muscle);
+        let fv = ForceVelocity::from_muscle(&muscle);
+        let heat = HeatModel::new(&muscle, &energetics);
+        Self { muscle, activation, energetics, see, fv, heat, passive: None }
+    }
+
+    /// The same model with (or without) the passive element of MODEL.md §9.2.
+    pub fn with_passive(mut self, passive: Option<Passive>) -> Self {
+        self.passive = passive;
+        self
+    }
+
+    /// The model of a config: `[muscle]`, `[activation]`, `[energetics]`, `[passive]`.
+    pub fn from_config(cfg: &Config) -> Self {
+        Self::new(cfg.muscle.clone(), cfg.activation.clone(), cfg.energetics.clone()).with_passive(cfg.passive.clone())
+    }
+
+    /// Whether §9.1 or §9.3 is on, so the run takes the extended piece (`extended.rs`).
+    pub fn extended(&self) -> bool {
+        self.muscle.force_length != crate::params::ForceLength::None || self.activation.k_velocity > 0.0
+    }
+
+    /// The passive force `P_PE(L_MTU, V_MTU)` (MODEL.md §9.2), 0 without the element.
+    pub fn passive_force(&self, l_mtu: f64, v_mtu: f64) -> f64 {
+        self.passive.as_ref().map_or(0.0, |p| p.force(l_mtu, v_mtu))
+    }
+}
+
+/// The model's state and rates at one instant (one row of `trace.csv`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TraceRow {
+    /// Time, s.
+    pub t: f64,
+    /// `L_MTU`, `L0` (about the input's reference length).
+    pub l_mtu: f64,
+    /// `V_MTU`, `L0/s`, shortening-positive.
+    pub v_mtu: f64,
+    /// Gate state (0 or 1).
+    pub gate: u8,
+    /// Activator `a`.
+    pub a: f64,
+    /// Crossbridge activation `Act`.
+    pub act: f64,
+    /// Force `P`, `P0`.
+    pub force: f64,
+    /// SEE extension `x(P)`, `L0`.
+    pub x_see: f64,
+    /// CE length `l_CE = 1 + lce_offset + L_MTU − x_SEE`, `L0` (MODEL.md §9.1; with a
+    /// slack SEE and `lce_offset = 0` the CE is at its optimum at the mean MTU length).
+    pub l_ce: f64,
+    /// `V_CE`, `L0/s`, shortening-positive.
+    pub v_ce: f64,
+    /// `dW/dt = P·V_MTU`, `P0·L0/s`.
+    pub work_rate: f64,
+    /// `dH/dt`, `P0·L0/s`.
+    pub heat_rate: f64,
+    /// Work so far, `P0·L0`.
+    pub work: f64,
+    /// Heat so far, `P0·L0`.
+    pub heat: f64,
+    /// `E = W + H` so far, `P0·L0`.
+    pub energy: f64,
+    /// Passive force `P_PE` (MODEL.md §9.2), `P0`; 0 without a passive element.
+    pub passive_force: f64,
+    /// Measured force `F = P + P_PE`, `P0` (`= force` without a passive element).
+    pub total_force: f64,
+}
+
+/// What every smooth piece knows: the gate is constant, the activator starts at `a0` at
+/// `t0`, and the most recent train onset is fixed.
+pub(crate) struct PieceBase<'a, L> {
+    pub(crate) model: &'a Model,
+    pub(crate) length: &'a L,
+    pub(crate) gate_open: bool,
+    pub(crate) a0: f64,
+    pub(crate) t0: f64,
+    /// Whether `Act > act_min` on this piece, so `Act_e = Act` (else `act_min`).
+    pub(crate) follows_act: bool,
+    /// `ln a0` (for the closed gate's log-linear decay), `−∞` when `a0 = 0`.
+    pub(crate) ln_a0: f64,
+    /// `ln K`.
+    pub(crate) ln_k: f64,
+    /// The labile heat's two exponentials at `t0` (see [`HeatModel::labile_base`]).
+    pub(crate) labile0: Option<(f64, f64)>,
+}
+
+impl<'a, L> PieceBase<'a, L> {
+    pub(crate) fn new(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
+        PieceBase {
+            model,
+            length,
+            gate_open: pc.gate_open,
+            a0: pc.a0,
+            t0: pc.s,
+            follows_act: pc.follows_act,
+            ln_a0: pc.a0.ln(),
+            ln_k: model.activation.k.ln(),
+            labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
+        }
+    }
+}
+
+/// The branch of the heat rate (MODEL.md §7, Decision f): the step's branch, except
+/// where an isometric muscle (`V_MTU = 0`) with `Act ≤ act_min` (constant `Act_e`) sits
+/// on the tie `V_CE = 0`: there the lengthening branch holds. On such a piece the
+/// stiff state relaxes monotonically onto `p = 1` and never crosses it, so the rule
+/// cannot shift a crossing; it decides the tie an integrator would otherwise inherit
+/// from the rest transient (which reaches `p = 1` from below). Elsewhere at the tie
+/// (a tetanus plateau, gate open, `Act > act_min`) the integrators hold the shortening
+/// branch they arrive on, and after a twitch the lengthening one.
+#[inline(always)]
+pub(crate) fn heat_branch(follows_act: bool, v_mtu: f64, p: f64, lengthening: bool) -> bool {
+    lengthening || (!follows_act && v_mtu == 0.0 && (p - 1.0).abs() <= 2.0 * crate::solver::LANDED)
+}
+
+/// A smooth piece's right-hand side as the run loop uses it: built from its
+/// [`PieceSpec`], it reports the force of a state, the peak force over a step and
+/// trace rows. [`Piece`] is L&W's model (MODEL.md §1–8); [`crate::extended::ExtPiece`]
+/// adds force–length and velocity-dependent `K` (§9.1, §9.3).
+pub(crate) trait RunPiece<'a, L: LengthInput>: System<N> + Sized {
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self;
+    /// Force `P` at `t` for stiff state `y0`.
+    fn force_of(&self, t: f64, y0: f64) -> f64;
+    /// Largest `P` over an accepted step.
+    fn step_peak(&self, step: &Step<N>) -> f64;
+    /// A trace row (or only its forces).
+    fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow;
+}
+
+/// One smooth piece of the run: constant gate, activator `a0` at its start `s`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PieceSpec {
+    pub(crate) s: f64,
+    pub(crate) e: f64,
+    pub(crate) gate_open: bool,
+    pub(crate) a0: f64,
+    pub(crate) onset: Option<f64>,
+    /// Whether `Act > act_min` on the piece (at `V_CE ≤ 0` with §9.3's `K_eff`).
+    pub(crate) follows_act: bool,
+}
