@@ -14,8 +14,9 @@ use hillfit_inverse::fit::{Param, Trial};
 use hillfit_inverse::outputs;
 use hillfit_inverse::plan::{FitPlan, GroupOut, Mode};
 use hillfit_model::columns;
-use hillfit_model::params::{ForceUnit, LengthUnit};
-use hillfit_model::{Config, Model, Summary, simulate_summary};
+use hillfit_data::{ForceUnit, LengthUnit};
+use hillfit_config::Config;
+use hillfit_model::{Model, Summary, simulate_summary};
 use hillfit_study::StudyError;
 use hillfit_study::grid::Grid;
 use hillfit_study::synth::SynthOptions;
@@ -239,7 +240,7 @@ pub fn config_with_data(config: Option<&Bound<'_, PyAny>>, options: Option<&Boun
             if options.is_none() {
                 return Ok(c.cfg.clone());
             }
-            let t = toml::to_string(&c.cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            let t = c.cfg.to_toml().map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
             (c.source.clone(), toml::from_str(&t).map_err(|e| PyRuntimeError::new_err(e.to_string()))?)
         }
         Some(c) => {
@@ -603,7 +604,7 @@ pub fn sweep_grid(
         let mut table: toml::Table =
             toml::from_str(&src.text).map_err(|e| bad(format!("{}: {}", src.name, e.to_string().trim())))?;
         let protocol = table.get("protocol").and_then(|p| p.as_table()).cloned().unwrap_or_default();
-        let defaults = Config::default().protocol;
+        let defaults = hillfit_model::Config::default().protocol;
         let sweep = table.entry("sweep").or_insert_with(|| toml::Value::Table(toml::Table::new()));
         let toml::Value::Table(sweep) = sweep else { return Err(bad(format!("{}: sweep must be a table", src.name))) };
         for (k, v) in &given {

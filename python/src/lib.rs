@@ -19,7 +19,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 mod adapt;
 
-use hillfit_model::Config;
+use hillfit_config::Config;
 
 create_exception!(
     _hillfit,
@@ -150,7 +150,7 @@ pub struct PyConfig {
 impl PyConfig {
     /// The whole config as TOML (every key, defaults included).
     fn to_toml(&self) -> PyResult<String> {
-        toml::to_string(&self.cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+        self.cfg.to_toml().map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
     fn __repr__(&self) -> String {
         format!("hillfit.Config({:?}, muscle={:?})", self.source, self.cfg.muscle.name)

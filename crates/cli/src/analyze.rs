@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use hillfit_data::read_trace;
 use hillfit_data::workloop::{self, CycleDef};
-use hillfit_model::params::{ForceUnit, LengthUnit};
+use hillfit_data::{ForceUnit, LengthUnit};
 
 use crate::{Global, bad_input};
 use hillfit_data::folder::{self, FolderOptions};

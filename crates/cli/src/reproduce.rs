@@ -56,7 +56,7 @@ fn lw_error(e: LwError) -> anyhow::Error {
 }
 
 fn configs(dir: &Path, names: &[&'static str]) -> Result<Vec<(&'static str, Config)>> {
-    names.iter().map(|n| Ok((*n, load_config(&dir.join(format!("{n}.toml")))?))).collect()
+    names.iter().map(|n| Ok((*n, load_config(&dir.join(format!("{n}.toml")))?.model))).collect()
 }
 
 /// Fig. 7 from the bundled sweep, run into `fig7/` beside the report.
@@ -103,7 +103,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     fig7(&stage, dir, &mut md)?;
     pb.inc(1);
     pb.set_message("Fig. 8B");
-    lw::fig8b(stage.dir(), &load_config(&dir.join("mouse_3.toml"))?, &mut md).map_err(lw_error)?;
+    lw::fig8b(stage.dir(), &load_config(&dir.join("mouse_3.toml"))?.model, &mut md).map_err(lw_error)?;
     pb.inc(1);
     pb.set_message("Table 1 (nine-trial fit)");
     table1(&stage, dir, &mut md)?;

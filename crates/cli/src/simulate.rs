@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use hillfit_model::columns::{self, TraceColumns};
-use hillfit_model::{Config, simulate};
+use hillfit_model::simulate;
 
 use crate::{Global, bad_input};
 use hillfit_data::outdir::Staging;
@@ -24,7 +24,7 @@ pub struct Args {
 }
 
 /// Read and validate a config; every failure is bad input naming the file.
-pub fn load_config(path: &Path) -> Result<Config> {
+pub fn load_config(path: &Path) -> Result<hillfit_config::Config> {
     let text = crate::input::read_text(path)?;
     hillfit_config::parse(&text).map_err(|e| bad_input(format!("{}: {e}", path.display())))
 }

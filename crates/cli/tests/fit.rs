@@ -3,9 +3,10 @@
 use std::collections::BTreeMap;
 use std::fs;
 
+use hillfit_data::DataOptions;
 use hillfit_data::read_csv;
 use hillfit_inverse::fit::{Loss, ModelParams, Trial, trial_cost};
-use hillfit_model::params::{Config, DataOptions};
+use hillfit_model::params::Config;
 
 use crate::{hillfit, scratch, stderr, workspace};
 

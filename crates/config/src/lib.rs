@@ -1,17 +1,112 @@
 //! # hillfit-config
 //!
 //! The TOML side of hillfit's configs (INTERFACE.md "Config"): text in, a validated
-//! [`Config`] out. The schema itself — sections, keys, defaults, ranges — is the
-//! `serde` structs of `hillfit_model::params`, which therefore need no TOML parser; the
-//! fit, sweep and design files embed the same sections.
+//! [`Config`] out. A config file holds the forward model's sections (the `serde` structs
+//! of `hillfit_model::params`, which therefore need no TOML parser), `[data]`, how
+//! measured traces are read (`hillfit_data::DataOptions`), and `[estimate]`, the
+//! estimator's options (`hillfit_inverse::EstimateOptions`). The fit, sweep and design
+//! files embed the model's sections.
 
+use std::ops::{Deref, DerefMut};
+
+pub use hillfit_data::DataOptions;
+pub use hillfit_inverse::EstimateOptions;
 pub use hillfit_model::ConfigError;
-pub use hillfit_model::params::Config;
+
+hillfit_model::config_sections! {
+    /// The file as written: the model's sections, then `[data]` and `[estimate]`.
+    struct File {
+        pub data: DataOptions,
+        pub estimate: EstimateOptions,
+    }
+}
+
+/// A whole config file: the forward model's config, and the reader's and the
+/// estimator's options. It reads as the model's config (`Deref`), so `cfg.muscle` and
+/// `simulate(&cfg)` work on it directly.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Config {
+    pub model: hillfit_model::Config,
+    /// How measured traces are read (estimation, fitting).
+    pub data: DataOptions,
+    /// The estimator's options.
+    pub estimate: EstimateOptions,
+}
+
+impl Deref for Config {
+    type Target = hillfit_model::Config;
+    fn deref(&self) -> &hillfit_model::Config {
+        &self.model
+    }
+}
+
+impl DerefMut for Config {
+    fn deref_mut(&mut self) -> &mut hillfit_model::Config {
+        &mut self.model
+    }
+}
+
+impl From<File> for Config {
+    fn from(f: File) -> Self {
+        let File { muscle, activation, protocol, energetics, passive, solver, output, data, estimate } = f;
+        let model = hillfit_model::Config { muscle, activation, protocol, energetics, passive, solver, output };
+        Config { model, data, estimate }
+    }
+}
+
+impl From<&Config> for File {
+    fn from(c: &Config) -> Self {
+        let m = c.model.clone();
+        File {
+            muscle: m.muscle,
+            activation: m.activation,
+            protocol: m.protocol,
+            energetics: m.energetics,
+            passive: m.passive,
+            solver: m.solver,
+            output: m.output,
+            data: c.data.clone(),
+            estimate: c.estimate.clone(),
+        }
+    }
+}
+
+impl Config {
+    /// Check every value against its documented range, section by section.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let m = &self.model;
+        m.muscle.validate()?;
+        m.activation.validate()?;
+        m.protocol.validate()?;
+        m.solver.validate()?;
+        self.data.validate()?;
+        if let Some(p) = &m.passive {
+            p.validate()?;
+            if self.data.force_offset == hillfit_data::Offset::Keyword("baseline".into()) {
+                return Err(ConfigError::Invalid {
+                    key: "data.force_offset".into(),
+                    value: "\"baseline\"".into(),
+                    rule: "is refused with a [passive] element: the baseline is passive force, which the element \
+                           carries (MODEL.md §9.2); give a value instead"
+                        .into(),
+                });
+            }
+        }
+        self.estimate.validate()?;
+        m.output.validate(&m.protocol)
+    }
+
+    /// The config as TOML text (the sections in the order of a config file).
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(&File::from(self))
+    }
+}
 
 /// Parse a TOML config and validate it. Errors name the line (syntax, unknown or
 /// mistyped keys) or the key (values out of range).
 pub fn parse(text: &str) -> Result<Config, ConfigError> {
-    let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string().trim().to_owned()))?;
+    let file: File = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string().trim().to_owned()))?;
+    let cfg = Config::from(file);
     cfg.validate()?;
     Ok(cfg)
 }

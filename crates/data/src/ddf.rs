@@ -8,7 +8,7 @@
 use std::io::Read;
 use std::path::Path;
 
-use hillfit_model::params::{ForceUnit, LengthUnit};
+use crate::options::{ForceUnit, LengthUnit};
 
 use crate::error::ReadError;
 use crate::lines::{LineReader, quote_text};

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::UNIX_EPOCH;
 
-use hillfit_model::params::{ForceUnit, LengthUnit};
+use crate::options::{ForceUnit, LengthUnit};
 
 use crate::batch::{self, Keep, TrialMeta};
 use crate::protocol::ProtocolStep;

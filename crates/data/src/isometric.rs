@@ -273,7 +273,7 @@ pub fn analyze_file(
     rising: &[f64],
     relaxing: &[f64],
 ) -> Result<IsometricFile, ReadError> {
-    use hillfit_model::params::ForceUnit;
+    use crate::options::ForceUnit;
     let tr = crate::read_trace(path)?;
     let timing = analyze_trace(&tr, fallback, gear_ratio, rising, relaxing)?;
     let unit = match tr.force_unit {

@@ -10,6 +10,7 @@ pub mod error;
 pub mod folder;
 pub mod isometric;
 pub mod lines;
+pub mod options;
 pub mod outdir;
 pub mod protocol;
 pub mod provenance;
@@ -21,6 +22,7 @@ pub mod workloop;
 
 pub use ddf::read_ddf;
 pub use error::ReadError;
+pub use options::{DataOptions, ForceUnit, LengthUnit, Offset};
 pub use table::{CsvLayout, Row, read_csv, read_csv_threads, scan_csv, scan_csv_layout};
 pub use trace::{Measured, Trace};
 

@@ -39,7 +39,7 @@
 
 use std::path::Path;
 
-use hillfit_model::params::{ForceUnit, LengthUnit};
+use crate::options::{ForceUnit, LengthUnit};
 
 use crate::error::ReadError;
 use crate::lines::{self, LineReader, quote, quote_text};

@@ -2,7 +2,9 @@
 //! units (INTERFACE.md "Measured data").
 
 use hillfit_model::activation::Train;
-use hillfit_model::params::{DataOptions, ForceUnit, LengthUnit, Muscle, Offset};
+use hillfit_model::params::Muscle;
+
+use crate::options::{DataOptions, ForceUnit, LengthUnit, Offset};
 
 use crate::error::ReadError;
 use crate::protocol::{Action, ProtocolStep};

@@ -6,8 +6,9 @@
 use std::fs;
 use std::path::PathBuf;
 
+use hillfit_data::{DataOptions, ForceUnit, LengthUnit};
 use hillfit_data::{ReadError, Trace, read_csv, read_trace, scan_csv_layout};
-use hillfit_model::params::{DataOptions, ForceUnit, LengthUnit, Muscle};
+use hillfit_model::params::Muscle;
 
 fn scratch(name: &str, text: &[u8]) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hillfit-dialects-{}", std::process::id()));
@@ -257,7 +258,7 @@ mod properties {
     use proptest::test_runner::{Config, RngSeed};
 
     use super::scratch;
-    use hillfit_model::params::{ForceUnit, LengthUnit};
+    use hillfit_data::{ForceUnit, LengthUnit};
 
     fn seeded() -> Config {
         Config { cases: 300, rng_seed: RngSeed::Fixed(1913), ..Config::default() }

@@ -6,8 +6,9 @@ use std::fs;
 use std::path::PathBuf;
 
 use hillfit_data::workloop::{self, CycleDef};
+use hillfit_data::{DataOptions, ForceUnit, LengthUnit, Offset};
 use hillfit_data::{ReadError, Trace, read_csv, read_ddf, read_trace, scan_csv};
-use hillfit_model::params::{DataOptions, ForceUnit, LengthUnit, Muscle, Offset};
+use hillfit_model::params::Muscle;
 
 use crate::fixture;
 

@@ -4,8 +4,9 @@
 use std::fs;
 use std::path::PathBuf;
 
+use hillfit_data::{DataOptions, ForceUnit, LengthUnit, Offset};
 use hillfit_data::{ReadError, read_csv, read_ddf, read_trace};
-use hillfit_model::params::{DataOptions, ForceUnit, LengthUnit, Muscle, Offset};
+use hillfit_model::params::Muscle;
 
 use crate::fixture;
 

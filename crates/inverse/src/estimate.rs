@@ -3,11 +3,12 @@
 use hillfit_data::Measured;
 use hillfit_model::activation;
 use hillfit_model::energetics::{HeatInputs, HeatModel, interval_efficiency};
-use hillfit_model::params::{EstimateOptions, ForceLength, SeeExtension};
+use hillfit_model::params::ForceLength;
 use hillfit_model::{Model, see::See};
 use serde::Serialize;
 use thiserror::Error;
 
+use crate::options::{EstimateOptions, SeeExtension};
 use crate::sg;
 
 /// An estimate that cannot be made.

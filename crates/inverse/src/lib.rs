@@ -7,6 +7,7 @@
 pub mod design;
 pub mod estimate;
 pub mod fit;
+pub mod options;
 pub mod outputs;
 pub mod param;
 pub mod plan;
@@ -16,3 +17,4 @@ pub mod sg;
 pub mod twitch;
 
 pub use estimate::{EstimateError, EstimateRow, EstimateSummary, estimate};
+pub use options::{EstimateOptions, SeeExtension};

@@ -8,8 +8,9 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use hillfit_data::DataOptions;
 use hillfit_data::{read_trace, workloop};
-use hillfit_model::params::{Activation, DataOptions, Energetics, Muscle, SolverOptions};
+use hillfit_model::params::{Activation, Energetics, Muscle, SolverOptions};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -164,13 +165,13 @@ impl<'de> Deserialize<'de> for DataSpec {
 #[serde(deny_unknown_fields)]
 pub struct DataTable {
     pub path: PathBuf,
-    pub length_unit: Option<hillfit_model::params::LengthUnit>,
-    pub force_unit: Option<hillfit_model::params::ForceUnit>,
+    pub length_unit: Option<hillfit_data::LengthUnit>,
+    pub force_unit: Option<hillfit_data::ForceUnit>,
     pub gear_ratio: Option<f64>,
     #[serde(default)]
-    pub force_offset: hillfit_model::params::Offset,
+    pub force_offset: hillfit_data::Offset,
     #[serde(default)]
-    pub length_offset: hillfit_model::params::Offset,
+    pub length_offset: hillfit_data::Offset,
     pub train_gap: Option<f64>,
 }
 
@@ -586,13 +587,13 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
     let (rel, opts) = t.data.split();
     let p = path.parent().unwrap_or(Path::new(".")).join(rel);
     opts.validate().map_err(|e| at(e.to_string()))?;
-    if base.passive.is_some() && opts.force_offset == hillfit_model::params::Offset::Keyword("baseline".into()) {
+    if base.passive.is_some() && opts.force_offset == hillfit_data::Offset::Keyword("baseline".into()) {
         return Err(at("data.force_offset = \"baseline\" is refused with a [passive] element: the baseline is the \
                       passive force the element carries (MODEL.md §9.2)"
             .into()));
     }
     let tr = read_trace(&p).map_err(|e| bad_input(e.to_string()))?;
-    let physical = opts.force_unit.or(tr.force_unit).is_some_and(|u| u != hillfit_model::params::ForceUnit::P0);
+    let physical = opts.force_unit.or(tr.force_unit).is_some_and(|u| u != hillfit_data::ForceUnit::P0);
     let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
     if let Some(w) = t.smooth_length {
         if !(w > 0.0 && w < 1.0) {

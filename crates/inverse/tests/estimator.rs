@@ -3,8 +3,9 @@
 
 use hillfit_data::Measured;
 use hillfit_inverse::estimate;
+use hillfit_inverse::{EstimateOptions, SeeExtension};
 use hillfit_model::ode::{self, Sampling, TraceRow};
-use hillfit_model::params::{Config, EstimateOptions, GateModel, SeeExtension};
+use hillfit_model::params::{Config, GateModel};
 use hillfit_model::simulate::protocol_drive;
 use hillfit_model::{Model, simulate_summary};
 

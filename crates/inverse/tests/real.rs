@@ -8,13 +8,13 @@ use std::path::{Path, PathBuf};
 use hillfit_data::{read_trace, workloop};
 use hillfit_inverse::estimate;
 use hillfit_inverse::fit::{ModelParams, Trial, goodness};
-use hillfit_model::{Config, Model};
+use hillfit_model::Model;
 
 fn workspace(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
 }
 
-fn muscle() -> Config {
+fn muscle() -> hillfit_config::Config {
     let text = std::fs::read_to_string(workspace("configs/workloopR_muscle.toml")).unwrap();
     hillfit_config::parse(&text).unwrap()
 }

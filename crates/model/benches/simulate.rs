@@ -10,7 +10,7 @@ fn main() {
 fn load(name: &str) -> Config {
     let path = format!("{}/../../configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
+    hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}")).model
 }
 
 #[divan::bench(args = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block"])]

@@ -10,7 +10,7 @@ use hillfit_model::simulate_summary;
 fn load(name: &str) -> Config {
     let path = format!("{}/../../configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
+    hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}")).model
 }
 
 fn fmt(e: Option<f64>) -> String {

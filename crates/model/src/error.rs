@@ -50,7 +50,7 @@ pub enum SimError {
 
 /// `Ok` when `ok` and `value` is finite, else the error that names `key`, the value and
 /// its `rule`.
-pub(crate) fn check(key: &str, value: f64, ok: bool, rule: &str) -> Result<(), ConfigError> {
+pub fn check(key: &str, value: f64, ok: bool, rule: &str) -> Result<(), ConfigError> {
     if ok && value.is_finite() {
         Ok(())
     } else {

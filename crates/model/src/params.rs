@@ -325,158 +325,38 @@ impl Default for OutputOptions {
     }
 }
 
-/// Units of a measured length column.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum LengthUnit {
-    /// Already normalised by `L0`.
-    L0,
-    #[serde(rename = "mm")]
-    Mm,
-    #[serde(rename = "m")]
-    M,
-}
-
-/// Units of a measured force column.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum ForceUnit {
-    /// Already normalised by `P0`.
-    P0,
-    N,
-    #[serde(rename = "mN")]
-    MN,
-}
-
-/// An offset: a value in the column's units, or a keyword (`"baseline"` for force: the
-/// mean before the first pulse; `"mean"` for length: the mean length).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum Offset {
-    Value(f64),
-    Keyword(String),
-}
-
-impl Default for Offset {
-    fn default() -> Self {
-        Offset::Value(0.0)
-    }
-}
-
-/// How to read a measured trace (`[data]`, INTERFACE.md "Measured data").
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DataOptions {
-    /// Units of the length column; default: the file's own (`.ddf`) or `L0` (CSV).
-    pub length_unit: Option<LengthUnit>,
-    /// Units of the force column; default: the file's own (`.ddf`) or `P0` (CSV).
-    pub force_unit: Option<ForceUnit>,
-    /// Lever gear ratio: position ÷ ratio, force × ratio. Range: > 0; default 1.
-    pub gear_ratio: Option<f64>,
-    /// Subtracted from force (after units and gear): a value in `P0`, or `"baseline"`.
-    pub force_offset: Offset,
-    /// Subtracted from length: a value in `L0`, or `"mean"`.
-    pub length_offset: Offset,
-    /// A pulse more than this after the previous one starts a new train, s
-    /// (MODEL.md §8). Default: 2.5 × the shortest inter-pulse interval. Range: > 0.
-    pub train_gap: Option<f64>,
-}
-
-impl DataOptions {
-    /// The gear ratio (default 1).
-    pub fn gear(&self) -> f64 {
-        self.gear_ratio.unwrap_or(1.0)
-    }
-
-    /// Check every value against its documented range.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if let Some(g) = self.gear_ratio {
-            check("data.gear_ratio", g, g > 0.0, "must be > 0")?;
+/// Declares a struct with the forward model's config sections (`[muscle]`,
+/// `[activation]`, `[protocol]`, `[energetics]`, `[passive]`, `[solver]`, `[output]`),
+/// each defaulted when absent and `[passive]` on when present, followed by the given
+/// fields; unknown keys are refused. [`Config`] is the sections alone; a config file
+/// (`hillfit_config`) adds the sections of the readers and the estimator. The caller
+/// depends on `serde`.
+#[macro_export]
+macro_rules! config_sections {
+    ($(#[$attr:meta])* $vis:vis struct $name:ident {
+        $($(#[$fattr:meta])* $fvis:vis $field:ident: $ty:ty),* $(,)?
+    }) => {
+        $(#[$attr])*
+        #[derive(Clone, Debug, Default, PartialEq, ::serde::Serialize, ::serde::Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        $vis struct $name {
+            pub muscle: $crate::params::Muscle,
+            pub activation: $crate::params::Activation,
+            pub protocol: $crate::params::Protocol,
+            pub energetics: $crate::params::Energetics,
+            /// The passive parallel element (MODEL.md §9.2): on when the table is present.
+            #[serde(skip_serializing_if = "Option::is_none")]
+            pub passive: Option<$crate::params::Passive>,
+            pub solver: $crate::params::SolverOptions,
+            pub output: $crate::params::OutputOptions,
+            $($(#[$fattr])* $fvis $field: $ty,)*
         }
-        if let Some(g) = self.train_gap {
-            check("data.train_gap", g, g > 0.0, "must be > 0 (s)")?;
-        }
-        for (key, off, word) in
-            [("data.force_offset", &self.force_offset, "baseline"), ("data.length_offset", &self.length_offset, "mean")]
-        {
-            match off {
-                Offset::Value(v) => check(key, *v, true, "must be finite")?,
-                Offset::Keyword(k) if k == word => {}
-                Offset::Keyword(k) => {
-                    return Err(ConfigError::Invalid {
-                        key: key.into(),
-                        value: format!("{k:?}"),
-                        rule: format!("must be a number or \"{word}\""),
-                    });
-                }
-            }
-        }
-        Ok(())
-    }
+    };
 }
 
-/// How the SEE extension is computed from force in the estimator (MODEL.md §2, §8).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SeeExtension {
-    /// The exact inverse `x(P)` of the forward model's tangent stiffness.
-    #[default]
-    Exact,
-    /// L&W's Eq. 12, `P/S(P)`.
-    Secant,
-}
-
-/// The estimator of MODEL.md §8 (`[estimate]`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EstimateOptions {
-    pub see_extension: SeeExtension,
-    /// Savitzky–Golay window, samples. Range: odd, ≥ 3, > `poly_order`.
-    #[serde(deserialize_with = "crate::whole::window")]
-    pub window: u32,
-    /// Savitzky–Golay polynomial order. Range: 1 ..= 8.
-    #[serde(deserialize_with = "crate::whole::poly_order")]
-    pub poly_order: u32,
-    /// Keep differentiation windows from straddling the gate edges implied by the
-    /// pulses and `[activation]` (`delay`, `gate_width`, `model`), where `Act` has kinks.
-    pub split_at_gate_edges: bool,
-}
-
-impl Default for EstimateOptions {
-    fn default() -> Self {
-        Self { see_extension: SeeExtension::Exact, window: 7, poly_order: 3, split_at_gate_edges: true }
-    }
-}
-
-impl EstimateOptions {
-    /// Check every value against its documented range.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let (w, k) = (self.window, self.poly_order);
-        check("estimate.poly_order", k as f64, (1..=8).contains(&k), "must be in 1..=8")?;
-        check(
-            "estimate.window",
-            w as f64,
-            w >= 3 && w % 2 == 1 && w > k && w <= 100_001,
-            "must be odd, >= 3 and > poly_order",
-        )
-    }
-}
-
-/// A whole simulation config (INTERFACE.md "Config").
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Config {
-    pub muscle: Muscle,
-    pub activation: Activation,
-    pub protocol: Protocol,
-    pub energetics: Energetics,
-    /// The passive parallel element (MODEL.md §9.2): on when the table is present.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub passive: Option<Passive>,
-    pub solver: SolverOptions,
-    pub output: OutputOptions,
-    /// How measured traces are read (estimation, fitting).
-    pub data: DataOptions,
-    /// The estimator's options.
-    pub estimate: EstimateOptions,
+config_sections! {
+    /// The forward model's config (INTERFACE.md "Config", its model sections).
+    pub struct Config {}
 }
 
 impl Config {
@@ -486,25 +366,21 @@ impl Config {
         self.activation.validate()?;
         self.protocol.validate()?;
         self.solver.validate()?;
-        self.data.validate()?;
         if let Some(p) = &self.passive {
             p.validate()?;
-            if self.data.force_offset == Offset::Keyword("baseline".into()) {
-                return Err(ConfigError::Invalid {
-                    key: "data.force_offset".into(),
-                    value: "\"baseline\"".into(),
-                    rule: "is refused with a [passive] element: the baseline is passive force, which the element \
-                           carries (MODEL.md §9.2); give a value instead"
-                        .into(),
-                });
-            }
         }
-        self.estimate.validate()?;
-        let dt = self.output.dt;
+        self.output.validate(&self.protocol)
+    }
+}
+
+impl OutputOptions {
+    /// Check the trace step against its range, for a run of `protocol`.
+    pub fn validate(&self, protocol: &Protocol) -> Result<(), ConfigError> {
+        let dt = self.dt;
         check(
             "output.dt",
             dt,
-            dt > 0.0 && self.protocol.cycles as f64 / self.protocol.frequency / dt <= 1e7,
+            dt > 0.0 && protocol.cycles as f64 / protocol.frequency / dt <= 1e7,
             "must be > 0 and give at most 10^7 trace samples",
         )
     }

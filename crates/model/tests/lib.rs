@@ -15,7 +15,7 @@ use hillfit_model::Config;
 pub fn bundled(name: &str) -> Config {
     let path = format!("{}/../../configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
+    hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}")).model
 }
 
 /// Relative difference, guarded near zero.

@@ -12,7 +12,8 @@ fn err(text: &str) -> String {
 #[test]
 fn an_empty_config_is_the_default_dogfish_row() {
     let c = hillfit_config::parse("").unwrap();
-    assert_eq!(c, Config::default());
+    assert_eq!(c, hillfit_config::Config::default());
+    assert_eq!(c.model, Config::default());
     assert_eq!(c.activation.tau1, 0.035);
     assert_eq!(c.protocol.duty, 0.121);
 }
