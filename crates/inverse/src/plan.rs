@@ -15,6 +15,8 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::fit::{self, FitOptions, FitResult, Loss, ModelParams, Param, Trial};
+use crate::polish::{self, Refinement};
+use crate::sensitivity::{self, SensError};
 
 /// A fit file that cannot be used or a fit that cannot be run; the message names the
 /// file and the key, trial or group.
@@ -223,7 +225,7 @@ pub struct GroupOut {
     pub joint: Option<FitResult>,
     /// `[fit] polish` and `[fit] profile` results.
     #[serde(flatten)]
-    pub refinement: crate::polish::Refinement,
+    pub refinement: Refinement,
 }
 
 /// Most starts of a fit (`fit.starts`) and Nelder–Mead iterations per start
@@ -508,7 +510,7 @@ impl FitPlan {
             if (self.table.polish || !profile.is_empty()) && *mode == Mode::Joint && self.loss == Loss::Sse {
                 for r in &mut results {
                     let members: Vec<&Trial> = self.trials.iter().filter(|t| t.group == r.group).collect();
-                    crate::polish::refine(r, &members, free, self.table.polish, &profile)
+                    refine(r, &members, free, self.table.polish, &profile)
                         .map_err(|e| bad_input(format!("group {}: {e}", r.group)))?;
                 }
             }
@@ -726,6 +728,48 @@ fn fit_group(
         per_trial,
         refinement: Default::default(),
     })
+}
+
+/// Polish a joint SSE fit's result in place (values, cost, fit statistics and the
+/// Gauss–Newton SEs at the polished values; the raw Nelder–Mead result stays in
+/// `joint`), and profile the parameters `profile` (those that are free).
+fn refine(
+    out: &mut GroupOut,
+    members: &[&Trial],
+    free: &[Param],
+    polish_on: bool,
+    profile_of: &[Param],
+) -> std::result::Result<(), SensError> {
+    let values: Vec<f64> =
+        free.iter().map(|q| out.values.get(q.name()).copied().unwrap_or(q.get(&out.params))).collect();
+    if polish_on {
+        let r = polish::polish(&out.params, free, members, &values, 50)?;
+        if r.cost < out.cost {
+            out.params = out.params.with(free, &r.values);
+            for (q, v) in free.iter().zip(&r.values) {
+                out.values.insert(q.name().to_owned(), *v);
+            }
+            let (rmse, r2, sse) = fit::goodness(&out.params, members);
+            (out.rmse, out.r2, out.cost) = (rmse, r2, sse);
+            let (se, corr) = sensitivity::gauss_newton(&out.params, free, members);
+            for (q, s) in free.iter().zip(&se) {
+                out.se.insert(q.name().to_owned(), *s);
+            }
+            let k = free.iter().position(|q| *q == Param::K);
+            let n = free.iter().position(|q| *q == Param::N);
+            if let (Some(a), Some(b), Some(c)) = (k, n, &corr) {
+                out.corr_k_n = Some(c[a][b]);
+            }
+        }
+        out.refinement.polish = Some(r);
+    }
+    let which: Vec<Param> = profile_of.iter().copied().filter(|q| free.contains(q)).collect();
+    if !which.is_empty() {
+        let values: Vec<f64> = free.iter().map(|q| q.get(&out.params)).collect();
+        let se: Vec<Option<f64>> = free.iter().map(|q| out.se.get(q.name()).copied().flatten()).collect();
+        out.refinement.profile = polish::profile(&out.params, free, members, &values, &se, &which, 13)?;
+    }
+    Ok(())
 }
 
 /// L&W's per-trial average as one result: the mean of the trials' values, the standard
