@@ -13,11 +13,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State, TerminationReason};
 use argmin::solver::neldermead::NelderMead;
-use hillfit_data::Measured;
-use hillfit_model::activation::Train;
-use hillfit_model::ode::{self, Drive, Integrator, Model, Sampling};
-use hillfit_model::protocol::SampledLength;
-use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -29,8 +24,8 @@ use thiserror::Error;
 pub enum FitError {
     #[error(transparent)]
     UnknownParam(#[from] hillfit_model::registry::UnknownParam),
-    #[error("trial {trial}: {msg}")]
-    Trial { trial: String, msg: String },
+    #[error(transparent)]
+    Trial(#[from] TrialError),
     #[error("nothing to fit: {0}")]
     Empty(String),
     #[error("the starting value of {name} = {value} is outside its bounds [{lo}, {hi}]")]
@@ -41,43 +36,10 @@ pub use crate::param::{Param, Scale};
 
 pub use hillfit_model::registry::ModelParams;
 
-/// One measured trial in model units, ready to drive the model.
-#[derive(Clone, Debug)]
-pub struct Trial {
-    pub name: String,
-    pub group: String,
-    /// Cycle frequency, Hz (for tables).
-    pub frequency: f64,
-    pub time_s: Vec<f64>,
-    pub force_p0: Vec<f64>,
-    pub length: SampledLength,
-    pub trains: Vec<Train>,
-    /// The `p0` (N) that normalised a force recorded in physical units (N or mN);
-    /// `None` for data already in `P0`. With it, a model whose `p0` differs predicts
-    /// `p0 / p0_ref` times its normalised force, so `p0` can be fitted (MODEL.md §9.5):
-    /// residuals stay in units of `p0_ref` (multiply by it for N).
-    pub p0_ref: Option<f64>,
-}
-
-impl Trial {
-    pub fn new(name: &str, group: &str, frequency: f64, m: &Measured) -> Result<Trial, FitError> {
-        let err = |msg: String| FitError::Trial { trial: name.to_owned(), msg };
-        let length = SampledLength::new(m.time_s.clone(), m.length_l0.clone()).map_err(|e| err(e.to_string()))?;
-        if m.trains.is_empty() {
-            return Err(err("no stimulus pulses: there is nothing to fit activation to".into()));
-        }
-        Ok(Trial {
-            name: name.to_owned(),
-            group: group.to_owned(),
-            frequency,
-            time_s: m.time_s.clone(),
-            force_p0: m.force_p0.clone(),
-            length,
-            trains: m.trains.clone(),
-            p0_ref: None,
-        })
-    }
-}
+// What a fit reads and reports, kept reachable here where callers have always found it.
+pub use crate::covariance::{Covariance, SINGULAR_RCOND};
+pub use crate::sensitivity::plain_gauss_newton as gauss_newton;
+pub use crate::trial::{STEP_BUDGET, Trial, TrialError, model_force};
 
 /// How residuals are summed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -89,34 +51,8 @@ pub enum Loss {
     Sae,
 }
 
-/// Step budget of one forward solve inside a fit: a solve that needs more is a region
-/// of parameter space where the model is pathological, and is penalised.
-pub const STEP_BUDGET: usize = 200_000;
-
 /// The cost of a failed solve or of leaving the bounds: far above any real cost.
 pub const PENALTY: f64 = 1e12;
-
-/// Model force at a trial's sample times; `None` if the solve fails.
-pub fn model_force(p: &ModelParams, trial: &Trial) -> Option<Vec<f64>> {
-    let model =
-        Model::new(p.muscle.clone(), p.activation.clone(), p.energetics.clone()).with_passive(p.passive.clone());
-    let drive = Drive {
-        length: trial.length.clone(),
-        trains: trial.trains.clone(),
-        t_start: trial.time_s[0],
-        t_end: *trial.time_s.last()?,
-        boundaries: vec![],
-    };
-    let mut integrator = Integrator::new(&p.solver).with_max_steps(STEP_BUDGET);
-    let mut out = Vec::with_capacity(trial.time_s.len());
-    // 1 exactly when p0 is not fitted (x / x), so plain fits are unchanged.
-    let scale = trial.p0_ref.map_or(1.0, |r| p.muscle.p0 / r);
-    ode::run_with(&model, &drive, &mut integrator, Sampling::ForceAt(&trial.time_s), &mut |r| {
-        out.push(scale * r.total_force)
-    })
-    .ok()?;
-    (out.len() == trial.time_s.len() && out.iter().all(|f| f.is_finite())).then_some(out)
-}
 
 /// Loss of one trial at `p`, or [`PENALTY`] if the solve fails.
 pub fn trial_cost(p: &ModelParams, trial: &Trial, loss: Loss) -> f64 {
@@ -407,153 +343,4 @@ pub fn goodness(p: &ModelParams, trials: &[&Trial]) -> (f64, f64, f64) {
     let n_f = n as f64;
     let sst = sum2 - sum * sum / n_f;
     ((sse / n_f).sqrt(), 1.0 - sse / sst, sse)
-}
-
-/// Gauss–Newton standard errors at `p`: residual variance × (JᵀJ)⁻¹, with the Jacobian
-/// of the force residuals by central differences (relative step 1e-4). Returns the SEs
-/// and the correlation matrix ([`Covariance`]): a parameter the data cannot pin gets SE
-/// `None`, and the correlation matrix is then `None`, as when a model solve fails.
-pub fn gauss_newton(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
-    let k = free.len();
-    let base: Vec<Vec<f64>> = match trials.iter().map(|t| model_force(p, t)).collect::<Option<Vec<_>>>() {
-        Some(b) => b,
-        None => return (vec![None; k], None),
-    };
-    let m: usize = base.iter().map(Vec::len).sum();
-    let mut jac: Vec<Vec<f64>> = Vec::with_capacity(k);
-    for &q in free {
-        let v = q.get(p);
-        let h = match q.scale() {
-            Scale::Log => 1e-4 * v.abs().max(1e-12),
-            Scale::Linear => 1e-4 * v.abs().max(0.1),
-        };
-        let mut forces = [Vec::new(), Vec::new()];
-        for (s, side) in [(1.0, 0), (-1.0, 1)] {
-            let mut pp = p.clone();
-            q.set(&mut pp, v + s * h);
-            match trials.iter().map(|t| model_force(&pp, t)).collect::<Option<Vec<_>>>() {
-                Some(f) => forces[side] = f.concat(),
-                None => return (vec![None; k], None),
-            }
-        }
-        jac.push(forces[0].iter().zip(&forces[1]).map(|(a, b)| (a - b) / (2.0 * h)).collect());
-    }
-    let resid: f64 =
-        base.iter().zip(trials).flat_map(|(b, t)| b.iter().zip(&t.force_p0).map(|(m, d)| (m - d) * (m - d))).sum();
-    let dof = m.saturating_sub(k).max(1) as f64;
-    let s2 = resid / dof;
-    let cov = Covariance::from_jacobian(&jac, s2);
-    let corr = cov.unpinned.is_empty().then_some(cov.corr);
-    (cov.se, corr)
-}
-
-/// Below this reciprocal condition number (1-norm) of the column-scaled information
-/// matrix `D⁻¹JᵀJD⁻¹` (`D` the column norms of `J`) the Cholesky inverse is not trusted
-/// and the eigen-decomposition decides which parameters the data pin; also the
-/// eigenvalue, relative to the largest, below which a direction counts as unpinned
-/// (a singular value of the scaled `J` below 1e-6 of the largest: the forward model's
-/// own noise, at its tolerance of about 1e-6, hides it).
-pub const SINGULAR_RCOND: f64 = 1e-12;
-
-/// A parameter whose direction lies more than this fraction (squared) in the unpinned
-/// directions gets no standard error.
-const UNPINNED_WEIGHT: f64 = 1e-6;
-
-/// The Gauss–Newton covariance `s²·(JᵀJ)⁻¹` of a least-squares fit.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Covariance {
-    /// Standard errors; `None` for a parameter the data cannot pin (its direction lies
-    /// in the null space of `JᵀJ`, or its column of `J` is zero).
-    pub se: Vec<Option<f64>>,
-    /// Correlation matrix; rows and columns of unpinned parameters are NaN.
-    pub corr: Vec<Vec<f64>>,
-    /// Indices of the parameters the data cannot pin.
-    pub unpinned: Vec<usize>,
-    /// Reciprocal condition number (1-norm) of the column-scaled information matrix; 0
-    /// when it is singular.
-    pub rcond: f64,
-}
-
-impl Covariance {
-    /// From the Jacobian's columns (`jac[i]`: the residuals' derivatives with respect
-    /// to parameter `i`) and the residual variance `s2`. The information matrix is
-    /// scaled to a unit diagonal and inverted by Cholesky; when that fails or is
-    /// ill-conditioned (`rcond < SINGULAR_RCOND`), by its eigen-decomposition, as a
-    /// pseudo-inverse over the directions the data pin.
-    pub fn from_jacobian(jac: &[Vec<f64>], s2: f64) -> Self {
-        let k = jac.len();
-        let rows = jac.first().map_or(0, Vec::len);
-        let j = DMatrix::from_fn(rows, k, |r, c| jac[c][r]);
-        let norms: Vec<f64> = (0..k).map(|c| j.column(c).norm()).collect();
-        let usable = |c: usize| norms[c] > 0.0 && norms[c].is_finite();
-        // The columns the data can say anything about, scaled to unit norm.
-        let kept: Vec<usize> = (0..k).filter(|&c| usable(c)).collect();
-        let js = DMatrix::from_fn(rows, kept.len(), |r, c| j[(r, kept[c])] / norms[kept[c]]);
-        let info = js.tr_mul(&js);
-        let (inv_s, rcond, null) = scaled_inverse(&info);
-        let mut unpinned: Vec<usize> = (0..k).filter(|&c| !usable(c)).collect();
-        unpinned.extend(null.iter().map(|&c| kept[c]));
-        unpinned.sort_unstable();
-        // (JᵀJ)⁻¹ over the pinned parameters.
-        let mut inv = vec![vec![f64::NAN; k]; k];
-        for (a, &ca) in kept.iter().enumerate() {
-            for (b, &cb) in kept.iter().enumerate() {
-                if !null.contains(&a) && !null.contains(&b) {
-                    inv[ca][cb] = inv_s[(a, b)] / (norms[ca] * norms[cb]);
-                }
-            }
-        }
-        let se = (0..k).map(|i| (inv[i][i] > 0.0).then(|| (s2 * inv[i][i]).sqrt())).collect();
-        let corr = (0..k).map(|a| (0..k).map(|b| inv[a][b] / (inv[a][a] * inv[b][b]).sqrt()).collect()).collect();
-        Self { se, corr, unpinned, rcond: if null.is_empty() { rcond } else { 0.0 } }
-    }
-
-    /// A sentence naming the parameters the data cannot pin, if any (`names[i]` is
-    /// parameter `i`'s name).
-    pub fn message(&self, names: &[&str]) -> Option<String> {
-        if self.unpinned.is_empty() {
-            return None;
-        }
-        let list: Vec<&str> = self.unpinned.iter().map(|&i| names.get(i).copied().unwrap_or("?")).collect();
-        Some(format!(
-            "the data cannot pin {} (the information matrix JᵀJ is singular in {}): no standard error",
-            list.join(", "),
-            if list.len() == 1 { "its direction" } else { "their directions" }
-        ))
-    }
-}
-
-/// Inverse of a unit-diagonal information matrix, its reciprocal condition number and
-/// the indices of the parameters in its (near-)null space. Cholesky first; when that
-/// fails or the result is ill-conditioned, the pseudo-inverse from the symmetric
-/// eigen-decomposition over the eigenvalues above `SINGULAR_RCOND` of the largest.
-fn scaled_inverse(info: &DMatrix<f64>) -> (DMatrix<f64>, f64, Vec<usize>) {
-    let k = info.nrows();
-    let norm1 = |m: &DMatrix<f64>| (0..m.ncols()).map(|c| m.column(c).lp_norm(1)).fold(0.0, f64::max);
-    if k == 0 {
-        return (DMatrix::zeros(0, 0), 1.0, vec![]);
-    }
-    if let Some(ch) = info.clone().cholesky() {
-        let inv = ch.inverse();
-        let rcond = 1.0 / (norm1(info) * norm1(&inv));
-        if rcond >= SINGULAR_RCOND && inv.iter().all(|v| v.is_finite()) {
-            return (inv, rcond, vec![]);
-        }
-    }
-    let eig = info.clone().symmetric_eigen();
-    let top = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let mut inv = DMatrix::zeros(k, k);
-    let mut null_weight = vec![0.0; k];
-    for (n, &l) in eig.eigenvalues.iter().enumerate() {
-        let v = eig.eigenvectors.column(n);
-        if l > SINGULAR_RCOND * top {
-            inv += v * v.transpose() / l;
-        } else {
-            for i in 0..k {
-                null_weight[i] += v[i] * v[i];
-            }
-        }
-    }
-    let null = (0..k).filter(|&i| null_weight[i] > UNPINNED_WEIGHT || null_weight[i].is_nan()).collect();
-    (inv, 0.0, null)
 }

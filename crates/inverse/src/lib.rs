@@ -4,6 +4,7 @@
 //! energy from force and length, L&W Eqs. 4 and 12), and fitting activation constants
 //! to measured force traces with Nelder–Mead.
 
+pub mod covariance;
 pub mod design;
 pub mod estimate;
 pub mod fit;
@@ -13,6 +14,7 @@ pub mod plan;
 pub mod polish;
 pub mod sensitivity;
 pub mod sg;
+pub mod trial;
 pub mod twitch;
 
 pub use estimate::{EstimateError, EstimateRow, EstimateSummary, estimate};

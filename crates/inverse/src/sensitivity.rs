@@ -16,10 +16,13 @@
 
 use hillfit_model::ode::{self, Drive, Integrator, Model, Sampling};
 use hillfit_model::protocol::LengthInput;
+use hillfit_model::registry::ModelParams;
 use rayon::prelude::*;
 use thiserror::Error;
 
-use crate::fit::{ModelParams, Param, STEP_BUDGET, Trial};
+use crate::covariance::Covariance;
+use crate::param::{Param, Scale};
+use crate::trial::{STEP_BUDGET, Trial, model_force};
 
 /// A sensitivity that cannot be computed.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -136,7 +139,7 @@ pub fn log_jacobian<L: LengthInput + Sync>(
     let jobs: Vec<(usize, f64)> = (0..free.len()).flat_map(|j| offsets.iter().map(move |&o| (j, o))).collect();
     for &q in free {
         let v = q.get(p);
-        let positive = v > 0.0 || q.scale() == crate::param::Scale::Linear;
+        let positive = v > 0.0 || q.scale() == Scale::Linear;
         if !(positive && v.is_finite()) {
             return Err(SensError::NotPositive { name: q.name().into(), value: v });
         }
@@ -232,24 +235,24 @@ pub fn gauss_newton_from(jac: &[Vec<f64>], sse: f64, m: usize) -> (Vec<Option<f6
     let dof = m.saturating_sub(k).max(1) as f64;
     // Column-scaled Cholesky, with an eigen-decomposition where it is singular: a
     // parameter the data cannot pin gets no SE while the others keep theirs.
-    let cov = crate::fit::Covariance::from_jacobian(jac, sse / dof);
+    let cov = Covariance::from_jacobian(jac, sse / dof);
     let corr = cov.unpinned.is_empty().then_some(cov.corr);
     (cov.se, corr)
 }
 
 /// Gauss–Newton SEs and correlations of a fit at `p` over `trials`, with sensitivities
 /// from tight, Richardson-extrapolated differences ([`SensOptions::default`]) and the
-/// residuals of `p`'s own solver (if a tight solve fails, [`crate::fit::gauss_newton`]).
+/// residuals of `p`'s own solver (if a tight solve fails, [`plain_gauss_newton`]).
 pub fn gauss_newton(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
     let k = free.len();
     let opts = SensOptions::default();
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); k];
     let (mut sse, mut m) = (0.0, 0usize);
     for t in trials {
-        let Some(base) = crate::fit::model_force(p, t) else { return (vec![None; k], None) };
+        let Some(base) = model_force(p, t) else { return (vec![None; k], None) };
         // A trial the tight solve cannot do within the step budget falls back to the
         // plain differences of the fit's own solver.
-        let Ok(j) = trial_jacobian(p, free, t, &opts) else { return crate::fit::gauss_newton(p, free, trials) };
+        let Ok(j) = trial_jacobian(p, free, t, &opts) else { return plain_gauss_newton(p, free, trials) };
         sse += base.iter().zip(&t.force_p0).map(|(a, d)| (a - d) * (a - d)).sum::<f64>();
         m += base.len();
         for (c, jc) in cols.iter_mut().zip(j) {
@@ -257,4 +260,46 @@ pub fn gauss_newton(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> (Vec<
         }
     }
     gauss_newton_from(&cols, sse, m)
+}
+
+/// Gauss–Newton standard errors at `p`: residual variance × (JᵀJ)⁻¹, with the Jacobian
+/// of the force residuals by central differences (relative step 1e-4). Returns the SEs
+/// and the correlation matrix ([`Covariance`]): a parameter the data cannot pin gets SE
+/// `None`, and the correlation matrix is then `None`, as when a model solve fails.
+pub fn plain_gauss_newton(
+    p: &ModelParams,
+    free: &[Param],
+    trials: &[&Trial],
+) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
+    let k = free.len();
+    let base: Vec<Vec<f64>> = match trials.iter().map(|t| model_force(p, t)).collect::<Option<Vec<_>>>() {
+        Some(b) => b,
+        None => return (vec![None; k], None),
+    };
+    let m: usize = base.iter().map(Vec::len).sum();
+    let mut jac: Vec<Vec<f64>> = Vec::with_capacity(k);
+    for &q in free {
+        let v = q.get(p);
+        let h = match q.scale() {
+            Scale::Log => 1e-4 * v.abs().max(1e-12),
+            Scale::Linear => 1e-4 * v.abs().max(0.1),
+        };
+        let mut forces = [Vec::new(), Vec::new()];
+        for (s, side) in [(1.0, 0), (-1.0, 1)] {
+            let mut pp = p.clone();
+            q.set(&mut pp, v + s * h);
+            match trials.iter().map(|t| model_force(&pp, t)).collect::<Option<Vec<_>>>() {
+                Some(f) => forces[side] = f.concat(),
+                None => return (vec![None; k], None),
+            }
+        }
+        jac.push(forces[0].iter().zip(&forces[1]).map(|(a, b)| (a - b) / (2.0 * h)).collect());
+    }
+    let resid: f64 =
+        base.iter().zip(trials).flat_map(|(b, t)| b.iter().zip(&t.force_p0).map(|(m, d)| (m - d) * (m - d))).sum();
+    let dof = m.saturating_sub(k).max(1) as f64;
+    let s2 = resid / dof;
+    let cov = Covariance::from_jacobian(&jac, s2);
+    let corr = cov.unpinned.is_empty().then_some(cov.corr);
+    (cov.se, corr)
 }
