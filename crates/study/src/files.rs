@@ -121,9 +121,9 @@ fn read_shard(dir: &Path) -> Result<(u64, u64, u64), StudyError> {
     let mut meta = String::new();
     fs::File::open(&path)
         .and_then(|f| f.take(4096).read_to_string(&mut meta))
-        .map_err(|e| StudyError::Input(format!("{}: not a shard folder ({}: {e})", dir.display(), path.display())))?;
+        .map_err(|source| StudyError::ShardFolder { dir: dir.to_owned(), path: path.clone(), source })?;
     let l: Vec<&str> = meta.lines().collect();
-    let bad = || StudyError::Input(format!("{}: malformed", path.display()));
+    let bad = || StudyError::Malformed { path: path.clone() };
     let (i, n) = parse_shard(l.first().ok_or_else(bad)?).map_err(|_| bad())?;
     let len: u64 = l.get(3).and_then(|v| v.parse().ok()).ok_or_else(bad)?;
     Ok((i, n, len))
@@ -133,31 +133,31 @@ fn read_shard(dir: &Path) -> Result<(u64, u64, u64), StudyError> {
 /// from the same grid) into `out/sweep.csv`; returns `(N, grid length)`.
 pub fn merge(shards: &[PathBuf], out: &Path) -> Result<(u64, u64), StudyError> {
     if shards.is_empty() {
-        return Err(StudyError::Input("merge: name the shard folders".into()));
+        return Err(StudyError::NoShards);
     }
     let mut parts: Vec<(u64, &PathBuf)> = Vec::new();
     let (mut total, mut count) = (None, None);
     for dir in shards {
         let (i, n, len) = read_shard(dir)?;
         if *count.get_or_insert(n) != n || *total.get_or_insert(len) != len {
-            return Err(StudyError::Input(format!("{}: from a different sweep or shard count", dir.display())));
+            return Err(StudyError::ShardMismatch { dir: dir.clone() });
         }
         parts.push((i, dir));
     }
     parts.sort();
     let n = count.unwrap_or(0);
     if parts.len() as u64 != n || parts.iter().enumerate().any(|(k, (i, _))| *i != k as u64) {
-        return Err(StudyError::Input(format!("merge: need each of the {n} shards exactly once")));
+        return Err(StudyError::ShardCount { n });
     }
     let mut w = create(&out.join("sweep.csv"), "sweep.csv")?;
     for (_, dir) in &parts {
         let path = dir.join("sweep.csv");
-        let file = fs::File::open(&path).map_err(|e| StudyError::Input(format!("{}: {e}", path.display())))?;
+        let file = fs::File::open(&path).map_err(|source| StudyError::Open { path: path.clone(), source })?;
         let mut r = BufReader::new(file);
         let mut head = String::new();
         r.by_ref().take(HEADER.len() as u64 + 2).read_line(&mut head).map_err(io("reading a shard"))?;
         if head.trim_end_matches('\n') != HEADER {
-            return Err(StudyError::Input(format!("{}, line 1: not a sweep.csv header", path.display())));
+            return Err(StudyError::Header { path });
         }
         std::io::copy(&mut r, &mut w).map_err(io(format!("copying {} into sweep.csv", path.display())))?;
     }

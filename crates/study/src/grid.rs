@@ -8,7 +8,7 @@ use hillfit_model::params::{Config, OutputOptions};
 use hillfit_model::registry::{ModelParams, Param};
 use serde::Deserialize;
 
-use crate::StudyError;
+use crate::{AxisError, StudyError};
 
 /// Default limit on the conditions of one sweep (`--max-conditions` raises it): at
 /// ~0.2 ms per condition and core, 10⁸ conditions take days.
@@ -99,32 +99,30 @@ impl Axis {
     /// Check the axis: at least one value, all finite, a range with `from == to` or at
     /// least two steps, and no value twice (in a list).
     pub fn check(&self, key: &str) -> Result<(), StudyError> {
-        let bad = |msg: String| Err(StudyError::Input(format!("sweep.{key}: {msg}")));
+        let bad = |problem: AxisError| Err(StudyError::SweepKey { key: key.to_owned(), problem });
         match self {
             Axis::List(v) => {
                 if v.is_empty() {
-                    return bad("needs at least one value".into());
+                    return bad(AxisError::Empty);
                 }
                 if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-                    return bad(format!("{x} is not a finite number"));
+                    return bad(AxisError::NotFinite(*x));
                 }
                 let mut sorted = v.clone();
                 sorted.sort_by(f64::total_cmp);
                 if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-                    return bad(format!("{} appears twice", w[0]));
+                    return bad(AxisError::Twice(w[0]));
                 }
             }
             Axis::Range { from, to, steps } => {
                 if !(from.is_finite() && to.is_finite()) {
-                    return bad(format!("from = {from}, to = {to} must be finite"));
+                    return bad(AxisError::RangeNotFinite { from: *from, to: *to });
                 }
                 if *steps == 1 && from != to {
-                    return bad(format!(
-                        "steps = 1 with from = {from} != to = {to}: give steps >= 2, or from = to for one value"
-                    ));
+                    return bad(AxisError::OneStep { from: *from, to: *to });
                 }
                 if *steps >= 2 && from == to {
-                    return bad(format!("from = to = {from} with steps = {steps} repeats one value"));
+                    return bad(AxisError::Repeats { from: *from, steps: *steps });
                 }
             }
         }
@@ -262,7 +260,7 @@ impl Grid {
             let mut c = self.at_frequency(f)?;
             c.protocol.duty = d;
             c.protocol.phase = p;
-            c.validate().map_err(|e| StudyError::Input(format!("frequency {f}, duty {d}, phase {p}: {e}")))
+            c.validate().map_err(|source| StudyError::Condition { frequency: f, duty: d, phase: p, source })
         };
         for f in self.freqs.values() {
             check(f, d_max, p0)?;
@@ -280,7 +278,7 @@ impl Grid {
 /// Set activation key `key` of `c` to `v`, by the parameter registry (MODEL.md §9.5):
 /// any numeric key of `[activation]`.
 fn set_activation(c: &mut Config, key: &str, v: f64) -> Result<(), StudyError> {
-    let unknown = || StudyError::Input(format!("sweep.activation: unknown key {key:?}"));
+    let unknown = || StudyError::UnknownOverride { key: key.to_owned() };
     let q = Param::parse(key).map_err(|_| unknown())?;
     if q.info().section != "activation" {
         return Err(unknown());
@@ -295,28 +293,25 @@ fn set_activation(c: &mut Config, key: &str, v: f64) -> Result<(), StudyError> {
 /// `max_conditions` (before anything is allocated or run), and every grid value against
 /// the config ranges. Messages name the key or the condition (the caller adds the file).
 pub fn load_str(text: &str, max_conditions: u64) -> Result<Grid, StudyError> {
-    let f: SweepFile = toml::from_str(text).map_err(|e| StudyError::Input(e.to_string().trim().to_owned()))?;
+    let f: SweepFile = toml::from_str(text).map_err(|e| StudyError::Parse(e.to_string().trim().to_owned()))?;
     f.sweep.frequency.check("frequency")?;
     f.sweep.duty.check("duty")?;
     f.sweep.phase.check("phase")?;
     let count = f.sweep.frequency.len() as u128 * f.sweep.duty.len() as u128 * f.sweep.phase.len() as u128;
     if count > max_conditions as u128 {
-        return Err(StudyError::Input(format!(
-            "the grid has {count} conditions ({} frequencies × {} duties × {} phases), more than the limit of \
-             {max_conditions}; raise it with --max-conditions if you mean it",
-            f.sweep.frequency.len(),
-            f.sweep.duty.len(),
-            f.sweep.phase.len()
-        )));
+        return Err(StudyError::TooManyConditions {
+            count,
+            frequencies: f.sweep.frequency.len(),
+            duties: f.sweep.duty.len(),
+            phases: f.sweep.phase.len(),
+            max: max_conditions,
+        });
     }
     let mut overrides = Vec::new();
     for (key, over) in &f.sweep.activation {
-        let fr: f64 = key
-            .trim()
-            .parse()
-            .map_err(|_| StudyError::Input(format!("sweep.activation.{key:?}: the key must be a frequency in Hz")))?;
+        let fr: f64 = key.trim().parse().map_err(|_| StudyError::OverrideKey { key: key.clone() })?;
         if !f.sweep.frequency.values().any(|x| same_frequency(x, fr)) {
-            return Err(StudyError::Input(format!("sweep.activation.{key:?} names no swept frequency")));
+            return Err(StudyError::NoSuchFrequency { key: key.clone() });
         }
         overrides.push((fr, over.clone()));
     }

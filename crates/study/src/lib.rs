@@ -17,7 +17,9 @@ pub mod optima;
 pub mod run;
 pub mod synth;
 
-use hillfit_model::SimError;
+use std::path::PathBuf;
+
+use hillfit_model::{ConfigError, SimError};
 use thiserror::Error;
 
 pub use grid::{Axis, Grid, MAX_CONDITIONS, load_str};
@@ -26,12 +28,70 @@ pub use grid::{Axis, Grid, MAX_CONDITIONS, load_str};
 #[doc(hidden)]
 pub use hillfit_model as __model;
 
-/// A study that cannot be run.
+/// A study that cannot be run. Every message is built here, from the variant's fields.
 #[derive(Debug, Error)]
 pub enum StudyError {
-    /// A bad sweep file, axis, shard or condition: the input's fault.
+    /// A sweep file that is not valid TOML or has an unknown or mistyped key (the TOML
+    /// reader's message, which names line and column).
     #[error("{0}")]
-    Input(String),
+    Parse(String),
+    /// A bad axis `sweep.{key}` (`frequency`, `duty` or `phase`).
+    #[error("sweep.{key}: {problem}")]
+    SweepKey { key: String, problem: AxisError },
+    /// A grid with more conditions than the limit (`--max-conditions`).
+    #[error(
+        "the grid has {count} conditions ({frequencies} frequencies × {duties} duties × {phases} phases), more than \
+         the limit of {max}; raise it with --max-conditions if you mean it"
+    )]
+    TooManyConditions { count: u128, frequencies: u64, duties: u64, phases: u64, max: u64 },
+    /// A key of a `[sweep.activation."F"]` table that is no activation parameter.
+    #[error("sweep.activation: unknown key {key:?}")]
+    UnknownOverride { key: String },
+    /// A `[sweep.activation."F"]` table whose key is not a frequency.
+    #[error("sweep.activation.{key:?}: the key must be a frequency in Hz")]
+    OverrideKey { key: String },
+    /// A `[sweep.activation."F"]` table for a frequency that is not swept.
+    #[error("sweep.activation.{key:?} names no swept frequency")]
+    NoSuchFrequency { key: String },
+    /// A condition of the grid whose config is out of the config ranges.
+    #[error("frequency {frequency}, duty {duty}, phase {phase}: {source}")]
+    Condition { frequency: f64, duty: f64, phase: f64, source: ConfigError },
+    /// A noise SD (`flag` names its option) that is negative or not finite.
+    #[error("{flag} {value} must be >= 0")]
+    Noise { flag: &'static str, value: f64 },
+    /// A noise distribution that cannot be built.
+    #[error("noise: {0}")]
+    NoiseDistribution(#[source] rand_distr::NormalError),
+    /// Stimulus pulses closer than two output samples (`dt` is `output.dt`).
+    #[error("pulses closer than two samples (stim_frequency vs output.dt = {dt} s)")]
+    PulseSpacing { dt: f64 },
+    /// A `sweep.csv` whose first line is not the header.
+    #[error("{}, line 1: not a sweep.csv header", path.display())]
+    Header { path: PathBuf },
+    /// A bad row of a `sweep.csv` (`line` counts from 1).
+    #[error("{}, line {line}: {problem}", path.display())]
+    Line { path: PathBuf, line: usize, problem: RowError },
+    /// A shard spec that is not `I/N` with 0 ≤ I < N.
+    #[error("--shard {spec:?}: expected I/N with 0 <= I < N")]
+    ShardSpec { spec: String },
+    /// A folder to merge without a readable `shard.txt` (at `path`).
+    #[error("{}: not a shard folder ({}: {source})", dir.display(), path.display())]
+    ShardFolder { dir: PathBuf, path: PathBuf, source: std::io::Error },
+    /// A `shard.txt` that cannot be read as one.
+    #[error("{}: malformed", path.display())]
+    Malformed { path: PathBuf },
+    /// A merge of no shard folders.
+    #[error("merge: name the shard folders")]
+    NoShards,
+    /// A shard folder from another grid or shard count than the first.
+    #[error("{}: from a different sweep or shard count", dir.display())]
+    ShardMismatch { dir: PathBuf },
+    /// Shards to merge that are not each of the `n` shards exactly once.
+    #[error("merge: need each of the {n} shards exactly once")]
+    ShardCount { n: u64 },
+    /// A shard's `sweep.csv` that cannot be opened.
+    #[error("{}: {source}", path.display())]
+    Open { path: PathBuf, source: std::io::Error },
     /// A condition whose forward solve failed.
     #[error("{condition}: the model could not be solved: {source}")]
     Solve { condition: String, source: SimError },
@@ -43,9 +103,87 @@ pub enum StudyError {
     Io { what: String, source: std::io::Error },
 }
 
+/// What is wrong with a sweep axis (the message after `sweep.{key}: `).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum AxisError {
+    /// A list of no values.
+    #[error("needs at least one value")]
+    Empty,
+    /// A list value that is not finite.
+    #[error("{0} is not a finite number")]
+    NotFinite(f64),
+    /// A list value given twice.
+    #[error("{0} appears twice")]
+    Twice(f64),
+    /// A range with an end that is not finite.
+    #[error("from = {from}, to = {to} must be finite")]
+    RangeNotFinite { from: f64, to: f64 },
+    /// A range of one step between two different ends.
+    #[error("steps = 1 with from = {from} != to = {to}: give steps >= 2, or from = to for one value")]
+    OneStep { from: f64, to: f64 },
+    /// A range of several steps between equal ends.
+    #[error("from = to = {from} with steps = {steps} repeats one value")]
+    Repeats { from: f64, steps: u64 },
+}
+
+/// What is wrong with a `sweep.csv` row (the message after `{file}, line {n}: `).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum RowError {
+    /// A row without exactly 10 columns.
+    #[error("expected 10 columns")]
+    Columns,
+    /// A column (counted from 1) that is not a number.
+    #[error("bad value in column {column}")]
+    Value { column: usize },
+}
+
 impl StudyError {
     /// Whether the input (not the machine) is at fault.
     pub fn is_input(&self) -> bool {
         !matches!(self, StudyError::Io { .. })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The messages are the ones the `format!` calls built before the errors were typed.
+    #[test]
+    fn messages() {
+        let io = || std::io::Error::new(std::io::ErrorKind::NotFound, "gone");
+        let cases = [
+            (
+                StudyError::TooManyConditions { count: 24, frequencies: 2, duties: 3, phases: 4, max: 10 },
+                "the grid has 24 conditions (2 frequencies × 3 duties × 4 phases), more than the limit of 10; \
+                 raise it with --max-conditions if you mean it",
+            ),
+            (
+                StudyError::SweepKey { key: "duty".into(), problem: AxisError::Twice(0.5) },
+                "sweep.duty: 0.5 appears twice",
+            ),
+            (
+                StudyError::SweepKey { key: "phase".into(), problem: AxisError::OneStep { from: 0.0, to: 1.0 } },
+                "sweep.phase: steps = 1 with from = 0 != to = 1: give steps >= 2, or from = to for one value",
+            ),
+            (StudyError::UnknownOverride { key: "x".into() }, "sweep.activation: unknown key \"x\""),
+            (StudyError::OverrideKey { key: "a".into() }, "sweep.activation.\"a\": the key must be a frequency in Hz"),
+            (
+                StudyError::Line { path: "s.csv".into(), line: 3, problem: RowError::Value { column: 2 } },
+                "s.csv, line 3: bad value in column 2",
+            ),
+            (StudyError::Header { path: "s.csv".into() }, "s.csv, line 1: not a sweep.csv header"),
+            (
+                StudyError::ShardFolder { dir: "d".into(), path: "d/shard.txt".into(), source: io() },
+                "d: not a shard folder (d/shard.txt: gone)",
+            ),
+            (StudyError::Open { path: "d/sweep.csv".into(), source: io() }, "d/sweep.csv: gone"),
+            (StudyError::ShardSpec { spec: "3/2".into() }, "--shard \"3/2\": expected I/N with 0 <= I < N"),
+            (StudyError::Noise { flag: "--noise", value: -1.0 }, "--noise -1 must be >= 0"),
+        ];
+        for (e, want) in cases {
+            assert!(e.is_input(), "{e}");
+            assert_eq!(e.to_string(), want);
+        }
     }
 }

@@ -5,8 +5,8 @@
 
 use std::io::{BufRead, Write};
 
-use crate::StudyError;
 use crate::run::HEADER;
+use crate::{RowError, StudyError};
 
 /// The columns of `sweep.csv` a summary needs.
 #[derive(Clone, Copy, Debug)]
@@ -79,11 +79,11 @@ pub fn scan(
         let line = line.map_err(io(format!("reading {source}")))?;
         if n == 0 {
             if line != HEADER {
-                return Err(StudyError::Input(format!("{source}, line 1: not a sweep.csv header")));
+                return Err(StudyError::Header { path: source.into() });
             }
             continue;
         }
-        let p = parse_point(&line).map_err(|msg| StudyError::Input(format!("{source}, line {}: {msg}", n + 1)))?;
+        let p = parse_point(&line).map_err(|problem| StudyError::Line { path: source.into(), line: n + 1, problem })?;
         rows += 1;
         each(&p);
         match &mut current {
@@ -104,12 +104,12 @@ pub fn scan(
     Ok(rows)
 }
 
-fn parse_point(line: &str) -> Result<Point, String> {
+fn parse_point(line: &str) -> Result<Point, RowError> {
     let c: Vec<&str> = line.split(',').collect();
     if c.len() != 10 {
-        return Err("expected 10 columns".into());
+        return Err(RowError::Columns);
     }
-    let num = |i: usize| -> Result<f64, String> { c[i].parse().map_err(|_| format!("bad value in column {}", i + 1)) };
+    let num = |i: usize| -> Result<f64, RowError> { c[i].parse().map_err(|_| RowError::Value { column: i + 1 }) };
     Ok(Point {
         frequency: num(0)?,
         duty: num(1)?,

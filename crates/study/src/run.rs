@@ -34,7 +34,7 @@ fn row(out: &mut String, g: &Grid, i: u64, s: &Summary) {
 
 /// Parse a shard spec `I/N` (0 ≤ I < N).
 pub fn parse_shard(spec: &str) -> Result<(u64, u64), StudyError> {
-    let bad = || StudyError::Input(format!("--shard {spec:?}: expected I/N with 0 <= I < N"));
+    let bad = || StudyError::ShardSpec { spec: spec.to_owned() };
     let (i, n) = spec.split_once('/').ok_or_else(bad)?;
     let (i, n): (u64, u64) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
     if n == 0 || i >= n {

@@ -38,7 +38,7 @@ pub struct SynthRow {
 pub fn synth(cfg: &Config, opts: &SynthOptions) -> Result<(Vec<SynthRow>, usize), StudyError> {
     for (flag, v) in [("--noise", opts.noise), ("--length-noise", opts.length_noise)] {
         if !(v >= 0.0 && v.is_finite()) {
-            return Err(StudyError::Input(format!("{flag} {v} must be >= 0")));
+            return Err(StudyError::Noise { flag, value: v });
         }
     }
     let dt = cfg.output.dt;
@@ -49,9 +49,7 @@ pub fn synth(cfg: &Config, opts: &SynthOptions) -> Result<(Vec<SynthRow>, usize)
         }
         tr.onset = tr.pulses[0];
         if tr.pulses.windows(2).any(|w| w[1] - w[0] < 1.5 * dt) {
-            return Err(StudyError::Input(format!(
-                "pulses closer than two samples (stim_frequency vs output.dt = {dt} s)"
-            )));
+            return Err(StudyError::PulseSpacing { dt });
         }
     }
     let pulses: Vec<f64> = drive.trains.iter().flat_map(|t| t.pulses.iter().copied()).collect();
@@ -60,7 +58,7 @@ pub fn synth(cfg: &Config, opts: &SynthOptions) -> Result<(Vec<SynthRow>, usize)
     ode::run(&model, &drive, &cfg.solver, Sampling::Every(dt), &mut |r| samples.push((r.t, r.l_mtu, r.total_force)))
         .map_err(|source| StudyError::Solve { condition: "the config's protocol".into(), source })?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-    let bad = |e: rand_distr::NormalError| StudyError::Input(format!("noise: {e}"));
+    let bad = StudyError::NoiseDistribution;
     let force_noise = Normal::new(0.0, opts.noise).map_err(bad)?;
     let length_noise = Normal::new(0.0, opts.length_noise).map_err(bad)?;
     let mut next = 0;
