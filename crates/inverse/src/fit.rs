@@ -26,8 +26,10 @@ pub enum FitError {
     UnknownParam(#[from] hillfit_model::registry::UnknownParam),
     #[error(transparent)]
     Trial(#[from] TrialError),
-    #[error("nothing to fit: {0}")]
-    Empty(String),
+    #[error("nothing to fit: no free parameters")]
+    NoFreeParameters,
+    #[error("nothing to fit: no trials")]
+    NoTrials,
     #[error("the starting value of {name} = {value} is outside its bounds [{lo}, {hi}]")]
     OutOfBounds { name: String, value: f64, lo: f64, hi: f64 },
 }
@@ -254,10 +256,10 @@ pub fn fit(
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<FitResult, FitError> {
     if opts.free.is_empty() {
-        return Err(FitError::Empty("no free parameters".into()));
+        return Err(FitError::NoFreeParameters);
     }
     if trials.is_empty() {
-        return Err(FitError::Empty("no trials".into()));
+        return Err(FitError::NoTrials);
     }
     for &q in &opts.free {
         let (lo, hi) = q.bounds();

@@ -52,8 +52,7 @@ fn log_jac(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> Result<Vec<Vec
     let opts = STEP_SENS;
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); free.len()];
     for t in trials {
-        let drive =
-            sensitivity::trial_drive(t).ok_or_else(|| SensError::Options(format!("trial {}: no samples", t.name)))?;
+        let drive = sensitivity::trial_drive(t).ok_or_else(|| SensError::NoSamples { trial: t.name.clone() })?;
         let j = sensitivity::log_jacobian(p, free, &drive, &t.time_s, &opts)?;
         for (c, jc) in cols.iter_mut().zip(j) {
             c.extend(jc);
@@ -76,7 +75,7 @@ pub fn polish(
     max_iters: usize,
 ) -> Result<Polished, SensError> {
     let k = free.len();
-    let fail = |msg: &str| SensError::Options(format!("polish: {msg}"));
+    let fail = |problem: &'static str| SensError::Polish { problem };
     let mut x: Vec<f64> = free.iter().zip(values).map(|(q, v)| q.to_search(*v)).collect();
     let value = |x: &[f64]| -> Vec<f64> { free.iter().zip(x).map(|(q, v)| q.from_search(*v)).collect() };
     let at = |x: &[f64]| base.with(free, &value(x));

@@ -33,9 +33,18 @@ pub enum SensError {
     /// A parameter that is not positive has no logarithm.
     #[error("{name} = {value}: log-parameter sensitivities need a positive value")]
     NotPositive { name: String, value: f64 },
-    /// Bad options.
-    #[error("{0}")]
-    Options(String),
+    /// Tolerances or step outside their ranges.
+    #[error(
+        "sensitivity options rtol = {rtol}, atol = {atol}, step = {step}: need rtol in [1e-14, 1e-6], atol in \
+         [1e-16, 1e-6], step in (0, 0.1]"
+    )]
+    Options { rtol: f64, atol: f64, step: f64 },
+    /// A trial without samples.
+    #[error("trial {trial}: no samples")]
+    NoSamples { trial: String },
+    /// A polish (Levenberg–Marquardt) that could not go on.
+    #[error("polish: {problem}")]
+    Polish { problem: &'static str },
 }
 
 /// How sensitivities are computed.
@@ -70,15 +79,7 @@ impl SensOptions {
             && (1e-16..=1e-6).contains(&self.atol)
             && self.step > 0.0
             && self.step <= 0.1;
-        if ok {
-            Ok(())
-        } else {
-            Err(SensError::Options(format!(
-                "sensitivity options rtol = {}, atol = {}, step = {}: need rtol in [1e-14, 1e-6], atol in \
-                 [1e-16, 1e-6], step in (0, 0.1]",
-                self.rtol, self.atol, self.step
-            )))
-        }
+        if ok { Ok(()) } else { Err(SensError::Options { rtol: self.rtol, atol: self.atol, step: self.step }) }
     }
 }
 
@@ -191,7 +192,7 @@ pub fn trial_jacobian(
     trial: &Trial,
     opts: &SensOptions,
 ) -> Result<Vec<Vec<f64>>, SensError> {
-    let drive = trial_drive(trial).ok_or_else(|| SensError::Options(format!("trial {}: no samples", trial.name)))?;
+    let drive = trial_drive(trial).ok_or_else(|| SensError::NoSamples { trial: trial.name.clone() })?;
     let mut cols = in_own_units(log_jacobian(p, free, &drive, &trial.time_s, opts)?, p, free);
     // Force recorded in N: the model predicts `p0 / p0_ref · G(θ)` with `G` normalised
     // (and independent of p0), so every column scales and p0's is `G / p0_ref`.
