@@ -3,7 +3,8 @@
 //! One accepted step at a time: choose the branch of the switching level, snap a state
 //! within the landing tolerance of the floor onto it, evaluate the rates at the start,
 //! and try steps until one is accepted. An attempt whose end falls below the floor lands
-//! on the floor's crossing; one whose stages leave the branch's side lands on the first
+//! on the floor's crossing (and ends on the floor when it stops within the tolerance
+//! above it); one whose stages leave the branch's side lands on the first
 //! crossing, or switches branch when the crossing is at the start (at most once per
 //! point), or takes shorter steps where both branches leave at once (a tangency).
 
