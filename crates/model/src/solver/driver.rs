@@ -116,7 +116,8 @@ struct Run<A> {
 /// The attempts at one step so far.
 #[derive(Default)]
 struct Tries {
-    /// A crossing to land on, and the side it leads to.
+    /// A crossing to land on, and the side it leads to: the step's own side for the
+    /// floor, the other side for the switching level.
     target: Option<(f64, bool)>,
     /// Re-locations of a crossing on the (shorter, more accurate) landing step.
     relocations: usize,
@@ -124,8 +125,6 @@ struct Tries {
     tangent_cuts: usize,
     /// Rejections (failures shrink faster when repeated; no growth after one).
     failures: usize,
-    /// Whether the target is where the stiff component reaches its floor.
-    to_floor: bool,
 }
 
 /// What the crossing checks made of an attempt.
@@ -289,7 +288,6 @@ impl<M> Driver<M> {
             && let Crossing::At(tr) = crossing(fl, &self.method.step(a, span, &a.end_state(), false))
         {
             self.land(tries, (tr, above), a.err(), h);
-            tries.to_floor = true;
             return Verdict::Retry;
         }
         // A step whose stages left its branch's side (at the end, or inside and back):
@@ -301,7 +299,6 @@ impl<M> Driver<M> {
         match self.method.off_side(l, a, span) {
             Some(Crossing::At(tr)) => {
                 self.land(tries, (tr, !above), a.err(), h);
-                tries.to_floor = false;
                 Verdict::Retry
             }
             Some(Crossing::AtStart) if run.flipped_at != t => {
@@ -363,7 +360,7 @@ impl<M> Driver<M> {
         // crossing was located on the step's interpolant, whose end may sit a little
         // above (the next step then holds the state there).
         if last
-            && tries.to_floor
+            && tries.target.is_some_and(|(_, side)| side == span.above)
             && let Some(fl) = sys.floor0()
             && (ynew[0] - fl) * end_scale.0 <= self.atol + self.rtol * end_scale.0 * fl.abs()
         {
