@@ -55,10 +55,50 @@ fn number(path: &str, line: u64, what: &str, s: &str) -> Result<f64, ReadError> 
     }
 }
 
-fn params(path: &str, line: u64, action: &str, text: &str, want: usize) -> Result<Vec<f64>, ReadError> {
+/// The ranges header numbers must lie in (INTERFACE.md "Measured data"): wide enough
+/// for any rig, narrow enough that times, lengths and forces stay printable and
+/// plottable.
+pub mod limits {
+    /// `Sample Frequency (Hz)`, Hz.
+    pub const SAMPLE_HZ: (f64, f64) = (1e-3, 1e7);
+    /// Largest calibration scale, units/V, in magnitude (negative for an inverted axis).
+    pub const SCALE: f64 = 1e9;
+    /// Largest calibration offset, V, in magnitude.
+    pub const OFFSET_V: f64 = 1e3;
+    /// Protocol times (waits, offsets, durations, s), frequencies (Hz), widths (ms),
+    /// counts (pulses, cycles) and amplitudes (file units, in magnitude): from 0 to this.
+    pub const PROTOCOL: f64 = 1e6;
+    /// Largest `Sample` number: integers up to it are exact in a double.
+    pub const SAMPLE: f64 = 9_007_199_254_740_992.0;
+}
+
+/// `v` within `[lo, hi]`, or an error naming the file, the line, what it is and the
+/// range.
+fn in_range(path: &str, line: u64, what: &str, v: f64, (lo, hi): (f64, f64), unit: &str) -> Result<f64, ReadError> {
+    if (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        let (v, lo, hi) = (show(v), show(lo), show(hi));
+        Err(ReadError::line(path, line, format!("{what} = {v} is out of range: it must be from {lo} to {hi}{unit}")))
+    }
+}
+
+/// A number for a message: plain within `[1e-4, 1e7]` in magnitude, else in
+/// scientific notation (so 1e308 is not written with 309 digits).
+fn show(v: f64) -> String {
+    if v == 0.0 || (1e-4..=1e7).contains(&v.abs()) { format!("{v}") } else { format!("{v:e}") }
+}
+
+/// A protocol action's parameter names with their units, in the file's order.
+fn params(path: &str, line: u64, action: &str, text: &str, names: &[(&str, &str)]) -> Result<Vec<f64>, ReadError> {
+    let want = names.len();
     let v: Vec<f64> = text.split(',').map(|p| number(path, line, action, p)).collect::<Result<_, _>>()?;
     if v.len() < want {
         return Err(ReadError::line(path, line, format!("{action} needs {want} parameters, found {}", v.len())));
+    }
+    for (&x, (name, unit)) in v.iter().zip(names) {
+        let lo = if *name == "amplitude" { -limits::PROTOCOL } else { 0.0 };
+        in_range(path, line, &format!("{action} {name}"), x, (lo, limits::PROTOCOL), unit)?;
     }
     Ok(v)
 }
@@ -66,25 +106,42 @@ fn params(path: &str, line: u64, action: &str, text: &str, want: usize) -> Resul
 fn parse_action(path: &str, line: u64, name: &str, text: &str) -> Result<Action, ReadError> {
     Ok(match name {
         "Stimulus-Train" => {
-            let p = params(path, line, name, text, 5)?;
+            let names = [
+                ("offset", " s"),
+                ("pulse frequency", " Hz"),
+                ("width", " ms"),
+                ("pulses", ""),
+                ("train frequency", " Hz"),
+            ];
+            let p = params(path, line, name, text, &names)?;
+            if p[3].fract() != 0.0 {
+                return Err(ReadError::line(path, line, format!("{name} pulses = {}: must be a whole number", p[3])));
+            }
             Action::StimulusTrain {
                 offset_s: p[0],
                 pulse_hz: p[1],
                 width_ms: p[2],
-                pulses: p[3].max(0.0) as u32,
+                pulses: p[3] as u32,
                 train_hz: p[4],
             }
         }
         "Sine Wave" => {
-            let p = params(path, line, name, text, 3)?;
+            let p = params(
+                path,
+                line,
+                name,
+                text,
+                &[("frequency", " Hz"), ("amplitude", " (file units)"), ("cycles", "")],
+            )?;
             Action::SineWave { frequency_hz: p[0], amplitude: p[1], cycles: p[2] }
         }
         "Stimulus-Twitch" => {
-            let p = params(path, line, name, text, 2)?;
+            let p = params(path, line, name, text, &[("offset", " s"), ("width", " ms")])?;
             Action::StimulusTwitch { offset_s: p[0], width_ms: p[1] }
         }
         "Stimulus-Tetanus" => {
-            let p = params(path, line, name, text, 4)?;
+            let names = [("offset", " s"), ("pulse frequency", " Hz"), ("width", " ms"), ("duration", " s")];
+            let p = params(path, line, name, text, &names)?;
             Action::StimulusTetanus { offset_s: p[0], pulse_hz: p[1], width_ms: p[2], duration_s: p[3] }
         }
         "Stop" => Action::Stop,
@@ -160,10 +217,7 @@ fn header<R: Read>(name: &str, ls: &mut Lines<'_, R>) -> Result<(f64, u64), Read
         };
         if let Some(v) = l.strip_prefix("Sample Frequency (Hz):") {
             let r = number(name, n, "Sample Frequency (Hz)", v)?;
-            if r <= 0.0 {
-                return Err(ReadError::line(name, n, format!("sample frequency {r} must be > 0")));
-            }
-            rate = Some(r);
+            rate = Some(in_range(name, n, "Sample Frequency (Hz)", r, limits::SAMPLE_HZ, " Hz")?);
         }
         if l.starts_with("Calibration Data:") {
             break n;
@@ -200,13 +254,24 @@ fn calibration<R: Read>(name: &str, ls: &mut Lines<'_, R>, cal_line: u64) -> Res
     let (_, units) = row("Units")?;
     let (sl, scales) = row("Scale (units/V)")?;
     let (ol, offsets) = row("Offset (volts)")?;
-    let cal = |i: usize, r: &[String], line: u64, what: &str| -> Result<f64, ReadError> {
+    let cal = |i: usize, r: &[String], line: u64, what: &str, limit: f64, unit: &str| -> Result<f64, ReadError> {
         let cell = r.get(i).map_or("", |s| s.as_str());
-        number(name, line, &format!("{what} of {}", quote_text(channels[i].trim())), cell)
+        let what = format!("{what} of {}", quote_text(channels[i].trim()));
+        let v = number(name, line, &what, cell)?;
+        in_range(name, line, &what, v, (-limit, limit), unit)
     };
+    // Every channel's calibration is checked, used or not: a number out of range means a
+    // corrupt table.
+    for i in 1..channels.len() {
+        if channels[i].trim().is_empty() {
+            continue;
+        }
+        cal(i, scales, sl, "scale", limits::SCALE, " units/V")?;
+        cal(i, offsets, ol, "offset", limits::OFFSET_V, " V")?;
+    }
     let channel = |i: usize, k: f64| -> Result<(String, f64, f64), ReadError> {
-        let (scale, offset) = (k * cal(i, scales, sl, "scale")?, cal(i, offsets, ol, "offset")?);
-        Ok((channels[i].trim().to_owned(), scale, offset))
+        let scale = cal(i, scales, sl, "scale", limits::SCALE, " units/V")?;
+        Ok((channels[i].trim().to_owned(), k * scale, cal(i, offsets, ol, "offset", limits::OFFSET_V, " V")?))
     };
     let (mut pos, mut force) = (None, None);
     for i in 1..channels.len() {
@@ -266,7 +331,8 @@ fn protocol<R: Read>(name: &str, ls: &mut Lines<'_, R>) -> Result<Vec<ProtocolSt
         if f.len() < 2 {
             return Err(ReadError::line(name, n, "protocol row needs a wait time and an action"));
         }
-        let wait_s = number(name, n, "protocol wait", f[0])?;
+        let wait_s =
+            in_range(name, n, "protocol wait", number(name, n, "protocol wait", f[0])?, (0.0, limits::PROTOCOL), " s")?;
         let action = parse_action(name, n, f[1].trim(), f.get(3).copied().unwrap_or(""))?;
         protocol.push(ProtocolStep { wait_s, action, port: f.get(2).map_or("", |p| p.trim()).to_owned() });
     }
@@ -296,6 +362,7 @@ fn data<R: Read>(
     };
     let (si, pc, fc) = (col("Sample")?, col(&pos.name)?, col(&force.name)?);
     let stim_col = header.iter().position(|h| h == "Stim");
+    let mut zero_row = false;
     while let Some((n, l)) = ls.next()? {
         if l.trim().is_empty() {
             continue;
@@ -318,15 +385,23 @@ fn data<R: Read>(
                 ));
             }
         }
-        let t = number(name, n, "Sample", f[si])? / rate;
-        if !t.is_finite() {
-            return Err(ReadError::line(name, n, format!("sample time {} / {rate} Hz is not finite", f[si].trim())));
+        let sample = in_range(name, n, "Sample", number(name, n, "Sample", f[si])?, (0.0, limits::SAMPLE), "")?;
+        if sample.fract() != 0.0 {
+            return Err(ReadError::line(name, n, format!("Sample = {sample}: must be a whole number")));
         }
+        let t = sample / rate;
         if let Some(&last) = tr.time_s.last()
             && t <= last
         {
-            return Err(ReadError::line(name, n, format!("sample time {t} s does not increase")));
+            return Err(ReadError::line(
+                name,
+                n,
+                format!("Sample = {sample} does not increase (the row before is t = {last} s, this one t = {t} s)"),
+            ));
         }
+        // The DMC software ends a record with a row whose every channel reads exactly
+        // 0 V; whether this row is one is known once the file ends.
+        zero_row = f.iter().enumerate().all(|(c, cell)| c == si || cell.trim().parse::<f64>() == Ok(0.0));
         tr.time_s.push(t);
         let v = |c: usize, (offset, scale): (f64, f64)| {
             scaled(name, n, &header[c], number(name, n, &header[c], f[c])?, offset, scale)
@@ -340,5 +415,6 @@ fn data<R: Read>(
     if tr.time_s.is_empty() {
         return Err(ReadError::file(name, "no data rows"));
     }
+    tr.artefact_rows = usize::from(zero_row && tr.time_s.len() > 1);
     Ok(tr)
 }

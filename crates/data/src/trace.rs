@@ -33,6 +33,11 @@ pub struct Trace {
     /// read as decimal points"; INTERFACE.md "Additions (second round)"). Empty for a
     /// plain file.
     pub notes: Vec<String>,
+    /// Trailing rows that are a `.ddf` file's end-of-record artefact (every channel
+    /// exactly 0 V; INTERFACE.md "Measured data"), still in the samples: workloopR reads
+    /// them, so `analyze`'s and `isometric`'s figures keep them; fits, estimates and
+    /// plots leave them out ([`Trace::drop_artefact`]).
+    pub artefact_rows: usize,
 }
 
 /// A trace in the model's units: `L0`, `P0`, s, with its pulses grouped into trains.
@@ -58,6 +63,33 @@ impl Trace {
         for x in &mut self.length {
             *x = -*x;
         }
+    }
+
+    /// The samples without the trailing artefact rows ([`Trace::artefact_rows`]), with a
+    /// note saying so; returns how many rows were left out (0 for a file without them).
+    pub fn drop_artefact(&mut self) -> usize {
+        let k = self.artefact_rows.min(self.time_s.len().saturating_sub(1));
+        self.artefact_rows = 0;
+        if k == 0 {
+            return 0;
+        }
+        let n = self.time_s.len() - k;
+        let t = self.time_s[n];
+        self.time_s.truncate(n);
+        self.length.truncate(n);
+        self.force.truncate(n);
+        self.stim.truncate(n);
+        self.notes.push(format!(
+            "{}: the last row (t = {t} s, every channel 0 V) is the DMC software's end-of-record artefact, \
+             not a sample: left out ({n} samples used)",
+            self.source
+        ));
+        k
+    }
+
+    /// How many samples are real data: all but the trailing artefact rows.
+    pub fn data_len(&self) -> usize {
+        self.time_s.len() - self.artefact_rows.min(self.time_s.len().saturating_sub(1))
     }
 
     /// Pulse times: the times of the rising edges of the stimulus channel (a first

@@ -150,7 +150,7 @@ fn non_finite_values_are_errors_naming_file_line_and_column() {
     let good = fs::read_to_string(fixture("workloopR/workloop.ddf")).unwrap();
     let bad = good.replacen("1.000000\t500.000000", "1.000000\t1e308", 1);
     let e = err(read_ddf(&scratch("scale.ddf", bad.as_bytes())));
-    assert!(e.contains("scale.ddf") && e.contains("line") && e.contains("AI1") && e.contains("finite"), "{e}");
+    assert!(e.contains("scale.ddf") && e.contains("line 9") && e.contains("AI1") && e.contains("out of range"), "{e}");
     let bad = good.replacen("1.000000\t500.000000", "1.000000\tinf", 1);
     assert!(err(read_ddf(&scratch("infscale.ddf", bad.as_bytes()))).contains("line 9"));
 }
@@ -292,4 +292,99 @@ fn a_fifo_is_read_with_the_same_bounds() {
             (r, _) => panic!("{name}: {r:?}"),
         }
     }
+}
+
+/// `text` with the first `from` replaced by `to` (which must be there).
+fn edited(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "{from:?} not in the file");
+    text.replacen(from, to, 1)
+}
+
+#[test]
+fn every_ddf_header_number_is_range_checked_where_read() {
+    let good = fs::read_to_string(fixture("workloopR/workloop.ddf")).unwrap();
+    let rate = "Sample Frequency (Hz): 10000";
+    let scales = "Scale (units/V)\t1.000000\t500.000000\t0.200000";
+    let offsets = "Offset (volts)\t0.000000\t0.000000";
+    let train = ".012, 300, 0.2, 4, 28";
+    let cases: Vec<(&str, String, &str, &str)> = vec![
+        // What, the edited file, the line, the value as the message gives it.
+        ("huge rate", edited(&good, rate, "Sample Frequency (Hz): 1e308"), "line 2", "1e308"),
+        ("tiny rate", edited(&good, rate, "Sample Frequency (Hz): 1e-300"), "line 2", "1e-300"),
+        ("zero rate", edited(&good, rate, "Sample Frequency (Hz): 0"), "line 2", "= 0 "),
+        ("negative rate", edited(&good, rate, "Sample Frequency (Hz): -5"), "line 2", "-5"),
+        ("huge scale", edited(&good, scales, "Scale (units/V)\t1.000000\t5e12\t0.200000"), "line 9", "5e12"),
+        ("unused channel", edited(&good, scales, "Scale (units/V)\t1.000000\t500.000000\t-1e200"), "line 9", "AI2"),
+        ("huge offset", edited(&good, offsets, "Offset (volts)\t0.000000\t-2e9"), "line 10", "-2e9"),
+        ("wait", edited(&good, "0.010000\tSine Wave", "-1\tSine Wave"), "line 18", "-1"),
+        ("train offset", edited(&good, train, "-0.5, 300, 0.2, 4, 28"), "line 17", "offset = -0.5"),
+        ("pulse rate", edited(&good, train, ".012, 1e300, 0.2, 4, 28"), "line 17", "1e300"),
+        ("width", edited(&good, train, ".012, 300, 1e7, 4, 28"), "line 17", "width"),
+        ("pulses", edited(&good, train, ".012, 300, 0.2, 1e10, 28"), "line 17", "pulses = 1e10"),
+        ("fractional pulses", edited(&good, train, ".012, 300, 0.2, 2.5, 28"), "line 17", "2.5"),
+        ("negative pulses", edited(&good, train, ".012, 300, 0.2, -3, 28"), "line 17", "-3"),
+        ("train rate", edited(&good, train, ".012, 300, 0.2, 4, 1e9"), "line 17", "1e9"),
+        ("sine frequency", edited(&good, "28,3.15,6", "1e300,3.15,6"), "line 18", "1e300"),
+        ("sine amplitude", edited(&good, "28,3.15,6", "28,-3e9,6"), "line 18", "-3e9"),
+        ("sine cycles", edited(&good, "28,3.15,6", "28,3.15,-6"), "line 18", "cycles"),
+        ("sample number", edited(&good, "\n5\t0.506842", "\n5.5\t0.506842"), "line 31", "5.5"),
+        ("huge sample", edited(&good, "\n5\t0.506842", "\n1e300\t0.506842"), "line 31", "1e300"),
+    ];
+    for (what, text, line, value) in cases {
+        let e = err(read_ddf(&scratch("range.ddf", text.as_bytes())));
+        assert!(e.contains("range.ddf") && e.contains(line) && e.contains(value), "{what}: {e}");
+        assert!(e.len() < 300, "{what}: a long message: {e}");
+    }
+    // The isometric protocols' values too.
+    let twitch = fs::read_to_string(fixture("workloopR/twitch.ddf")).unwrap();
+    let e = err(read_ddf(&scratch("tw.ddf", edited(&twitch, ".1,.2\t", ".1,-2\t").as_bytes())));
+    assert!(e.contains("tw.ddf") && e.contains("Stimulus-Twitch width = -2"), "{e}");
+    let tetanus = fs::read_to_string(fixture("workloopR/tetanus.ddf")).unwrap();
+    let e = err(read_ddf(&scratch("te.ddf", edited(&tetanus, ".1,275,.2, .081", ".1,275,.2, 1e8").as_bytes())));
+    assert!(e.contains("te.ddf") && e.contains("Stimulus-Tetanus duration = 1e8"), "{e}");
+    // The limits are wide: the bundled files, a 1 MHz rate and a negative scale read.
+    for text in [
+        good.clone(),
+        edited(&good, rate, "Sample Frequency (Hz): 1000000"),
+        edited(&good, scales, "Scale (units/V)\t-1.000000\t500.000000\t0.200000"),
+    ] {
+        read_ddf(&scratch("wide.ddf", text.as_bytes())).unwrap();
+    }
+}
+
+#[test]
+fn the_ddf_end_of_record_row_is_marked_and_dropped_with_a_note() {
+    for f in ["workloop.ddf", "twitch.ddf", "tetanus.ddf", "wl_duration_trials/01_4pulse.ddf"] {
+        let mut tr = read_ddf(&fixture(&format!("workloopR/{f}"))).unwrap();
+        let n = tr.time_s.len();
+        assert_eq!(tr.artefact_rows, 1, "{f}");
+        assert_eq!(tr.data_len(), n - 1, "{f}");
+        // The artefact: every channel 0 V, so the position reads 0 after real samples.
+        assert_eq!(tr.length[n - 1], 0.0, "{f}");
+        assert!(tr.length[n - 2] != 0.0, "{f}");
+        assert_eq!(tr.drop_artefact(), 1);
+        assert_eq!((tr.time_s.len(), tr.length.len(), tr.force.len(), tr.stim.len()), (n - 1, n - 1, n - 1, n - 1));
+        assert_eq!(tr.artefact_rows, 0);
+        assert!(tr.notes.iter().any(|m| m.contains(f.rsplit('/').next().unwrap()) && m.contains("artefact")), "{f}");
+        // Only once.
+        assert_eq!(tr.drop_artefact(), 0);
+        assert_eq!(tr.time_s.len(), n - 1);
+    }
+    // A last row with any channel off 0 V is data.
+    let good = fs::read_to_string(fixture("workloopR/workloop.ddf")).unwrap();
+    let last = good.trim_end().rsplit('\n').next().unwrap().to_owned();
+    let kept = good.replacen(&last, &last.replacen("0.000000", "0.000001", 1), 1);
+    let mut tr = read_ddf(&scratch("kept.ddf", kept.as_bytes())).unwrap();
+    assert_eq!(tr.artefact_rows, 0);
+    assert_eq!(tr.drop_artefact(), 0);
+    assert!(tr.notes.is_empty());
+    // A file whose only row is zeros keeps it (there would be nothing left).
+    let head = &good[..good.find("Sample\tAI0").unwrap()];
+    let header = good[head.len()..].lines().next().unwrap();
+    let one = format!("{head}{header}\n0\t0\t0\t0\t0\t0\t0\t0\t0\t0\t0\t0\n");
+    let tr = read_ddf(&scratch("one.ddf", one.as_bytes())).unwrap();
+    assert_eq!((tr.time_s.len(), tr.artefact_rows), (1, 0));
+    // CSV files have no such row.
+    let csv = read_csv(&scratch("z.csv", b"time,length,force\n0,1,2\n0.1,0,0\n")).unwrap();
+    assert_eq!(csv.artefact_rows, 0);
 }
