@@ -28,7 +28,11 @@ pub fn butter2(w: f64) -> Biquad {
 
 /// Direct-form filtering from a zero state (`filter` in R's signal package).
 pub fn filter(f: &Biquad, x: &[f64]) -> Vec<f64> {
-    let (mut z1, mut z2) = (0.0, 0.0);
+    filter_from(f, x, (0.0, 0.0))
+}
+
+/// Direct-form (transposed) filtering from the state `(z1, z2)`.
+fn filter_from(f: &Biquad, x: &[f64], (mut z1, mut z2): (f64, f64)) -> Vec<f64> {
     x.iter()
         .map(|&v| {
             let y = f.b[0] * v + z1;
@@ -50,6 +54,46 @@ pub fn filtfilt(f: &Biquad, x: &[f64]) -> Vec<f64> {
     y.reverse();
     y.truncate(x.len());
     y
+}
+
+/// The state of [`filter_from`] in which a constant input `v` gives the constant output
+/// `v·G` (`G` the DC gain), as scipy's `lfilter_zi(b, a)·v`: filtering from it has no
+/// start-up transient for a signal that starts flat at `v`.
+fn steady_state(f: &Biquad, v: f64) -> (f64, f64) {
+    let g = f.b.iter().sum::<f64>() / f.a.iter().sum::<f64>();
+    let z2 = (f.b[2] - f.a[2] * g) * v;
+    let z1 = (f.b[1] - f.a[1] * g) * v + z2;
+    (z1, z2)
+}
+
+/// Zero-phase low-pass of a measured signal without start-up transients, for the
+/// length that drives a fit (`smooth_length`). The line through the first and last
+/// samples is taken out; the rest is extended at each end by its odd reflection
+/// (`3·max(len a, len b)` samples) and filtered forwards and backwards from the steady
+/// state of its first value, as scipy's `filtfilt(b, a, x)` does; then the line is put
+/// back. So a constant or a straight line of any offset comes back unchanged at every
+/// sample, and adding a constant to the signal adds it to the result. (R's `filtfilt`,
+/// [`filtfilt`], starts from rest: a signal far from 0, such as an absolute length,
+/// rings at both ends. The cycle analysis keeps it, as workloopR does.)
+pub fn smooth(f: &Biquad, x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    if n < 2 {
+        return x.to_vec();
+    }
+    let (first, last) = (x[0], x[n - 1]);
+    let line = |i: usize| first + (last - first) * (i as f64 / (n - 1) as f64);
+    let r: Vec<f64> = x.iter().enumerate().map(|(i, v)| v - line(i)).collect();
+    let pad = 9.min(n - 1);
+    let mut ext = Vec::with_capacity(n + 2 * pad);
+    ext.extend((1..=pad).rev().map(|k| 2.0 * r[0] - r[k]));
+    ext.extend_from_slice(&r);
+    ext.extend((1..=pad).map(|k| 2.0 * r[n - 1] - r[n - 1 - k]));
+    let mut y = filter_from(f, &ext, steady_state(f, ext[0]));
+    y.reverse();
+    let start = steady_state(f, y[0]);
+    let mut y = filter_from(f, &y, start);
+    y.reverse();
+    (0..n).map(|i| y[i + pad] + line(i)).collect()
 }
 
 /// A peak found by [`find_peaks`]: indices (0-based) of the trough before, the peak and
@@ -300,6 +344,41 @@ mod tests {
             (re * re + im * im).sqrt()
         };
         assert!((h(&f.b) / h(&f.a) - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn smoothing_keeps_constants_and_lines_of_any_offset_at_every_sample() {
+        for w in [0.01, 0.05, 0.3] {
+            let f = butter2(w);
+            for n in [2, 3, 10, 500] {
+                for (offset, slope) in [(0.0, 0.0), (7.3, 0.0), (-1e6, 0.0), (7.3, 1e-3), (1e3, -2.5), (0.0, 1.0)] {
+                    let x: Vec<f64> = (0..n).map(|i| offset + slope * i as f64).collect();
+                    let y = smooth(&f, &x);
+                    let scale = x.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+                    for (i, (a, b)) in x.iter().zip(&y).enumerate() {
+                        assert!((a - b).abs() <= 1e-12 * scale, "w {w} n {n} {offset}+{slope}·i at {i}: {b} for {a}");
+                    }
+                }
+            }
+        }
+        // R's filtfilt starts from rest: far from 0 it rings at the ends.
+        let x = vec![7.3; 200];
+        assert!((filtfilt(&butter2(0.05), &x)[0] - 7.3).abs() > 1.0);
+    }
+
+    #[test]
+    fn smoothing_commutes_with_an_offset_and_still_smooths() {
+        let f = butter2(0.05);
+        let x: Vec<f64> = (0..400).map(|i| (i as f64 * 0.02).sin() + if i % 2 == 0 { 0.05 } else { -0.05 }).collect();
+        let y = smooth(&f, &x);
+        let shifted: Vec<f64> = x.iter().map(|v| v + 7.3).collect();
+        for (a, b) in y.iter().zip(smooth(&f, &shifted)) {
+            assert!((a + 7.3 - b).abs() < 1e-12, "{a} {b}");
+        }
+        // The alternating ±0.05 is well above the cutoff: gone inside.
+        for (i, v) in y.iter().enumerate().skip(40).take(320) {
+            assert!((v - (i as f64 * 0.02).sin()).abs() < 0.01, "{i}: {v}");
+        }
     }
 
     #[test]
