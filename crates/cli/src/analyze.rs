@@ -113,18 +113,33 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     fs::write(stage.path("run.json"), crate::input::run_json("analyze", &[&args.data])?).context("writing run.json")?;
     let name = args.data.file_name().map_or(src.clone(), |n| n.to_string_lossy().into_owned());
     let title = format!("Work loops: {name} (gear ratio {})", args.gear_ratio);
+    // The cycles read every row, as workloopR does; the plot leaves out a `.ddf`'s
+    // end-of-record artefact row.
+    let n = tr.data_len();
+    let shown: Vec<workloop::CycleResult> = cycles
+        .iter()
+        .filter(|c| c.first < n)
+        .map(|c| workloop::CycleResult { last: c.last.min(n - 1), ..c.clone() })
+        .collect();
+    let stim = &tr.stim[..tr.stim.len().min(n)];
     hillfit_plot::figures::runs::workloops(
         &stage.path("workloop"),
         &title,
-        cycles,
-        &an.length_m,
-        &an.force_n,
-        &tr.stim,
+        &shown,
+        &an.length_m[..n],
+        &an.force_n[..n],
+        stim,
     )?;
     let dir = stage.commit()?;
     say!("{name}: {} cycle(s) at {freq} Hz ({:?} definition)", cycles.len(), args.cycles)?;
     for n in &tr.notes {
         say!("  note: {n}")?;
+    }
+    if n < tr.time_s.len() {
+        say!(
+            "  note: the last row (every channel 0 V) is the DMC software's end-of-record artefact: the plot leaves \
+             it out; the cycles read it, as workloopR does"
+        )?;
     }
     say!("  cycle   work (J)       net power (W)  mean F·v (W)")?;
     for c in cycles {

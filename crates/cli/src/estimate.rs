@@ -36,7 +36,8 @@ struct Json<'a> {
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
     let cfg = load_config(&args.config)?;
-    let tr = read_trace(&args.data).map_err(|e| bad_input(e.to_string()))?;
+    let mut tr = read_trace(&args.data).map_err(|e| bad_input(e.to_string()))?;
+    tr.drop_artefact();
     let m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
     let model = Model::from_config(&cfg);
     let (rows, summary) =

@@ -105,13 +105,27 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         return Ok(());
     }
     say!("{}", md.trim_end_matches('\n'))?;
+    for n in &plan.notes {
+        say!("note: {n}")?;
+    }
     for o in outputs.iter().filter(|o| !o.at_bounds.is_empty()) {
         say!("warning: group {}: {} ended on a search bound", o.group, o.at_bounds.join(", "))?;
+    }
+    for o in outputs.iter().filter(|o| o.r2 < 0.0) {
+        say!("warning: group {}: {}", o.group, hillfit_inverse::plan::negative_r2(o.r2))?;
     }
     for p in &predictions {
         let worst = p.cycles.iter().map(|c| c.rel_error.abs()).reduce(f64::max);
         let work = worst.map_or(String::new(), |w| format!(", worst cycle work off by {:.1} % of measured", 100.0 * w));
         say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}{work}", p.trial, p.group, p.rmse, p.r2)?;
+        if p.r2 < 0.0 {
+            say!(
+                "warning: predicted {} with group {}: {}",
+                p.trial,
+                p.group,
+                hillfit_inverse::plan::negative_r2(p.r2)
+            )?;
+        }
     }
     say!("wrote {}/table.csv, table.md, fit.json and per trial a plot and its samples (CSV)", out.display())?;
     Ok(())

@@ -260,9 +260,13 @@ pub struct IsometricFile {
     pub id: String,
     /// `mN`, `N` or `file units`.
     pub unit: &'static str,
+    /// The plotted samples: without the `.ddf` artefact row ([`crate::Trace::artefact_rows`]).
     pub time: Vec<f64>,
     pub force: Vec<f64>,
     pub timing: Timing,
+    /// Rows of the file's end-of-record artefact the timing reads (as workloopR does)
+    /// and the plot leaves out.
+    pub artefact_rows: usize,
 }
 
 /// Read and time one isometric file ([`analyze_trace`]).
@@ -281,12 +285,16 @@ pub fn analyze_file(
         Some(ForceUnit::N) => "N",
         _ => "file units",
     };
+    let n = tr.data_len();
+    let mut time = workloopr_times(&tr)?;
+    time.truncate(n);
     Ok(IsometricFile {
         id: path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
         unit,
-        time: workloopr_times(&tr)?,
-        force: tr.force.iter().map(|f| f * gear_ratio).collect(),
+        time,
+        force: tr.force[..n].iter().map(|f| f * gear_ratio).collect(),
         timing,
+        artefact_rows: tr.time_s.len() - n,
     })
 }
 
@@ -311,6 +319,12 @@ impl IsometricFile {
         let _ = writeln!(o, "  time to peak {peak:.4} s{half}, developed force {dev:.4}   plot {stem}.svg");
         if t.last_row_used {
             o.push_str("  note: a relaxing point is the record's last sample (force never fell below it)\n");
+        }
+        if self.artefact_rows > 0 {
+            o.push_str(
+                "  note: the last row (every channel 0 V) is the DMC software's end-of-record artefact: the plot \
+                 leaves it out; the timing reads it, as workloopR does\n",
+            );
         }
         o
     }

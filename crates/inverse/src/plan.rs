@@ -409,6 +409,9 @@ pub struct FitPlan {
     pub inputs: Vec<PathBuf>,
     /// Per group, the `τ1, τ2` start derived from a twitch (`fit.start_from_twitch`).
     pub twitch_starts: Vec<(String, crate::twitch::TwitchStart)>,
+    /// How the trials' files were read, for the user (e.g. a `.ddf` artefact row left
+    /// out), in the order of the trials.
+    pub notes: Vec<String>,
     table: FitTable,
 }
 
@@ -425,8 +428,15 @@ impl FitPlan {
             solver: file.solver.clone(),
             passive: file.passive.clone(),
         };
-        let read = |kind: &str, list: &[TrialTable]| -> Result<Vec<Trial>> {
-            list.iter().enumerate().map(|(i, t)| read_trial(path, kind, i, t, &base)).collect()
+        let mut notes = Vec::new();
+        let mut read = |kind: &str, list: &[TrialTable]| -> Result<Vec<Trial>> {
+            let mut out = Vec::with_capacity(list.len());
+            for (i, t) in list.iter().enumerate() {
+                let (trial, n) = read_trial(path, kind, i, t, &base)?;
+                out.push(trial);
+                notes.extend(n);
+            }
+            Ok(out)
         };
         let trials = read("trial", &file.trial)?;
         let predicted = read("predict", &file.predict)?;
@@ -457,6 +467,7 @@ impl FitPlan {
             starts,
             inputs,
             twitch_starts,
+            notes,
             table: file.fit,
         })
     }
@@ -581,7 +592,8 @@ fn start_of(path: &Path, g: &str, base: &ModelParams, start: Option<&BTreeMap<St
     Ok(p)
 }
 
-fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelParams) -> Result<Trial> {
+/// A trial as the fit reads it, with the reader's notes.
+fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelParams) -> Result<(Trial, Vec<String>)> {
     let at = |msg: String| bad_input(format!("{}: {kind} {}: {msg}", path.display(), i + 1));
     if !(t.frequency > 0.0 && t.frequency.is_finite()) {
         return Err(at("frequency must be > 0".into()));
@@ -594,14 +606,15 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
                       passive force the element carries (MODEL.md §9.2)"
             .into()));
     }
-    let tr = read_trace(&p).map_err(|e| bad_input(e.to_string()))?;
+    let mut tr = read_trace(&p).map_err(|e| bad_input(e.to_string()))?;
+    tr.drop_artefact();
     let physical = opts.force_unit.or(tr.force_unit).is_some_and(|u| u != hillfit_data::ForceUnit::P0);
     let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
     if let Some(w) = t.smooth_length {
         if !(w > 0.0 && w < 1.0) {
             return Err(at(format!("smooth_length = {w}: must be in (0, 1)")));
         }
-        m.length_l0 = workloop::filtfilt(&workloop::butter2(w), &m.length_l0);
+        m.length_l0 = workloop::smooth(&workloop::butter2(w), &m.length_l0);
     }
     let name = t
         .name
@@ -610,7 +623,7 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
     let group = t.group.clone().unwrap_or_else(|| format!("{}", t.frequency));
     let mut trial = Trial::new(&name, &group, t.frequency, &m).map_err(|e| bad_input(e.to_string()))?;
     trial.p0_ref = physical.then_some(base.muscle.p0);
-    Ok(trial)
+    Ok((trial, tr.notes))
 }
 
 /// How well fitted parameters predict a trial that was not fitted.
@@ -933,8 +946,19 @@ fn md_table(outputs: &[GroupOut], free: &[Param]) -> String {
         for &q in &more {
             let _ = write!(md, " {} |", cell(q, q.get(p)));
         }
-        let _ =
-            writeln!(md, " {:.4} | {:.4} | {} | {} | {} |", o.rmse, o.r2, readable(o.cost), o.evaluations, o.converged);
+        let r2 = if o.r2 < 0.0 { format!("{:.4} ⚠", o.r2) } else { format!("{:.4}", o.r2) };
+        let _ = writeln!(md, " {:.4} | {r2} | {} | {} | {} |", o.rmse, readable(o.cost), o.evaluations, o.converged);
+    }
+    if outputs.iter().any(|o| o.r2 < 0.0) {
+        md.push_str("\n⚠ R² < 0: the fitted model predicts the measured force worse than the force's mean does\n");
     }
     md
+}
+
+/// What a negative R² means, for a warning: the fit is worse than no model at all.
+pub fn negative_r2(r2: f64) -> String {
+    format!(
+        "R² {r2:.4} is negative: the model predicts the measured force worse than the force's mean does (check the \
+         trial's units, offsets and smoothing)"
+    )
 }

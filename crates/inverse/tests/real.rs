@@ -30,10 +30,12 @@ const LOOPS: [&str; 5] = [
 #[test]
 fn the_fitted_muscle_predicts_the_held_out_4_pulse_loop_within_0_06_p0() {
     let cfg = muscle();
-    let tr = read_trace(&workspace("fixtures/workloopR/wl_duration_trials/01_4pulse.ddf")).unwrap();
+    let mut tr = read_trace(&workspace("fixtures/workloopR/wl_duration_trials/01_4pulse.ddf")).unwrap();
+    // As the fit reads it: without the end-of-record row, the length low-passed
+    // (smooth_length = 0.05).
+    tr.drop_artefact();
     let mut m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width).unwrap();
-    // As the fit reads it: the length low-passed (smooth_length = 0.05).
-    m.length_l0 = workloop::filtfilt(&workloop::butter2(0.05), &m.length_l0);
+    m.length_l0 = workloop::smooth(&workloop::butter2(0.05), &m.length_l0);
     let trial = Trial::new("01_4pulse", "muscle", 28.0, &m).unwrap();
     let (rmse, _, _) = goodness(&ModelParams::of(&cfg), &[&trial]);
     eprintln!("01_4pulse predicted: RMSE {rmse} P0");
@@ -49,7 +51,8 @@ fn the_estimate_with_the_fitted_muscle_clamps_under_5_percent_where_force_exceed
     let cfg = muscle();
     let model = Model::from_config(&cfg);
     for f in &LOOPS[..4] {
-        let tr = read_trace(&workspace(&format!("fixtures/workloopR/{f}"))).unwrap();
+        let mut tr = read_trace(&workspace(&format!("fixtures/workloopR/{f}"))).unwrap();
+        tr.drop_artefact();
         let m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width).unwrap();
         let (rows, s) = estimate(&model, &m, &cfg.estimate).unwrap();
         let active = rows.iter().filter(|r| r.force > 0.05).count();
