@@ -18,6 +18,37 @@ pub enum EstimateError {
     TooShort { samples: usize, window: usize },
     #[error("the trace's columns differ in length")]
     Ragged,
+    /// A window of the differentiator cannot be fitted because the sample times are
+    /// too uneven there: `sample` and `sample + 1` (1-based) are the widest gap.
+    #[error(
+        "the times jump between samples {sample} and {} (t = {} s to {} s, {} s apart, against a typical \
+         interval of {} s): the Savitzky–Golay window across the jump cannot be fitted; split the trace at the \
+         jump or resample it uniformly",
+        sample + 1, sig(*before), sig(*after), sig(*gap), sig(*typical)
+    )]
+    TimeJump { sample: usize, before: f64, after: f64, gap: f64, typical: f64 },
+    /// Sample times that do not increase.
+    #[error("the times do not increase at sample {sample} (t = {before} s, then {after} s)")]
+    NotIncreasing { sample: usize, before: f64, after: f64 },
+}
+
+/// `v` to 6 significant digits, for a message (0.000500000000000056 reads 0.0005).
+fn sig(v: f64) -> f64 {
+    format!("{v:.5e}").parse().unwrap_or(v)
+}
+
+/// Why the differentiator failed on a trace with enough samples: where the times stop
+/// increasing, or the widest gap against the median interval.
+fn spacing_error(t: &[f64]) -> EstimateError {
+    if let Some(i) = t.windows(2).position(|w| !(w[1] > w[0])) {
+        return EstimateError::NotIncreasing { sample: i + 1, before: t[i], after: t[i + 1] };
+    }
+    let mut gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    let i = gaps.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(i, _)| i);
+    let gap = gaps.get(i).copied().unwrap_or(f64::NAN);
+    gaps.sort_by(f64::total_cmp);
+    let typical = gaps.get(gaps.len() / 2).copied().unwrap_or(f64::NAN);
+    EstimateError::TimeJump { sample: i + 1, before: t[i], after: t[(i + 1).min(t.len() - 1)], gap, typical }
 }
 
 /// One sample of the estimate (`estimate.csv`).
@@ -104,7 +135,8 @@ impl Signals {
             return Err(EstimateError::TooShort { samples: n, window });
         }
         let order = opts.poly_order as usize;
-        let too_short = || EstimateError::TooShort { samples: n, window };
+        // With `window` samples or more, a window that cannot be fitted has uneven times.
+        let too_short = || spacing_error(&m.time_s);
         // MODEL.md §9.2: the passive element carries F − P; V_MTU for its viscous part.
         let passive: Vec<f64> = match &model.passive {
             Some(pe) => {
