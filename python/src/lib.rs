@@ -366,8 +366,12 @@ fn read_trace<'py>(
     data_options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     guarded(|| {
-        let tr = hillfit_data::read_trace(&path).map_err(|e| bad(e.to_string()))?;
+        // As the fits and estimates read it: without a `.ddf`'s end-of-record artefact row.
+        let mut tr = hillfit_data::read_trace(&path).map_err(|e| bad(e.to_string()))?;
+        let dropped = tr.drop_artefact();
         let out = adapt::trace_dict(py, &tr)?;
+        out.set_item("dropped_artefact_rows", dropped)?;
+        out.set_item("notes", tr.notes.clone())?;
         let options = data_options.filter(|d| !d.is_empty());
         if config.is_none() && options.is_none() {
             return Ok(out);
@@ -434,7 +438,8 @@ fn estimate<'py>(
     guarded(|| {
         // As `hillfit estimate`: the config is read first, then the data.
         with_config(config, |cfg, _| {
-            let tr = adapt::trace_of(trace)?;
+            let mut tr = adapt::trace_of(trace)?;
+            tr.drop_artefact();
             adapt::estimate(py, &tr, cfg)
         })
     })
