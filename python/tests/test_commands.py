@@ -112,6 +112,25 @@ def test_read_trace_csv_and_ddf():
     assert n["pulses"].size == 3 and n["train_onsets"].size == 1
 
 
+def test_read_trace_and_estimate_leave_out_the_ddf_end_of_record_row(cli):
+    ddf = FIXTURES / "workloopR" / "workloop.ddf"
+    tr = hillfit.read_trace(ddf)
+    # The file has 3244 rows; the last (every channel 0 V) is the DMC's artefact.
+    assert tr["dropped_artefact_rows"] == 1 and tr["time"].size == 3243
+    assert tr["time"][-1] == 0.3242 and tr["length"][-1] != 0.0
+    assert any("artefact" in n and "workloop.ddf" in n for n in tr["notes"])
+    csv = hillfit.read_trace(FIXTURES / "synth" / "dogfish_1.25_noise0.01_seed1.csv")
+    assert csv["dropped_artefact_rows"] == 0 and csv["notes"] == []
+    # estimate from the path, as the command: the same 3243 samples.
+    cfg = CONFIGS / "workloopR_muscle.toml"
+    *_, out = cli("estimate", ddf, "--config", cfg)
+    want = read_csv(out / "estimate.csv")
+    got = hillfit.estimate(ddf, cfg)
+    assert same(got["trace"]["t"], want["t"]) and got["trace"]["t"].size == 3243
+    # analyze keeps workloopR's rows: the same cycles from the path and the dict.
+    assert same(hillfit.analyze(ddf)["work_j"], hillfit.analyze(tr)["work_j"])
+
+
 def test_fit_matches_cli(cli):
     cfg = DATA / "fit_small.toml"
     *_, out = cli("fit", cfg)
