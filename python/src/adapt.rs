@@ -308,7 +308,7 @@ pub fn analyze<'py>(py: Python<'py>, mut tr: Trace, o: &AnalyzeOptions) -> PyRes
     if tr.time_s.len() < 3 {
         return Err(bad(format!("{src}: too few samples ({}) for a work-loop analysis", tr.time_s.len())));
     }
-    tr.uniform_dt().ok_or_else(|| bad(format!("{src}: samples are not uniformly spaced")))?;
+    tr.sample_interval().map_err(|e| bad(e.to_string()))?;
     let an = workloop::analyze_trace(&tr, o.frequency, "frequency =", o.gear_ratio, o.def).map_err(bad)?;
     let (freq, rate, cycles) = (an.frequency, an.sample_rate, &an.cycles);
     let d = PyDict::new(py);

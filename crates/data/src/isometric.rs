@@ -81,7 +81,7 @@ pub fn workloopr_times(tr: &Trace) -> Result<Vec<f64>, ReadError> {
     if n < 2 {
         return Ok(vec![0.0; n]);
     }
-    tr.uniform_dt().ok_or_else(|| ReadError::file(&tr.source, "samples are not uniformly spaced"))?;
+    tr.sample_interval()?;
     // The rate the reader divided by: (n − 1) intervals over the record; a whole number
     // of hertz is restored exactly so that times are k/fs as R computes them.
     let mut fs = (n - 1) as f64 / (tr.time_s[n - 1] - tr.time_s[0]);

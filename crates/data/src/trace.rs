@@ -151,20 +151,29 @@ impl Trace {
                 ),
             ));
         }
-        match self.time_s.windows(2).position(|w| ((w[1] - w[0]) - dt).abs() > 1e-6 * dt || w[1].is_nan()) {
-            None => Ok(dt),
-            Some(i) => Err(ReadError::file(
-                &self.source,
-                format!(
-                    "samples are not uniformly spaced: samples {} and {} (t = {} s, {} s) are {} s apart, the mean interval is {dt} s",
-                    i + 1,
-                    i + 2,
-                    self.time_s[i],
-                    self.time_s[i + 1],
-                    self.time_s[i + 1] - self.time_s[i]
-                ),
-            )),
+        if !self.time_s.windows(2).any(|w| ((w[1] - w[0]) - dt).abs() > 1e-6 * dt || w[1].is_nan()) {
+            return Ok(dt);
         }
+        // Where the times jump: the interval farthest from the typical (median) one, which
+        // a jump does not move as it moves the mean.
+        let gaps: Vec<f64> = self.time_s.windows(2).map(|w| w[1] - w[0]).collect();
+        let mut sorted = gaps.clone();
+        sorted.sort_by(f64::total_cmp);
+        let typical = sorted[sorted.len() / 2];
+        let off = |g: f64| if g.is_nan() { f64::INFINITY } else { (g - typical).abs() };
+        let i = (0..gaps.len()).fold(0, |best, k| if off(gaps[k]) > off(gaps[best]) { k } else { best });
+        Err(ReadError::file(
+            &self.source,
+            format!(
+                "samples are not uniformly spaced: the times jump between samples {} and {} (t = {} s to {} s, {} s \
+                 apart; the typical interval is {typical} s)",
+                i + 1,
+                i + 2,
+                self.time_s[i],
+                self.time_s[i + 1],
+                self.time_s[i + 1] - self.time_s[i]
+            ),
+        ))
     }
 
     /// Length in metres and force in newtons after the gear ratio (position ÷ ratio,

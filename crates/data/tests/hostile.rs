@@ -260,6 +260,25 @@ fn one_sample_is_too_few_not_unevenly_spaced() {
     assert_eq!(Trace::default().sample_interval().map_err(|e| e.to_string().contains("(0)")), Err(true));
 }
 
+#[test]
+fn a_time_jump_is_named_where_the_times_jump() {
+    // 1000 samples at 1 ms with a jump of 1000 s after sample 400: the mean interval is
+    // about 1 s, but the message names the jump, not the first regular interval.
+    let mut text = String::from("time,length,force\n");
+    for i in 0..1000 {
+        let t = i as f64 * 1e-3 + if i >= 400 { 1000.0 } else { 0.0 };
+        text.push_str(&format!("{t},1,2\n"));
+    }
+    let tr = read_csv(&scratch("jump.csv", text.as_bytes())).unwrap();
+    let e = err(tr.sample_interval());
+    assert!(e.contains("jump.csv") && e.contains("between samples 400 and 401") && e.contains("0.399 s"), "{e}");
+    assert!(e.contains("typical interval is 0.001"), "{e}");
+    // workloopR-style times of an isometric `.ddf` say the same.
+    let ddf = Trace { source: "jump.ddf".into(), ..tr };
+    let e = err(hillfit_data::isometric::workloopr_times(&ddf));
+    assert!(e.contains("between samples 400 and 401"), "{e}");
+}
+
 #[cfg(target_os = "linux")]
 #[test]
 fn a_fifo_is_read_with_the_same_bounds() {
