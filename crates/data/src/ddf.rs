@@ -262,8 +262,8 @@ fn calibration<R: Read>(name: &str, ls: &mut Lines<'_, R>, cal_line: u64) -> Res
     };
     // Every channel's calibration is checked, used or not: a number out of range means a
     // corrupt table.
-    for i in 1..channels.len() {
-        if channels[i].trim().is_empty() {
+    for (i, c) in channels.iter().enumerate().skip(1) {
+        if c.trim().is_empty() {
             continue;
         }
         cal(i, scales, sl, "scale", limits::SCALE, " units/V")?;

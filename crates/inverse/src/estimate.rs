@@ -40,7 +40,7 @@ fn sig(v: f64) -> f64 {
 /// Why the differentiator failed on a trace with enough samples: where the times stop
 /// increasing, or the widest gap against the median interval.
 fn spacing_error(t: &[f64]) -> EstimateError {
-    if let Some(i) = t.windows(2).position(|w| !(w[1] > w[0])) {
+    if let Some(i) = t.windows(2).position(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater)) {
         return EstimateError::NotIncreasing { sample: i + 1, before: t[i], after: t[i + 1] };
     }
     let mut gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
