@@ -33,6 +33,11 @@ pub struct Trace {
     /// read as decimal points"; INTERFACE.md "Additions (second round)"). Empty for a
     /// plain file.
     pub notes: Vec<String>,
+    /// Trailing rows that are a `.ddf` file's end-of-record artefact (every channel
+    /// exactly 0 V; INTERFACE.md "Measured data"), still in the samples: workloopR reads
+    /// them, so `analyze`'s and `isometric`'s figures keep them; fits, estimates and
+    /// plots leave them out ([`Trace::drop_artefact`]).
+    pub artefact_rows: usize,
 }
 
 /// A trace in the model's units: `L0`, `P0`, s, with its pulses grouped into trains.
@@ -58,6 +63,33 @@ impl Trace {
         for x in &mut self.length {
             *x = -*x;
         }
+    }
+
+    /// The samples without the trailing artefact rows ([`Trace::artefact_rows`]), with a
+    /// note saying so; returns how many rows were left out (0 for a file without them).
+    pub fn drop_artefact(&mut self) -> usize {
+        let k = self.artefact_rows.min(self.time_s.len().saturating_sub(1));
+        self.artefact_rows = 0;
+        if k == 0 {
+            return 0;
+        }
+        let n = self.time_s.len() - k;
+        let t = self.time_s[n];
+        self.time_s.truncate(n);
+        self.length.truncate(n);
+        self.force.truncate(n);
+        self.stim.truncate(n);
+        self.notes.push(format!(
+            "{}: the last row (t = {t} s, every channel 0 V) is the DMC software's end-of-record artefact, \
+             not a sample: left out ({n} samples used)",
+            self.source
+        ));
+        k
+    }
+
+    /// How many samples are real data: all but the trailing artefact rows.
+    pub fn data_len(&self) -> usize {
+        self.time_s.len() - self.artefact_rows.min(self.time_s.len().saturating_sub(1))
     }
 
     /// Pulse times: the times of the rising edges of the stimulus channel (a first
@@ -119,20 +151,29 @@ impl Trace {
                 ),
             ));
         }
-        match self.time_s.windows(2).position(|w| ((w[1] - w[0]) - dt).abs() > 1e-6 * dt || w[1].is_nan()) {
-            None => Ok(dt),
-            Some(i) => Err(ReadError::file(
-                &self.source,
-                format!(
-                    "samples are not uniformly spaced: samples {} and {} (t = {} s, {} s) are {} s apart, the mean interval is {dt} s",
-                    i + 1,
-                    i + 2,
-                    self.time_s[i],
-                    self.time_s[i + 1],
-                    self.time_s[i + 1] - self.time_s[i]
-                ),
-            )),
+        if !self.time_s.windows(2).any(|w| ((w[1] - w[0]) - dt).abs() > 1e-6 * dt || w[1].is_nan()) {
+            return Ok(dt);
         }
+        // Where the times jump: the interval farthest from the typical (median) one, which
+        // a jump does not move as it moves the mean.
+        let gaps: Vec<f64> = self.time_s.windows(2).map(|w| w[1] - w[0]).collect();
+        let mut sorted = gaps.clone();
+        sorted.sort_by(f64::total_cmp);
+        let typical = sorted[sorted.len() / 2];
+        let off = |g: f64| if g.is_nan() { f64::INFINITY } else { (g - typical).abs() };
+        let i = (0..gaps.len()).fold(0, |best, k| if off(gaps[k]) > off(gaps[best]) { k } else { best });
+        Err(ReadError::file(
+            &self.source,
+            format!(
+                "samples are not uniformly spaced: the times jump between samples {} and {} (t = {} s to {} s, {} s \
+                 apart; the typical interval is {typical} s)",
+                i + 1,
+                i + 2,
+                self.time_s[i],
+                self.time_s[i + 1],
+                self.time_s[i + 1] - self.time_s[i]
+            ),
+        ))
     }
 
     /// Length in metres and force in newtons after the gear ratio (position ÷ ratio,
