@@ -14,7 +14,7 @@ use serde::Serialize;
 use crate::simulate::load_config;
 use crate::{Global, bad_input};
 use hillfit_data::outdir::Staging;
-use hillfit_inverse::outputs::{self, ESTIMATE_HEADER, EstimateSi};
+use hillfit_inverse::outputs::{self, ESTIMATE_HEADER, EstimateJson, EstimateSi};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -28,8 +28,7 @@ pub struct Args {
 #[derive(Serialize)]
 struct Json<'a> {
     #[serde(flatten)]
-    summary: &'a hillfit_inverse::EstimateSummary,
-    si: EstimateSi,
+    figures: EstimateJson<'a>,
     #[serde(flatten)]
     provenance: crate::input::Provenance,
 }
@@ -43,7 +42,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         estimate(&model, &m, &cfg.estimate).map_err(|e| bad_input(format!("{}: {e}", args.data.display())))?;
     let src = args.data.display().to_string();
     let si = EstimateSi::of(&summary, cfg.muscle.p0, cfg.muscle.l0);
-    if let Some((name, v)) = outputs::estimate_non_finite(&rows, &summary, &si) {
+    if let Some((name, v)) = outputs::estimate_non_finite(&rows, &summary, &si, "estimate.csv row") {
         crate::input::finite(&src, &[(&name, v)])?;
     }
     let stage = Staging::new(&global.out_dir("estimate"), global.force, &[args.data.clone(), args.config.clone()])?;
@@ -55,8 +54,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     w.flush().context("writing estimate.csv")?;
     let json = Json {
-        summary: &summary,
-        si,
+        figures: EstimateJson { summary: &summary, si },
         provenance: crate::input::provenance(Some(&args.config), Some(&cfg.energetics))?,
     };
     fs::write(stage.path("estimate.json"), serde_json::to_string_pretty(&json)? + "\n")
@@ -69,9 +67,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     for n in &tr.notes {
         say!("  note: {n}")?;
     }
-    say!("  work    {:>12.6} P0·L0  {:>12.6} mJ", summary.work, json.si.work_j * 1e3)?;
-    say!("  heat    {:>12.6} P0·L0  {:>12.6} mJ", summary.heat, json.si.heat_j * 1e3)?;
-    say!("  energy  {:>12.6} P0·L0  {:>12.6} mJ", summary.energy, json.si.energy_j * 1e3)?;
+    say!("  work    {:>12.6} P0·L0  {:>12.6} mJ", summary.work, si.work_j * 1e3)?;
+    say!("  heat    {:>12.6} P0·L0  {:>12.6} mJ", summary.heat, si.heat_j * 1e3)?;
+    say!("  energy  {:>12.6} P0·L0  {:>12.6} mJ", summary.energy, si.energy_j * 1e3)?;
     match summary.efficiency {
         Some(e) => say!("  efficiency {e:.4}")?,
         None => say!("  efficiency undefined (energy <= 0)")?,

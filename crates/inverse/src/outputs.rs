@@ -96,12 +96,22 @@ pub struct DesignOutcome {
 }
 
 /// Evaluate every candidate of `plan` (`tick` once per candidate, in parallel), choose
-/// the design and predict its SEs and the baseline's.
-pub fn design(plan: &DesignPlan, opts: &SensOptions, tick: &(dyn Fn() + Sync)) -> Result<DesignOutcome, DesignError> {
+/// the design and predict its SEs and the baseline's. `cancelled` is polled before each
+/// candidate (the baseline's too) and before the selection; once it returns true the
+/// call ends with [`DesignError::Cancelled`].
+pub fn design(
+    plan: &DesignPlan,
+    opts: &SensOptions,
+    tick: &(dyn Fn() + Sync),
+    cancelled: &(dyn Fn() -> bool + Sync),
+) -> Result<DesignOutcome, DesignError> {
     let candidates: Vec<Candidate> = (0..plan.n_candidates()).map(|i| plan.candidate(i)).collect();
     let t0 = Instant::now();
-    let infos = design::evaluate(plan, &candidates, opts, tick)?;
+    let infos = design::evaluate(plan, &candidates, opts, tick, cancelled)?;
     let t_eval = t0.elapsed().as_secs_f64();
+    if cancelled() {
+        return Err(DesignError::Cancelled);
+    }
     let t1 = Instant::now();
     let selection = design::select(&infos, plan.n_trials, plan.criterion)?;
     let t_select = t1.elapsed().as_secs_f64();
@@ -109,7 +119,7 @@ pub fn design(plan: &DesignPlan, opts: &SensOptions, tick: &(dyn Fn() + Sync)) -
     let steps = design::steps(plan, &infos, &selection.chosen);
     let chosen: Vec<_> = selection.chosen.iter().map(|&i| infos[i].clone()).collect();
     let (chosen_se, chosen_corr) = plan.predict(&design::total(&chosen, p));
-    let base = design::evaluate(plan, &plan.baseline, opts, &|| {})?;
+    let base = design::evaluate(plan, &plan.baseline, opts, &|| {}, cancelled)?;
     let (baseline_se, baseline_corr) =
         if plan.baseline.is_empty() { (vec![None; p], None) } else { plan.predict(&design::total(&base, p)) };
     Ok(DesignOutcome {
@@ -326,15 +336,26 @@ impl EstimateSi {
     }
 }
 
+/// `estimate.json`'s figures (without the provenance the command adds): the totals and
+/// their SI values; every front end's estimate result is this value.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct EstimateJson<'a> {
+    #[serde(flatten)]
+    pub summary: &'a crate::EstimateSummary,
+    pub si: EstimateSi,
+}
+
 /// The first value of an estimate that is not finite, by name (outputs are finite or
-/// refused): a row of `estimate.csv` (named by its time), then the totals.
+/// refused): a row of the trace (named `<rows> at t = …`, where `rows` is what the front
+/// end calls it), then the totals.
 pub fn estimate_non_finite(
     rows: &[crate::EstimateRow],
     s: &crate::EstimateSummary,
     si: &EstimateSi,
+    rows_name: &str,
 ) -> Option<(String, f64)> {
     if let Some(r) = rows.iter().find(|r| r.columns().iter().any(|v| !v.is_finite())) {
-        return Some((format!("estimate.csv row at t = {} s", r.t), f64::NAN));
+        return Some((format!("{rows_name} at t = {} s", r.t), f64::NAN));
     }
     [
         ("work", s.work),
