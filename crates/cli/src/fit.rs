@@ -10,7 +10,7 @@ use std::sync::Mutex;
 use anyhow::{Context, Result};
 use hillfit_data::outdir::Staging;
 use hillfit_inverse::fit::{ModelParams, Trial};
-use hillfit_inverse::plan::{FitPlan, GroupOut, Prediction};
+use hillfit_inverse::plan::{FitJson, FitPlan, GroupOut, Prediction};
 use hillfit_plot::figures;
 
 use crate::{Global, bad_input};
@@ -49,15 +49,16 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
         fs::write(dir.join("predictions.csv"), csv).context("writing predictions.csv")?;
     }
     let provenance = crate::input::provenance(Some(&plan.path), Some(&plan.base.energetics))?;
-    let json = serde_json::json!({
+    let mut json = serde_json::json!({
         "hillfit_version": provenance.hillfit_version,
         "config_sha256": provenance.config_sha256,
         "energetics": provenance.energetics,
-        "config": plan.path.display().to_string(),
-        "loss": plan.loss,
-        "groups": outputs,
-        "predictions": predictions,
     });
+    if let (Some(o), serde_json::Value::Object(figures)) =
+        (json.as_object_mut(), serde_json::to_value(FitJson::of(plan, outputs, &predictions))?)
+    {
+        o.extend(figures);
+    }
     fs::write(dir.join("fit.json"), serde_json::to_string_pretty(&json)? + "\n").context("writing fit.json")?;
     Ok((md, predictions))
 }

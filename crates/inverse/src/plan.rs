@@ -818,6 +818,23 @@ fn average(start: &ModelParams, opts: &FitOptions, members: &[&Trial], fits: &[F
     }
 }
 
+/// `fit.json`'s figures (without the provenance the command adds): every front end's
+/// fit result carries these fields.
+#[derive(Serialize)]
+pub struct FitJson<'a> {
+    /// The fit file.
+    pub config: String,
+    pub loss: Loss,
+    pub groups: &'a [GroupOut],
+    pub predictions: &'a [Prediction],
+}
+
+impl<'a> FitJson<'a> {
+    pub fn of(plan: &FitPlan, groups: &'a [GroupOut], predictions: &'a [Prediction]) -> Self {
+        FitJson { config: plan.path.display().to_string(), loss: plan.loss, groups, predictions }
+    }
+}
+
 /// The leading columns of `table.csv`.
 pub const COLUMNS: [&str; 13] =
     ["group", "frequency", "p0", "l0", "vmax", "g", "s_l", "s_h", "x0", "tau1", "tau2", "k", "n"];
@@ -843,55 +860,114 @@ pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
     (csv_table(outputs, free), md_table(outputs, free))
 }
 
-/// `table.csv`: every parameter of the leading columns, the fit's figures, an SE column
-/// per free parameter, then any free parameter that is not among the leading columns.
+/// A cell of the fit table.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Cell {
+    Text(String),
+    Number(f64),
+    /// A figure that may be undefined (a standard error): an empty CSV cell.
+    Maybe(Option<f64>),
+    Count(u64),
+    Flag(bool),
+}
+
+impl std::fmt::Display for Cell {
+    /// The cell as `table.csv` writes it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Cell::Text(s) => f.write_str(s),
+            Cell::Number(v) | Cell::Maybe(Some(v)) => write!(f, "{v}"),
+            Cell::Maybe(None) => Ok(()),
+            Cell::Count(n) => write!(f, "{n}"),
+            Cell::Flag(b) => write!(f, "{b}"),
+        }
+    }
+}
+
+/// What a column of the fit table holds (a front end's type for it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CellKind {
+    Text,
+    /// Numbers, some possibly undefined.
+    Number,
+    Count,
+    Flag,
+}
+
+/// How a column reads a group's result.
+#[derive(Clone, Copy, Debug)]
+enum Get {
+    Of(fn(&GroupOut) -> Cell),
+    Value(Param),
+    Se(Param),
+}
+
+/// A column of the fit table (`table.csv`, and every front end's fit table).
+#[derive(Clone, Debug)]
+pub struct TableColumn {
+    pub name: String,
+    pub kind: CellKind,
+    get: Get,
+}
+
+impl TableColumn {
+    /// This column's cell of a group's row.
+    pub fn cell(&self, o: &GroupOut) -> Cell {
+        match self.get {
+            Get::Of(f) => f(o),
+            Get::Value(q) => Cell::Number(q.get(&o.params)),
+            Get::Se(q) => Cell::Maybe(o.se.get(q.name()).copied().flatten()),
+        }
+    }
+}
+
+/// The columns of the fit table, in order: every parameter of the leading [`COLUMNS`],
+/// the fit's figures, an SE column per free parameter, then each free parameter that is
+/// not among the leading columns (MODEL.md §9.5). The one description `table.csv` and
+/// the other front ends' tables are built from.
+pub fn table_columns(free: &[Param]) -> Vec<TableColumn> {
+    type Of = fn(&GroupOut) -> Cell;
+    let fixed: [(&str, CellKind, Of); 18] = [
+        ("group", CellKind::Text, |o| Cell::Text(o.group.clone())),
+        ("frequency", CellKind::Number, |o| Cell::Number(o.frequency)),
+        ("p0", CellKind::Number, |o| Cell::Number(o.params.muscle.p0)),
+        ("l0", CellKind::Number, |o| Cell::Number(o.params.muscle.l0)),
+        ("vmax", CellKind::Number, |o| Cell::Number(o.params.muscle.vmax)),
+        ("g", CellKind::Number, |o| Cell::Number(o.params.muscle.g)),
+        ("s_l", CellKind::Number, |o| Cell::Number(o.params.muscle.s_l)),
+        ("s_h", CellKind::Number, |o| Cell::Number(o.params.muscle.s_h)),
+        ("x0", CellKind::Number, |o| Cell::Number(o.params.muscle.x0)),
+        ("tau1", CellKind::Number, |o| Cell::Number(o.params.activation.tau1)),
+        ("tau2", CellKind::Number, |o| Cell::Number(o.params.activation.tau2)),
+        ("k", CellKind::Number, |o| Cell::Number(o.params.activation.k)),
+        ("n", CellKind::Number, |o| Cell::Number(o.params.activation.n)),
+        ("rmse", CellKind::Number, |o| Cell::Number(o.rmse)),
+        ("r2", CellKind::Number, |o| Cell::Number(o.r2)),
+        ("cost", CellKind::Number, |o| Cell::Number(o.cost)),
+        ("evaluations", CellKind::Count, |o| Cell::Count(o.evaluations)),
+        ("converged", CellKind::Flag, |o| Cell::Flag(o.converged)),
+    ];
+    let mut cols: Vec<TableColumn> =
+        fixed.into_iter().map(|(name, kind, f)| TableColumn { name: name.to_owned(), kind, get: Get::Of(f) }).collect();
+    debug_assert!(cols.iter().zip(COLUMNS).all(|(c, n)| c.name == n));
+    for &q in free {
+        cols.push(TableColumn { name: format!("{}_se", q.name()), kind: CellKind::Number, get: Get::Se(q) });
+    }
+    for &q in free.iter().filter(|q| !COLUMNS.contains(&q.name())) {
+        cols.push(TableColumn { name: q.name().to_owned(), kind: CellKind::Number, get: Get::Value(q) });
+    }
+    cols
+}
+
+/// `table.csv`: the columns of [`table_columns`], a row per group.
 fn csv_table(outputs: &[GroupOut], free: &[Param]) -> String {
-    let mut csv = COLUMNS.join(",");
-    csv.push_str(",rmse,r2,cost,evaluations,converged");
-    for q in free {
-        let _ = write!(csv, ",{}_se", q.name());
-    }
-    let extra: Vec<Param> = free.iter().copied().filter(|q| !COLUMNS.contains(&q.name())).collect();
-    for q in &extra {
-        let _ = write!(csv, ",{}", q.name());
-    }
+    let cols = table_columns(free);
+    let names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
+    let mut csv = names.join(",");
     csv.push('\n');
     for o in outputs {
-        let p = &o.params;
-        let (m, a) = (&p.muscle, &p.activation);
-        let _ = write!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            o.group,
-            o.frequency,
-            m.p0,
-            m.l0,
-            m.vmax,
-            m.g,
-            m.s_l,
-            m.s_h,
-            m.x0,
-            a.tau1,
-            a.tau2,
-            a.k,
-            a.n,
-            o.rmse,
-            o.r2,
-            o.cost,
-            o.evaluations,
-            o.converged
-        );
-        for q in free {
-            match o.se.get(q.name()).copied().flatten() {
-                Some(s) => {
-                    let _ = write!(csv, ",{s}");
-                }
-                None => csv.push(','),
-            }
-        }
-        for q in &extra {
-            let _ = write!(csv, ",{}", q.get(p));
-        }
+        let cells: Vec<String> = cols.iter().map(|c| c.cell(o).to_string()).collect();
+        csv.push_str(&cells.join(","));
         csv.push('\n');
     }
     csv
