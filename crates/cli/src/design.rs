@@ -50,7 +50,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     let stage = Staging::new(&global.out_dir("design"), global.force, std::slice::from_ref(path))?;
     let pb = bar(global, plan.n_candidates(), "candidates");
-    let out = outputs::design(&plan, &SensOptions::default(), &|| pb.inc(1)).map_err(err)?;
+    let out = outputs::design(&plan, &SensOptions::default(), &|| pb.inc(1), &|| false).map_err(err)?;
     pb.finish_and_clear();
     let chosen = out.chosen();
     for (name, text) in [

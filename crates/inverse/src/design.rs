@@ -36,6 +36,9 @@ pub enum DesignError {
     /// A replicate fit of `--verify` that could not be set up.
     #[error("verify: {0}")]
     Verify(String),
+    /// The caller asked the evaluation to stop (its `cancelled` hook said so).
+    #[error("cancelled")]
+    Cancelled,
 }
 
 fn bad(msg: impl Into<String>) -> DesignError {
@@ -706,16 +709,23 @@ impl DesignPlan {
 }
 
 /// Evaluate every candidate's information in parallel (in candidate order, whatever the
-/// thread count); `tick` is called once per candidate.
+/// thread count); `tick` is called once per candidate evaluated, `cancelled` before each:
+/// once it returns true, no further candidate is started and the evaluation ends with
+/// [`DesignError::Cancelled`] (a candidate takes ~16 tight solves, so an interactive
+/// caller is answered within about one candidate's time).
 pub fn evaluate(
     plan: &DesignPlan,
     cands: &[Candidate],
     opts: &SensOptions,
     tick: &(dyn Fn() + Sync),
+    cancelled: &(dyn Fn() -> bool + Sync),
 ) -> Result<Vec<DMatrix<f64>>, DesignError> {
     cands
         .par_iter()
         .map(|c| {
+            if cancelled() {
+                return Err(DesignError::Cancelled);
+            }
             let r = plan.information(c, opts);
             tick();
             r
