@@ -73,7 +73,7 @@ pub fn synth(cfg: &Config, opts: &SynthOptions) -> Result<(Vec<SynthRow>, usize)
         if !(length.is_finite() && force.is_finite()) {
             return Err(StudyError::NonFinite {
                 condition: format!("the sample at t = {t} s (noise too large?)"),
-                what: "synth.csv row",
+                what: if force.is_finite() { "length" } else { "force" },
                 value: if force.is_finite() { length } else { force },
             });
         }
