@@ -6,16 +6,16 @@
 
 use std::path::PathBuf;
 
+use hillfit_config::Config;
 use hillfit_data::Trace;
 use hillfit_data::ddf::{Action, ProtocolStep};
 use hillfit_data::isometric::{self, Kind};
 use hillfit_data::workloop::{self, CycleDef};
+use hillfit_data::{ForceUnit, LengthUnit};
 use hillfit_inverse::fit::{Param, Trial};
 use hillfit_inverse::outputs;
-use hillfit_inverse::plan::{FitPlan, GroupOut, Mode};
-use hillfit_model::columns;
-use hillfit_data::{ForceUnit, LengthUnit};
-use hillfit_config::Config;
+use hillfit_inverse::plan::{Cell, CellKind, FitJson, FitPlan, GroupOut, Mode, table_columns};
+use hillfit_model::columns::{self, TraceColumns};
 use hillfit_model::{Model, Summary, simulate_summary};
 use hillfit_study::StudyError;
 use hillfit_study::grid::Grid;
@@ -42,50 +42,31 @@ pub fn check_threads(n: usize, cores: usize) -> Result<(), String> {
     hillfit_data::text::check_threads("threads =", n, cores)
 }
 
-/// `main::study_error`: bad input naming the source, unless the machine failed.
+/// `main::study_error`: bad input naming the source, unless the machine failed. The
+/// variants that name a command-line option say the Python argument instead.
 fn study_error(source: &str, e: StudyError) -> PyErr {
-    if e.is_input() { bad(format!("{source}: {e}")) } else { PyRuntimeError::new_err(e.to_string()) }
+    let msg = match &e {
+        StudyError::Noise { flag, value } => {
+            format!("{} = {value} must be >= 0", flag.trim_start_matches("--").replace('-', "_"))
+        }
+        StudyError::TooManyConditions { count, frequencies, duties, phases, max } => format!(
+            "the grid has {count} conditions ({frequencies} frequencies × {duties} duties × {phases} phases), more \
+             than max_conditions = {max}; pass a larger max_conditions if you mean it"
+        ),
+        _ if !e.is_input() => return PyRuntimeError::new_err(e.to_string()),
+        _ => e.to_string(),
+    };
+    bad(format!("{source}: {msg}"))
 }
 
 // --- crates/cli/src/simulate.rs --------------------------------------------------------
 
-fn summary_dict<'py>(py: Python<'py>, s: &Summary, d: &Bound<'py, PyDict>) -> PyResult<()> {
-    d.set_item("work", s.work)?;
-    d.set_item("heat", s.heat)?;
-    d.set_item("energy", s.energy)?;
-    d.set_item("efficiency", s.efficiency)?;
-    d.set_item("power", s.power)?;
-    d.set_item("peak_force", s.peak_force)?;
-    d.set_item("n_pulses", s.n_pulses)?;
-    let c = PyDict::new(py);
-    c.set_item("index", s.cycles.iter().map(|c| c.index).collect::<Vec<_>>().into_pyarray(py))?;
-    c.set_item("work", arr(py, s.cycles.iter().map(|c| c.work).collect()))?;
-    c.set_item("heat", arr(py, s.cycles.iter().map(|c| c.heat).collect()))?;
-    c.set_item("energy", arr(py, s.cycles.iter().map(|c| c.energy).collect()))?;
-    c.set_item("efficiency", arr(py, s.cycles.iter().map(|c| nan_if_none(c.efficiency)).collect()))?;
-    d.set_item("cycles", c)?;
-    let si = PyDict::new(py);
-    si.set_item("work_j", s.si.work_j)?;
-    si.set_item("heat_j", s.si.heat_j)?;
-    si.set_item("energy_j", s.si.energy_j)?;
-    si.set_item("power_w", s.si.power_w)?;
-    si.set_item("peak_force_n", s.si.peak_force_n)?;
-    d.set_item("si", si)?;
-    let so = PyDict::new(py);
-    so.set_item("method", s.solver.method)?;
-    so.set_item("steps", s.solver.steps)?;
-    so.set_item("rejected", s.solver.rejected)?;
-    so.set_item("evaluations", s.solver.evaluations)?;
-    so.set_item("rtol", s.solver.rtol)?;
-    so.set_item("atol", s.solver.atol)?;
-    d.set_item("solver", so)?;
-    Ok(())
-}
-
-/// `hillfit simulate` without the files: the summary, and the trace columns.
+/// `hillfit simulate` without the files: `summary.json`'s fields (the same serde value,
+/// `cycles` as columns), and the `trace.csv` columns.
 pub fn simulate<'py>(py: Python<'py>, cfg: &Config, source: &str, trace: bool) -> PyResult<Bound<'py, PyDict>> {
-    let mut cols: Vec<Vec<f64>> = if trace { vec![Vec::new(); 15] } else { Vec::new() };
-    let mut gate: Vec<i8> = Vec::new();
+    let columns = TraceColumns { passive: cfg.passive.is_some(), si: None };
+    let names = columns.names();
+    let mut cols: Vec<Vec<f64>> = if trace { vec![Vec::new(); names.len()] } else { Vec::new() };
     let mut bad_row = None;
     let summary = py
         .allow_threads(|| {
@@ -93,26 +74,24 @@ pub fn simulate<'py>(py: Python<'py>, cfg: &Config, source: &str, trace: bool) -
                 if bad_row.is_none() && !columns::row_is_finite(r) {
                     bad_row = Some(r.t);
                 }
-                for (c, x) in cols.iter_mut().zip(columns::values(r)) {
-                    c.push(x);
+                for (c, x) in cols.iter_mut().zip(columns.row(r).iter()) {
+                    c.push(*x);
                 }
-                gate.push(r.gate as i8);
             })
         })
         .map_err(|e| bad(format!("{source}: the model could not be solved: {e}")))?;
     if let Some(t) = bad_row {
-        finite(source, &[(&format!("trace.csv row at t = {t} s"), f64::NAN)])?;
+        finite(source, &[(&format!("trace at t = {t} s"), f64::NAN)])?;
     }
     if let Some(bad) = summary.first_non_finite() {
         finite(source, &[bad])?;
     }
-    let d = PyDict::new(py);
-    summary_dict(py, &summary, &d)?;
+    let d = crate::json_dict(py, &summary, &["cycles"])?;
     if trace {
         let t = PyDict::new(py);
-        for (name, c) in columns::names().zip(cols) {
+        for (name, c) in names.into_iter().zip(cols) {
             if name == "gate" {
-                t.set_item(name, std::mem::take(&mut gate).into_pyarray(py))?;
+                t.set_item(name, c.into_iter().map(|g| g as i8).collect::<Vec<i8>>().into_pyarray(py))?;
             } else {
                 t.set_item(name, arr(py, c))?;
             }
@@ -185,17 +164,23 @@ pub fn trace_of(obj: &Bound<'_, PyAny>) -> PyResult<Trace> {
     let need = |k: &str| -> PyResult<Bound<'_, PyAny>> {
         get(k)?.ok_or_else(|| bad(format!("trace dict: missing {k:?} (time, length, force; stim optional)")))
     };
+    let text = |k: &str, v: Bound<'_, PyAny>| -> PyResult<String> {
+        v.extract().map_err(|_| bad(format!("trace[{k:?}] must be a str, not a {}", crate::type_name(&v))))
+    };
+    let number = |k: &str, v: Bound<'_, PyAny>| -> PyResult<f64> {
+        v.extract().map_err(|_| bad(format!("trace[{k:?}] must be a number, not a {}", crate::type_name(&v))))
+    };
     let source: String = match get("source")? {
-        Some(s) => s.extract()?,
+        Some(s) => text("source", s)?,
         None => "<trace>".into(),
     };
     let mut tr = Trace {
         source,
-        time_s: vec_f64(&need("time")?)?,
-        length: vec_f64(&need("length")?)?,
-        force: vec_f64(&need("force")?)?,
+        time_s: vec_f64(&need("time")?, "trace[\"time\"]")?,
+        length: vec_f64(&need("length")?, "trace[\"length\"]")?,
+        force: vec_f64(&need("force")?, "trace[\"force\"]")?,
         stim: match get("stim")? {
-            Some(s) => vec_bool(&s)?,
+            Some(s) => vec_bool(&s, "trace[\"stim\"]")?,
             None => Vec::new(),
         },
         ..Default::default()
@@ -205,15 +190,15 @@ pub fn trace_of(obj: &Bound<'_, PyAny>) -> PyResult<Trace> {
         return Err(bad(format!("{}: the trace's columns differ in length", tr.source)));
     }
     if let Some(u) = get("length_unit")? {
-        let s: String = u.extract()?;
+        let s = text("length_unit", u)?;
         tr.length_unit = Some(length_unit_of(&s).ok_or_else(|| bad(format!("length_unit {s:?}: mm, m or L0")))?);
     }
     if let Some(u) = get("force_unit")? {
-        let s: String = u.extract()?;
+        let s = text("force_unit", u)?;
         tr.force_unit = Some(force_unit_of(&s).ok_or_else(|| bad(format!("force_unit {s:?}: mN, N or P0")))?);
     }
     if let Some(f) = get("cycle_frequency")? {
-        let frequency_hz: f64 = f.extract()?;
+        let frequency_hz = number("cycle_frequency", f)?;
         tr.protocol.push(ProtocolStep {
             wait_s: 0.0,
             action: Action::SineWave { frequency_hz, amplitude: 0.0, cycles: 0.0 },
@@ -221,7 +206,7 @@ pub fn trace_of(obj: &Bound<'_, PyAny>) -> PyResult<Trace> {
         });
     }
     if let Some(f) = get("train_frequency")? {
-        let train_hz: f64 = f.extract()?;
+        let train_hz = number("train_frequency", f)?;
         tr.protocol.push(ProtocolStep {
             wait_s: 0.0,
             action: Action::StimulusTrain { offset_s: 0.0, pulse_hz: 0.0, width_ms: 0.0, pulses: 1, train_hz },
@@ -394,21 +379,10 @@ pub fn estimate<'py>(py: Python<'py>, tr: &Trace, cfg: &Config) -> PyResult<Boun
         .allow_threads(|| hillfit_inverse::estimate(&model, &m, &cfg.estimate))
         .map_err(|e| bad(format!("{src}: {e}")))?;
     let si = outputs::EstimateSi::of(&summary, cfg.muscle.p0, cfg.muscle.l0);
-    if let Some((name, v)) = outputs::estimate_non_finite(&rows, &summary, &si) {
+    if let Some((name, v)) = outputs::estimate_non_finite(&rows, &summary, &si, "trace") {
         finite(&src, &[(&name, v)])?;
     }
-    let d = PyDict::new(py);
-    d.set_item("work", summary.work)?;
-    d.set_item("heat", summary.heat)?;
-    d.set_item("energy", summary.energy)?;
-    d.set_item("efficiency", summary.efficiency)?;
-    d.set_item("clamped_samples", summary.clamped_samples)?;
-    d.set_item("samples", summary.samples)?;
-    let s = PyDict::new(py);
-    s.set_item("work_j", si.work_j)?;
-    s.set_item("heat_j", si.heat_j)?;
-    s.set_item("energy_j", si.energy_j)?;
-    d.set_item("si", s)?;
+    let d = crate::json_dict(py, &outputs::EstimateJson { summary: &summary, si }, &[])?;
     let t = PyDict::new(py);
     let cols: Vec<[f64; 11]> = rows.iter().map(|r| r.columns()).collect();
     for (j, name) in outputs::ESTIMATE_HEADER.split(',').enumerate() {
@@ -496,35 +470,30 @@ pub fn fit_result<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let free = plan.last_free();
     let table = PyDict::new(py);
-    table.set_item("group", PyList::new(py, outputs.iter().map(|o| o.group.as_str()))?)?;
-    type Get = fn(&GroupOut) -> f64;
-    let num: [(&str, Get); 15] = [
-        ("frequency", |o| o.frequency),
-        ("p0", |o| o.params.muscle.p0),
-        ("l0", |o| o.params.muscle.l0),
-        ("vmax", |o| o.params.muscle.vmax),
-        ("g", |o| o.params.muscle.g),
-        ("s_l", |o| o.params.muscle.s_l),
-        ("s_h", |o| o.params.muscle.s_h),
-        ("x0", |o| o.params.muscle.x0),
-        ("tau1", |o| o.params.activation.tau1),
-        ("tau2", |o| o.params.activation.tau2),
-        ("k", |o| o.params.activation.k),
-        ("n", |o| o.params.activation.n),
-        ("rmse", |o| o.rmse),
-        ("r2", |o| o.r2),
-        ("cost", |o| o.cost),
-    ];
-    for (name, get) in num {
-        table.set_item(name, arr(py, outputs.iter().map(get).collect()))?;
+    for col in table_columns(free) {
+        let cells: Vec<Cell> = outputs.iter().map(|o| col.cell(o)).collect();
+        let number = |c: &Cell| match c {
+            Cell::Number(v) | Cell::Maybe(Some(v)) => *v,
+            _ => f64::NAN,
+        };
+        match col.kind {
+            CellKind::Text => {
+                let text: Vec<String> = cells.iter().map(|c| c.to_string()).collect();
+                table.set_item(&col.name, PyList::new(py, text)?)?
+            }
+            CellKind::Number => table.set_item(&col.name, arr(py, cells.iter().map(number).collect()))?,
+            CellKind::Count => {
+                let n: Vec<u64> = cells.iter().map(|c| if let Cell::Count(n) = c { *n } else { 0 }).collect();
+                table.set_item(&col.name, n.into_pyarray(py))?
+            }
+            CellKind::Flag => {
+                let b: Vec<bool> = cells.iter().map(|c| matches!(c, Cell::Flag(true))).collect();
+                table.set_item(&col.name, b.into_pyarray(py))?
+            }
+        }
     }
-    table.set_item("evaluations", outputs.iter().map(|o| o.evaluations).collect::<Vec<_>>().into_pyarray(py))?;
-    table.set_item("converged", outputs.iter().map(|o| o.converged).collect::<Vec<_>>().into_pyarray(py))?;
-    for q in free {
-        let se: Vec<f64> = outputs.iter().map(|o| nan_if_none(o.se.get(q.name()).copied().flatten())).collect();
-        table.set_item(format!("{}_se", q.name()), arr(py, se))?;
-    }
-    let d = PyDict::new(py);
+    let predictions: Vec<_> = plan.predict(outputs).into_iter().map(|(p, _)| p).collect();
+    let d = crate::json_dict(py, &FitJson::of(plan, outputs, &predictions), &[])?;
     d.set_item("table", table)?;
     let se = PyDict::new(py);
     let correlations = PyDict::new(py);
@@ -547,13 +516,7 @@ pub fn fit_result<'py>(
     }
     d.set_item("se", se)?;
     d.set_item("correlations", correlations)?;
-    let predictions: Vec<_> = plan.predict(outputs).into_iter().map(|(p, _)| p).collect();
-    let json = serde_json::json!({ "loss": plan.loss, "groups": outputs, "predictions": predictions });
-    d.set_item("loss", crate::to_py_json(py, &json["loss"])?)?;
-    d.set_item("groups", crate::to_py_json(py, &json["groups"])?)?;
-    d.set_item("predictions", crate::to_py_json(py, &json["predictions"])?)?;
     d.set_item("table_md", hillfit_inverse::plan::tables(outputs, free).1)?;
-    d.set_item("config", plan.path.display().to_string())?;
     Ok(d)
 }
 
@@ -565,23 +528,30 @@ fn axis_value(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
     if let Ok(d) = v.downcast::<PyDict>() {
         let mut t = toml::Table::new();
         for (k, x) in d.iter() {
-            let k: String = k.extract()?;
+            let k: String =
+                k.extract().map_err(|_| bad(format!("{key}: the keys are \"from\", \"to\" and \"steps\"")))?;
             let val = if k == "steps" {
-                toml::Value::Integer(x.extract().map_err(|_| bad(format!("sweep.{key}.steps must be an integer")))?)
+                toml::Value::Integer(x.extract().map_err(|_| bad(format!("{key}[\"steps\"] must be an integer")))?)
             } else {
-                toml::Value::Float(x.extract().map_err(|_| bad(format!("sweep.{key}.{k} must be a number")))?)
+                toml::Value::Float(x.extract().map_err(|_| bad(format!("{key}[{k:?}] must be a number")))?)
             };
             t.insert(k, val);
         }
         return Ok(toml::Value::Table(t));
     }
-    if let Ok(x) = v.extract::<f64>() {
-        if !v.is_instance_of::<PyString>() {
+    if !v.is_instance_of::<PyString>() && !v.hasattr("ndim")? {
+        if let Ok(x) = v.extract::<f64>() {
             return Ok(toml::Value::Array(vec![toml::Value::Float(x)]));
         }
     }
-    let xs =
-        vec_f64(v).map_err(|_| bad(format!("sweep.{key}: a number, a sequence of numbers or {{from, to, steps}}")))?;
+    if let Ok(0) = v.getattr("ndim").and_then(|n| n.extract::<usize>()) {
+        let x: f64 = v.extract().map_err(|_| bad(format!("{key} must hold numbers")))?;
+        return Ok(toml::Value::Array(vec![toml::Value::Float(x)]));
+    }
+    let xs = vec_f64(v, key).map_err(|e| {
+        let why = e.value(v.py()).to_string();
+        bad(format!("{why}: give {key} as a number, a sequence of numbers or {{\"from\": a, \"to\": b, \"steps\": n}}"))
+    })?;
     Ok(toml::Value::Array(xs.into_iter().map(toml::Value::Float).collect()))
 }
 

@@ -92,47 +92,94 @@ pub(crate) fn source_of(obj: &Bound<'_, PyAny>) -> PyResult<Source> {
     Ok(Source { name: path.display().to_string(), text, path: Some(path) })
 }
 
-fn py_to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
-    Ok(if v.is_instance_of::<PyBool>() {
-        toml::Value::Boolean(v.extract()?)
-    } else if v.is_instance_of::<PyInt>() {
-        toml::Value::Integer(v.extract()?)
-    } else if v.is_instance_of::<PyFloat>() {
-        toml::Value::Float(v.extract()?)
-    } else if let Ok(s) = v.downcast::<PyString>() {
-        toml::Value::String(s.to_cow()?.into_owned())
-    } else if let Ok(d) = v.downcast::<PyDict>() {
-        toml::Value::Table(dict_to_toml(d, key)?)
-    } else if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
-        let mut out = Vec::new();
-        for (i, x) in v.try_iter()?.enumerate() {
-            out.push(py_to_toml(&x?, &format!("{key}[{i}]"))?);
+/// How deep a dict config may nest (a config is a few tables deep; the limit keeps a
+/// hostile or runaway structure from exhausting the stack).
+const MAX_DEPTH: usize = 32;
+
+/// The Python type of a value, for messages.
+pub(crate) fn type_name(v: &Bound<'_, PyAny>) -> String {
+    v.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+}
+
+/// A dict config's value as TOML: bool, int, float, str, dict, list or tuple, and numpy
+/// scalars and arrays as the Python values they hold. `stack` holds the containers
+/// being converted (a container inside itself is refused), `key` names the value.
+fn py_to_toml(v: &Bound<'_, PyAny>, key: &str, stack: &mut Vec<usize>) -> PyResult<toml::Value> {
+    let int = |v: &Bound<'_, PyAny>| {
+        v.extract::<i64>()
+            .map(toml::Value::Integer)
+            .map_err(|_| bad(format!("<dict>: {key} = {v}: an integer must be between {} and {}", i64::MIN, i64::MAX)))
+    };
+    if v.is_none() {
+        return Err(bad(format!("<dict>: {key} is None: give a value, or leave the key out for its default")));
+    }
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(v.extract()?));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return int(v);
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(v.extract()?));
+    }
+    if let Ok(s) = v.downcast::<PyString>() {
+        return Ok(toml::Value::String(s.to_cow()?.into_owned()));
+    }
+    let d = v.downcast::<PyDict>().ok();
+    let seq = v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>();
+    if d.is_some() || seq {
+        let id = v.as_ptr() as usize;
+        if stack.contains(&id) {
+            return Err(bad(format!("<dict>: {key}: the {} contains itself", type_name(v))));
         }
-        toml::Value::Array(out)
-    } else if let Ok(x) = v.extract::<f64>() {
-        // numpy scalars and other numbers
-        if v.extract::<i64>().is_ok() && !v.hasattr("dtype")? {
-            toml::Value::Integer(v.extract()?)
-        } else {
-            toml::Value::Float(x)
+        if stack.len() >= MAX_DEPTH {
+            return Err(bad(format!("<dict>: {key}: nested more than {MAX_DEPTH} levels deep")));
         }
-    } else {
-        return Err(bad(format!(
-            "<dict>: {key}: a {} is not a TOML value",
-            v.get_type().name().map(|n| n.to_string()).unwrap_or_default()
-        )));
-    })
+        stack.push(id);
+        let out = match d {
+            Some(d) => dict_to_toml_in(d, key, stack).map(toml::Value::Table),
+            None => {
+                let mut out = Vec::new();
+                for (i, x) in v.try_iter()?.enumerate() {
+                    out.push(py_to_toml(&x?, &format!("{key}[{i}]"), stack)?);
+                }
+                Ok(toml::Value::Array(out))
+            }
+        };
+        stack.pop();
+        return out;
+    }
+    // numpy scalars and arrays: the value by its dtype's kind (0-d), or a list.
+    if let Ok(dtype) = v.getattr("dtype") {
+        let kind: String = dtype.getattr("kind").and_then(|k| k.extract()).unwrap_or_default();
+        let ndim: usize = v.getattr("ndim").and_then(|n| n.extract()).unwrap_or(0);
+        if ndim == 0 {
+            match kind.as_str() {
+                "b" => return Ok(toml::Value::Boolean(v.is_truthy()?)),
+                "i" | "u" => return int(&v.call_method0("item")?),
+                "f" => return Ok(toml::Value::Float(v.extract()?)),
+                _ => {}
+            }
+        } else if matches!(kind.as_str(), "b" | "i" | "u" | "f") {
+            return py_to_toml(&v.call_method0("tolist")?, key, stack);
+        }
+    }
+    Err(bad(format!("<dict>: {key}: a {} is not a config value (bool, int, float, str, dict or list)", type_name(v))))
 }
 
 fn dict_to_toml(d: &Bound<'_, PyDict>, prefix: &str) -> PyResult<toml::Table> {
+    dict_to_toml_in(d, prefix, &mut vec![d.as_ptr() as usize])
+}
+
+fn dict_to_toml_in(d: &Bound<'_, PyDict>, prefix: &str, stack: &mut Vec<usize>) -> PyResult<toml::Table> {
     let mut t = toml::Table::new();
     for (k, v) in d.iter() {
-        let k: String = k.extract().map_err(|_| bad(format!("<dict>: {prefix}: keys must be strings")))?;
+        let k: String = k.extract().map_err(|_| {
+            let at = if prefix.is_empty() { String::new() } else { format!(" {prefix}:") };
+            bad(format!("<dict>:{at} keys must be strings, not {}", type_name(&k)))
+        })?;
         let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-        if v.is_none() {
-            continue;
-        }
-        t.insert(k, py_to_toml(&v, &key)?);
+        t.insert(k, py_to_toml(&v, &key, stack)?);
     }
     Ok(t)
 }
@@ -346,6 +393,55 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
     })
 }
 
+/// An output struct as a dict, from its serde value (the one description the CLI's JSON
+/// files are written from): every field, in order. Fields named in `columnar` (lists of
+/// records) become dicts of columns: numpy arrays (`int64` where every value is an
+/// integer, `float64` with NaN for `null` where they are numbers), lists otherwise.
+pub(crate) fn json_dict<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    value: &T,
+    columnar: &[&str],
+) -> PyResult<Bound<'py, PyDict>> {
+    let v = serde_json::to_value(value).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let serde_json::Value::Object(o) = v else {
+        return Err(PyRuntimeError::new_err("an output is not a JSON object"));
+    };
+    let d = PyDict::new(py);
+    for (k, x) in &o {
+        match x {
+            serde_json::Value::Array(rows) if columnar.contains(&k.as_str()) => {
+                d.set_item(k, records_to_columns(py, rows)?)?
+            }
+            _ => d.set_item(k, json_to_py(py, x)?)?,
+        }
+    }
+    Ok(d)
+}
+
+/// A list of JSON records as a dict of columns (the keys of the first record, in order).
+fn records_to_columns<'py>(py: Python<'py>, rows: &[serde_json::Value]) -> PyResult<Bound<'py, PyDict>> {
+    use serde_json::Value as J;
+    let d = PyDict::new(py);
+    let Some(J::Object(first)) = rows.first() else { return Ok(d) };
+    for k in first.keys() {
+        let cells: Vec<&J> = rows.iter().map(|r| r.get(k).unwrap_or(&J::Null)).collect();
+        let ints: Option<Vec<i64>> = cells.iter().map(|c| c.as_i64().filter(|_| !c.is_f64())).collect();
+        let numbers = cells.iter().all(|c| c.is_number() || c.is_null());
+        if let Some(ints) = ints {
+            d.set_item(k, ints.into_pyarray(py))?;
+        } else if numbers {
+            d.set_item(k, arr(py, cells.iter().map(|c| c.as_f64().unwrap_or(f64::NAN)).collect()))?;
+        } else {
+            let l = PyList::empty(py);
+            for c in cells {
+                l.append(json_to_py(py, c)?)?;
+            }
+            d.set_item(k, l)?;
+        }
+    }
+    Ok(d)
+}
+
 // ---------------------------------------------------------------------------------------
 // The commands.
 
@@ -510,39 +606,24 @@ fn design<'py>(
     threads: Option<usize>,
     progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use hillfit_inverse::design::{self, DesignPlan};
+    use hillfit_inverse::design::{DesignError, DesignPlan};
     guarded(|| {
         let src = source_of(config)?;
-        let err = |e: design::DesignError| bad(format!("{}: {e}", src.name));
+        let err = |e: DesignError| bad(format!("{}: {e}", src.name));
         let plan = DesignPlan::parse(&src.text).map_err(err)?;
-        let n = plan.n_candidates();
-        if n > 100_000 {
-            return Err(bad(format!("{}: {n} candidates, more than 100000", src.name)));
-        }
-        let cands: Vec<design::Candidate> = (0..n).map(|i| plan.candidate(i)).collect();
         let opts = hillfit_inverse::sensitivity::SensOptions::default();
-        let infos = long_call(py, threads, progress, n, |ctl| {
-            design::evaluate(&plan, &cands, &opts, &|| {
-                ctl.stop_if_cancelled();
-                ctl.tick();
-            })
-            .map_err(err)
+        // As `hillfit design`: one library call, polled for Ctrl-C before every candidate.
+        let out = long_call(py, threads, progress, plan.n_candidates(), |ctl| {
+            hillfit_inverse::outputs::design(&plan, &opts, &|| ctl.tick(), &|| ctl.cancelled()).map_err(err)
         })?;
-        let sel = design::select(&infos, plan.n_trials, plan.criterion).map_err(err)?;
-        let p = plan.free.len();
-        let chosen: Vec<_> = sel.chosen.iter().map(|&i| infos[i].clone()).collect();
-        let (chosen_se, chosen_corr) = plan.predict(&design::total(&chosen, p));
-        let base = design::evaluate(&plan, &plan.baseline, &opts, &|| {}).map_err(err)?;
-        let (base_se, _) =
-            if plan.baseline.is_empty() { (vec![None; p], None) } else { plan.predict(&design::total(&base, p)) };
         let d = PyDict::new(py);
         d.set_item("parameters", PyList::new(py, plan.free.iter().map(|q| q.name()))?)?;
-        d.set_item("chosen", PyList::new(py, sel.chosen.iter().map(|&i| cands[i].label()))?)?;
-        d.set_item("candidates", sel.chosen.iter().map(|&i| i as u64).collect::<Vec<_>>().into_pyarray(py))?;
-        d.set_item("chosen_se", arr(py, chosen_se.iter().map(|v| nan_if_none(*v)).collect()))?;
-        d.set_item("baseline_se", arr(py, base_se.iter().map(|v| nan_if_none(*v)).collect()))?;
-        match chosen_corr {
-            Some(m) => d.set_item("correlations", matrix(py, &m)?)?,
+        d.set_item("chosen", PyList::new(py, out.chosen().iter().map(|c| c.label()))?)?;
+        d.set_item("candidates", out.selection.chosen.iter().map(|&i| i as u64).collect::<Vec<_>>().into_pyarray(py))?;
+        d.set_item("chosen_se", arr(py, out.chosen_se.iter().map(|v| nan_if_none(*v)).collect()))?;
+        d.set_item("baseline_se", arr(py, out.baseline_se.iter().map(|v| nan_if_none(*v)).collect()))?;
+        match &out.chosen_corr {
+            Some(m) => d.set_item("correlations", matrix(py, m)?)?,
             None => d.set_item("correlations", py.None())?,
         }
         Ok(d)
@@ -597,25 +678,39 @@ fn _hillfit(m: &Bound<'_, PyModule>) -> PyResult<()> {
 
 pub(crate) use opt_f64 as nan_if_none;
 
-/// Extract a float column: a numpy float64 array (no copy of the Python objects) or any
-/// sequence of numbers.
-pub(crate) fn vec_f64(obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+/// A column of numbers: a 1-D numpy array of any numeric dtype (float64 without a copy
+/// of Python objects) or a sequence of numbers; `what` names the argument in messages.
+pub(crate) fn vec_f64(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
     if let Ok(a) = obj.extract::<PyReadonlyArray1<f64>>() {
         return Ok(a.as_array().to_vec());
     }
-    obj.extract()
+    if let Ok(ndim) = obj.getattr("ndim").and_then(|n| n.extract::<usize>()) {
+        let shape = obj.getattr("shape").map(|s| s.to_string()).unwrap_or_default();
+        if ndim != 1 {
+            return Err(bad(format!(
+                "{what} must be 1-D (one value per sample), not an array of {ndim} dimensions (shape {shape})"
+            )));
+        }
+        let dtype = obj.getattr("dtype").map(|d| d.to_string()).unwrap_or_default();
+        let as_float = obj.call_method1("astype", ("float64",));
+        return match as_float.as_ref().map(|a| a.extract::<PyReadonlyArray1<f64>>()) {
+            Ok(Ok(a)) => Ok(a.as_array().to_vec()),
+            _ => Err(bad(format!("{what} must hold numbers, not values of dtype {dtype}"))),
+        };
+    }
+    if obj.is_instance_of::<PyString>() {
+        return Err(bad(format!("{what} must be a sequence of numbers, not a str")));
+    }
+    obj.extract::<Vec<f64>>()
+        .map_err(|_| bad(format!("{what} must be a 1-D sequence of numbers, not a {}", type_name(obj))))
 }
 
-pub(crate) fn vec_bool(obj: &Bound<'_, PyAny>) -> PyResult<Vec<bool>> {
+pub(crate) fn vec_bool(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<bool>> {
     if let Ok(a) = obj.extract::<PyReadonlyArray1<bool>>() {
         return Ok(a.as_array().to_vec());
     }
-    let v: Vec<f64> = vec_f64(obj)?;
+    let v: Vec<f64> = vec_f64(obj, what)?;
     Ok(v.into_iter().map(|x| x != 0.0).collect())
-}
-
-pub(crate) fn to_py_json<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
-    json_to_py(py, v)
 }
 
 pub(crate) fn matrix<'py>(py: Python<'py>, m: &[Vec<f64>]) -> PyResult<Bound<'py, PyAny>> {
