@@ -9,13 +9,22 @@ work and heat in ``P0·L0``, power in ``P0·L0/s``; ``*_j`` keys are joules, ``*
 
 A config is a path (``str`` or ``os.PathLike``), a TOML string, a nested dict
 (``{"muscle": {"vmax": 3.8}, "protocol": {"frequency": 1.25}}``) or a :class:`Config`
-from :func:`load_config`. Bad input raises :class:`HillfitError` (a ``ValueError``)
-with the message the command prints after ``error:``.
+from :func:`load_config`. A dict holds bool, int, float, str, dict, list and tuple values
+and numpy scalars or arrays of numbers (``np.int64(2)`` is the int 2); ``None`` is
+refused (leave a key out for its default), and so is a dict or list that contains itself
+or nests more than 32 levels deep. Bad input raises :class:`HillfitError` (a
+``ValueError``) with the message the command prints after ``error:``; where the command
+names one of its options, the message names the Python argument instead.
 
-Long calls (:func:`sweep`, :func:`fit`) release the GIL, run on ``threads`` worker
-threads (default: every core; at most 4 per core), report the fraction done to
-``progress(fraction)`` and stop with ``KeyboardInterrupt`` within a fraction of a
-second of Ctrl-C.
+Results carry every field of the command's outputs: the dicts are built from the same
+descriptions as ``summary.json``, ``estimate.json``, ``fit.json``, ``trace.csv`` and
+``table.csv``, so a field the command writes (a ``[passive]`` element's, a free
+parameter's column) is never missing here.
+
+Long calls (:func:`sweep`, :func:`fit`, :func:`design`) release the GIL, run on
+``threads`` worker threads (default: every core; at most 4 per core), report the
+fraction done to ``progress(fraction)`` and stop with ``KeyboardInterrupt`` within a
+fraction of a second of Ctrl-C (a design within about one candidate's evaluation).
 """
 
 from __future__ import annotations
@@ -63,12 +72,15 @@ def simulate(config: ConfigLike, trace: bool = True) -> Dict[str, Any]:
     (P0), ``n_pulses``; ``cycles`` (arrays per cycle: ``index``, ``work``, ``heat``,
     ``energy`` in P0·L0, ``efficiency``, NaN when undefined); ``si`` (``work_j``,
     ``heat_j``, ``energy_j`` in J, ``power_w`` in W); ``solver`` (method, steps, ...).
+    With a ``[passive]`` element also ``passive_work``, ``passive_heat``,
+    ``total_work`` (P0·L0) and ``total_power`` (P0·L0/s), per cycle too.
 
     With ``trace=True`` also ``trace``: the columns of ``trace.csv`` sampled every
     ``output.dt`` s from 0 to the end inclusive: ``t`` (s), ``l_mtu`` (L0), ``v_mtu``
     (L0/s, shortening positive), ``gate`` (0/1, int8), ``a`` and ``act`` (0–1),
     ``force`` (P0), ``x_see`` (L0), ``l_ce`` (L0), ``v_ce`` (L0/s), ``work_rate`` and
-    ``heat_rate`` (P0·L0/s), ``work``, ``heat``, ``energy`` (P0·L0, cumulative).
+    ``heat_rate`` (P0·L0/s), ``work``, ``heat``, ``energy`` (P0·L0, cumulative); with
+    a ``[passive]`` element also ``passive_force`` and ``total_force`` (P0).
     """
     return _hillfit.simulate(config, trace)
 
@@ -135,7 +147,7 @@ def isometric(
     forces in the file's units (``force_unit``) after the gear ratio; NaN where the CSV
     has an empty cell. For one path, scalars; for a list of paths, arrays (one per file).
     """
-    return _hillfit.isometric(path, list(rising), list(relaxing), gear_ratio, kind)
+    return _hillfit.isometric(path, rising, relaxing, gear_ratio, kind)
 
 
 def estimate(trace: Union[PathLike, Mapping[str, Any]], config: ConfigLike) -> Dict[str, Any]:
@@ -143,7 +155,8 @@ def estimate(trace: Union[PathLike, Mapping[str, Any]], config: ConfigLike) -> D
     ``trace``: a path or a dict from :func:`read_trace` / :func:`synth`; ``config``:
     muscle properties, ``[data]`` units and ``[estimate]`` options.
 
-    Returns ``work``, ``heat``, ``energy`` (P0·L0), ``efficiency`` (or ``None``),
+    Returns ``work``, ``heat``, ``energy`` (P0·L0), ``efficiency`` (or ``None``), with a
+    ``[passive]`` element ``passive_work`` and ``total_work`` (P0·L0),
     ``clamped_samples``, ``samples``, ``si`` (``work_j``, ``heat_j``, ``energy_j`` in J)
     and ``trace``: the columns of ``estimate.csv``: ``t`` (s), ``l_mtu`` (L0), ``force``
     (P0), ``x_see``, ``l_ce`` (L0), ``v_ce`` (L0/s), ``act`` (0–1), ``heat_rate``
@@ -178,10 +191,11 @@ def fit(
     ``frequency`` (Hz), ``p0`` (N), ``l0`` (mm), ``vmax`` (L0/s), ``g``, ``s_l``,
     ``s_h`` (P0/L0), ``x0`` (P0), ``tau1``, ``tau2`` (s), ``k``, ``n``, ``rmse`` (P0),
     ``r2``, ``cost``, ``evaluations``, ``converged``, ``<name>_se`` for each free
-    parameter (NaN where singular); ``se`` ({group: {parameter: SE or None}});
+    parameter (NaN where singular), then ``<name>`` for each free parameter that is not
+    a column already (``k_pe``, ``delay``, ...); ``se`` ({group: {parameter: SE or None}});
     ``correlations`` ({group: {"parameters": [...], "matrix": 2-D array}} or None,
-    Gauss–Newton at the fit); ``groups`` and ``predictions`` (as ``fit.json``);
-    ``table_md`` (``table.md``'s text).
+    Gauss–Newton at the fit); ``config``, ``loss``, ``groups`` and ``predictions`` (as
+    ``fit.json``); ``table_md`` (``table.md``'s text).
 
     ``progress`` receives the fraction of the evaluation budget (starts × max_iters per
     fit) used so far, an upper bound that fits rarely reach, then 1.0.
@@ -222,7 +236,9 @@ def design(
     ``chosen`` (labels of the chosen trials, in order of choice), ``candidates`` (their
     indices in grid order), ``chosen_se`` and ``baseline_se`` (predicted standard errors
     in each parameter's unit, NaN where not pinned) and ``correlations`` (the chosen
-    design's predicted correlation matrix, or None)."""
+    design's predicted correlation matrix, or None). Runs as :func:`sweep` does: off the
+    GIL on ``threads`` workers, ``progress`` per candidate, Ctrl-C within about one
+    candidate's evaluation."""
     return _hillfit.design(config, threads, progress)
 
 

@@ -502,16 +502,22 @@ fn analyze<'py>(
 
 /// isometric(path, rising=(10, 90), relaxing=(90, 50), gear_ratio=1, kind="auto") -> dict
 #[pyfunction]
-#[pyo3(signature = (path, rising = vec![10.0, 90.0], relaxing = vec![90.0, 50.0], gear_ratio = 1.0, kind = "auto"))]
+#[pyo3(signature = (path, rising = None, relaxing = None, gear_ratio = 1.0, kind = "auto"))]
 fn isometric<'py>(
     py: Python<'py>,
     path: &Bound<'py, PyAny>,
-    rising: Vec<f64>,
-    relaxing: Vec<f64>,
+    rising: Option<&Bound<'py, PyAny>>,
+    relaxing: Option<&Bound<'py, PyAny>>,
     gear_ratio: f64,
     kind: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     guarded(|| {
+        let points = |v: Option<&Bound<'py, PyAny>>, what: &str, default: [f64; 2]| match v {
+            Some(v) if !v.is_none() => vec_f64(v, what),
+            _ => Ok(default.to_vec()),
+        };
+        let rising = points(rising, "rising", [10.0, 90.0])?;
+        let relaxing = points(relaxing, "relaxing", [90.0, 50.0])?;
         let (paths, single): (Vec<PathBuf>, bool) = match path.extract::<PathBuf>() {
             Ok(p) if !path.is_instance_of::<PyList>() && !path.is_instance_of::<PyTuple>() => (vec![p], true),
             _ => (path.extract().map_err(|_| bad("isometric: path must be a path or a list of paths"))?, false),

@@ -126,6 +126,11 @@ def test_columns_of_any_numeric_dtype_and_lists():
         hillfit.estimate(_trace(source=3), DOGFISH)
     with pytest.raises(hillfit.HillfitError, match=r"duty must be 1-D"):
         hillfit.sweep(DOGFISH, duty=np.ones((2, 2)))
+    twitch = FIXTURES / "workloopR" / "twitch.ddf"
+    with pytest.raises(hillfit.HillfitError, match=r"rising must be 1-D"):
+        hillfit.isometric(twitch, rising=np.array([[10.0, 90.0]]))
+    a = hillfit.isometric(twitch, rising=np.array([10, 90]), relaxing=(90.0, 50.0))
+    assert a["time_to_peak"] == hillfit.isometric(twitch)["time_to_peak"]
 
 
 CLI_WORDS = re.compile(r"--[a-z]|\.csv row|synth\.csv")
