@@ -6,6 +6,7 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use hillfit_data::csvout::CsvWriter;
 use hillfit_data::read_trace;
 use hillfit_inverse::estimate;
 use hillfit_model::Model;
@@ -47,13 +48,12 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         crate::input::finite(&src, &[(&name, v)])?;
     }
     let stage = Staging::new(&global.out_dir("estimate"), global.force, &[args.data.clone(), args.config.clone()])?;
-    let mut w = BufWriter::new(fs::File::create(stage.path("estimate.csv")).context("creating estimate.csv")?);
-    writeln!(w, "{ESTIMATE_HEADER}").context("writing estimate.csv")?;
+    let file = BufWriter::new(fs::File::create(stage.path("estimate.csv")).context("creating estimate.csv")?);
+    let mut w = CsvWriter::with_header(file, ESTIMATE_HEADER.split(',')).context("writing estimate.csv")?;
     for r in &rows {
-        let line: Vec<String> = r.columns().iter().map(f64::to_string).collect();
-        writeln!(w, "{}", line.join(",")).context("writing estimate.csv")?;
+        w.row_of(r.columns()).context("writing estimate.csv")?;
     }
-    w.flush().context("writing estimate.csv")?;
+    w.into_inner().context("writing estimate.csv")?.flush().context("writing estimate.csv")?;
     let json = Json {
         summary: &summary,
         si,

@@ -1,7 +1,7 @@
 //! `hillfit simulate CONFIG.toml`: the forward model on a config's protocol.
 
 use std::fs;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -9,6 +9,7 @@ use hillfit_model::columns::{self, TraceColumns};
 use hillfit_model::simulate;
 
 use crate::{Global, bad_input};
+use hillfit_data::csvout::CsvWriter;
 use hillfit_data::outdir::Staging;
 
 #[derive(Debug, clap::Args)]
@@ -43,12 +44,13 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let stage = Staging::new(&global.out_dir("simulate"), global.force, std::slice::from_ref(&args.config))?;
     let source = args.config.display().to_string();
     let trace_path = stage.path("trace.csv");
-    let mut trace = BufWriter::new(fs::File::create(&trace_path).context("creating trace.csv")?);
+    let file = BufWriter::new(fs::File::create(&trace_path).context("creating trace.csv")?);
     let cols = TraceColumns {
         passive: cfg.passive.is_some(),
         si: (args.units == Units::Si).then_some((cfg.muscle.p0, cfg.muscle.l0)),
     };
-    writeln!(trace, "{}", cols.header()).context("writing trace.csv")?;
+    let header = cols.header();
+    let mut trace = CsvWriter::with_header(file, header.split(',')).context("writing trace.csv")?;
     let mut io_err = None;
     let mut bad_row = None;
     let mut kept: Vec<(f64, f64, f64, u8)> = Vec::new();
@@ -60,7 +62,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             bad_row = Some(row.t);
         }
         if io_err.is_none()
-            && let Err(e) = cols.write(&mut trace, row)
+            && let Err(e) = trace.row_of(cols.cells(row))
         {
             io_err = Some(e);
         }
@@ -75,7 +77,13 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     if let Some(bad) = summary.first_non_finite() {
         crate::input::finite(&source, &[bad])?;
     }
-    trace.into_inner().map_err(|e| e.into_error()).context("writing trace.csv")?.sync_all()?;
+    trace
+        .into_inner()
+        .context("writing trace.csv")?
+        .into_inner()
+        .map_err(|e| e.into_error())
+        .context("writing trace.csv")?
+        .sync_all()?;
     #[derive(serde::Serialize)]
     struct Json<'a> {
         #[serde(flatten)]

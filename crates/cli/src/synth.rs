@@ -6,6 +6,7 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use hillfit_data::csvout::CsvWriter;
 use hillfit_data::outdir::Staging;
 use hillfit_study::synth::{SynthOptions, synth};
 
@@ -33,12 +34,12 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let opts = SynthOptions { noise: args.noise, length_noise: args.length_noise, seed: args.seed };
     let (rows, pulses) = synth(&cfg, &opts).map_err(|e| study_error(&src, e))?;
     let stage = Staging::new(&global.out_dir("synth"), global.force, std::slice::from_ref(&args.config))?;
-    let mut w = BufWriter::new(fs::File::create(stage.path("synth.csv")).context("creating synth.csv")?);
-    writeln!(w, "time,length,force,stim").context("writing synth.csv")?;
+    let file = BufWriter::new(fs::File::create(stage.path("synth.csv")).context("creating synth.csv")?);
+    let mut w = CsvWriter::with_header(file, ["time", "length", "force", "stim"]).context("writing synth.csv")?;
     for r in &rows {
-        writeln!(w, "{},{},{},{}", r.t, r.length, r.force, r.stim as u8).context("writing synth.csv")?;
+        w.row_of([r.t, r.length, r.force, f64::from(u8::from(r.stim))]).context("writing synth.csv")?;
     }
-    w.flush().context("writing synth.csv")?;
+    w.into_inner().context("writing synth.csv")?.flush().context("writing synth.csv")?;
     fs::copy(&args.config, stage.path("config.toml")).context("copying the config")?;
     let run = crate::input::provenance(Some(&args.config), Some(&cfg.energetics))?;
     fs::write(stage.path("run.json"), run.run_json("synth", &[&args.config]).map_err(crate::bad_input)?)

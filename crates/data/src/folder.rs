@@ -11,6 +11,7 @@ use std::time::UNIX_EPOCH;
 use crate::options::{ForceUnit, LengthUnit};
 
 use crate::batch::{self, Keep, TrialMeta};
+use crate::csvout::Table;
 use crate::protocol::ProtocolStep;
 use crate::read_trace;
 use crate::workloop::{self, CycleDef, CycleResult};
@@ -135,41 +136,54 @@ impl Folder {
     /// `trials.csv`, with mass-specific power columns when `per_kg` (1 / mass in kg).
     pub fn trials_csv(&self, per_kg: Option<f64>) -> String {
         let opt = |x: Option<String>| x.unwrap_or_default();
-        let mut csv = String::from(
-            "file_id,cycle_frequency,amplitude,phase,stimulus_pulses,stimulus_frequency,mtime,mean_work,mean_power",
-        );
+        let mut header = vec![
+            "file_id",
+            "cycle_frequency",
+            "amplitude",
+            "phase",
+            "stimulus_pulses",
+            "stimulus_frequency",
+            "mtime",
+            "mean_work",
+            "mean_power",
+        ];
         if self.corrected.is_some() {
-            csv.push_str(",time_corrected_work,time_corrected_power");
+            header.extend(["time_corrected_work", "time_corrected_power"]);
         }
         if per_kg.is_some() {
-            csv.push_str(",mean_power_w_per_kg");
+            header.push("mean_power_w_per_kg");
             if self.corrected.is_some() {
-                csv.push_str(",time_corrected_power_w_per_kg");
+                header.push("time_corrected_power_w_per_kg");
             }
         }
-        csv.push('\n');
+        let mut csv = Table::header(header);
         for (i, t) in self.trials.iter().enumerate() {
             let m = &t.meta;
             let s = |x: Option<f64>| opt(x.map(|v| v.to_string()));
             let pulses = opt(m.stimulus_pulses.map(|v| v.to_string()));
-            let (freq, amp, phase, stim) = (s(m.cycle_frequency), s(m.amplitude), s(m.phase), s(m.stimulus_frequency));
-            let _ = write!(
-                csv,
-                "{},{freq},{amp},{phase},{pulses},{stim},{},{},{}",
-                t.file_id, t.mtime, t.mean_work, t.mean_power
-            );
+            let mut row = vec![
+                t.file_id.clone(),
+                s(m.cycle_frequency),
+                s(m.amplitude),
+                s(m.phase),
+                pulses,
+                s(m.stimulus_frequency),
+                t.mtime.to_string(),
+                t.mean_work.to_string(),
+                t.mean_power.to_string(),
+            ];
             if let Some((w, p)) = &self.corrected {
-                let _ = write!(csv, ",{},{}", w[i], p[i]);
+                row.extend([w[i].to_string(), p[i].to_string()]);
             }
             if let Some(k) = per_kg {
-                let _ = write!(csv, ",{}", t.mean_power * k);
+                row.push((t.mean_power * k).to_string());
                 if let Some((_, p)) = &self.corrected {
-                    let _ = write!(csv, ",{}", p[i] * k);
+                    row.push((p[i] * k).to_string());
                 }
             }
-            csv.push('\n');
+            csv.push(row);
         }
-        csv
+        csv.finish()
     }
 
     /// The trials as a table for the terminal (with a line per note and per failed file).
@@ -238,15 +252,18 @@ fn corrections(trials: &[FolderTrial]) -> Result<(Vec<f64>, Vec<f64>), String> {
 
 /// A file's `cycles.csv`: every cycle, and whether it is among the kept ones.
 pub fn cycles_csv(cycles: &[CycleResult], keep: Option<Keep>) -> String {
-    let mut cc = String::from("cycle,t_start,t_end,work_j,net_power_w,mean_fv_power_w");
-    cc.push_str(if keep.is_some() { ",kept\n" } else { "\n" });
-    for y in cycles {
-        let _ =
-            write!(cc, "{},{},{},{},{},{}", y.cycle, y.t_start, y.t_end, y.work_j, y.net_power_w, y.mean_fv_power_w);
-        if let Some(k) = keep {
-            let _ = write!(cc, ",{}", k.contains(y.cycle));
-        }
-        cc.push('\n');
+    let mut header = vec!["cycle", "t_start", "t_end", "work_j", "net_power_w", "mean_fv_power_w"];
+    if keep.is_some() {
+        header.push("kept");
     }
-    cc
+    let mut cc = Table::header(header);
+    for y in cycles {
+        let mut row = vec![y.cycle.to_string()];
+        row.extend([y.t_start, y.t_end, y.work_j, y.net_power_w, y.mean_fv_power_w].map(|x| x.to_string()));
+        if let Some(k) = keep {
+            row.push(k.contains(y.cycle).to_string());
+        }
+        cc.push(row);
+    }
+    cc.finish()
 }

@@ -19,6 +19,7 @@
 //! sample above 50 % of the developed force) and the developed force
 //! `F_peak − F_stim` used for the twitch/tetanus ratio.
 
+use crate::csvout::Table;
 use crate::error::ReadError;
 use crate::protocol::Action;
 use crate::trace::Trace;
@@ -357,18 +358,19 @@ pub fn columns(files: &[IsometricFile], rising: &[f64], relaxing: &[f64]) -> (Ve
 pub fn table_csv(files: &[IsometricFile], rising: &[f64], relaxing: &[f64]) -> String {
     let (names, cols) = columns(files, rising, relaxing);
     let at = names.len() - 3;
-    let mut csv = format!("file_id,{},type,{}\n", names[..at].join(","), names[at..].join(","));
+    let mut header = vec!["file_id"];
+    header.extend(names[..at].iter().map(String::as_str));
+    header.push("type");
+    header.extend(names[at..].iter().map(String::as_str));
+    let mut csv = Table::header(header);
     for (i, f) in files.iter().enumerate() {
-        let cells: Vec<String> = cols.iter().map(|c| cell(c[i])).collect();
-        csv.push_str(&format!(
-            "{},{},{},{}\n",
-            f.id,
-            cells[..at].join(","),
-            f.timing.kind.name(),
-            cells[at..].join(",")
-        ));
+        let mut row = vec![f.id.clone()];
+        row.extend(cols[..at].iter().map(|c| cell(c[i])));
+        row.push(f.timing.kind.name().to_owned());
+        row.extend(cols[at..].iter().map(|c| cell(c[i])));
+        csv.push(row);
     }
-    csv
+    csv.finish()
 }
 
 /// Twitch/tetanus ratios of developed force, for every twitch–tetanus pair of files:
@@ -386,11 +388,11 @@ pub fn ratios(files: &[IsometricFile]) -> Vec<(String, String, f64, f64)> {
 
 /// `ratio.csv` of [`ratios`].
 pub fn ratio_csv(ratios: &[(String, String, f64, f64)]) -> String {
-    let mut r = String::from("twitch_file,tetanus_file,twitch_force,tetanus_force,twitch_tetanus_ratio\n");
+    let mut r = Table::header(["twitch_file", "tetanus_file", "twitch_force", "tetanus_force", "twitch_tetanus_ratio"]);
     for (a, b, fa, fb) in ratios {
-        r.push_str(&format!("{a},{b},{fa},{fb},{}\n", fa / fb));
+        r.push([a.clone(), b.clone(), fa.to_string(), fb.to_string(), (fa / fb).to_string()]);
     }
-    r
+    r.finish()
 }
 
 /// File names made unique for plot names (characters other than letters, digits and

@@ -5,6 +5,7 @@
 //! (MODEL.md §8), and work-loop cycle analysis as workloopR does it.
 
 pub mod batch;
+pub mod csvout;
 pub mod ddf;
 pub mod error;
 pub mod folder;

@@ -5,6 +5,8 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
+use hillfit_data::csvout::Table;
+
 use crate::design::{self, Candidate, DesignError, DesignPlan, Kind, Selection, Step, VerifyRow};
 use crate::plan::{GroupOut, Prediction};
 use crate::sensitivity::SensOptions;
@@ -21,63 +23,87 @@ fn num(v: f64) -> String {
 /// interval, per group and parameter) and `polish.csv` of `[fit] profile` and `[fit]
 /// polish`; `None` for each not asked for.
 pub fn refinements(outputs: &[GroupOut]) -> (Option<String>, Option<String>) {
-    let mut prof =
-        String::from("group,parameter,value,gn_se,gn_lower,gn_upper,profile_lower,profile_upper,threshold,rule\n");
-    let mut pol = String::from("group,start_cost,cost,iterations,solves,converged,nelder_mead_evaluations\n");
+    let mut prof = Table::header([
+        "group",
+        "parameter",
+        "value",
+        "gn_se",
+        "gn_lower",
+        "gn_upper",
+        "profile_lower",
+        "profile_upper",
+        "threshold",
+        "rule",
+    ]);
+    let mut pol =
+        Table::header(["group", "start_cost", "cost", "iterations", "solves", "converged", "nelder_mead_evaluations"]);
     let (mut any_prof, mut any_pol) = (false, false);
     for o in outputs {
         if let Some(p) = &o.refinement.polish {
             any_pol = true;
-            let _ = writeln!(
-                pol,
-                "{},{},{},{},{},{},{}",
-                o.group, p.start_cost, p.cost, p.iterations, p.solves, p.converged, o.evaluations
-            );
+            pol.push([
+                o.group.clone(),
+                p.start_cost.to_string(),
+                p.cost.to_string(),
+                p.iterations.to_string(),
+                p.solves.to_string(),
+                p.converged.to_string(),
+                o.evaluations.to_string(),
+            ]);
         }
         for pr in &o.refinement.profile {
             any_prof = true;
             let v = o.values.get(&pr.parameter).copied().unwrap_or(f64::NAN);
             let se = o.se.get(&pr.parameter).copied().flatten();
-            let _ = writeln!(
-                prof,
-                "{},{},{v},{},{},{},{},{},{},{}",
-                o.group,
-                pr.parameter,
+            prof.push([
+                o.group.clone(),
+                pr.parameter.clone(),
+                v.to_string(),
                 opt(se),
                 opt(se.map(|s| v - 1.96 * s)),
                 opt(se.map(|s| v + 1.96 * s)),
                 opt(pr.lower),
                 opt(pr.upper),
-                pr.threshold,
-                pr.rule
-            );
+                pr.threshold.to_string(),
+                pr.rule.to_string(),
+            ]);
         }
     }
-    (any_prof.then_some(prof), any_pol.then_some(pol))
+    (any_prof.then(|| prof.finish()), any_pol.then(|| pol.finish()))
 }
 
 /// `predictions.csv`: how well the fit predicts each trial it did not fit, a row per
 /// trial and one per cycle of a work loop (measured against predicted work).
 pub fn predictions(p: &[Prediction]) -> String {
-    let mut csv = String::from("trial,group,rmse,r2,cycle,measured_work_j,predicted_work_j,work_rel_error\n");
+    let mut csv = Table::header([
+        "trial",
+        "group",
+        "rmse",
+        "r2",
+        "cycle",
+        "measured_work_j",
+        "predicted_work_j",
+        "work_rel_error",
+    ]);
     for p in p {
-        let _ = writeln!(csv, "{},{},{},{},,,,", p.trial, p.group, p.rmse, p.r2);
+        let (t, g) = (p.trial.as_str(), p.group.as_str());
+        csv.push([t, g, &p.rmse.to_string(), &p.r2.to_string(), "", "", "", ""]);
         for c in &p.cycles {
             let (a, b, e) = (c.measured_j, c.predicted_j, c.rel_error);
-            let _ = writeln!(csv, "{},{},,,{},{a},{b},{e}", p.trial, p.group, c.cycle);
+            csv.push([t, g, "", "", &c.cycle.to_string(), &a.to_string(), &b.to_string(), &e.to_string()]);
         }
     }
-    csv
+    csv.finish()
 }
 
 /// A trial's samples behind its plots (`<kind>_<name>.csv`, for residual analyses):
 /// time, length, measured and model force.
 pub fn trial_samples(t: &crate::fit::Trial, length: &[f64], model: &[f64]) -> String {
-    let mut csv = String::from("time_s,length_l0,measured_p0,model_p0\n");
+    let mut csv = Table::header(["time_s", "length_l0", "measured_p0", "model_p0"]);
     for (i, (s, f)) in t.time_s.iter().zip(&t.force_p0).enumerate() {
-        let _ = writeln!(csv, "{s},{},{f},{}", length[i], model.get(i).copied().unwrap_or(f64::NAN));
+        csv.push([*s, length[i], *f, model.get(i).copied().unwrap_or(f64::NAN)].map(|x| x.to_string()));
     }
-    csv
+    csv.finish()
 }
 
 /// What [`design()`] found: the candidates, the choice, and the predicted SEs and
@@ -133,59 +159,48 @@ impl DesignOutcome {
     /// `design.csv`: each step of the choice with its `log det`, information gain and SEs.
     pub fn design_csv(&self, plan: &DesignPlan) -> String {
         let p = plan.free.len();
-        let mut csv = String::from("step,candidate,kind,frequency,duty,phase,stim_frequency,log_det,info_gain");
-        for q in &plan.free {
-            let _ = write!(csv, ",{}_se", q.name());
-        }
-        csv.push('\n');
+        let mut header: Vec<String> =
+            ["step", "candidate", "kind", "frequency", "duty", "phase", "stim_frequency", "log_det", "info_gain"]
+                .map(String::from)
+                .to_vec();
+        header.extend(plan.free.iter().map(|q| format!("{}_se", q.name())));
+        let mut csv = Table::header(header);
         let mut prev = f64::NAN;
         for (k, s) in self.steps.iter().enumerate() {
             let c = &self.candidates[s.candidate];
             let gain = if k == 0 || s.score.rank < p { f64::NAN } else { s.log_det - prev };
-            let _ = write!(
-                csv,
-                "{},{},{},{},{},{},{},{},{}",
-                k + 1,
-                s.candidate,
-                c.kind.name(),
-                num(c.frequency),
-                num(c.duty),
-                num(c.phase),
-                num(c.stim_frequency),
-                num(s.log_det),
-                num(gain)
-            );
-            for se in &s.se {
-                let _ = write!(csv, ",{}", opt(*se));
-            }
-            csv.push('\n');
+            let mut row = vec![(k + 1).to_string(), s.candidate.to_string(), c.kind.name().to_owned()];
+            row.extend([c.frequency, c.duty, c.phase, c.stim_frequency, s.log_det, gain].map(num));
+            row.extend(s.se.iter().map(|se| opt(*se)));
+            csv.push(row);
             prev = s.log_det;
         }
-        csv
+        csv.finish()
     }
 
     /// `compare.csv`: chosen against baseline SE per parameter.
     pub fn compare_csv(&self, plan: &DesignPlan) -> String {
-        let mut cmp = String::from("parameter,chosen_se,baseline_se\n");
+        let mut cmp = Table::header(["parameter", "chosen_se", "baseline_se"]);
         for (i, q) in plan.free.iter().enumerate() {
-            let _ = writeln!(cmp, "{},{},{}", q.name(), opt(self.chosen_se[i]), opt(self.baseline_se[i]));
+            cmp.push([q.name().to_owned(), opt(self.chosen_se[i]), opt(self.baseline_se[i])]);
         }
-        cmp
+        cmp.finish()
     }
 
     /// `correlations.csv`: the predicted correlation matrices of both designs.
     pub fn correlations_csv(&self, plan: &DesignPlan) -> String {
         let names: Vec<&str> = plan.free.iter().map(|q| q.name()).collect();
-        let mut corr = format!("design,parameter,{}\n", names.join(","));
+        let mut corr = Table::header(["design", "parameter"].into_iter().chain(names.iter().copied()));
         for (which, m) in [("chosen", &self.chosen_corr), ("baseline", &self.baseline_corr)] {
             if let Some(m) = m {
                 for (i, q) in names.iter().enumerate() {
-                    let row: Vec<String> = m[i].iter().map(|v| format!("{v}")).collect();
-                    let _ = writeln!(corr, "{which},{q},{}", row.join(","));
+                    let mut row = vec![which.to_owned(), (*q).to_owned()];
+                    row.extend(m[i].iter().map(|v| format!("{v}")));
+                    corr.push(row);
                 }
             }
         }
-        corr
+        corr.finish()
     }
 }
 
@@ -242,23 +257,30 @@ impl DesignOutcome {
 
 /// `verify.csv`: predicted against empirical SE of `--verify`'s replicate fits.
 pub fn verify_csv(rows: &[VerifyRow]) -> String {
-    let mut v = String::from("design,parameter,predicted_se,empirical_sd,coverage,sd_ratio,bias,replicates\n");
+    let mut v = Table::header([
+        "design",
+        "parameter",
+        "predicted_se",
+        "empirical_sd",
+        "coverage",
+        "sd_ratio",
+        "bias",
+        "replicates",
+    ]);
     for row in rows {
         let ratio = row.predicted_se.map(|s| row.empirical_sd / s);
-        let _ = writeln!(
-            v,
-            "{},{},{},{},{},{},{},{}",
-            row.design,
-            row.parameter,
+        v.push([
+            row.design.to_string(),
+            row.parameter.to_string(),
             opt(row.predicted_se),
-            row.empirical_sd,
-            row.coverage,
+            row.empirical_sd.to_string(),
+            row.coverage.to_string(),
             opt(ratio),
-            row.bias,
-            row.replicates
-        );
+            row.bias.to_string(),
+            row.replicates.to_string(),
+        ]);
     }
-    v
+    v.finish()
 }
 
 /// A FIT.toml skeleton for the chosen trials: the prior as starting values, the free

@@ -9,6 +9,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use hillfit_data::DataOptions;
+use hillfit_data::csvout::Table;
 use hillfit_data::{read_trace, workloop};
 use hillfit_model::params::{Activation, Energetics, Muscle, SolverOptions};
 use rayon::prelude::*;
@@ -846,55 +847,26 @@ pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
 /// `table.csv`: every parameter of the leading columns, the fit's figures, an SE column
 /// per free parameter, then any free parameter that is not among the leading columns.
 fn csv_table(outputs: &[GroupOut], free: &[Param]) -> String {
-    let mut csv = COLUMNS.join(",");
-    csv.push_str(",rmse,r2,cost,evaluations,converged");
-    for q in free {
-        let _ = write!(csv, ",{}_se", q.name());
-    }
     let extra: Vec<Param> = free.iter().copied().filter(|q| !COLUMNS.contains(&q.name())).collect();
-    for q in &extra {
-        let _ = write!(csv, ",{}", q.name());
-    }
-    csv.push('\n');
+    let mut header: Vec<String> = COLUMNS.map(String::from).to_vec();
+    header.extend(["rmse", "r2", "cost", "evaluations", "converged"].map(String::from));
+    header.extend(free.iter().map(|q| format!("{}_se", q.name())));
+    header.extend(extra.iter().map(|q| q.name().to_owned()));
+    let mut csv = Table::header(header);
     for o in outputs {
         let p = &o.params;
         let (m, a) = (&p.muscle, &p.activation);
-        let _ = write!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            o.group,
-            o.frequency,
-            m.p0,
-            m.l0,
-            m.vmax,
-            m.g,
-            m.s_l,
-            m.s_h,
-            m.x0,
-            a.tau1,
-            a.tau2,
-            a.k,
-            a.n,
-            o.rmse,
-            o.r2,
-            o.cost,
-            o.evaluations,
-            o.converged
+        let mut row = vec![o.group.clone(), o.frequency.to_string()];
+        row.extend(
+            [m.p0, m.l0, m.vmax, m.g, m.s_l, m.s_h, m.x0, a.tau1, a.tau2, a.k, a.n, o.rmse, o.r2, o.cost]
+                .map(|x| x.to_string()),
         );
-        for q in free {
-            match o.se.get(q.name()).copied().flatten() {
-                Some(s) => {
-                    let _ = write!(csv, ",{s}");
-                }
-                None => csv.push(','),
-            }
-        }
-        for q in &extra {
-            let _ = write!(csv, ",{}", q.get(p));
-        }
-        csv.push('\n');
+        row.extend([o.evaluations.to_string(), o.converged.to_string()]);
+        row.extend(free.iter().map(|q| o.se.get(q.name()).copied().flatten().map_or(String::new(), |s| s.to_string())));
+        row.extend(extra.iter().map(|q| q.get(p).to_string()));
+        csv.push(row);
     }
-    csv
+    csv.finish()
 }
 
 /// `table.md`: L&W Table 1's columns (τ1, τ2, K, n with their SEs), then any other free

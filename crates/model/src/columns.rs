@@ -1,8 +1,6 @@
 //! The columns of `trace.csv` (INTERFACE.md): a [`TraceRow`] as text, normalised, with
 //! the passive element's columns when there is one (MODEL.md §9.2) and, on request, SI
-//! columns from `P0` (N) and `L0` (mm). Writing goes to any `io::Write`; no files here.
-
-use std::io::{self, Write};
+//! columns from `P0` (N) and `L0` (mm), as values; the CLI writes them.
 
 use crate::TraceRow;
 
@@ -30,23 +28,27 @@ impl TraceColumns {
         format!("{TRACE_HEADER}{passive}{si}")
     }
 
-    /// One row, with its newline.
-    pub fn write(&self, w: &mut impl Write, r: &TraceRow) -> io::Result<()> {
-        let v = values(r);
-        write!(w, "{}", v[0])?;
-        for x in &v[1..] {
-            write!(w, ",{x}")?;
-        }
-        if self.passive {
-            write!(w, ",{},{}", r.passive_force, r.total_force)?;
-        }
-        if let Some((n, mm)) = self.si {
+    /// One row's values in the header's order (the caller writes them as CSV fields).
+    pub fn cells(&self, r: &TraceRow) -> impl Iterator<Item = f64> {
+        let passive = if self.passive { vec![r.passive_force, r.total_force] } else { Vec::new() };
+        let si = self.si.map_or(Vec::new(), |(n, mm)| {
             let j = n * mm * 1e-3;
             let (l, f, e) = ([r.l_mtu, r.v_mtu], r.force, [r.work_rate, r.heat_rate, r.work, r.heat, r.energy]);
-            write!(w, ",{},{},{},{},{},{}", l[0] * mm, l[1] * mm, f * n, r.x_see * mm, r.l_ce * mm, r.v_ce * mm)?;
-            write!(w, ",{},{},{},{},{}", e[0] * j, e[1] * j, e[2] * j, e[3] * j, e[4] * j)?;
-        }
-        writeln!(w)
+            vec![
+                l[0] * mm,
+                l[1] * mm,
+                f * n,
+                r.x_see * mm,
+                r.l_ce * mm,
+                r.v_ce * mm,
+                e[0] * j,
+                e[1] * j,
+                e[2] * j,
+                e[3] * j,
+                e[4] * j,
+            ]
+        });
+        values(r).into_iter().chain(passive).chain(si)
     }
 }
 

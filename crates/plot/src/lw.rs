@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use std::fs;
 use std::path::Path;
 
+use hillfit_data::csvout::Table;
 use hillfit_inverse::plan::{GroupOut, readable};
 use hillfit_model::activation::crossbridge;
 use hillfit_model::params::{Config, StimulatedCycles};
@@ -50,11 +51,11 @@ pub fn fig2(dir: &Path, configs: &[(&str, Config); 2], md: &mut String) -> Resul
             .map_err(|e| LwError::Model { what: (*name).into(), msg: e.to_string() })?;
         runs.push((*name, rows, s));
     }
-    let mut csv = String::from("t,act_twitch,force_twitch,act_block,force_block\n");
+    let mut csv = Table::header(["t", "act_twitch", "force_twitch", "act_block", "force_block"]);
     for (a, b) in runs[0].1.iter().zip(&runs[1].1) {
-        let _ = writeln!(csv, "{},{},{},{},{}", a.t, a.act, a.force, b.act, b.force);
+        csv.push([a.t, a.act, a.force, b.act, b.force].map(|x| x.to_string()));
     }
-    put(dir, "fig2.csv", &csv)?;
+    put(dir, "fig2.csv", &csv.finish())?;
     let a = &configs[0].1.activation;
     let window = |rows: &[TraceRow], f: fn(&TraceRow) -> f64| -> Vec<(f64, f64)> {
         rows.iter().filter(|r| r.t >= 0.4 && r.t <= 0.9).map(|r| (r.t, f(r))).collect()
@@ -89,10 +90,10 @@ pub fn fig2(dir: &Path, configs: &[(&str, Config); 2], md: &mut String) -> Resul
 
 /// Fig. 5: `Act` against `a` for each config's `K` and `n`.
 pub fn fig5(dir: &Path, configs: &[(&str, Config)], md: &mut String) -> Result<()> {
-    let mut csv = String::from("a");
+    let mut header = vec!["a".to_owned()];
     let mut series = Vec::new();
     for (k, (name, c)) in configs.iter().enumerate() {
-        let _ = write!(csv, ",act_{name}");
+        header.push(format!("act_{name}"));
         let act = |a: f64| crossbridge(&c.activation, a);
         series.push(line(
             &format!("{} (K {}, n {})", c.muscle.name, c.activation.k, c.activation.n),
@@ -100,16 +101,14 @@ pub fn fig5(dir: &Path, configs: &[(&str, Config)], md: &mut String) -> Result<(
             k,
         ));
     }
-    csv.push('\n');
+    let mut csv = Table::header(header);
     for i in 0..=200 {
         let a = i as f64 / 200.0;
-        let _ = write!(csv, "{a}");
-        for (_, c) in configs {
-            let _ = write!(csv, ",{}", crossbridge(&c.activation, a));
-        }
-        csv.push('\n');
+        let mut row = vec![a.to_string()];
+        row.extend(configs.iter().map(|(_, c)| crossbridge(&c.activation, a).to_string()));
+        csv.push(row);
     }
-    put(dir, "fig5.csv", &csv)?;
+    put(dir, "fig5.csv", &csv.finish())?;
     write(
         &dir.join("fig5"),
         &Chart {
@@ -158,7 +157,7 @@ pub fn fig7(dir: &Path, best: &[FrequencyBest], md: &mut String) -> Result<()> {
 /// cycle frequency.
 pub fn fig8b(dir: &Path, base: &Config, md: &mut String) -> Result<()> {
     let freqs = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0];
-    let mut csv = String::from("frequency,power,heat_rate,efficiency,power_w,heat_rate_w\n");
+    let mut csv = Table::header(["frequency", "power", "heat_rate", "efficiency", "power_w", "heat_rate_w"]);
     let (mut power, mut heat) = (Vec::new(), Vec::new());
     let scale = base.muscle.p0 * base.muscle.l0 * 1e-3;
     for f in freqs {
@@ -170,11 +169,18 @@ pub fn fig8b(dir: &Path, base: &Config, md: &mut String) -> Result<()> {
         let s = simulate_summary(&c).map_err(|e| model(e.to_string()))?;
         let hr = s.heat * f / c.protocol.cycles as f64;
         let e = s.efficiency.map_or(String::new(), |e| e.to_string());
-        let _ = writeln!(csv, "{f},{},{hr},{e},{},{}", s.power, s.power * scale, hr * scale);
+        csv.push([
+            f.to_string(),
+            s.power.to_string(),
+            hr.to_string(),
+            e,
+            (s.power * scale).to_string(),
+            (hr * scale).to_string(),
+        ]);
         power.push((f, s.power));
         heat.push((f, hr));
     }
-    put(dir, "fig8b.csv", &csv)?;
+    put(dir, "fig8b.csv", &csv.finish())?;
     write(
         &dir.join("fig8b"),
         &Chart {

@@ -6,6 +6,8 @@ use std::fs;
 use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
+use hillfit_data::csvout::CsvWriter;
+
 use crate::optima::{self, Block, FrequencyBest, OPTIMA_HEADER, Point};
 use crate::run::{CHUNK, HEADER, parse_shard, run_chunks, run_range};
 use crate::{Grid, StudyError};
@@ -18,10 +20,13 @@ fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> StudyError {
     move |source| StudyError::Io { what, source }
 }
 
+/// `path` with the `sweep.csv` header written; rows follow as the text the sweep's
+/// [`CsvWriter`] made (run chunks are copied as they are).
 fn create(path: &Path, name: &str) -> Result<BufWriter<fs::File>, StudyError> {
-    let mut w = BufWriter::new(fs::File::create(path).map_err(io(format!("creating {name}")))?);
-    writeln!(w, "{HEADER}").map_err(io(format!("writing {name}")))?;
-    Ok(w)
+    let file = BufWriter::new(fs::File::create(path).map_err(io(format!("creating {name}")))?);
+    CsvWriter::with_header(file, HEADER.split(','))
+        .and_then(CsvWriter::into_inner)
+        .map_err(io(format!("writing {name}")))
 }
 
 /// Run conditions `[start, end)` of `g` into `dir/sweep.csv`; `tick` counts finished
@@ -80,8 +85,8 @@ pub struct Finished {
 /// grid); points are kept for the plots of small grids.
 pub fn finish(dir: &Path) -> Result<Finished, StudyError> {
     let (mut points, mut blocks, mut best, mut freqs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut w = BufWriter::new(fs::File::create(dir.join("optima.csv")).map_err(io("creating optima.csv"))?);
-    writeln!(w, "{OPTIMA_HEADER}").map_err(io("writing optima.csv"))?;
+    let file = BufWriter::new(fs::File::create(dir.join("optima.csv")).map_err(io("creating optima.csv"))?);
+    let mut w = CsvWriter::with_header(file, OPTIMA_HEADER.split(',')).map_err(io("writing optima.csv"))?;
     let file = fs::File::open(dir.join("sweep.csv")).map_err(io("reading sweep.csv"))?;
     let rows = optima::scan(
         BufReader::new(file),
@@ -104,7 +109,7 @@ pub fn finish(dir: &Path) -> Result<Finished, StudyError> {
             optima::optima_row(&mut w, b)
         },
     )?;
-    w.flush().map_err(io("writing optima.csv"))?;
+    w.into_inner().and_then(|mut w| w.flush()).map_err(io("writing optima.csv"))?;
     let plot = (rows < PLOT_LIMIT as u64).then_some((points, blocks, freqs));
     Ok(Finished { rows, best, plot })
 }

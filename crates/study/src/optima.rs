@@ -5,6 +5,8 @@
 
 use std::io::{BufRead, Write};
 
+use hillfit_data::csvout::CsvWriter;
+
 use crate::run::HEADER;
 use crate::{RowError, StudyError};
 
@@ -56,12 +58,12 @@ pub struct Block {
 pub const OPTIMA_HEADER: &str = "frequency,duty,phase_max_power,max_power,efficiency_at_max_power,phase_max_efficiency,max_efficiency,power_at_max_efficiency";
 
 /// One `optima.csv` row.
-pub fn optima_row(out: &mut dyn Write, b: &Block) -> std::io::Result<()> {
+pub fn optima_row(out: &mut CsvWriter<impl Write>, b: &Block) -> std::io::Result<()> {
     let opt = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
     let m = &b.optimum;
     let (pp, pw, pe) = m.best_power.map_or((None, None, None), |(a, b, c)| (Some(a), Some(b), c));
     let (ep, ee, epw) = m.best_eff.map_or((None, None, None), |(a, b, c)| (Some(a), Some(b), Some(c)));
-    writeln!(out, "{},{},{},{},{},{},{},{}", b.frequency, b.duty, opt(pp), opt(pw), opt(pe), opt(ep), opt(ee), opt(epw))
+    out.row([b.frequency.to_string(), b.duty.to_string(), opt(pp), opt(pw), opt(pe), opt(ep), opt(ee), opt(epw)])
 }
 
 /// Read `sweep.csv` rows from `r` (`source` names it in messages), calling `each` on

@@ -1,7 +1,9 @@
 //! Running a sweep: conditions in parallel, rows in grid order (INTERFACE.md
 //! `sweep.csv`), and the contiguous shards of `--shard I/N`.
 
-use std::fmt::Write as _;
+use std::fmt::Display;
+
+use hillfit_data::csvout::CsvWriter;
 
 use hillfit_model::{Summary, simulate_summary};
 use rayon::prelude::*;
@@ -13,23 +15,25 @@ use crate::grid::Grid;
 pub const HEADER: &str = "frequency,duty,phase,work,heat,energy,efficiency,power,peak_force,n_pulses";
 
 /// One `sweep.csv` row of condition `i`.
-fn row(out: &mut String, g: &Grid, i: u64, s: &Summary) {
+fn row(out: &mut CsvWriter<Vec<u8>>, g: &Grid, i: u64, s: &Summary) -> std::io::Result<()> {
     let (f, d, p) = g.index(i);
-    let eff = s.efficiency.map_or(String::new(), |e| e.to_string());
-    let _ = writeln!(
-        out,
-        "{},{},{},{},{},{},{},{},{},{}",
-        g.freqs.get(f),
-        g.duties.get(d),
-        g.phases.get(p),
-        s.work,
-        s.heat,
-        s.energy,
+    let eff: &dyn Display = match &s.efficiency {
+        Some(e) => e,
+        None => &"",
+    };
+    let (fr, du, ph) = (g.freqs.get(f), g.duties.get(d), g.phases.get(p));
+    out.row_of::<[&dyn Display; 10], _>([
+        &fr,
+        &du,
+        &ph,
+        &s.work,
+        &s.heat,
+        &s.energy,
         eff,
-        s.power,
-        s.peak_force,
-        s.n_pulses
-    );
+        &s.power,
+        &s.peak_force,
+        &s.n_pulses,
+    ])
 }
 
 /// Parse a shard spec `I/N` (0 ≤ I < N).
@@ -106,12 +110,14 @@ pub fn run_chunks(
                 Ok((i, s))
             })
             .collect();
-        let mut text = String::new();
+        let io = |source| StudyError::Io { what: "writing sweep.csv".into(), source };
+        let mut rows = CsvWriter::new(Vec::with_capacity(results.len() * 160));
         for r in results {
             let (i, s) = r?;
-            row(&mut text, g, i, &s);
+            row(&mut rows, g, i, &s).map_err(io)?;
         }
-        write(k, &text).map_err(|source| StudyError::Io { what: "writing sweep.csv".into(), source })?;
+        let text = String::from_utf8(rows.into_inner().map_err(io)?).map_err(|e| io(std::io::Error::other(e)))?;
+        write(k, &text).map_err(io)?;
         at = stop;
     }
     Ok(())
