@@ -64,8 +64,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let inputs = std::slice::from_ref(&args.config);
     let pb = crate::term::bar(global.quiet, end - start, "{bar:40} {pos}/{len} conditions [{elapsed} < {eta}]");
     let tick = |n| pb.inc(n);
+    let sha256 = crate::input::sha256_file(&args.config)?;
     let stage = if args.resume {
-        let key = format!("{}|{}", crate::input::sha256_file(&args.config)?, args.shard.as_deref().unwrap_or("all"));
+        let key = format!("{sha256}|{}", args.shard.as_deref().unwrap_or("all"));
         let (stage, resumed) = Staging::resumable(&global.out_dir("sweep"), global.force, inputs, &key)?;
         if resumed {
             pb.println("resuming from the chunks an interrupted run of this sweep left");
@@ -79,12 +80,16 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     };
     pb.finish_and_clear();
     if let Some(s) = &args.shard {
-        fs::write(stage.path("shard.txt"), files::shard_txt(s, (start, end), g.len())).context("writing shard.txt")?;
+        fs::write(stage.path("shard.txt"), files::shard_txt(s, (start, end), &g, &sha256))
+            .context("writing shard.txt")?;
     }
     let done = finish(stage.dir())?;
     let run = crate::input::provenance(Some(&args.config), Some(&g.base().energetics))?;
-    fs::write(stage.path("run.json"), run.run_json("sweep", &[&args.config]).map_err(crate::bad_input)?)
-        .context("writing run.json")?;
+    let mut json = run.run_json("sweep", &[&args.config]).map_err(crate::bad_input)?;
+    if let Some(s) = &args.shard {
+        json = shard_run_json(&json, s, &g)?;
+    }
+    fs::write(stage.path("run.json"), json).context("writing run.json")?;
     let dir = stage.commit()?;
     if global.nested {
         return Ok(());
@@ -102,6 +107,19 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     say!("wrote {}/sweep.csv, optima.csv and plots", dir.display())?;
     Ok(())
+}
+
+/// A shard's `run.json`: the sweep's with the share (`shard`) and the grid's axes
+/// (`grid`: `frequency`, `duty`, `phase` as the sweep file gives them), beside the sweep
+/// file's `config_sha256`, which `merge` checks through `shard.txt`.
+fn shard_run_json(json: &str, spec: &str, g: &Grid) -> Result<String> {
+    let mut v: serde_json::Value = serde_json::from_str(json)?;
+    let grid = serde_json::json!({ "frequency": g.freqs, "duty": g.duties, "phase": g.phases });
+    if let Some(m) = v.as_object_mut() {
+        m.insert("shard".into(), spec.into());
+        m.insert("grid".into(), grid);
+    }
+    Ok(serde_json::to_string_pretty(&v)? + "\n")
 }
 
 pub fn merge(args: &MergeArgs, global: &Global) -> Result<()> {

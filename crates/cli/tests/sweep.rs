@@ -33,6 +33,49 @@ fn shards_merge_to_the_unsharded_file_byte_for_byte() {
 }
 
 #[test]
+fn merge_refuses_shards_of_another_sweep() {
+    let dir = scratch("sweep-foreign");
+    let other_amplitude = SMALL.replace("[protocol]\ncycles = 2\n", "[protocol]\ncycles = 2\namplitude_pp = 0.1\n");
+    let other_freqs = SMALL.replace("frequency = [1.25, 5.0]", "frequency = [2.5, 5.0]");
+    let comment = format!("# the same sweep, another file\n{SMALL}");
+    for (name, text) in [("s", SMALL), ("amp", &other_amplitude), ("freq", &other_freqs), ("comment", &comment)] {
+        fs::write(dir.join(format!("{name}.toml")), text).unwrap();
+        for i in 0..2 {
+            let (file, out) = (format!("{name}.toml"), format!("{name}{i}"));
+            let o = hillfit(&dir, &["sweep", &file, "--quiet", "--shard", &format!("{i}/2"), "--out", &out]);
+            assert!(o.status.success(), "{}", stderr(&o));
+        }
+    }
+    let run: serde_json::Value = serde_json::from_slice(&fs::read(dir.join("s0/run.json")).unwrap()).unwrap();
+    assert_eq!(run["shard"], "0/2");
+    assert_eq!(run["grid"]["frequency"], serde_json::json!([1.25, 5.0]));
+    assert_eq!(run["grid"]["duty"], serde_json::json!({"from": 0.1, "to": 0.4, "steps": 4}));
+    assert_eq!(run["config_sha256"].as_str().unwrap().len(), 64);
+    for (second, needles) in [
+        ("amp1", &["amp1", "s0", "protocol.amplitude_pp = 0.1 here, 0.12 there"][..]),
+        ("freq1", &["freq1", "frequency = [2.5, 5.0] here, [1.25, 5.0] there"]),
+        ("comment1", &["comment1", "SHA-256"]),
+    ] {
+        let o = hillfit(&dir, &["merge", "s0", second, "--quiet", "--out", "mixed"]);
+        assert_eq!(o.status.code(), Some(2), "{second}: {}", stderr(&o));
+        for n in needles {
+            assert!(stderr(&o).contains(n), "{second}: {n}: {}", stderr(&o));
+        }
+        assert!(!dir.join("mixed").exists());
+    }
+    // A shard.txt without the sweep's identity (an older hillfit's) is refused too.
+    let txt = fs::read_to_string(dir.join("s1/shard.txt")).unwrap();
+    let old: String = txt.lines().take(4).map(|l| format!("{l}\n")).collect();
+    fs::write(dir.join("s1/shard.txt"), old).unwrap();
+    let o = hillfit(&dir, &["merge", "s0", "s1", "--quiet", "--out", "mixed"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("does not record which sweep"), "{}", stderr(&o));
+    fs::write(dir.join("s1/shard.txt"), txt).unwrap();
+    let o = hillfit(&dir, &["merge", "s0", "s1", "--quiet", "--out", "same"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
 fn a_sweep_point_equals_simulate_on_the_same_condition() {
     let dir = scratch("sweep-point");
     fs::write(dir.join("s.toml"), SMALL).unwrap();

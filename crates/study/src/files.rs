@@ -115,38 +115,93 @@ pub fn finish(dir: &Path) -> Result<Finished, StudyError> {
 }
 
 /// The text of `shard.txt` for share `spec` (`I/N`) holding conditions `[start, end)` of
-/// a grid of `len`.
-pub fn shard_txt(spec: &str, (start, end): (u64, u64), len: u64) -> String {
-    format!("{spec}\n{start}\n{end}\n{len}\n")
+/// grid `g`, run from a sweep file whose SHA-256 is `sha256`: four lines (the share,
+/// start, end, the grid's length), then `key = value` lines identifying the sweep
+/// (`config_sha256` and [`Grid::identity`]).
+pub fn shard_txt(spec: &str, (start, end): (u64, u64), g: &Grid, sha256: &str) -> String {
+    let mut t = format!("{spec}\n{start}\n{end}\n{}\nconfig_sha256 = \"{sha256}\"\n", g.len());
+    for (k, v) in g.identity() {
+        t.push_str(&format!("{k} = {}\n", v.replace('\n', "\\n").replace('\r', "\\r")));
+    }
+    t
 }
 
-/// `(i, n, grid length)` of a shard folder, from its `shard.txt`.
-fn read_shard(dir: &Path) -> Result<(u64, u64, u64), StudyError> {
+/// What a shard folder's `shard.txt` says: its share `(i, n)`, the grid's length and
+/// the `key = value` pairs that identify its sweep.
+struct ShardMeta {
+    i: u64,
+    n: u64,
+    len: u64,
+    identity: Vec<(String, String)>,
+}
+
+/// Largest `shard.txt` read (its grid lists are at most as long as a sweep file).
+const SHARD_TXT_LIMIT: u64 = 64 << 20;
+
+/// A shard folder's `shard.txt`.
+fn read_shard(dir: &Path) -> Result<ShardMeta, StudyError> {
     let path = dir.join("shard.txt");
     let mut meta = String::new();
     fs::File::open(&path)
-        .and_then(|f| f.take(4096).read_to_string(&mut meta))
+        .and_then(|f| f.take(SHARD_TXT_LIMIT).read_to_string(&mut meta))
         .map_err(|source| StudyError::ShardFolder { dir: dir.to_owned(), path: path.clone(), source })?;
     let l: Vec<&str> = meta.lines().collect();
     let bad = || StudyError::Malformed { path: path.clone() };
     let (i, n) = parse_shard(l.first().ok_or_else(bad)?).map_err(|_| bad())?;
     let len: u64 = l.get(3).and_then(|v| v.parse().ok()).ok_or_else(bad)?;
-    Ok((i, n, len))
+    let identity: Vec<(String, String)> = l
+        .iter()
+        .skip(4)
+        .map(|line| line.split_once(" = ").map(|(k, v)| (k.to_owned(), v.to_owned())).ok_or_else(bad))
+        .collect::<Result<_, _>>()?;
+    if !identity.iter().any(|(k, _)| k == "config_sha256") {
+        return Err(StudyError::ShardUnidentified { dir: dir.to_owned() });
+    }
+    Ok(ShardMeta { i, n, len, identity })
+}
+
+/// How shard `b` differs from shard `a` (`None`: the same sweep): the grid's axes and
+/// keys first (the first three that differ), else the sweep files' SHA-256.
+fn difference(a: &[(String, String)], b: &[(String, String)]) -> Option<String> {
+    let get = |m: &[(String, String)], k: &str| m.iter().find(|(x, _)| x == k).map(|(_, v)| v.clone());
+    let mut keys: Vec<&str> = a.iter().map(|(k, _)| k.as_str()).collect();
+    keys.extend(b.iter().map(|(k, _)| k.as_str()).filter(|k| a.iter().all(|(x, _)| x != k)));
+    let show = |v: Option<String>| v.unwrap_or_else(|| "(absent)".into());
+    let differ: Vec<String> = keys
+        .iter()
+        .filter(|k| **k != "config_sha256" && get(a, k) != get(b, k))
+        .map(|k| format!("{k} = {} here, {} there", show(get(b, k)), show(get(a, k))))
+        .collect();
+    if !differ.is_empty() {
+        let more = if differ.len() > 3 { format!(" (and {} more)", differ.len() - 3) } else { String::new() };
+        return Some(format!("{}{more}", differ[..differ.len().min(3)].join("; ")));
+    }
+    let (ha, hb) = (get(a, "config_sha256"), get(b, "config_sha256"));
+    (ha != hb).then(|| format!("the sweep file's SHA-256 is {} here, {} there", show(hb), show(ha)))
 }
 
 /// Join the `sweep.csv` of shard folders (any order; each of the N exactly once, all
-/// from the same grid) into `out/sweep.csv`; returns `(N, grid length)`.
+/// from the same sweep: the same sweep file's SHA-256 and grid in `shard.txt`) into
+/// `out/sweep.csv`; returns `(N, grid length)`. A shard of another sweep is refused,
+/// naming its folder, the first shard's and what differs.
 pub fn merge(shards: &[PathBuf], out: &Path) -> Result<(u64, u64), StudyError> {
     if shards.is_empty() {
         return Err(StudyError::NoShards);
     }
     let mut parts: Vec<(u64, &PathBuf)> = Vec::new();
     let (mut total, mut count) = (None, None);
+    let mut first: Option<(&PathBuf, Vec<(String, String)>)> = None;
     for dir in shards {
-        let (i, n, len) = read_shard(dir)?;
+        let ShardMeta { i, n, len, identity } = read_shard(dir)?;
+        if let Some((a, ida)) = &first
+            && let Some(what) = difference(ida, &identity)
+        {
+            return Err(StudyError::ShardOtherSweep { dir: dir.clone(), first: (*a).clone(), what });
+        }
         if *count.get_or_insert(n) != n || *total.get_or_insert(len) != len {
             return Err(StudyError::ShardMismatch { dir: dir.clone() });
         }
+        first.get_or_insert((dir, identity));
         parts.push((i, dir));
     }
     parts.sort();

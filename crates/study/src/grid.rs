@@ -17,7 +17,8 @@ pub const MAX_CONDITIONS: u64 = 100_000_000;
 /// A list of values, or `{ from, to, steps }` (`steps` values, both ends included). A
 /// range is never expanded: its values are computed when needed, so a long axis costs
 /// no memory.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
+#[serde(untagged)]
 pub enum Axis {
     List(Vec<f64>),
     Range { from: f64, to: f64, steps: u64 },
@@ -201,6 +202,19 @@ pub struct Grid {
     overrides: Vec<(f64, BTreeMap<String, f64>)>,
 }
 
+/// The leaves of `v` as `(dotted key, TOML value)` pairs under `prefix`.
+fn flatten(prefix: &str, v: &toml::Value, out: &mut Vec<(String, String)>) {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten(&key, v, out);
+            }
+        }
+        leaf => out.push((prefix.to_owned(), leaf.to_string())),
+    }
+}
+
 /// Whether a `[sweep.activation."F"]` key names frequency `f` (numerically, so `"5"`
 /// and `"5.0"` are the same frequency).
 fn same_frequency(a: f64, b: f64) -> bool {
@@ -234,6 +248,28 @@ impl Grid {
             }
         }
         Ok(c)
+    }
+
+    /// What identifies the grid among shards, as `(key, value)` pairs in TOML's
+    /// spelling: the three axes (`frequency`, `duty`, `phase`, a list or a range as
+    /// given), every key of the base config (`protocol.amplitude_pp`, …) and each
+    /// per-frequency activation override (`sweep.activation."1.25".k`). Two shards of one
+    /// sweep have the same pairs; the first that differ say how two sweeps differ.
+    pub fn identity(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        for (key, axis) in [("frequency", &self.freqs), ("duty", &self.duties), ("phase", &self.phases)] {
+            let v = toml::Value::try_from(axis).map_or_else(|e| e.to_string(), |v| v.to_string());
+            out.push((key.to_owned(), v));
+        }
+        if let Ok(toml::Value::Table(t)) = toml::Value::try_from(&self.base) {
+            flatten("", &toml::Value::Table(t), &mut out);
+        }
+        for (f, over) in &self.overrides {
+            for (k, v) in over {
+                out.push((format!("sweep.activation.\"{f}\".{k}"), toml::Value::Float(*v).to_string()));
+            }
+        }
+        out
     }
 
     /// The base config (before frequency, duty, phase and per-frequency activation).

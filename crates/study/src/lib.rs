@@ -86,6 +86,13 @@ pub enum StudyError {
     /// A shard folder from another grid or shard count than the first.
     #[error("{}: from a different sweep or shard count", dir.display())]
     ShardMismatch { dir: PathBuf },
+    /// A shard folder whose `shard.txt` does not identify its sweep (written before
+    /// shards recorded it).
+    #[error("{}: shard.txt does not record which sweep it is from (config_sha256 and the grid); run the shard again", dir.display())]
+    ShardUnidentified { dir: PathBuf },
+    /// A shard folder from another sweep than the `first` shard: `what` differs.
+    #[error("{}: from a different sweep than {}: {what}", dir.display(), first.display())]
+    ShardOtherSweep { dir: PathBuf, first: PathBuf, what: String },
     /// Shards to merge that are not each of the `n` shards exactly once.
     #[error("merge: need each of the {n} shards exactly once")]
     ShardCount { n: u64 },
