@@ -232,29 +232,33 @@ struct Header {
     found: [Option<(usize, Option<Unit>)>; 4],
     /// The first column of ours with an unknown unit.
     bad_unit: Option<String>,
+    /// The first role given by two columns: `(role, first column, second column)`,
+    /// column indices from 0.
+    twice: Option<(Kind, usize, usize)>,
 }
 
 impl Header {
     fn parse(line: &str, delim: u8, ranges: &mut Vec<(usize, usize)>) -> Result<Header, &'static str> {
         split_fields(line.as_bytes(), delim, ranges)?;
         let columns: Vec<String> = ranges.iter().map(|&(a, b)| line[a..b].trim().to_owned()).collect();
-        let mut found = [None; 4];
+        let mut found: [Option<(usize, Option<Unit>)>; 4] = [None; 4];
         let mut bad_unit = None;
+        let mut twice = None;
         for (i, c) in columns.iter().enumerate() {
             match classify(c) {
-                Ok(Some((k, u))) => {
-                    let slot = &mut found[k as usize];
-                    if slot.is_none() {
-                        *slot = Some((i, u));
+                Ok(Some((k, u))) => match found[k as usize] {
+                    None => found[k as usize] = Some((i, u)),
+                    Some((first, _)) => {
+                        twice.get_or_insert((k, first, i));
                     }
-                }
+                },
                 Ok(None) => {}
                 Err(m) => {
                     bad_unit.get_or_insert(m);
                 }
             }
         }
-        Ok(Header { delim, columns, found, bad_unit })
+        Ok(Header { delim, columns, found, bad_unit, twice })
     }
     fn complete(&self) -> bool {
         self.found[..3].iter().all(Option::is_some)
@@ -285,6 +289,20 @@ fn sniff(path: &str, line_no: u64, line: &str) -> Result<Header, ReadError> {
     let Some(h) = best else {
         return Err(ReadError::line(path, line_no, fault.unwrap_or("header cannot be split")));
     };
+    if let Some((k, a, b)) = h.twice {
+        return Err(ReadError::line(
+            path,
+            line_no,
+            format!(
+                "columns {} (column {}) and {} (column {}) are both the {} column; keep one (rename or remove the other)",
+                quote_text(&h.columns[a]),
+                a + 1,
+                quote_text(&h.columns[b]),
+                b + 1,
+                k.name()
+            ),
+        ));
+    }
     if h.complete() {
         return Ok(h);
     }

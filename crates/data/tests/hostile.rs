@@ -293,3 +293,30 @@ fn a_fifo_is_read_with_the_same_bounds() {
         }
     }
 }
+
+#[test]
+fn a_role_given_by_two_columns_is_refused_naming_both() {
+    for (header, first, second, role) in [
+        ("time,length,force,force", "\"force\" (column 3)", "\"force\" (column 4)", "force"),
+        ("Time (s),Force (mN),length,force_N", "\"Force (mN)\" (column 2)", "\"force_N\" (column 4)", "force"),
+        ("t,time,length,force", "\"t\" (column 1)", "\"time\" (column 2)", "time"),
+        ("time;position;length;force", "\"position\" (column 2)", "\"length\" (column 3)", "length"),
+        ("time\tlength\tforce\tstim\tStim", "\"stim\" (column 4)", "\"Stim\" (column 5)", "stim"),
+    ] {
+        let delim = if header.contains(';') {
+            ";"
+        } else if header.contains('\t') {
+            "\t"
+        } else {
+            ","
+        };
+        let n = header.split(delim).count();
+        let row = vec!["0"; n].join(delim);
+        let p = scratch("twice.csv", format!("{header}\n{row}\n{row}\n").as_bytes());
+        for e in [err(read_csv(&p)), err(scan_csv(&p, |_| {}))] {
+            assert!(e.contains("twice.csv, line 1"), "{header}: {e}");
+            assert!(e.contains(first) && e.contains(second), "{header}: {e}");
+            assert!(e.contains(&format!("both the {role} column")), "{header}: {e}");
+        }
+    }
+}
