@@ -8,7 +8,7 @@ use hillfit_data::read_csv;
 use hillfit_inverse::fit::{Loss, ModelParams, Trial, trial_cost};
 use hillfit_model::params::Config;
 
-use crate::{hillfit, scratch, stderr, workspace};
+use crate::{csv_records, hillfit, scratch, stderr, workspace};
 
 /// table.csv as rows of column → text.
 fn table(path: &std::path::Path) -> Vec<BTreeMap<String, String>> {
@@ -172,4 +172,95 @@ fn trial_data_tables_carry_path_and_units() {
         pred.starts_with("trial,group,rmse,r2,cycle,measured_work_j,predicted_work_j,work_rel_error\ndogfish_5_c3,5,"),
         "{pred}"
     );
+}
+
+/// A `[[trial]]` (or `[[predict]]`) of the clean 5 Hz set; `name` and `group` as given.
+fn trial_entry(kind: &str, name: Option<&str>, group: &str, data: &str) -> String {
+    let name = name.map_or(String::new(), |n| format!("name = {n:?}\n"));
+    format!("\n[[{kind}]]\n{name}group = {group:?}\nfrequency = 5\ndata = {data:?}\n")
+}
+
+#[test]
+fn names_with_commas_quotes_or_newlines_stay_one_csv_field() {
+    let dir = scratch("fit-names");
+    let fix = workspace("fixtures/synth/fit_dogfish_clean");
+    let mut text = String::from("[fit]\nfree = [\"k\"]\nstarts = 1\nmax_iters = 30\nprofile = [\"k\"]\n");
+    text += &trial_entry("trial", Some("tr,1 \"a\""), "g,1", &format!("{fix}/dogfish_5_c1.csv"));
+    text += &trial_entry("trial", Some("tr;2\nb"), "g,1", &format!("{fix}/dogfish_5_c2.csv"));
+    text += &trial_entry("predict", Some("p,\"q\""), "g,1", &format!("{fix}/dogfish_5_c3.csv"));
+    fs::write(dir.join("n.toml"), &text).unwrap();
+    let o = hillfit(&dir, &["fit", "n.toml", "--quiet", "--out", "out"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (file, column, value) in [
+        ("table.csv", "group", "g,1"),
+        ("profile.csv", "group", "g,1"),
+        ("predictions.csv", "trial", "p,\"q\""),
+        ("predictions.csv", "group", "g,1"),
+    ] {
+        let rows = csv_records(&dir.join("out").join(file));
+        let at = rows[0].iter().position(|c| c == column).unwrap();
+        assert!(rows.len() > 1, "{file}");
+        for r in &rows[1..] {
+            assert_eq!(r.len(), rows[0].len(), "{file}: {r:?}");
+            assert_eq!(r[at], value, "{file}: {r:?}");
+        }
+    }
+    let json: serde_json::Value = serde_json::from_slice(&fs::read(dir.join("out/fit.json")).unwrap()).unwrap();
+    assert_eq!(json["groups"][0]["trials"], serde_json::json!(["tr,1 \"a\"", "tr;2\nb"]));
+    for f in ["trial_tr_1__a_.csv", "trial_tr_2_b.csv", "predict_p__q_.csv"] {
+        assert_eq!(csv_records(&dir.join("out").join(f))[0], ["time_s", "length_l0", "measured_p0", "model_p0"]);
+    }
+}
+
+#[test]
+fn trials_whose_output_names_collide_and_repeated_free_parameters_are_refused() {
+    let dir = scratch("fit-collide");
+    let fix = workspace("fixtures/synth/fit_dogfish_clean");
+    for sub in ["fa", "fb"] {
+        fs::create_dir_all(dir.join(sub)).unwrap();
+        fs::copy(format!("{fix}/dogfish_5_c1.csv"), dir.join(sub).join("c.csv")).unwrap();
+    }
+    let head = "[fit]\nfree = [\"k\"]\nstarts = 1\nmax_iters = 30\n";
+    let c1 = format!("{fix}/dogfish_5_c1.csv");
+    let c2 = format!("{fix}/dogfish_5_c2.csv");
+    let pair = |a: Option<&str>, b: Option<&str>, kind_b: &str, da: &str, db: &str| {
+        format!("{head}{}{}", trial_entry("trial", a, "5", da), trial_entry(kind_b, b, "5", db))
+    };
+    for (text, needles) in [
+        (pair(None, None, "trial", "fa/c.csv", "fb/c.csv"), vec!["fa/c.csv", "fb/c.csv", "\"c\""]),
+        (pair(Some("tr,1"), Some("tr_1"), "trial", &c1, &c2), vec!["\"tr,1\"", "\"tr_1\"", "(tr_1)"]),
+        (pair(Some("Twitch"), Some("twitch"), "trial", &c1, &c2), vec!["\"Twitch\"", "\"twitch\"", "case"]),
+        (pair(Some("x"), Some("x"), "predict", &c1, &c2), vec!["\"x\"", "dogfish_5_c2.csv"]),
+        (
+            pair(None, None, "trial", &c1, &c2).replace("[\"k\"]", "[\"tau1\", \"k\", \"tau1\"]"),
+            vec!["fit.free: tau1 is given twice"],
+        ),
+        (
+            format!("{head}profile = [\"k\", \"k\"]\n{}", trial_entry("trial", None, "5", &c1)),
+            vec!["fit.profile: k is given twice"],
+        ),
+        (
+            format!(
+                "[fit]\nstarts = 1\n[[fit.stage]]\nfree = [\"n\", \"n\"]\n{}",
+                trial_entry("trial", None, "5", &c1)
+            ),
+            vec!["fit.stage[1].free: n is given twice"],
+        ),
+        (
+            format!(
+                "[fit]\nstarts = 1\n[[fit.stage]]\nfree = [\"n\"]\ngroups = [\"5\", \"5\"]\n{}",
+                trial_entry("trial", None, "5", &c1)
+            ),
+            vec!["fit.stage[1].groups: \"5\" is given twice"],
+        ),
+    ] {
+        fs::write(dir.join("bad.toml"), &text).unwrap();
+        let o = hillfit(&dir, &["fit", "bad.toml", "--quiet"]);
+        let msg = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{text}\n{msg}");
+        for n in needles {
+            assert!(msg.contains(n) && msg.contains("bad.toml"), "{n}: {msg}");
+        }
+        assert!(!dir.join("hillfit-out").exists());
+    }
 }

@@ -33,3 +33,12 @@ pub fn workspace(rel: &str) -> String {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+
+/// The records of a CSV output read by the `csv` crate (an independent reader): every
+/// row must have the header's number of fields.
+pub fn csv_records(path: &Path) -> Vec<Vec<String>> {
+    let mut r = csv::ReaderBuilder::new().has_headers(false).from_path(path).unwrap();
+    r.records()
+        .map(|rec| rec.unwrap_or_else(|e| panic!("{}: {e}", path.display())).iter().map(String::from).collect())
+        .collect()
+}

@@ -254,11 +254,15 @@ fn stages_of(fit: &FitTable, path: &Path) -> Result<(Loss, Vec<Stage>)> {
         fit.stage.clone()
     };
     let mut stages = Vec::with_capacity(tables.len());
-    for s in &tables {
-        stages.push((params_of(&s.free, path)?, s.groups.clone(), s.mode.unwrap_or(fit.mode)));
+    for (i, s) in tables.iter().enumerate() {
+        let key = if fit.stage.is_empty() { "fit.free".to_owned() } else { format!("fit.stage[{}].free", i + 1) };
+        if let Some(g) = s.groups.as_deref().and_then(twice) {
+            return Err(bad_input(format!("{}: fit.stage[{}].groups: {g:?} is given twice", path.display(), i + 1)));
+        }
+        stages.push((params_of(&s.free, path, &key)?, s.groups.clone(), s.mode.unwrap_or(fit.mode)));
     }
     let last: &[Param] = stages.last().map_or(&[], |s: &(Vec<Param>, _, _)| &s.0);
-    for q in params_of_opt(&fit.profile, path)? {
+    for q in params_of_opt(&fit.profile, path, "fit.profile")? {
         if !last.contains(&q) {
             return Err(bad_input(format!(
                 "{}: fit.profile: {} is not free in the last stage",
@@ -323,6 +327,34 @@ fn check_names(
     Ok(())
 }
 
+/// Every trial's name (given, or its data file's stem) is unique among the `[[trial]]`
+/// and `[[predict]]` trials once made a file name ([`crate::trial::file_stem`]) and
+/// compared without case, so that no trial's output files (`trial_<name>.csv`, its
+/// plots) overwrite another's and `fit.json` names each trial once.
+fn unique_names(path: &Path, lists: [(&[TrialTable], &[Trial]); 2]) -> Result<()> {
+    let mut seen: Vec<(String, &Trial, &TrialTable)> = Vec::new();
+    for (tables, trials) in lists {
+        for (table, t) in tables.iter().zip(trials) {
+            let key = crate::trial::file_stem(&t.name).to_lowercase();
+            if let Some((_, a, at)) = seen.iter().find(|(k, _, _)| *k == key) {
+                return Err(bad_input(format!(
+                    "{}: trials {:?} (data {}) and {:?} (data {}) have one name as file names ({}); give each \
+                     trial its own `name = \"...\"` (in file names, characters other than letters, digits, '.' and \
+                     '-' become '_', and case is ignored)",
+                    path.display(),
+                    a.name,
+                    at.data.split().0.display(),
+                    t.name,
+                    table.data.split().0.display(),
+                    crate::trial::file_stem(&t.name),
+                )));
+            }
+            seen.push((key, t, table));
+        }
+    }
+    Ok(())
+}
+
 /// `[fit] start_from_twitch`: τ1, τ2 starts of every group from the named trial's
 /// twitch kinetics.
 fn twitch_starts(
@@ -379,15 +411,28 @@ fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
     Ok(file)
 }
 
-fn params_of(names: &[String], path: &Path) -> Result<Vec<Param>> {
+/// The parameters of the list `key` (`fit.free`, …): not empty, each known, none twice.
+fn params_of(names: &[String], path: &Path, key: &str) -> Result<Vec<Param>> {
     if names.is_empty() {
-        return Err(bad_input(format!("{}: fit.free is empty", path.display())));
+        return Err(bad_input(format!("{}: {key} is empty", path.display())));
     }
-    names.iter().map(|n| Param::parse(n).map_err(|e| bad_input(format!("{}: fit.free: {e}", path.display())))).collect()
+    let params: Vec<Param> = names
+        .iter()
+        .map(|n| Param::parse(n).map_err(|e| bad_input(format!("{}: {key}: {e}", path.display()))))
+        .collect::<Result<_>>()?;
+    if let Some(q) = twice(&params) {
+        return Err(bad_input(format!("{}: {key}: {} is given twice", path.display(), q.name())));
+    }
+    Ok(params)
 }
 
-fn params_of_opt(names: &[String], path: &Path) -> Result<Vec<Param>> {
-    if names.is_empty() { Ok(vec![]) } else { params_of(names, path) }
+fn params_of_opt(names: &[String], path: &Path, key: &str) -> Result<Vec<Param>> {
+    if names.is_empty() { Ok(vec![]) } else { params_of(names, path, key) }
+}
+
+/// The first item of `items` that appears again later.
+pub(crate) fn twice<T: PartialEq>(items: &[T]) -> Option<&T> {
+    items.iter().enumerate().find(|(i, x)| items[i + 1..].contains(x)).map(|(_, x)| x)
 }
 
 /// A checked fit file with its trials read: everything [`FitPlan::run`] needs.
@@ -431,6 +476,7 @@ impl FitPlan {
         };
         let trials = read("trial", &file.trial)?;
         let predicted = read("predict", &file.predict)?;
+        unique_names(path, [(&file.trial, &trials), (&file.predict, &predicted)])?;
         let mut inputs = vec![path.to_path_buf()];
         for list in [&file.trial, &file.predict] {
             inputs.extend(list.iter().map(|t| path.parent().unwrap_or(Path::new(".")).join(t.data.split().0)));
@@ -507,8 +553,11 @@ impl FitPlan {
                 })
                 .collect();
             let mut results: Vec<GroupOut> = results.into_iter().collect::<Result<_>>()?;
-            let profile =
-                if si + 1 == self.stages.len() { params_of_opt(&self.table.profile, &self.path)? } else { vec![] };
+            let profile = if si + 1 == self.stages.len() {
+                params_of_opt(&self.table.profile, &self.path, "fit.profile")?
+            } else {
+                vec![]
+            };
             if (self.table.polish || !profile.is_empty()) && *mode == Mode::Joint && self.loss == Loss::Sse {
                 for r in &mut results {
                     let members: Vec<&Trial> = self.trials.iter().filter(|t| t.group == r.group).collect();

@@ -7,6 +7,12 @@ use hillfit_model::protocol::SampledLength;
 use hillfit_model::registry::ModelParams;
 use thiserror::Error;
 
+/// The form of a trial's name in its output files (`trial_<stem>.csv`, `.png`, …):
+/// ASCII letters, digits, `.` and `-` kept, anything else `_`.
+pub fn file_stem(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect()
+}
+
 /// A measured trial that cannot drive the model.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[error("trial {trial}: {msg}")]

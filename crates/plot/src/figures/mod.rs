@@ -13,7 +13,9 @@ pub fn line(name: &str, points: Vec<(f64, f64)>, k: usize) -> Series {
     Series { name: name.into(), points, style: Style::Line, color: PALETTE[k % (PALETTE.len() - 1)] }
 }
 
-/// A file-name-safe form of a trial name (letters, digits, `.` and `-` kept).
+/// A file-name-safe form of a trial name (letters, digits, `.` and `-` kept): the
+/// estimator's [`hillfit_inverse::trial::file_stem`], the rule a fit's trial names are
+/// checked unique by.
 pub fn safe_name(name: &str) -> String {
-    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect()
+    hillfit_inverse::trial::file_stem(name)
 }
