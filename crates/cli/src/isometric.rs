@@ -51,6 +51,14 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         KindArg::Twitch => Some(Kind::Twitch),
         KindArg::Tetanus => Some(Kind::Tetanus),
     };
+    for (i, p) in args.data.iter().enumerate() {
+        let same = |q: &std::path::PathBuf| {
+            q == p || (fs::canonicalize(q).ok().is_some_and(|c| fs::canonicalize(p).ok() == Some(c)))
+        };
+        if let Some(q) = args.data[..i].iter().find(|q| same(q)) {
+            return Err(bad_input(format!("{} is given twice (as {})", p.display(), q.display())));
+        }
+    }
     let files = args
         .data
         .iter()

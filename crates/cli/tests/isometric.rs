@@ -4,7 +4,7 @@ use std::collections::HashMap;
 use std::fs;
 use std::path::Path;
 
-use crate::{hillfit, scratch, stderr, workspace};
+use crate::{csv_records, hillfit, scratch, stderr, workspace};
 
 /// A CSV as (header, rows of cells).
 fn table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
@@ -272,4 +272,36 @@ fn isometric_suite_analyze_dir_reports_bad_files_and_carries_on() {
     let o = hillfit(&dir, &["analyze", "trials/01_4pulse.ddf", "--keep-cycles", "2:4", "--out", "x"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("folder"), "{}", stderr(&o));
+}
+
+#[test]
+fn file_names_with_commas_quotes_or_newlines_stay_one_csv_field() {
+    let dir = scratch("isometric-names");
+    let (tw, te, wl) = ("tw,1 \"a\".ddf", "te;2\nb.ddf", "wl,\"3\".ddf");
+    fs::copy(workspace("fixtures/workloopR/twitch.ddf"), dir.join(tw)).unwrap();
+    fs::copy(workspace("fixtures/workloopR/tetanus.ddf"), dir.join(te)).unwrap();
+    let o = hillfit(&dir, &["isometric", tw, te, "--quiet", "--out", "iso"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let iso = csv_records(&dir.join("iso/isometric.csv"));
+    assert_eq!((iso[0][0].as_str(), iso[1][0].as_str(), iso[2][0].as_str()), ("file_id", tw, te));
+    let ratio = csv_records(&dir.join("iso/ratio.csv"));
+    assert_eq!(ratio[1][..2], [tw, te]);
+    // The same file twice is refused.
+    let o = hillfit(&dir, &["isometric", tw, &format!("./{tw}"), "--quiet", "--out", "twice"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is given twice"), "{}", stderr(&o));
+    assert!(!dir.join("twice").exists());
+    // analyze DIR: trials.csv's file_id.
+    let folder = dir.join("loops");
+    fs::create_dir_all(&folder).unwrap();
+    for name in [wl, "plain.ddf"] {
+        fs::copy(workspace("fixtures/workloopR/workloop.ddf"), folder.join(name)).unwrap();
+    }
+    let o = hillfit(&dir, &["analyze", "loops", "--quiet", "--out", "an"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let trials = csv_records(&dir.join("an/trials.csv"));
+    let mut ids: Vec<&str> = trials[1..].iter().map(|r| r[0].as_str()).collect();
+    ids.sort();
+    assert_eq!(ids, ["plain.ddf", wl]);
+    assert!(trials.iter().all(|r| r.len() == trials[0].len()));
 }
