@@ -20,10 +20,14 @@ pub struct CsvWriter<W: Write> {
 /// text).
 pub type Table = CsvWriter<Vec<u8>>;
 
+/// The writer's error as the `io::Error` it is (a flexible writer fails only on I/O).
 fn to_io(e: csv::Error) -> std::io::Error {
+    if !e.is_io_error() {
+        return std::io::Error::other(e.to_string());
+    }
     match e.into_kind() {
         csv::ErrorKind::Io(e) => e,
-        other => std::io::Error::other(format!("{other:?}")),
+        _ => std::io::Error::other("CSV writer failed"),
     }
 }
 
@@ -110,17 +114,6 @@ impl Table {
     }
 }
 
-/// One field as the writer would write it: `s` itself, or in double quotes with any quote
-/// inside doubled when it holds a comma, a quote, `\r` or `\n` (for text that embeds a
-/// single field, such as a header built around a name).
-pub fn field(s: &str) -> String {
-    let mut t = Table::new(Vec::new());
-    t.push([s, ""]);
-    let mut text = t.finish();
-    text.truncate(text.len().saturating_sub(2));
-    text
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -140,14 +133,6 @@ mod tests {
         t.push(["say \"hi\"", "2"]);
         t.push(["two\nlines\r", "3"]);
         assert_eq!(t.finish(), "file_id,x\n\"tr,1.csv\",1\n\"say \"\"hi\"\"\",2\n\"two\nlines\r\",3\n");
-    }
-
-    #[test]
-    fn field_quotes_like_the_writer() {
-        assert_eq!(field("plain"), "plain");
-        assert_eq!(field(""), "");
-        assert_eq!(field("a,b"), "\"a,b\"");
-        assert_eq!(field("q\""), "\"q\"\"\"");
     }
 
     #[test]
