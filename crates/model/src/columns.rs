@@ -1,8 +1,6 @@
-//! The columns of `trace.csv` (INTERFACE.md): a [`TraceRow`] as text, normalised, with
+//! The columns of `trace.csv` (INTERFACE.md): a [`TraceRow`] as values, normalised, with
 //! the passive element's columns when there is one (MODEL.md §9.2) and, on request, SI
-//! columns from `P0` (N) and `L0` (mm). Writing goes to any `io::Write`; no files here.
-
-use std::io::{self, Write};
+//! columns from `P0` (N) and `L0` (mm). No files here: front ends write the values.
 
 use crate::TraceRow;
 
@@ -86,16 +84,6 @@ impl TraceColumns {
         }
         Row { values, len }
     }
-
-    /// One row, with its newline.
-    pub fn write(&self, w: &mut impl Write, r: &TraceRow) -> io::Result<()> {
-        let v = self.row(r);
-        write!(w, "{}", v[0])?;
-        for x in &v[1..] {
-            write!(w, ",{x}")?;
-        }
-        writeln!(w)
-    }
 }
 
 /// The values of [`TRACE_HEADER`]'s columns, in its order (the gate as 0 or 1).
@@ -143,10 +131,6 @@ mod tests {
                 let names = c.names();
                 assert_eq!(names.join(","), c.header());
                 assert_eq!(names.len(), c.row(&r).len());
-                let mut line = Vec::new();
-                c.write(&mut line, &r).unwrap();
-                let text = String::from_utf8(line).unwrap();
-                assert_eq!(text.trim_end().split(',').count(), names.len());
                 let at = |name: &str| c.row(&r)[names.iter().position(|n| *n == name).unwrap()];
                 if passive {
                     assert_eq!((at("passive_force"), at("total_force")), (0.25, 1.5));
