@@ -4,6 +4,7 @@
 mod data;
 mod design;
 mod fit;
+mod inform;
 mod isometric;
 mod safety;
 mod simulate;

@@ -36,6 +36,16 @@ pub enum DesignError {
     /// A replicate fit of `--verify` that could not be set up.
     #[error("verify: {0}")]
     Verify(String),
+    /// Free parameters that change no candidate's force: the message names them and why.
+    #[error("design.free: {0}")]
+    NoInformation(String),
+    /// A trial with fewer force samples than free parameters: its information has a rank
+    /// below their number, so no SE would be defined.
+    #[error(
+        "design.sample_rate = {rate}: the {span} s record of {candidate} has {samples} sample(s), fewer than \
+         the {free} free parameters, so no SE could be defined (a sample rate of at least {need} Hz gives {free})"
+    )]
+    TooFewSamples { candidate: String, span: f64, rate: f64, samples: usize, free: usize, need: f64 },
 }
 
 fn bad(msg: impl Into<String>) -> DesignError {
@@ -361,6 +371,13 @@ fn free_of(d: &DesignTable, prior: &ModelParams) -> Result<Vec<Param>, DesignErr
         }
         free.push(q);
     }
+    let mut unused = hillfit_model::registry::unused_free(prior, &free);
+    if free.contains(&Param::P0) {
+        unused.push((Param::P0, "a force scale only, and a design's force is in units of P0 (MODEL.md §9.5)"));
+    }
+    if !unused.is_empty() {
+        return Err(DesignError::NoInformation(hillfit_model::registry::unused_message(&unused)));
+    }
     for &q in &free {
         let v = q.get(prior);
         let (lo, hi) = q.bounds();
@@ -554,6 +571,20 @@ impl DesignPlan {
                 self.sample_rate
             )));
         }
+        let (samples, free) = (self.samples(span), self.free.len());
+        if samples < free {
+            // `samples(span)` counts `floor(span · rate) + 1` sample times.
+            let need = (free - 1) as f64 / span;
+            let need = (need * 1e3).ceil() / 1e3;
+            return Err(DesignError::TooFewSamples {
+                candidate: c.label(),
+                span,
+                rate: self.sample_rate,
+                samples,
+                free,
+                need,
+            });
+        }
         Ok(())
     }
 
@@ -648,9 +679,22 @@ impl DesignPlan {
                 }
             }
         };
+        (drive, self.times(span))
+    }
+
+    /// The sample times of a record of `span` seconds: every `1/sample_rate` from 0.
+    fn times(&self, span: f64) -> Vec<f64> {
         let n = (span * self.sample_rate + 1e-9).floor() as usize;
-        let times = (0..=n).map(|i| i as f64 / self.sample_rate).filter(|&t| t <= span).collect();
-        (drive, times)
+        (0..=n).map(|i| i as f64 / self.sample_rate).filter(|&t| t <= span).collect()
+    }
+
+    /// How many samples a record of `span` seconds has ([`DesignPlan::drive`]'s times).
+    fn samples(&self, span: f64) -> usize {
+        let mut n = (span * self.sample_rate + 1e-9).floor() as usize + 1;
+        while n > 0 && (n - 1) as f64 / self.sample_rate > span {
+            n -= 1;
+        }
+        n
     }
 
     /// The Fisher information of candidate `c` in log-parameter space, `JᵀJ/σ²`.
@@ -754,6 +798,26 @@ pub fn steps(plan: &DesignPlan, infos: &[DMatrix<f64>], order: &[usize]) -> Vec<
 /// Sum of information matrices.
 pub fn total(infos: &[DMatrix<f64>], p: usize) -> DMatrix<f64> {
     infos.iter().fold(DMatrix::zeros(p, p), |a, m| a + m)
+}
+
+/// Refuse free parameters whose sensitivity is zero at every sample of every candidate
+/// (a zero diagonal of the candidates' summed information): no design could say
+/// anything about them, so none is chosen. Beyond the rules of
+/// [`hillfit_model::registry::unused_by_model`], checked before any candidate is
+/// evaluated, this catches a parameter that the candidates of this grid leave
+/// untouched for any other reason.
+pub fn check_informed(plan: &DesignPlan, infos: &[DMatrix<f64>]) -> Result<(), DesignError> {
+    let t = total(infos, plan.free.len());
+    let blind: Vec<&str> = (0..plan.free.len()).filter(|&i| !(t[(i, i)] > 0.0)).map(|i| plan.free[i].name()).collect();
+    if blind.is_empty() {
+        return Ok(());
+    }
+    let (verb, them) = if blind.len() == 1 { ("carries", "its") } else { ("carry", "their") };
+    Err(DesignError::NoInformation(format!(
+        "{} {verb} no information: {them} sensitivity is zero at every sample of every candidate trial; free only \
+         parameters the candidates can pin",
+        blind.join(", ")
+    )))
 }
 
 // ---------------------------------------------------------------------------------------

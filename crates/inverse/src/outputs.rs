@@ -101,6 +101,7 @@ pub fn design(plan: &DesignPlan, opts: &SensOptions, tick: &(dyn Fn() + Sync)) -
     let candidates: Vec<Candidate> = (0..plan.n_candidates()).map(|i| plan.candidate(i)).collect();
     let t0 = Instant::now();
     let infos = design::evaluate(plan, &candidates, opts, tick)?;
+    design::check_informed(plan, &infos)?;
     let t_eval = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let selection = design::select(&infos, plan.n_trials, plan.criterion)?;

@@ -273,13 +273,12 @@ fn stages_of(fit: &FitTable, path: &Path) -> Result<(Loss, Vec<Stage>)> {
 }
 
 /// Every name the file uses exists: start and stage groups, predicted trials' groups;
-/// passive parameters need `[passive]`, a free `p0` needs trials in physical units.
+/// a free `p0` needs trials in physical units.
 fn check_names(
     path: &Path,
     fit: &FitTable,
     stages: &[Stage],
     groups: &[String],
-    base: &ModelParams,
     (trials, predicted): (&[Trial], &[Trial]),
 ) -> Result<()> {
     for g in fit.start.keys() {
@@ -296,14 +295,6 @@ fn check_names(
             return Err(bad_input(format!("{}: stage {}: unknown group {g:?}", path.display(), si + 1)));
         }
     }
-    let passive_free = stages.iter().flat_map(|s| s.0.iter()).find(|q| q.is_passive());
-    if let (Some(q), None) = (passive_free, &base.passive) {
-        return Err(bad_input(format!(
-            "{}: fit.free: {} belongs to the passive element; add a [passive] table (MODEL.md §9.2)",
-            path.display(),
-            q.name()
-        )));
-    }
     if stages.iter().any(|s| s.0.contains(&Param::P0)) {
         if let Some(t) = trials.iter().chain(predicted).find(|t| t.p0_ref.is_none()) {
             return Err(bad_input(format!(
@@ -317,6 +308,32 @@ fn check_names(
     for t in predicted {
         if !groups.contains(&t.group) {
             return Err(bad_input(format!("{}: predict {:?}: no fitted group {:?}", path.display(), t.name, t.group)));
+        }
+    }
+    Ok(())
+}
+
+/// Every free parameter of every stage is one the model uses (a passive constant needs
+/// `[passive]`, `fl_gamma` and `lce_offset` a force–length curve, …: MODEL.md §9), in
+/// at least one of the stage's groups as they start (with what earlier stages free
+/// counted as free); the others are refused by name before any fitting, since no data
+/// could say anything about them.
+fn check_used(path: &Path, fit: &FitTable, stages: &[Stage], starts: &BTreeMap<String, ModelParams>) -> Result<()> {
+    use hillfit_model::registry::{unused_by_model, unused_message};
+    // What earlier stages fitted has moved from its start by the time a later one runs.
+    let mut so_far: Vec<Param> = Vec::new();
+    for (si, (free, chosen, _)) in stages.iter().enumerate() {
+        so_far.extend(free.iter().copied());
+        let mut fitted = starts.iter().filter(|(g, _)| chosen.as_ref().is_none_or(|c| c.contains(g))).map(|(_, p)| p);
+        let Some(first) = fitted.next() else { continue };
+        let unused: Vec<_> = free
+            .iter()
+            .filter_map(|&q| unused_by_model(q, first, &so_far).map(|why| (q, why)))
+            .filter(|&(q, _)| fitted.clone().all(|p| unused_by_model(q, p, &so_far).is_some()))
+            .collect();
+        if !unused.is_empty() {
+            let key = if fit.stage.is_empty() { "fit.free".to_owned() } else { format!("stage {}: free", si + 1) };
+            return Err(bad_input(format!("{}: {key}: {}", path.display(), unused_message(&unused))));
         }
     }
     Ok(())
@@ -440,11 +457,12 @@ impl FitPlan {
                 groups.push(t.group.clone());
             }
         }
-        check_names(path, &file.fit, &stages, &groups, &base, (&trials, &predicted))?;
+        check_names(path, &file.fit, &stages, &groups, (&trials, &predicted))?;
         let mut starts = BTreeMap::new();
         for g in &groups {
             starts.insert(g.clone(), start_of(path, g, &base, file.fit.start.get(g))?);
         }
+        check_used(path, &file.fit, &stages, &starts)?;
         let twitch_starts = twitch_starts(path, file.fit.start_from_twitch.as_deref(), &trials, &groups, &mut starts)?;
         Ok(FitPlan {
             path: path.to_path_buf(),

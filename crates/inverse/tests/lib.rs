@@ -4,6 +4,7 @@ mod covariance;
 mod design;
 mod estimator;
 mod fitting;
+mod informed;
 mod real;
 mod recovery;
 mod twitch;

@@ -317,6 +317,60 @@ impl Param {
     }
 }
 
+/// Why free parameter `q` cannot change the force of model `p` (so a fit or a design
+/// would get no information about it from any trial), or `None` where it can; `free` is
+/// the whole free set, since freeing `k_pe` brings `s_pe` and `l_slack` into play. The
+/// rules follow from the model's switches: the force–length curve (MODEL.md §9.1) is
+/// the only user of `fl_gamma` and `lce_offset`, the passive element (§9.2) of its four
+/// constants, the twitch gate (§4) of `gate_width`.
+pub fn unused_by_model(q: Param, p: &ModelParams, free: &[Param]) -> Option<&'static str> {
+    use crate::params::{ForceLength, GateModel};
+    match q {
+        Param::FlGamma | Param::LceOffset if p.muscle.force_length == ForceLength::None => {
+            Some("used only by the force–length curve, and muscle.force_length is \"none\" (MODEL.md §9.1)")
+        }
+        Param::GateWidth if p.activation.model == GateModel::Block => Some(
+            "used only by the twitch gate, and activation.model is \"block\" (the gate is open for the whole train)",
+        ),
+        _ if q.is_passive() && p.passive.is_none() => {
+            Some("a constant of the passive element, and there is no [passive] table (MODEL.md §9.2)")
+        }
+        Param::SPe | Param::LSlack
+            if p.passive.as_ref().is_some_and(|e| e.k_pe == 0.0) && !free.contains(&Param::KPe) =>
+        {
+            Some("used only by the passive element's elastic part, which is off: passive.k_pe = 0 and k_pe is not free")
+        }
+        _ => None,
+    }
+}
+
+/// The parameters of `free` that model `p` does not use, each with the reason
+/// ([`unused_by_model`]), in `free`'s order.
+pub fn unused_free(p: &ModelParams, free: &[Param]) -> Vec<(Param, &'static str)> {
+    free.iter().filter_map(|&q| unused_by_model(q, p, free).map(|why| (q, why))).collect()
+}
+
+/// A message naming the parameters of [`unused_free`] and why they carry no
+/// information, grouped by reason: `fl_gamma, lce_offset carry no information (the
+/// model does not use them): fl_gamma, lce_offset: used only by the force–length curve, …`.
+pub fn unused_message(unused: &[(Param, &'static str)]) -> String {
+    let names: Vec<&str> = unused.iter().map(|(q, _)| q.name()).collect();
+    let mut reasons: Vec<(&str, Vec<&str>)> = Vec::new();
+    for (q, why) in unused {
+        match reasons.iter_mut().find(|(w, _)| w == why) {
+            Some((_, v)) => v.push(q.name()),
+            None => reasons.push((why, vec![q.name()])),
+        }
+    }
+    let reasons: Vec<String> = reasons.iter().map(|(w, v)| format!("{}: {w}", v.join(", "))).collect();
+    let (verb, them) = if names.len() == 1 { ("carries", "it") } else { ("carry", "them") };
+    format!(
+        "{} {verb} no information (the model does not use {them}): {}; free only parameters the model uses",
+        names.join(", "),
+        reasons.join("; ")
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -347,6 +401,34 @@ mod tests {
         a.tau1 = -1.0;
         let e = a.validate().unwrap_err().to_string();
         assert!(e.contains("activation.tau1") && e.contains("must be > 0"), "{e}");
+    }
+
+    #[test]
+    fn parameters_the_model_does_not_use_are_named_with_the_switch_that_drops_them() {
+        use crate::params::{ForceLength, GateModel};
+        let p = ModelParams::default();
+        let all = Param::ALL;
+        let unused: Vec<&str> = unused_free(&p, &all).iter().map(|(q, _)| q.name()).collect();
+        assert_eq!(unused, ["fl_gamma", "lce_offset", "k_pe", "s_pe", "l_slack", "c_pe"]);
+        // Each switch brings its parameters into play.
+        let mut on = p.clone();
+        on.muscle.force_length = ForceLength::Gaussian;
+        on.passive = Some(Passive { k_pe: 0.1, ..Passive::default() });
+        assert_eq!(unused_free(&on, &all), []);
+        // The elastic part off: its shape constants do nothing unless k_pe is free.
+        on.passive = Some(Passive::default());
+        let names = |v: Vec<(Param, &str)>| v.into_iter().map(|(q, _)| q.name()).collect::<Vec<_>>();
+        assert_eq!(names(unused_free(&on, &[Param::SPe, Param::LSlack, Param::CPe])), ["s_pe", "l_slack"]);
+        assert_eq!(names(unused_free(&on, &[Param::SPe, Param::LSlack, Param::KPe])), Vec::<&str>::new());
+        // The block gate is open for the whole train: no gate width.
+        on.activation.model = GateModel::Block;
+        assert_eq!(names(unused_free(&on, &[Param::GateWidth, Param::Delay])), ["gate_width"]);
+        let msg = unused_message(&unused_free(&p, &[Param::Tau1, Param::FlGamma, Param::KPe, Param::LceOffset]));
+        assert!(msg.starts_with("fl_gamma, k_pe, lce_offset carry no information"), "{msg}");
+        assert!(msg.contains("fl_gamma, lce_offset: used only by the force–length curve"), "{msg}");
+        assert!(msg.contains("k_pe: a constant of the passive element"), "{msg}");
+        let one = unused_message(&unused_free(&p, &[Param::CPe]));
+        assert!(one.starts_with("c_pe carries no information (the model does not use it)"), "{one}");
     }
 
     #[test]
