@@ -57,6 +57,7 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
         "loss": plan.loss,
         "groups": outputs,
         "predictions": predictions,
+        "twitch_starts": plan.twitch_starts,
     });
     fs::write(dir.join("fit.json"), serde_json::to_string_pretty(&json)? + "\n").context("writing fit.json")?;
     Ok((md, predictions))

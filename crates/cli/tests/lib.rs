@@ -6,6 +6,7 @@ mod design;
 mod fit;
 mod inform;
 mod isometric;
+mod keys;
 mod safety;
 mod simulate;
 mod sweep;
