@@ -8,21 +8,37 @@
 #                               scan_* bench is compared with old_scan_csv_1m_rows)
 #                               alternately, one process each, N rounds (default 5): each
 #                               round's median, then the median of those and the ratio
+#   QUICK=1 scripts/bench.sh ...  the same benchmarks built with the test profile (the
+#                               one `cargo test` builds) and sampled twice each: checks
+#                               the script, not the speed
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# `bench PACKAGE BENCH [DIVAN_ARGS]`: cargo bench; in quick mode with the test profile
+# and the whole workspace's features (so that what `cargo test --workspace` built is
+# reused), two samples of one iteration per benchmark.
+bench() {
+  local pkg=$1 name=$2
+  shift 2
+  if [ "${QUICK:-0}" = 1 ]; then
+    cargo bench -q --profile test --workspace --bench "$name" -- "$@" --sample-count 2 --sample-size 1
+  else
+    cargo bench -p "$pkg" --bench "$name" -- "$@"
+  fi
+}
 case "${1:-all}" in
-  simulate) cargo bench -p hillfit-model --bench simulate ;;
-  read) cargo bench -p hillfit-data --bench read ;;
+  simulate) bench hillfit-model simulate ;;
+  read) bench hillfit-data read ;;
   read-rounds)
     rounds=${2:-5}
     new=${3:-read_csv_1m_rows}
     case "$new" in scan_*) base=old_scan_csv_1m_rows ;; *) base=old_read_csv_1m_rows ;; esac
-    cargo bench -q -p hillfit-data --bench read --no-run
+    if [ "${QUICK:-0}" = 1 ]; then cargo bench -q --profile test --workspace --bench read --no-run; else
+      cargo bench -q -p hillfit-data --bench read --no-run; fi
     log=$(mktemp)
     trap 'rm -f "$log"' EXIT
     for r in $(seq "$rounds"); do
       for b in "$base" "$new"; do
-        cargo bench -q -p hillfit-data --bench read -- --exact "read::$b" 2>/dev/null |
+        bench hillfit-data read --exact "read::$b" 2>/dev/null |
           awk -F'│' -v r="$r" -v b="$b" '/_1m_rows/ {
             split($3, m, " "); v = m[1]; u = m[2]
             if (u == "s") v *= 1000; else if (u == "µs") v /= 1000
@@ -33,11 +49,15 @@ case "${1:-all}" in
       awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
     old=$(median "$base")
     now=$(median "$new")
+    if [ -z "$old" ] || [ -z "$now" ]; then
+      echo "error: no timing of read::$base or read::$new in divan's output" >&2
+      exit 1
+    fi
     echo "medians of $rounds rounds (wall ms): $base $old, $new $now; ratio $(awk -v a="$now" -v b="$old" 'BEGIN { printf "%.3f", a / b }')"
     ;;
   all)
-    cargo bench -p hillfit-model --bench simulate
-    cargo bench -p hillfit-data --bench read
+    bench hillfit-model simulate
+    bench hillfit-data read
     ;;
   *) echo "unknown benchmark: $1 (simulate, read, read-rounds)" >&2; exit 2 ;;
 esac

@@ -14,16 +14,33 @@
 #           muscle, no force offset), clamps counted where P > 0.05 P0 and elsewhere
 #   scripts/real-recordings.sh [OUT_DIR]     (default hillfit-out/real-recordings)
 # About 80 s on one core.
+#   HILLFIT=PATH   run that binary instead of building the release one
+#   QUICK=1        the same runs and report with each fit stopped after QUICK_ITERS
+#                  (default 20) Nelder–Mead iterations: checks the script, not the study
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-hillfit-out/real-recordings}
-cargo build --release -q -p hillfit-cli
-bin=./target/release/hillfit
+if [ -n "${HILLFIT:-}" ]; then
+  bin=$HILLFIT
+else
+  cargo build --release -q -p hillfit-cli
+  bin=${CARGO_TARGET_DIR:-target}/release/hillfit
+fi
 mkdir -p "$out"
+# A fit file as run: the bundled one, or in quick mode a copy in $out with fewer
+# iterations (its data paths made absolute).
+config() {
+  if [ "${QUICK:-0}" = 1 ]; then
+    sed -e "s/^max_iters = .*/max_iters = ${QUICK_ITERS:-20}/" -e "s|\"\.\./fixtures|\"$PWD/fixtures|" "$1" > "$out/quick_$(basename "$1")"
+    echo "$out/quick_$(basename "$1")"
+  else
+    echo "$1"
+  fi
+}
 fx=fixtures/workloopR
 loops="$fx/wl_duration_trials/01_4pulse.ddf $fx/wl_duration_trials/02_2pulse.ddf $fx/wl_duration_trials/03_6pulse.ddf $fx/wl_duration_trials/04_4pulse.ddf $fx/workloop.ddf"
-/usr/bin/time -f "before: %e s" $bin fit configs/fit_workloopR_isometric.toml --out "$out/before" --force --quiet > "$out/before.log"
-/usr/bin/time -f "after: %e s" $bin fit configs/fit_workloopR.toml --out "$out/after" --force --quiet > "$out/after.log"
+/usr/bin/time -f "before: %e s" "$bin" fit "$(config configs/fit_workloopR_isometric.toml)" --out "$out/before" --force --quiet > "$out/before.log"
+/usr/bin/time -f "after: %e s" "$bin" fit "$(config configs/fit_workloopR.toml)" --out "$out/after" --force --quiet > "$out/after.log"
 # g freed too, started where that fit ends (it runs g to its lower bound from the
 # after-fit's values too, in about 10 minutes).
 sed -e 's/^free = \["tau1", "tau2", "k", "n", "delay", "vmax", /free = ["tau1", "tau2", "k", "n", "delay", "vmax", "g", /' \
@@ -31,16 +48,17 @@ sed -e 's/^free = \["tau1", "tau2", "k", "n", "delay", "vmax", /free = ["tau1", 
   -e 's/^tau2 = .*/tau2 = 0.02221/' -e 's/^k = .*/k = 0.9487/' -e 's/^n = .*/n = 7.945/' -e 's/^delay = .*/delay = 0.001061/' \
   -e 's/^k_pe = .*/k_pe = 0.3238/' -e 's/^s_pe = .*/s_pe = 2.516/' -e 's/^l_slack = .*/l_slack = -0.0742/' \
   -e 's/^c_pe = .*/c_pe = 0.0006686/' -e "s|\"\.\./fixtures|\"$PWD/fixtures|" configs/fit_workloopR.toml > "$out/fit_gfree.toml"
-/usr/bin/time -f "gfree: %e s" $bin fit "$out/fit_gfree.toml" --out "$out/gfree" --force --quiet > "$out/gfree.log"
+if [ "${QUICK:-0}" = 1 ]; then sed -i "s/^max_iters = .*/max_iters = ${QUICK_ITERS:-20}/" "$out/fit_gfree.toml"; fi
+/usr/bin/time -f "gfree: %e s" "$bin" fit "$out/fit_gfree.toml" --out "$out/gfree" --force --quiet > "$out/gfree.log"
 # Issue #13: tau1, tau2 from twitch.ddf's kinetics with the fitted K, n and delay (one
 # evaluation: fit.json's twitch_starts).
 sed -e 's/^max_iters = .*/max_iters = 1\nstart_from_twitch = "twitch"/' -e "s|\"\.\./fixtures|\"$PWD/fixtures|" \
   configs/fit_workloopR.toml > "$out/fit_twitch_start.toml"
-$bin fit "$out/fit_twitch_start.toml" --out "$out/twitch_start" --force --quiet > /dev/null
+"$bin" fit "$out/fit_twitch_start.toml" --out "$out/twitch_start" --force --quiet > /dev/null
 for f in $loops; do
   name=$(basename "$f" .ddf)
-  $bin analyze "$f" --gear-ratio 2 --out "$out/analyze/$name" --force --quiet > /dev/null
-  $bin estimate "$f" --config configs/workloopR_muscle.toml --out "$out/estimate/$name" --force --quiet > /dev/null
+  "$bin" analyze "$f" --gear-ratio 2 --out "$out/analyze/$name" --force --quiet > /dev/null
+  "$bin" estimate "$f" --config configs/workloopR_muscle.toml --out "$out/estimate/$name" --force --quiet > /dev/null
 done
 python3 - "$out" <<'PY'
 import csv, glob, json, math, os, sys
@@ -64,7 +82,7 @@ for kind in ["before", "after", "gfree"]:
     for k, v in g["values"].items():
         se = g["se"][k]
         print(f"| {k} | {v:.4g} | {se:.2g} |" if se else f"| {k} | {v:.4g} | unpinned |")
-    corr, free = g["joint"].get("corr"), g["joint"]["free"]
+    corr, free = g["joint"]["corr"], g["joint"]["free"]
     if corr:
         pairs = sorted(((abs(corr[a][b]), free[a], free[b], corr[a][b]) for a in range(len(free)) for b in range(a)),
                        reverse=True)
@@ -132,10 +150,10 @@ for d in sorted(glob.glob(f"{out}/estimate/*")):
     active = [r for r in rows if float(r["force"]) > 0.05]
     top = sum(1 for r in active if float(r["act"]) >= 1.0)
     neg = sum(1 for r in rows if float(r["force"]) < 0.0)
-    s, si = j["summary"] if "summary" in j else j, j.get("si", {})
-    eff = s.get("efficiency")
+    s, si = j, j["si"]
+    eff = s["efficiency"]
     print(f"| {os.path.basename(d)} | {s['samples']} | {len(active)} | {s['clamped_samples']} "
           f"({100 * s['clamped_samples'] / max(len(active), 1):.0f} % of P > 0.05) | {top} | {neg} | "
-          f"{si.get('work_j', float('nan')) * 1e3:.2f} | {si.get('heat_j', float('nan')) * 1e3:.1f} | "
+          f"{si['work_j'] * 1e3:.2f} | {si['heat_j'] * 1e3:.1f} | "
           f"{eff if eff is None else round(eff, 4)} |")
 PY

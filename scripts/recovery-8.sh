@@ -11,19 +11,26 @@
 #   p0     the noisy trials in N (truth p0 = 60 N), with p0 free too, started at 50 N
 #   scripts/recovery-8.sh [OUT_DIR] [SEED]      (default hillfit-out/recovery-8, seed 1)
 # About 2 minutes on one core.
+#   HILLFIT=PATH   run that binary instead of building the release one
+#   QUICK=1        the same runs and report with each fit stopped after QUICK_ITERS
+#                  (default 20) Nelder–Mead iterations: checks the script, not the study
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-hillfit-out/recovery-8}
 seed=${2:-1}
-cargo build --release -q -p hillfit-cli
-bin=./target/release/hillfit
+if [ -n "${HILLFIT:-}" ]; then
+  bin=$HILLFIT
+else
+  cargo build --release -q -p hillfit-cli
+  bin=${CARGO_TARGET_DIR:-target}/release/hillfit
+fi
 mkdir -p "$out"
 trials="twitch tetanus wl_1.25 wl_2.5 wl_5"
 for kind in clean noisy p0 truth; do mkdir -p "$out/$kind"; done
 s=$seed
 for t in $trials; do
-  $bin synth configs/recovery8/$t.toml --out "$out/synth/clean_$t" --force --quiet > /dev/null
-  $bin synth configs/recovery8/$t.toml --noise 0.005 --seed $s --out "$out/synth/noisy_$t" --force --quiet > /dev/null
+  "$bin" synth configs/recovery8/$t.toml --out "$out/synth/clean_$t" --force --quiet > /dev/null
+  "$bin" synth configs/recovery8/$t.toml --noise 0.005 --seed $s --out "$out/synth/noisy_$t" --force --quiet > /dev/null
   cp "$out/synth/clean_$t/synth.csv" "$out/clean/$t.csv"
   for kind in noisy truth; do cp "$out/synth/noisy_$t/synth.csv" "$out/$kind/$t.csv"; done
   # The same noisy trial in N (p0 = 60 N, the truth's default).
@@ -51,8 +58,11 @@ TOML
 sed -e 's/^free = \[\(.*\)\]/free = [\1, "p0"]/' -e 's/^g = 5.0/g = 5.0\np0 = 50.0/' \
   -e 's/^data = "\(.*\)"/data = { path = "\1", force_unit = "N", length_unit = "L0", gear_ratio = 1.0 }/' \
   configs/recovery8/fit.toml > "$out/p0/fit.toml"
+if [ "${QUICK:-0}" = 1 ]; then
+  sed -i "s/^max_iters = .*/max_iters = ${QUICK_ITERS:-20}/" "$out/clean/fit.toml" "$out/noisy/fit.toml" "$out/p0/fit.toml"
+fi
 for kind in clean noisy truth p0; do
-  /usr/bin/time -f "$kind: %e s" $bin fit "$out/$kind/fit.toml" --out "$out/$kind/fit" --force --quiet > "$out/$kind/fit.log"
+  /usr/bin/time -f "$kind: %e s" "$bin" fit "$out/$kind/fit.toml" --out "$out/$kind/fit" --force --quiet > "$out/$kind/fit.log"
 done
 python3 - "$out" <<'PY'
 import json, sys
@@ -75,7 +85,7 @@ for kind in ["clean", "noisy", "p0"]:
         z = ("–" if kind == "clean" else f"{(v - truth[k]) / se:+.2f}") if se else "unpinned"
         print(f"| {k} | {truth[k]:g} | {v:.6g} | {100 * (v / truth[k] - 1):+.3f} | "
               f"{se:.3g} | {z} |" if se else f"| {k} | {truth[k]:g} | {v:.6g} | {100 * (v / truth[k] - 1):+.3f} | – | {z} |")
-    corr = g["joint"].get("corr")
+    corr = g["joint"]["corr"]
     if corr:
         names = list(g["values"])
         free = g["joint"]["free"]
