@@ -808,7 +808,8 @@ pub fn total(infos: &[DMatrix<f64>], p: usize) -> DMatrix<f64> {
 /// untouched for any other reason.
 pub fn check_informed(plan: &DesignPlan, infos: &[DMatrix<f64>]) -> Result<(), DesignError> {
     let t = total(infos, plan.free.len());
-    let blind: Vec<&str> = (0..plan.free.len()).filter(|&i| !(t[(i, i)] > 0.0)).map(|i| plan.free[i].name()).collect();
+    let blind: Vec<&str> =
+        (0..plan.free.len()).filter(|&i| t[(i, i)].is_nan() || t[(i, i)] <= 0.0).map(|i| plan.free[i].name()).collect();
     if blind.is_empty() {
         return Ok(());
     }
