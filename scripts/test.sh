@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# The test command: the Rust workspace, then the Python package (python/) built into a
-# throwaway virtual environment and tested with pytest against the `hillfit` binary that
+# The test command: the Rust workspace, then the README's scripts in quick mode
+# (scripts/readme-scripts.sh), then the Python package (python/) built into a throwaway
+# virtual environment and tested with pytest against the `hillfit` binary that
 # `cargo test` built.
 #   scripts/test.sh                    everything; the Python part is skipped, with a
 #                                      message, where Python 3.9+, pip or venv is missing
 #   REQUIRE_PYTHON=1 scripts/test.sh   a missing Python fails instead (CI)
 #   PYTHON=python3.12 scripts/test.sh  another interpreter
 #   scripts/test.sh --python-only      the Python part only (target/debug/hillfit must exist)
+#   scripts/readme-scripts.sh          the README scripts only (after cargo test)
 # Other arguments go to pytest (e.g. `-k sweep`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,6 +18,8 @@ if [ "${1:-}" = --python-only ]; then
 else
   echo "== cargo test --workspace"
   cargo test --workspace
+  echo "== README scripts, quick mode (scripts/readme-scripts.sh)"
+  scripts/readme-scripts.sh
 fi
 
 echo "== python: pip install ./python, pytest python/tests"
