@@ -4,7 +4,9 @@
 mod data;
 mod design;
 mod fit;
+mod inform;
 mod isometric;
+mod keys;
 mod measured;
 mod safety;
 mod simulate;

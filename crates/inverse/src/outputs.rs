@@ -134,6 +134,7 @@ pub fn design(
     let candidates: Vec<Candidate> = (0..plan.n_candidates()).map(|i| plan.candidate(i)).collect();
     let t0 = Instant::now();
     let infos = design::evaluate(plan, &candidates, opts, tick, cancelled)?;
+    design::check_informed(plan, &infos)?;
     let t_eval = t0.elapsed().as_secs_f64();
     if cancelled() {
         return Err(DesignError::Cancelled);
