@@ -9,6 +9,7 @@ mod design;
 mod estimate;
 mod fit;
 mod input;
+mod interrupt;
 mod isometric;
 mod reproduce;
 mod simulate;
@@ -105,6 +106,23 @@ pub fn study_error(source: &str, e: hillfit_study::StudyError) -> anyhow::Error 
     if e.is_input() { bad_input(msg) } else { anyhow::Error::new(e) }
 }
 
+/// An error and its causes on one line, each cause once: a cause whose text an outer
+/// message already carries (an OS error quoted by its context) is not repeated.
+fn message(e: &anyhow::Error) -> String {
+    let mut msg = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if text.is_empty() || msg.contains(&text) {
+            continue;
+        }
+        if !msg.is_empty() {
+            msg.push_str(": ");
+        }
+        msg.push_str(&text);
+    }
+    msg
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -114,13 +132,12 @@ fn main() -> ExitCode {
             return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
         }
     };
-    // An interrupted run leaves no output: remove the temporary folders and exit 130.
-    if let Err(e) = ctrlc::set_handler(|| {
-        hillfit_data::outdir::remove_active();
-        warn!("interrupted: no output written");
-        std::process::exit(130);
-    }) {
-        warn!("warning: cannot handle interrupts: {e}");
+    interrupt::install();
+    // `--out` must normalise (`X/.` is `X`; no `..` above the root) before anything
+    // reads or runs; the output folder then uses the normalised path.
+    if let Some(Err(e)) = cli.global.out.as_deref().map(hillfit_data::outdir::normalise) {
+        warn!("error: {e}");
+        return ExitCode::from(2);
     }
     if let Some(n) = cli.global.threads {
         let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
@@ -156,7 +173,11 @@ fn main() -> ExitCode {
                 warn!("error: {out}");
                 return ExitCode::from(1);
             }
-            warn!("error: {e:#}");
+            if interrupt::interrupted() {
+                // The run failed because the interrupt removed its folder under it.
+                interrupt::exit();
+            }
+            warn!("error: {}", message(&e));
             let input = |c: &(dyn std::error::Error + 'static)| {
                 c.is::<BadInput>()
                     || c.downcast_ref::<hillfit_plot::PlotError>().is_some_and(|p| p.is_input())

@@ -46,6 +46,7 @@ pub fn load(path: &Path, max_conditions: u64) -> Result<Grid> {
 pub fn finish(dir: &Path) -> Result<Finished> {
     let done = files::finish(dir).map_err(|e| study_error("sweep.csv", e))?;
     if let Some((points, blocks, freqs)) = &done.plot {
+        crate::interrupt::test_point("plots");
         figures::sweep::plots(dir, points, blocks, freqs)?;
     }
     Ok(done)

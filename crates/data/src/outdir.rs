@@ -1,6 +1,9 @@
 //! Output folders (INTERFACE.md "Commands") that appear whole or not at all, and never at the cost of a user's
 //! files (README "Errors and limits", `--out` safety):
 //!
+//! * `--out` is first normalised lexically ([`normalise`]: `.` dropped, `a/..` removed,
+//!   as a shell's `cd` does), and every rule below applies to the normalised path; a path
+//!   that cannot be normalised (empty, or `..` above the filesystem root) is refused;
 //! * everything is written into a hidden temporary sibling folder, renamed into place
 //!   when the command succeeds;
 //! * an `--out` that is the current folder, one of its ancestors, the filesystem root or
@@ -156,6 +159,46 @@ fn process_is_gone(pid: u32) -> bool {
     proc.join("self").exists() && !proc.join(pid.to_string()).exists()
 }
 
+/// `p` with its `.` components dropped and each `name/..` pair removed, lexically (without
+/// looking at the file system, as a shell's `cd` does): a relative path stays relative
+/// (its leading `..` kept), an absolute one stays absolute. Refused (bad input): an
+/// empty path, and `..` above the filesystem root. The result names the same folder as
+/// the user meant whatever already exists on disk, so that `--out X/.` is `X` and
+/// `--out new/x/..` is `new`.
+pub fn normalise(p: &Path) -> Result<PathBuf> {
+    let shown = p.display();
+    if p.as_os_str().is_empty() {
+        return Err(OutError::Refused("--out is empty: name a folder".into()));
+    }
+    let mut out = PathBuf::new();
+    // Named components in `out` that a `..` may remove.
+    let mut named = 0usize;
+    for c in p.components() {
+        match c {
+            Component::Prefix(_) | Component::RootDir => out.push(c.as_os_str()),
+            Component::CurDir => {}
+            Component::ParentDir if named > 0 => {
+                out.pop();
+                named -= 1;
+            }
+            Component::ParentDir if p.has_root() => {
+                return Err(OutError::Refused(format!(
+                    "--out {shown} goes above the filesystem root (too many `..`): name a folder"
+                )));
+            }
+            Component::ParentDir => out.push(".."),
+            Component::Normal(n) => {
+                out.push(n);
+                named += 1;
+            }
+        }
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    Ok(out)
+}
+
 /// `p` made absolute with `.` and `..` resolved, following symbolic links where the path
 /// exists (the longest existing prefix is canonicalised, the rest appended lexically).
 pub fn resolve(p: &Path) -> std::io::Result<PathBuf> {
@@ -201,7 +244,9 @@ pub fn resolve(p: &Path) -> std::io::Result<PathBuf> {
 /// `inputs` are the files and folders the command reads.
 pub fn check_target(target: &Path, inputs: &[PathBuf]) -> Result<()> {
     let shown = target.display();
+    let target = &normalise(target)?;
     let t = resolve(target).map_err(OutError::io(format!("resolving --out {shown}")))?;
+    check_ancestors(target, &t)?;
     if t.parent().is_none() {
         return Err(OutError::Refused(format!("--out {shown} is the filesystem root: choose a folder of its own")));
     }
@@ -228,6 +273,25 @@ pub fn check_target(target: &Path, inputs: &[PathBuf]) -> Result<()> {
                 "--out {shown} contains an input of this run ({}); choose another",
                 input.display()
             )));
+        }
+    }
+    Ok(())
+}
+
+/// Refuse an `--out` below something that is not a folder (`--out notes.txt/sub`): the
+/// nearest existing ancestor of the resolved path `t` must be a folder.
+fn check_ancestors(target: &Path, t: &Path) -> Result<()> {
+    for a in t.ancestors().skip(1) {
+        match fs::metadata(a) {
+            Ok(m) if m.is_dir() => return Ok(()),
+            Ok(_) => {
+                return Err(OutError::Refused(format!(
+                    "--out {}: {} is a file, not a folder; choose an --out whose parents are folders",
+                    target.display(),
+                    a.display()
+                )));
+            }
+            Err(_) => continue,
         }
     }
     Ok(())
@@ -347,6 +411,7 @@ impl Staging {
 
     fn open(target: &Path, force: bool, inputs: &[PathBuf], key: Option<&str>) -> Result<(Self, bool)> {
         check_target(target, inputs)?;
+        let target = &normalise(target)?;
         check_replaceable(target, force)?;
         let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let created = create_dirs(parent)?;

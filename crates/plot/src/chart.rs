@@ -116,7 +116,11 @@ fn arrowheads(points: &[(f64, f64)], sx: f64, sy: f64) -> Vec<[(f64, f64); 3]> {
     out
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart, spans: &[crate::chart::Span]) -> Result<()> {
+fn draw<DB: DrawingBackend<ErrorType: 'static>>(
+    root: DrawingArea<DB, Shift>,
+    chart: &Chart,
+    spans: &[crate::chart::Span],
+) -> Result<()> {
     root.fill(&WHITE).map_err(drawing)?;
     let ((x0, x1), (y0, y1)) = bounds(chart);
     drawable(&chart.x_label, x0, x1)?;

@@ -123,7 +123,7 @@ fn zero_contour(grid: &[Vec<Option<f64>>], xe: &[f64], ye: &[f64]) -> Vec<[(f64,
     out
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, m: &HeatMap) -> Result<()> {
+fn draw<DB: DrawingBackend<ErrorType: 'static>>(root: DrawingArea<DB, Shift>, m: &HeatMap) -> Result<()> {
     root.fill(&WHITE).map_err(drawing)?;
     let xs = unique_sorted(m.cells.iter().map(|c| c.0).filter(|v| v.is_finite()));
     let ys = unique_sorted(m.cells.iter().map(|c| c.1).filter(|v| v.is_finite()));
@@ -184,7 +184,12 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, m: &HeatMap) -> Result
     Ok(())
 }
 
-fn colour_bar<DB: DrawingBackend>(bar: &DrawingArea<DB, Shift>, m: &HeatMap, lo: f64, hi: f64) -> Result<()> {
+fn colour_bar<DB: DrawingBackend<ErrorType: 'static>>(
+    bar: &DrawingArea<DB, Shift>,
+    m: &HeatMap,
+    lo: f64,
+    hi: f64,
+) -> Result<()> {
     let mut b = ChartBuilder::on(bar)
         .margin_top(60)
         .margin_bottom(150)

@@ -80,9 +80,48 @@ fn fonts() {
     });
 }
 
-/// A drawing error as text (the backend's error types differ per backend).
-fn drawing<E: std::fmt::Debug>(e: E) -> PlotError {
-    PlotError::Draw { path: PathBuf::new(), msg: format!("drawing: {e:?}") }
+/// A drawing error in plain words: the file system's cause when there is one (a full
+/// disk, no permission), never the backend's type names.
+fn drawing<E: std::error::Error + Send + Sync + 'static>(e: DrawingAreaErrorKind<E>) -> PlotError {
+    PlotError::Draw { path: PathBuf::new(), msg: drawing_cause(&e) }
+}
+
+/// The PNG backend's error type.
+type BitmapError = <BitMapBackend<'static> as plotters::backend::DrawingBackend>::ErrorType;
+
+fn drawing_cause<E: std::error::Error + Send + Sync + 'static>(e: &DrawingAreaErrorKind<E>) -> String {
+    use plotters::drawing::DrawingAreaErrorKind as Area;
+    use plotters_backend::DrawingErrorKind as Backend;
+    let inner: &dyn std::any::Any = match e {
+        Area::BackendError(Backend::DrawingError(inner)) => inner,
+        Area::BackendError(Backend::FontError(f)) => return format!("the font could not be drawn ({f})"),
+        Area::SharingError | Area::LayoutError => return "the figure could not be laid out".into(),
+    };
+    if let Some(io) = inner.downcast_ref::<std::io::Error>() {
+        return io_cause(io);
+    }
+    match inner.downcast_ref::<BitmapError>() {
+        Some(BitmapError::IOError(io)) => io_cause(io),
+        Some(BitmapError::ImageError(image::ImageError::IoError(io))) => io_cause(io),
+        Some(BitmapError::ImageError(other)) => format!("the PNG could not be encoded ({other})"),
+        Some(BitmapError::InvalidBuffer) => "the PNG's pixel buffer is invalid".into(),
+        None => e.to_string(),
+    }
+}
+
+/// What a failed file write means for the user: the disk is full, the folder is gone,
+/// permission is denied, or the system's own words (once).
+pub fn io_cause(e: &std::io::Error) -> String {
+    use std::io::ErrorKind as K;
+    match e.kind() {
+        K::StorageFull => "the disk is full (no space left on the device); free some space and run again".into(),
+        K::QuotaExceeded => "the disk quota is exceeded; free some space and run again".into(),
+        K::FileTooLarge => "the file is larger than this system allows (a file size limit)".into(),
+        K::PermissionDenied => "permission denied".into(),
+        K::ReadOnlyFilesystem => "the file system is read-only".into(),
+        K::NotFound => "its folder is gone (removed while writing)".into(),
+        _ => e.to_string(),
+    }
 }
 
 /// Name the file a backend failure happened in.
