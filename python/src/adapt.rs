@@ -248,7 +248,7 @@ pub fn config_with_data(config: Option<&Bound<'_, PyAny>>, options: Option<&Boun
             if options.is_none() {
                 return hillfit_config::parse(&src.text).map_err(|e| bad(format!("{}: {e}", src.name)));
             }
-            let t = toml::from_str(&src.text).map_err(|e| bad(format!("{}: {}", src.name, e.to_string().trim())))?;
+            let t = hillfit_data::toml_file::parse(&src.text).map_err(|e| bad(format!("{}: {e}", src.name)))?;
             (src.name, t)
         }
         None => ("<data options>".into(), toml::Table::new()),
@@ -602,7 +602,7 @@ pub fn sweep_grid(
         src.text.clone()
     } else {
         let mut table: toml::Table =
-            toml::from_str(&src.text).map_err(|e| bad(format!("{}: {}", src.name, e.to_string().trim())))?;
+            hillfit_data::toml_file::parse(&src.text).map_err(|e| bad(format!("{}: {e}", src.name)))?;
         let protocol = table.get("protocol").and_then(|p| p.as_table()).cloned().unwrap_or_default();
         let defaults = hillfit_model::Config::default().protocol;
         let sweep = table.entry("sweep").or_insert_with(|| toml::Value::Table(toml::Table::new()));

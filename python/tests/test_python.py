@@ -54,7 +54,7 @@ def test_unknown_key_message_is_the_cli_one(cli):
     assert "vmaxx" in str(e.value) and "line 3" in str(e.value)
     assert isinstance(e.value, ValueError)
     # A dict names the key too.
-    with pytest.raises(ValueError, match="unknown field `vmaxx`"):
+    with pytest.raises(ValueError, match='unknown key "vmaxx" in \\[muscle\\]'):
         hillfit.simulate({"muscle": {"vmaxx": 3.8}})
 
 

@@ -5,6 +5,7 @@ mod data;
 mod design;
 mod fit;
 mod isometric;
+mod messages;
 mod paths;
 mod safety;
 mod simulate;

@@ -105,7 +105,7 @@ impl Config {
 /// Parse a TOML config and validate it. Errors name the line (syntax, unknown or
 /// mistyped keys) or the key (values out of range).
 pub fn parse(text: &str) -> Result<Config, ConfigError> {
-    let file: File = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string().trim().to_owned()))?;
+    let file: File = hillfit_data::toml_file::parse(text).map_err(ConfigError::Parse)?;
     let cfg = Config::from(file);
     cfg.validate()?;
     Ok(cfg)

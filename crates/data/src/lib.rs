@@ -17,6 +17,7 @@ pub mod provenance;
 pub mod pulses;
 pub mod table;
 pub mod text;
+pub mod toml_file;
 pub mod trace;
 pub mod workloop;
 

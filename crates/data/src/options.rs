@@ -27,11 +27,38 @@ pub enum ForceUnit {
 
 /// An offset: a value in the column's units, or a keyword (`"baseline"` for force: the
 /// mean before the first pulse; `"mean"` for length: the mean length).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Offset {
     Value(f64),
     Keyword(String),
+}
+
+impl<'de> Deserialize<'de> for Offset {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Offset;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "a number, or a keyword in quotes: \"baseline\" for data.force_offset, \"mean\" for data.length_offset",
+                )
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<Offset, E> {
+                Ok(Offset::Value(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<Offset, E> {
+                Ok(Offset::Value(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<Offset, E> {
+                Ok(Offset::Value(v as f64))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<Offset, E> {
+                Ok(Offset::Keyword(v.to_owned()))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl Default for Offset {

@@ -46,6 +46,12 @@ fn bad(msg: impl Into<String>) -> DesignError {
 pub const MAX_CANDIDATES: u64 = 100_000;
 /// Most trials in a design.
 pub const MAX_TRIALS: usize = 1000;
+
+/// `design.n_trials` as read: a whole number, its range checked against the candidates.
+fn whole_n_trials<'de, D: serde::Deserializer<'de>>(d: D) -> Result<i64, D::Error> {
+    let rule = "must be in 1..=1000 (at most the number of candidates)";
+    hillfit_model::whole::whole(d, "design.n_trials", rule, MAX_TRIALS as u64).map(|n| n as i64)
+}
 /// Most force samples of one trial (`sample_rate` × record length).
 pub const MAX_SAMPLES: f64 = 1e7;
 /// Most baseline trials.
@@ -245,6 +251,7 @@ pub struct DesignTable {
     pub sigma: f64,
     /// Samples per second.
     pub sample_rate: f64,
+    #[serde(deserialize_with = "whole_n_trials")]
     pub n_trials: i64,
     #[serde(default = "default_criterion")]
     pub criterion: String,
@@ -436,7 +443,7 @@ impl DesignPlan {
     /// Parse and check a DESIGN.toml text; every count is range-checked before anything
     /// is allocated. Messages name the key (the caller adds the file).
     pub fn parse(text: &str) -> Result<DesignPlan, DesignError> {
-        let f: DesignFile = toml::from_str(text).map_err(|e| bad(e.to_string().trim().to_owned()))?;
+        let f: DesignFile = hillfit_data::toml_file::parse(text).map_err(bad)?;
         let cfg = |e: hillfit_model::ConfigError| bad(e.to_string());
         f.muscle.validate().map_err(cfg)?;
         f.activation.validate().map_err(cfg)?;

@@ -70,8 +70,11 @@ pub struct FitTable {
     pub free: Vec<String>,
     pub loss: String,
     pub mode: Mode,
+    #[serde(deserialize_with = "whole_starts")]
     pub starts: usize,
+    #[serde(deserialize_with = "whole_seed")]
     pub seed: u64,
+    #[serde(deserialize_with = "whole_max_iters")]
     pub max_iters: u64,
     /// Half-width of the random start perturbation in log units.
     pub spread: f64,
@@ -234,6 +237,21 @@ pub struct GroupOut {
 pub const MAX_STARTS: usize = 1000;
 pub const MAX_ITERS: u64 = 10_000_000;
 
+/// `fit.starts` as read: a whole number, its range [`MAX_STARTS`] checked in the plan.
+fn whole_starts<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<usize, D::Error> {
+    hillfit_model::whole::whole(d, "fit.starts", "must be in 1..=1000", MAX_STARTS as u64).map(|n| n as usize)
+}
+
+/// `fit.seed`: any whole number that 64 bits hold.
+fn whole_seed<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<u64, D::Error> {
+    hillfit_model::whole::whole(d, "fit.seed", "must be in 0..=18446744073709551615", u64::MAX)
+}
+
+/// `fit.max_iters` as read: a whole number, its range [`MAX_ITERS`] checked in the plan.
+fn whole_max_iters<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<u64, D::Error> {
+    hillfit_model::whole::whole(d, "fit.max_iters", "must be in 1..=10000000", MAX_ITERS)
+}
+
 /// A stage: its free parameters, the groups it fits (`None`: all) and the mode.
 type Stage = (Vec<Param>, Option<Vec<String>>, Mode);
 
@@ -347,10 +365,9 @@ fn twitch_starts(
 }
 
 fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
-    let file: FitFile = toml::from_str(text).map_err(|e| {
-        let msg = e.to_string();
-        let hint = if msg.contains("duplicate key") && msg.contains("data") {
-            "\n(a trial's data is either `data = \"file.csv\"` or a `[trial.data]` table with `path = \"file.csv\"` \
+    let file: FitFile = hillfit_data::toml_file::parse(text).map_err(|msg| {
+        let hint = if msg.contains("given twice") && msg.contains("data") {
+            "\n(a trial's data is either data = \"file.csv\" or a [trial.data] table with path = \"file.csv\" \
                  and its units, not both)"
         } else {
             ""

@@ -4,54 +4,74 @@
 
 use serde::de::{self, Deserializer, Visitor};
 
-/// A whole number in `[min, u32::MAX]`, or an error naming what was expected.
-fn whole<'de, D: Deserializer<'de>>(d: D, min: u32, what: &'static str) -> Result<u32, D::Error> {
-    struct V(u32, &'static str);
-    impl<'de> Visitor<'de> for V {
-        type Value = u32;
-        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            write!(f, "{} must be a whole number >= {}", self.1, self.0)
-        }
-        fn visit_i64<E: de::Error>(self, v: i64) -> Result<u32, E> {
-            match u32::try_from(v) {
-                Ok(n) if n >= self.0 => Ok(n),
-                _ => Err(E::custom(format!(
-                    "{} = {v}: must be a whole number >= {} (at most {})",
-                    self.1,
-                    self.0,
-                    u32::MAX
-                ))),
-            }
-        }
-        fn visit_u64<E: de::Error>(self, v: u64) -> Result<u32, E> {
-            self.visit_i64(i64::try_from(v).unwrap_or(i64::MAX))
-        }
-        fn visit_f64<E: de::Error>(self, v: f64) -> Result<u32, E> {
-            Err(E::custom(format!("{} = {v}: must be a whole number >= {} (no decimal point)", self.1, self.0)))
-        }
-        fn visit_str<E: de::Error>(self, v: &str) -> Result<u32, E> {
-            Err(E::custom(format!("{} = {v:?}: must be a whole number >= {}, not text", self.1, self.0)))
-        }
-        fn visit_bool<E: de::Error>(self, v: bool) -> Result<u32, E> {
-            Err(E::custom(format!("{} = {v}: must be a whole number >= {}", self.1, self.0)))
+/// A whole number for `key`, at most `max` (the field's type); anything else is refused
+/// with `rule`, the key's documented range (`must be in 1..=100000`), never the type's
+/// limit. Values the type holds pass on to the key's range check, which gives the same
+/// rule.
+pub fn whole<'de, D: Deserializer<'de>>(
+    d: D,
+    key: &'static str,
+    rule: &'static str,
+    max: u64,
+) -> Result<u64, D::Error> {
+    struct V {
+        key: &'static str,
+        rule: &'static str,
+        max: u64,
+    }
+    impl V {
+        fn out<E: de::Error>(&self, v: impl std::fmt::Display) -> E {
+            E::custom(format!("{} = {v}: {} (a whole number)", self.key, self.rule))
         }
     }
-    d.deserialize_any(V(min, what))
+    impl<'de> Visitor<'de> for V {
+        type Value = u64;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "{}: a whole number; {}", self.key, self.rule)
+        }
+        fn visit_i64<E: de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).ok().filter(|&n| n <= self.max).ok_or_else(|| self.out(v))
+        }
+        fn visit_u64<E: de::Error>(self, v: u64) -> Result<u64, E> {
+            if v <= self.max { Ok(v) } else { Err(self.out(v)) }
+        }
+        fn visit_i128<E: de::Error>(self, v: i128) -> Result<u64, E> {
+            u64::try_from(v).ok().filter(|&n| n <= self.max).ok_or_else(|| self.out(v))
+        }
+        fn visit_u128<E: de::Error>(self, v: u128) -> Result<u64, E> {
+            u64::try_from(v).ok().filter(|&n| n <= self.max).ok_or_else(|| self.out(v))
+        }
+        fn visit_f64<E: de::Error>(self, v: f64) -> Result<u64, E> {
+            Err(E::custom(format!("{} = {v}: {} (a whole number: no decimal point)", self.key, self.rule)))
+        }
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<u64, E> {
+            Err(E::custom(format!("{} = {v:?}: {} (a whole number, not text)", self.key, self.rule)))
+        }
+        fn visit_bool<E: de::Error>(self, v: bool) -> Result<u64, E> {
+            Err(self.out(v))
+        }
+    }
+    d.deserialize_any(V { key, rule, max })
+}
+
+fn whole_u32<'de, D: Deserializer<'de>>(d: D, key: &'static str, rule: &'static str) -> Result<u32, D::Error> {
+    // `whole` keeps to `u32::MAX`.
+    whole(d, key, rule, u32::MAX.into()).map(|n| n as u32)
 }
 
 /// `protocol.cycles`.
 pub fn cycles<'de, D: Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
-    whole(d, 0, "protocol.cycles")
+    whole_u32(d, "protocol.cycles", "must be in 1..=100000")
 }
 
 /// `estimate.window`.
 pub fn window<'de, D: Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
-    whole(d, 0, "estimate.window")
+    whole_u32(d, "estimate.window", "must be odd, >= 3 and > poly_order")
 }
 
 /// `estimate.poly_order`.
 pub fn poly_order<'de, D: Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
-    whole(d, 0, "estimate.poly_order")
+    whole_u32(d, "estimate.poly_order", "must be in 1..=8")
 }
 
 /// `stimulated_cycles`: a list of cycle indices (0-based) or the keyword `"all"`.
@@ -86,7 +106,8 @@ mod toml_free {
     pub struct Index(pub u32);
     impl<'de> serde::Deserialize<'de> for Index {
         fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            super::whole(d, 0, "a cycle index of protocol.stimulated_cycles").map(Index)
+            super::whole_u32(d, "a cycle index of protocol.stimulated_cycles", "must be >= 0 and < protocol.cycles")
+                .map(Index)
         }
     }
 }

@@ -240,6 +240,29 @@ mod tests {
     }
 
     #[test]
+    fn a_figure_on_a_full_disk_names_its_file_and_says_the_disk_is_full() {
+        use plotters::drawing::DrawingAreaErrorKind as Area;
+        use plotters_backend::DrawingErrorKind as Backend;
+        use std::io::{Error, ErrorKind};
+        let full = || Error::from(ErrorKind::StorageFull);
+        let svg: Area<Error> = Area::BackendError(Backend::DrawingError(full()));
+        let png: Area<BitmapError> =
+            Area::BackendError(Backend::DrawingError(BitmapError::ImageError(image::ImageError::IoError(full()))));
+        let raw: Area<BitmapError> = Area::BackendError(Backend::DrawingError(BitmapError::IOError(full())));
+        for (name, e) in [("power.svg", drawing(svg)), ("power.png", drawing(png)), ("heat.png", drawing(raw))] {
+            let e = at(Path::new(name))(e);
+            let msg = e.to_string();
+            assert!(msg.contains(&format!("writing {name}")) && msg.contains("the disk is full"), "{msg}");
+            for word in ["BackendError", "DrawingError", "IoError", "StorageFull", "os error"] {
+                assert!(!msg.contains(word), "{word} in {msg}");
+            }
+            assert!(!e.is_input(), "a full disk is the machine's failure");
+        }
+        let denied: Area<Error> = Area::BackendError(Backend::DrawingError(Error::from(ErrorKind::PermissionDenied)));
+        assert!(at(Path::new("x.svg"))(drawing(denied)).to_string().ends_with("x.svg: permission denied"));
+    }
+
+    #[test]
     fn ranges_that_cannot_be_drawn_are_the_inputs_fault() {
         let dir = scratch("range");
         let c = Chart {
