@@ -136,7 +136,7 @@ fn explain(raw: &str, key: Option<&str>, value: &str, choices: impl Fn() -> Opti
     if let Some(rest) = raw.strip_prefix("unknown field `") {
         let (given, expected) = rest.split_once("`, expected ").unwrap_or((rest.trim_end_matches('`'), ""));
         let given = given.trim_end_matches("`, there are no fields");
-        let place = key.map_or("the top level".to_string(), |k| section(k));
+        let place = key.map_or("the top level".to_string(), section);
         let known = keys(expected);
         return if known.is_empty() {
             format!("unknown key {given:?} in {place}: it takes no keys")
