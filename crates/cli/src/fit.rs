@@ -10,7 +10,7 @@ use std::sync::Mutex;
 use anyhow::{Context, Result};
 use hillfit_data::outdir::Staging;
 use hillfit_inverse::fit::{ModelParams, Trial};
-use hillfit_inverse::plan::{FitPlan, GroupOut, Prediction};
+use hillfit_inverse::plan::{FitJson, FitPlan, GroupOut, Prediction};
 use hillfit_plot::figures;
 
 use crate::{Global, bad_input};
@@ -49,15 +49,16 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
         fs::write(dir.join("predictions.csv"), csv).context("writing predictions.csv")?;
     }
     let provenance = crate::input::provenance(Some(&plan.path), Some(&plan.base.energetics))?;
-    let json = serde_json::json!({
+    let mut json = serde_json::json!({
         "hillfit_version": provenance.hillfit_version,
         "config_sha256": provenance.config_sha256,
         "energetics": provenance.energetics,
-        "config": plan.path.display().to_string(),
-        "loss": plan.loss,
-        "groups": outputs,
-        "predictions": predictions,
     });
+    if let (Some(o), serde_json::Value::Object(figures)) =
+        (json.as_object_mut(), serde_json::to_value(FitJson::of(plan, outputs, &predictions))?)
+    {
+        o.extend(figures);
+    }
     fs::write(dir.join("fit.json"), serde_json::to_string_pretty(&json)? + "\n").context("writing fit.json")?;
     Ok((md, predictions))
 }
@@ -105,13 +106,27 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         return Ok(());
     }
     say!("{}", md.trim_end_matches('\n'))?;
+    for n in &plan.notes {
+        say!("note: {n}")?;
+    }
     for o in outputs.iter().filter(|o| !o.at_bounds.is_empty()) {
         say!("warning: group {}: {} ended on a search bound", o.group, o.at_bounds.join(", "))?;
+    }
+    for o in outputs.iter().filter(|o| o.r2 < 0.0) {
+        say!("warning: group {}: {}", o.group, hillfit_inverse::plan::negative_r2(o.r2))?;
     }
     for p in &predictions {
         let worst = p.cycles.iter().map(|c| c.rel_error.abs()).reduce(f64::max);
         let work = worst.map_or(String::new(), |w| format!(", worst cycle work off by {:.1} % of measured", 100.0 * w));
         say!("predicted {} with group {}: RMSE {:.4} P0, R² {:.4}{work}", p.trial, p.group, p.rmse, p.r2)?;
+        if p.r2 < 0.0 {
+            say!(
+                "warning: predicted {} with group {}: {}",
+                p.trial,
+                p.group,
+                hillfit_inverse::plan::negative_r2(p.r2)
+            )?;
+        }
     }
     say!("wrote {}/table.csv, table.md, fit.json and per trial a plot and its samples (CSV)", out.display())?;
     Ok(())
