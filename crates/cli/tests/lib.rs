@@ -8,6 +8,8 @@ mod inform;
 mod isometric;
 mod keys;
 mod measured;
+mod messages;
+mod paths;
 mod safety;
 mod simulate;
 mod sweep;
