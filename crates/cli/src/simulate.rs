@@ -49,8 +49,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         passive: cfg.passive.is_some(),
         si: (args.units == Units::Si).then_some((cfg.muscle.p0, cfg.muscle.l0)),
     };
-    let header = cols.header();
-    let mut trace = CsvWriter::with_header(file, header.split(',')).context("writing trace.csv")?;
+    let mut trace = CsvWriter::with_header(file, cols.names()).context("writing trace.csv")?;
     let mut io_err = None;
     let mut bad_row = None;
     let mut kept: Vec<(f64, f64, f64, u8)> = Vec::new();
