@@ -4,31 +4,10 @@
 
 use std::fs;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 use std::time::{Duration, Instant};
 
-use crate::{scratch, stderr, workspace};
-
-/// Run `hillfit` in `dir`, killed (and the test failed) after `limit_s` seconds.
-pub fn run_within(dir: &Path, args: &[&str], limit_s: u64) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hillfit"))
-        .args(args)
-        .current_dir(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > Duration::from_secs(limit_s) {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("hillfit {args:?} ran longer than {limit_s} s");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    child.wait_with_output().unwrap()
-}
+use crate::{run_within, scratch, stderr, workspace};
 
 /// Exit 2 with a message holding every needle, no panic, no output folder.
 fn refused(dir: &Path, o: &Output, needles: &[&str]) {

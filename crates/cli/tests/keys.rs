@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use crate::inform::run_within;
+use crate::run_within;
 use crate::{scratch, stderr, workspace};
 
 /// The documented entries per file name (`summary.json`, `trial_<name>.csv`, …), from

@@ -15,7 +15,8 @@ mod simulate;
 mod sweep;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// A fresh scratch folder for one test.
 pub fn scratch(name: &str) -> PathBuf {
@@ -28,6 +29,32 @@ pub fn scratch(name: &str) -> PathBuf {
 /// Run `hillfit` with `args` in `dir`.
 pub fn hillfit(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_hillfit")).args(args).current_dir(dir).output().unwrap()
+}
+
+/// Run `hillfit` with `args` in `dir` and `env` set, killed (and the test failed) after
+/// `limit_s` seconds: a longer run is a hang.
+pub fn run_env(dir: &Path, args: &[&str], env: &[(&str, &str)], limit_s: u64) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_hillfit"));
+    cmd.args(args).current_dir(dir).stdout(Stdio::piped()).stderr(Stdio::piped());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().unwrap();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(limit_s) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("hillfit {args:?} ran longer than {limit_s} s");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// [`run_env`] without extra environment.
+pub fn run_within(dir: &Path, args: &[&str], limit_s: u64) -> Output {
+    run_env(dir, args, &[], limit_s)
 }
 
 /// A bundled file under the workspace root.

@@ -5,31 +5,9 @@
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Output;
 
-use crate::{scratch, stderr, workspace};
-
-/// Run `hillfit` with `args` in `dir`, killed (and the test failed) after `limit_s`.
-fn run(dir: &Path, args: &[&str], limit_s: u64) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hillfit"))
-        .args(args)
-        .current_dir(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > Duration::from_secs(limit_s) {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("hillfit {args:?} ran longer than {limit_s} s");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    child.wait_with_output().unwrap()
-}
+use crate::{run_within as run, scratch, stderr, workspace};
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()

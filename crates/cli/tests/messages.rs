@@ -6,7 +6,7 @@
 use std::fs;
 use std::path::Path;
 
-use crate::paths::run_env;
+use crate::run_env;
 use crate::{scratch, stderr, workspace};
 
 /// Words of Rust and serde that no message may carry.

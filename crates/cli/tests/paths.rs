@@ -5,30 +5,10 @@
 
 use std::fs;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::{scratch, stderr, workspace};
-
-/// Run `hillfit` in `dir` with `env` set, under a time limit (a longer run is a hang).
-pub fn run_env(dir: &Path, args: &[&str], env: &[(&str, &str)], limit_s: u64) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_hillfit"));
-    cmd.args(args).current_dir(dir).stdout(Stdio::piped()).stderr(Stdio::piped());
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    let mut child = cmd.spawn().unwrap();
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > Duration::from_secs(limit_s) {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("hillfit {args:?} ran longer than {limit_s} s");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    child.wait_with_output().unwrap()
-}
+use crate::{run_env, scratch, stderr, workspace};
 
 /// Every entry under `dir`, relative, sorted (hidden files included).
 fn tree(dir: &Path) -> Vec<String> {
