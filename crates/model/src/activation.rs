@@ -28,6 +28,8 @@ pub fn gate_windows(act: &Activation, trains: &[Train]) -> Vec<(f64, f64)> {
         GateModel::Block => {
             trains.iter().map(|tr| (tr.onset + act.delay, tr.onset + tr.duration + act.delay)).collect()
         }
+        // MODEL.md §11.1: no gate; releases drive the activator (`crate::calcium`).
+        GateModel::Calcium => Vec::new(),
     };
     w.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut merged: Vec<(f64, f64)> = Vec::with_capacity(w.len());

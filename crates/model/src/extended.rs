@@ -34,6 +34,7 @@
 //! shows the 1e-6 contract holds).
 
 use crate::activation;
+use crate::calcium::Track;
 use crate::energetics::{HeatInputs, HeatModel};
 use crate::params::ForceLength;
 use crate::piece::{H, Model, N, P, PieceBase, PieceSpec, RunPiece, TraceRow, W, heat_branch};
@@ -159,12 +160,12 @@ impl<L: LengthInput> ExtPiece<'_, L> {
         } else {
             (at.act0, T::cst(0.0))
         };
+        // §11.4–11.5: Act → s·Act (multiplying by s = 1 is exact).
+        let s = self.base.act_scale;
+        let (act, dact_dv, dact_t) = (act * s, dact_dv * s, act * (-act + 1.0) * at.n_rate * s);
         let floored = !self.base.follows_act || (self.kv > 0.0 && act.value() <= act_min);
-        let (act_e, dact_t, dact_v) = if floored {
-            (T::cst(act_min), T::cst(0.0), T::cst(0.0))
-        } else {
-            (act, act * (-act + 1.0) * at.n_rate, dact_dv)
-        };
+        let (act_e, dact_t, dact_v) =
+            if floored { (T::cst(act_min), T::cst(0.0), T::cst(0.0)) } else { (act, dact_t, dact_dv) };
         // §9.1: P from q, with f_L at l_CE = c − x(P).
         let (force, fl, d_p, d_t, stiffness) = match self.inv_gamma {
             None => {
@@ -232,10 +233,10 @@ impl<L: LengthInput> ExtPiece<'_, L> {
 }
 
 impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
-    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec, track: Option<&'a Track>) -> Self {
         let mu = &model.muscle;
         ExtPiece {
-            base: PieceBase::new(model, length, pc),
+            base: PieceBase::new(model, length, pc, track),
             inv_gamma: (mu.force_length == ForceLength::Gaussian).then(|| 1.0 / mu.fl_gamma),
             kv: model.activation.k_velocity,
         }
@@ -273,7 +274,7 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
         let at = System::at(self, t);
         // Decision (f) at the tie, as in the plain piece.
         let lengthening = if (y[P] - 1.0).abs() <= 2.0 * LANDED {
-            !(self.base.gate_open && self.base.follows_act)
+            !(self.base.rising(t) && self.base.follows_act)
         } else {
             y[P] > 1.0
         };
@@ -284,12 +285,13 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
             return TraceRow { t, force: st.force, total_force: st.force + passive_force, ..Default::default() };
         }
         let x_see = m.see.extension(st.force);
+        let (buffer, release) = self.base.buffer_release(t);
         TraceRow {
             t,
             l_mtu,
             v_mtu: at.v_mtu,
             gate: self.base.gate_open as u8,
-            a: activation::activator(&m.activation, self.base.gate_open, self.base.a0, t - self.base.t0),
+            a: self.base.activator(t),
             act: st.act,
             force: st.force,
             x_see,
@@ -302,7 +304,33 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
             energy: y[W] + y[H],
             passive_force,
             total_force: st.force + passive_force,
+            buffer,
+            release,
         }
+    }
+
+    /// Largest `Act` over an accepted step with §9.3 on (`Act` then depends on `V_CE`):
+    /// the ends, and an interior maximum where `dAct/dt` along the interpolant changes
+    /// sign from + to −. Without §9.3 `Act` is a function of time alone (`None`).
+    fn step_peak_act(&self, step: &Step<N>) -> Option<f64> {
+        if self.kv == 0.0 {
+            return None;
+        }
+        let along = |t: f64, q: f64| {
+            let at = System::at(self, Dual2::variable(t, 1));
+            let a = self.stiff(&at, Dual2::variable(q, 0), q > 1.0).act;
+            (a.v, a.d[1] + a.d[0] * step.rate_at(P, t))
+        };
+        let (a0, d0) = along(step.t0, step.y0[P]);
+        let (a1, d1) = along(step.t1, step.y1[P]);
+        let mut best = a0.max(a1);
+        if d0 > 0.0 && d1 < 0.0 {
+            let g = |t: f64| along(t, step.at0(t)).1;
+            let tol = 1e-12 * (step.t1 - step.t0).max(1e-300) + 1e-15 * step.t1.abs();
+            let tm = find_root(g, step.t0, step.t1, d0, d1, tol);
+            best = best.max(along(tm, step.at0(tm)).0);
+        }
+        Some(best)
     }
 }
 
@@ -314,7 +342,15 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
         let m = self.base.model;
         let ap = &m.activation;
         let dt = t - self.base.t0;
-        let (r0, n_rate) = if self.base.gate_open {
+        let (r0, n_rate) = if self.base.track.is_some() {
+            // §11.1: r₀ = (c/K)ⁿ with c from the run's Taylor track.
+            let (c, dc) = self.base.ca_at(t);
+            if c.value() > 0.0 {
+                (((c.ln() - self.base.ln_k) * ap.n).exp(), dc / c * ap.n)
+            } else {
+                (T::cst(0.0), T::cst(0.0))
+            }
+        } else if self.base.gate_open {
             let a = activation::activator(ap, true, self.base.a0, dt);
             if a.value() > 0.0 {
                 (((a.ln() - self.base.ln_k) * ap.n).exp(), (-a + 1.0) / (a * ap.tau1) * ap.n)
@@ -380,11 +416,11 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
 
     /// Tolerances apply to `P = Act_e·f_L·q`; `Act_e` at `K_eff = K` bounds it.
     fn scale0(&self, at: &ExtAt<f64>) -> f64 {
-        if self.base.follows_act { at.act0 } else { self.base.model.fv.act_min }
+        if self.base.follows_act { at.act0 * self.base.act_scale } else { self.base.model.fv.act_min }
     }
 
     fn scale0_rate(&self, at: &ExtAt<f64>) -> f64 {
-        if self.base.follows_act { at.act0 * (1.0 - at.act0) * at.n_rate } else { 0.0 }
+        if self.base.follows_act { at.act0 * (1.0 - at.act0) * at.n_rate * self.base.act_scale } else { 0.0 }
     }
 
     const CONTROLLED: usize = 3;

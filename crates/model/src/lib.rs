@@ -27,6 +27,7 @@
 //! the `hillfit-config` crate.
 
 pub mod activation;
+pub mod calcium;
 pub mod columns;
 pub mod energetics;
 pub mod error;

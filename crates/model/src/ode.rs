@@ -6,9 +6,11 @@
 //! a discontinuity of the right-hand side's smooth pieces.
 
 use crate::activation::{self, Train};
+use crate::calcium::Track;
 use crate::energetics::{HeatInputs, HeatModel};
 use crate::error::SimError;
 use crate::extended::ExtPiece;
+use crate::params::GateModel;
 use crate::params::Method;
 use crate::params::SolverOptions;
 use crate::passive::PassiveTotals;
@@ -72,6 +74,9 @@ pub struct Outcome {
     pub ce_work: f64,
     /// Largest force over the run, `P0`.
     pub peak_force: f64,
+    /// Largest crossbridge activation `Act` over the run (of the continuous solution,
+    /// MODEL.md §11.3).
+    pub peak_act: f64,
     /// Force at the end, `P0`.
     pub final_force: f64,
     /// Pulses delivered inside the run, `t_start ≤ t_k < t_end` (MODEL.md §7).
@@ -186,11 +191,12 @@ impl<L: LengthInput> Piece<'_, L> {
         // 0), lengthening otherwise (an isometric relaxation), as the integrator
         // holds it; rounding does not choose.
         let lengthening = if (y[P] - 1.0).abs() <= 2.0 * crate::solver::LANDED {
-            !(self.base.gate_open && self.base.follows_act)
+            !(self.base.rising(t) && self.base.follows_act)
         } else {
             y[P] > 1.0
         };
         let i = self.instant(&at, y[P], lengthening);
+        let (buffer, release) = self.base.buffer_release(t);
         let force = i.force;
         let x_see = self.base.model.see.extension(force);
         let l_mtu = self.base.length.length(t);
@@ -200,7 +206,7 @@ impl<L: LengthInput> Piece<'_, L> {
             l_mtu,
             v_mtu: at.v_mtu,
             gate: self.base.gate_open as u8,
-            a: activation::activator(&self.base.model.activation, self.base.gate_open, self.base.a0, t - self.base.t0),
+            a: self.base.activator(t),
             act: at.act,
             force,
             x_see,
@@ -213,6 +219,8 @@ impl<L: LengthInput> Piece<'_, L> {
             energy: y[W] + y[H],
             passive_force,
             total_force: force + passive_force,
+            buffer,
+            release,
         }
     }
 }
@@ -229,7 +237,16 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         let dt = t - self.base.t0;
         // a, Act and (da/dt)/a. While the gate is closed a decays log-linearly, so
         // Act = r/(1 + r) with ln r = n·(ln a − ln K) needs no logarithm.
-        let (act, rate_over_a) = if self.base.gate_open {
+        let (act, rate_over_a) = if self.base.track.is_some() {
+            // §11.1: Act = cⁿ/(cⁿ + Kⁿ) with c from the run's Taylor track.
+            let (c, dc) = self.base.ca_at(t);
+            if c.value() > 0.0 {
+                let r = ((c.ln() - self.base.ln_k) * ap.n).exp();
+                (if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }, dc / c)
+            } else {
+                (T::cst(0.0), T::cst(0.0))
+            }
+        } else if self.base.gate_open {
             let a = activation::activator(ap, true, self.base.a0, dt);
             let act = if a.value() > 0.0 {
                 let r = ((a.ln() - self.base.ln_k) * ap.n).exp();
@@ -246,10 +263,16 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
         } else {
             (T::cst(0.0), T::cst(0.0))
         };
-        let (act_e, dact_e) = if self.base.follows_act {
-            (act, act * (-act + 1.0) * rate_over_a * ap.n)
+        let scale = self.base.act_scale;
+        let (act, act_e, dact_e) = if scale != 1.0 {
+            // §11.4–11.5: Act → s·Act, and everything downstream uses the scaled value.
+            let d = act * (-act + 1.0) * rate_over_a * (ap.n * scale);
+            let act = act * scale;
+            if self.base.follows_act { (act, act, d) } else { (act, T::cst(m.fv.act_min), T::cst(0.0)) }
+        } else if self.base.follows_act {
+            (act, act, act * (-act + 1.0) * rate_over_a * ap.n)
         } else {
-            (T::cst(m.fv.act_min), T::cst(0.0))
+            (act, T::cst(m.fv.act_min), T::cst(0.0))
         };
         let labile_factor = match self.base.labile0 {
             Some(base) if act.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
@@ -442,12 +465,20 @@ fn check_run(t_start: f64, t_end: f64, sampling: Sampling<'_>) -> Result<(), Sim
     Ok(())
 }
 
-/// Cut points of the pieces: the span's ends, gate edges, train onsets and the drive's
-/// boundaries, inside `[t_start, t_end]`, sorted, each once.
-fn cut_points((t_start, t_end): (f64, f64), windows: &[(f64, f64)], onsets: &[f64], boundaries: &[f64]) -> Vec<f64> {
-    let mut cuts: Vec<f64> = Vec::with_capacity(2 * windows.len() + onsets.len() + boundaries.len() + 2);
+/// Cut points of the pieces: the span's ends, gate edges (or the calcium model's release
+/// times), train onsets and the drive's boundaries, inside `[t_start, t_end]`, sorted, each once.
+fn cut_points(
+    (t_start, t_end): (f64, f64),
+    windows: &[(f64, f64)],
+    onsets: &[f64],
+    boundaries: &[f64],
+    releases: &[f64],
+) -> Vec<f64> {
+    let mut cuts: Vec<f64> =
+        Vec::with_capacity(2 * windows.len() + onsets.len() + boundaries.len() + releases.len() + 2);
     cuts.push(t_start);
     cuts.extend(windows.iter().flat_map(|&(a, b)| [a, b]));
+    cuts.extend(releases);
     cuts.extend(onsets);
     cuts.extend(boundaries);
     cuts.push(t_end);
@@ -467,7 +498,13 @@ pub fn run_with<L: LengthInput>(
 ) -> Result<Outcome, SimError> {
     check_run(drive.t_start, drive.t_end, sampling)?;
     let (t_start, t_end) = (drive.t_start, drive.t_end);
+    let calcium = model.activation.model == GateModel::Calcium;
     let windows = activation::gate_windows(&model.activation, &drive.trains);
+    let track = calcium.then(|| {
+        let mut all: Vec<f64> = drive.trains.iter().flat_map(|t| &t.pulses).copied().collect();
+        all.sort_by(f64::total_cmp);
+        Track::build(&model.activation, &all, t_start, t_end)
+    });
     let mut onsets: Vec<f64> = drive.trains.iter().map(|t| t.onset).collect();
     onsets.sort_by(f64::total_cmp);
     let mut pulse_times: Vec<f64> =
@@ -478,8 +515,12 @@ pub fn run_with<L: LengthInput>(
     let pulses_in =
         |from: f64, to: f64| pulse_times.partition_point(|&t| t < to) - pulse_times.partition_point(|&t| t < from);
 
-    let cuts = cut_points((t_start, t_end), &windows, &onsets, &drive.boundaries);
-    let pieces = plan_pieces(model, &cuts, &windows, &onsets);
+    let releases = track.as_ref().map_or(&[][..], |tr| &tr.releases[..]);
+    let cuts = cut_points((t_start, t_end), &windows, &onsets, &drive.boundaries, releases);
+    let pieces = match &track {
+        Some(tr) => plan_calcium(model, &cuts, tr, &onsets),
+        None => plan_pieces(model, &cuts, &windows, &onsets),
+    };
     let force_only = matches!(sampling, Sampling::ForceAt(_));
 
     if let Integrator::Radau5(r) = integrator {
@@ -491,6 +532,7 @@ pub fn run_with<L: LengthInput>(
     let mut run = March {
         y: [0.0; N],
         peak: 0.0,
+        peak_act: None,
         final_force: 0.0,
         mark: (t_start, 0.0, 0.0),
         sampler: &mut sampler,
@@ -500,12 +542,14 @@ pub fn run_with<L: LengthInput>(
     // Each piece type has its own instantiation of the integrators: L&W's model runs
     // the code it had before the extensions existed (the solver driver inlines its
     // helpers into each, so neither instantiation pays for the other).
+    let tr = track.as_ref();
     if model.extended() {
-        run.pieces::<L, ExtPiece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
+        run.pieces::<L, ExtPiece<'_, L>>(model, drive, tr, integrator, &pieces, force_only, sink)?;
     } else {
-        run.pieces::<L, Piece<'_, L>>(model, drive, integrator, &pieces, force_only, sink)?;
+        run.pieces::<L, Piece<'_, L>>(model, drive, tr, integrator, &pieces, force_only, sink)?;
     }
     let (y, peak, final_force, mark) = (run.y, run.peak, run.final_force, run.mark);
+    let peak_act = run.peak_act.unwrap_or_else(|| peak_activation(model, tr, &pieces));
     intervals.push(Interval {
         t_start: mark.0,
         t_end,
@@ -526,6 +570,7 @@ pub fn run_with<L: LengthInput>(
         heat: y[H],
         ce_work: y[WCE],
         peak_force: peak,
+        peak_act,
         final_force,
         n_pulses,
         intervals,
@@ -535,8 +580,8 @@ pub fn run_with<L: LengthInput>(
 }
 
 impl<'a, L: LengthInput> RunPiece<'a, L> for Piece<'a, L> {
-    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
-        Piece { base: PieceBase::new(model, length, pc) }
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec, track: Option<&'a Track>) -> Self {
+        Piece { base: PieceBase::new(model, length, pc, track) }
     }
     fn force_of(&self, t: f64, y0: f64) -> f64 {
         System::at(self, t).act_e * y0
@@ -553,6 +598,8 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for Piece<'a, L> {
 struct March<'r, 's, F: Fn(f64, f64) -> usize> {
     y: [f64; N],
     peak: f64,
+    /// Largest `Act` over the steps, where it depends on the state (§9.3).
+    peak_act: Option<f64>,
     final_force: f64,
     /// Start of the current interval, with `W` and `H` there.
     mark: (f64, f64, f64),
@@ -567,6 +614,7 @@ impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
         &mut self,
         model: &'a Model,
         drive: &'a Drive<L>,
+        track: Option<&'a Track>,
         integrator: &mut Integrator,
         pieces: &[PieceSpec],
         force_only: bool,
@@ -575,10 +623,13 @@ impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
         let t_end = drive.t_end;
         let mut boundaries = drive.boundaries.iter().copied().filter(|&b| b > drive.t_start && b < t_end).peekable();
         for pc in pieces {
-            let piece = Y::make(model, &drive.length, pc);
-            let (peak, sampler) = (&mut self.peak, &mut *self.sampler);
+            let piece = Y::make(model, &drive.length, pc, track);
+            let (peak, peak_act, sampler) = (&mut self.peak, &mut self.peak_act, &mut *self.sampler);
             let obs = |step: &Step<N>| {
                 *peak = peak.max(piece.step_peak(step));
+                if let Some(a) = piece.step_peak_act(step) {
+                    *peak_act = Some(peak_act.map_or(a, |b: f64| b.max(a)));
+                }
                 while let Some(ts) = sampler.peek() {
                     if ts >= step.t1 {
                         break;
@@ -627,7 +678,8 @@ impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
 /// crossing time is exact: `a(t)` is an exponential and `Act(a)` is monotone.
 fn plan_pieces(model: &Model, cuts: &[f64], windows: &[(f64, f64)], onsets: &[f64]) -> Vec<PieceSpec> {
     let act = &model.activation;
-    let r = model.fv.act_min;
+    // Act·s = act_min (§11.4–11.5; dividing by s = 1 is exact).
+    let r = model.fv.act_min / act.act_scale;
     // Activator level at which Act = act_min.
     let a_star = act.k * (r / (1.0 - r)).powf(1.0 / act.n);
     let mut pieces = Vec::with_capacity(cuts.len() + 8);
@@ -658,13 +710,88 @@ fn plan_pieces(model: &Model, cuts: &[f64], windows: &[(f64, f64)], onsets: &[f6
             activation::crossbridge(act, activation::activator(act, gate_open, a0, 0.5 * (e - s))) > r
         };
         if cross > 0.0 && split < e && split > s {
-            pieces.push(PieceSpec { s, e: split, gate_open, a0: a, onset, follows_act: follows(a, s, split) });
+            pieces.push(PieceSpec {
+                s,
+                e: split,
+                gate_open,
+                a0: a,
+                onset,
+                follows_act: follows(a, s, split),
+                steps: (0, 0),
+            });
             let a_mid = activation::activator(act, gate_open, a, split - s);
-            pieces.push(PieceSpec { s: split, e, gate_open, a0: a_mid, onset, follows_act: follows(a_mid, split, e) });
+            pieces.push(PieceSpec {
+                s: split,
+                e,
+                gate_open,
+                a0: a_mid,
+                onset,
+                follows_act: follows(a_mid, split, e),
+                steps: (0, 0),
+            });
         } else {
-            pieces.push(PieceSpec { s, e, gate_open, a0: a, onset, follows_act: follows(a, s, e) });
+            pieces.push(PieceSpec { s, e, gate_open, a0: a, onset, follows_act: follows(a, s, e), steps: (0, 0) });
         }
         a = activation::activator(act, gate_open, a, e - s);
     }
     pieces
+}
+
+/// The calcium model's pieces (MODEL.md §11.3): between consecutive `cuts` (which hold
+/// every release time), split where `c` crosses the level at which `s·Act = act_min`,
+/// each with the track's steps that cover it.
+fn plan_calcium(model: &Model, cuts: &[f64], track: &Track, onsets: &[f64]) -> Vec<PieceSpec> {
+    let act = &model.activation;
+    let r = model.fv.act_min / act.act_scale;
+    let c_star = if r < 1.0 { act.k * (r / (1.0 - r)).powf(1.0 / act.n) } else { f64::INFINITY };
+    let mut pieces = Vec::with_capacity(2 * cuts.len());
+    let mut onset_idx = 0;
+    let mut points = Vec::new();
+    for seg in cuts.windows(2) {
+        let (s, e) = (seg[0], seg[1]);
+        if e <= s {
+            continue;
+        }
+        while onset_idx < onsets.len() && onsets[onset_idx] <= s {
+            onset_idx += 1;
+        }
+        let onset = onset_idx.checked_sub(1).map(|i| onsets[i]);
+        points.clear();
+        points.push(s);
+        if c_star.is_finite() {
+            points.extend(track.crossings(c_star, s, e));
+        }
+        points.push(e);
+        for w in points.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if b <= a {
+                continue;
+            }
+            let from = track.step_index(a);
+            let to = track.steps.partition_point(|st| st.t0 < b).max(from + 1);
+            let c_mid = track.c(0.5 * (a + b));
+            let follows_act = activation::crossbridge(act, c_mid) * act.act_scale > model.fv.act_min;
+            pieces.push(PieceSpec { s: a, e: b, gate_open: false, a0: 0.0, onset, follows_act, steps: (from, to) });
+        }
+    }
+    pieces
+}
+
+/// The largest `Act` over the run where it is a function of time alone (without §9.3):
+/// L&W's `a` is monotone on every piece (rising while the gate is open, falling while it
+/// is closed), so the ends of the pieces hold it; the calcium model's `c` peaks inside
+/// the intervals between releases, where [`Track::max_c`] finds it. `Act = s·aⁿ/(aⁿ + Kⁿ)`
+/// is increasing in the activator.
+fn peak_activation(model: &Model, track: Option<&Track>, pieces: &[PieceSpec]) -> f64 {
+    let act = &model.activation;
+    let a_max = match track {
+        Some(tr) => match (tr.steps.first(), tr.steps.last()) {
+            (Some(f), Some(l)) => tr.max_c(f.t0, l.t1),
+            _ => 0.0,
+        },
+        None => pieces
+            .iter()
+            .fold(0.0f64, |m, pc| m.max(pc.a0).max(activation::activator(act, pc.gate_open, pc.a0, pc.e - pc.s))),
+    };
+    activation::crossbridge(act, a_max) * act.act_scale
 }

@@ -83,7 +83,7 @@ impl Default for Muscle {
     }
 }
 
-/// Which gate model opens the Ca²⁺ gate (MODEL.md §4).
+/// Which activation model drives `Act` (MODEL.md §4, §11.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum GateModel {
@@ -91,11 +91,36 @@ pub enum GateModel {
     Twitch,
     /// Curtin et al. (1998): the gate is open for the whole train.
     Block,
+    /// A release compartment, the activator and a slow buffer (MODEL.md §11.1), with
+    /// optional release depletion (§11.2). It has no gate.
+    Calcium,
 }
 
-/// Activation constants (`[activation]`, MODEL.md §4).
+impl GateModel {
+    /// The config value (`"twitch"`, `"block"`, `"calcium"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            GateModel::Twitch => "twitch",
+            GateModel::Block => "block",
+            GateModel::Calcium => "calcium",
+        }
+    }
+
+    /// Whether this is one of L&W's gate models (§4), with `tau1`, `tau2`, `gate_width`.
+    pub fn is_gate(self) -> bool {
+        self != GateModel::Calcium
+    }
+}
+
+/// Activation constants (`[activation]`, MODEL.md §4 and §11).
+///
+/// The keys of L&W's gates (`tau1`, `tau2`, `gate_width`) and those of the calcium
+/// model (`tau_r`, `tau_d`, `rho`, `tau_on`, `tau_off`, `release_use`,
+/// `release_recovery`) exclude each other: a table that writes a key of the other model
+/// is refused with a message naming the model, and a written table carries only the
+/// chosen model's keys (§11.1), so it reads back.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(try_from = "ActivationToml", into = "ActivationToml")]
 pub struct Activation {
     pub model: GateModel,
     /// Activator rise time constant `τ1`, s. Range: > 0.
@@ -106,13 +131,34 @@ pub struct Activation {
     pub k: f64,
     /// Hill exponent `n`. Range: > 0.
     pub n: f64,
-    /// Delay `d` from pulse to gate opening, s. Range: ≥ 0.
+    /// Delay `d` from pulse to gate opening (or to release, §11.1), s. Range: ≥ 0.
     pub delay: f64,
     /// Gate width `w` (Ca²⁺ influx duration per pulse), s. Range: > 0.
     pub gate_width: f64,
     /// Shortening deactivation `kv` (MODEL.md §9.3): `K_eff = K·(1 + kv·max(V_CE, 0)/Vmax)`.
     /// Range: [0, 100]; 0 (default) is L&W's constant `K`.
     pub k_velocity: f64,
+    /// Release time constant `τ_r` of the calcium model, s (§11.1). Range: [1e-4, 0.1].
+    pub tau_r: f64,
+    /// Removal time constant `τ_d` of the activator, s (§11.1). Range: [1e-3, 1].
+    pub tau_d: f64,
+    /// Strength `ρ` of the slow buffer's removal (§11.1); 0 turns the buffer off.
+    /// Range: [0, 100].
+    pub rho: f64,
+    /// Buffer binding time constant `τ_on`, s (§11.1). Range: [1e-3, 10].
+    pub tau_on: f64,
+    /// Buffer unbinding time constant `τ_off`, s (§11.1). Range: [1e-2, 1e4].
+    pub tau_off: f64,
+    /// Fraction `u` of the available release used per pulse (§11.2); 0 (default) is no
+    /// depletion. Range: [0, 0.99].
+    pub release_use: f64,
+    /// Recovery time constant `τ_rec` of the available release, s (§11.2).
+    /// Range: [1e-3, 100].
+    pub release_recovery: f64,
+    /// Scale `s` on the crossbridge activation, `Act → s·Act` (rundown and per-trial
+    /// scale of MODEL.md §11.4–11.5). Not a config key: a fit sets it per trial; 1 is
+    /// the model as written.
+    pub act_scale: f64,
 }
 
 impl Default for Activation {
@@ -126,6 +172,131 @@ impl Default for Activation {
             delay: 0.015,
             gate_width: 0.0075,
             k_velocity: 0.0,
+            tau_r: 0.002,
+            tau_d: 0.02,
+            rho: 0.0,
+            tau_on: 0.05,
+            tau_off: 2.0,
+            release_use: 0.0,
+            release_recovery: 0.5,
+            act_scale: 1.0,
+        }
+    }
+}
+
+/// `[activation]` as written: each key present or not, so that keys of the other
+/// model can be refused and only the chosen model's keys are written.
+#[derive(Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct ActivationToml {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    model: Option<GateModel>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tau1: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tau2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tau_r: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tau_d: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rho: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tau_on: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tau_off: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    k: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    n: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    delay: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    gate_width: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    k_velocity: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    release_use: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    release_recovery: Option<f64>,
+}
+
+/// The keys only L&W's gate models (§4) use.
+pub const GATE_KEYS: [&str; 3] = ["tau1", "tau2", "gate_width"];
+/// The keys only the calcium model (§11.1–11.2) uses.
+pub const CALCIUM_KEYS: [&str; 7] = ["tau_r", "tau_d", "rho", "tau_on", "tau_off", "release_use", "release_recovery"];
+
+impl TryFrom<ActivationToml> for Activation {
+    type Error = String;
+    fn try_from(raw: ActivationToml) -> Result<Self, String> {
+        let d = Activation::default();
+        let model = raw.model.unwrap_or(d.model);
+        let gate = [raw.tau1, raw.tau2, raw.gate_width];
+        let calcium = [raw.tau_r, raw.tau_d, raw.rho, raw.tau_on, raw.tau_off, raw.release_use, raw.release_recovery];
+        let (written, keys, uses): (Vec<&str>, _, _) = if model.is_gate() {
+            (
+                CALCIUM_KEYS.iter().zip(calcium).filter(|(_, v)| v.is_some()).map(|(k, _)| *k).collect(),
+                "the calcium model's keys",
+                "tau1, tau2, k, n, delay, gate_width, k_velocity",
+            )
+        } else {
+            (
+                GATE_KEYS.iter().zip(gate).filter(|(_, v)| v.is_some()).map(|(k, _)| *k).collect(),
+                "keys of L&W's gates",
+                "tau_r, tau_d, rho, tau_on, tau_off, k, n, delay, k_velocity, release_use, release_recovery",
+            )
+        };
+        if !written.is_empty() {
+            return Err(format!(
+                "activation.{} {} with activation.model = \"{}\" ({keys}; MODEL.md §11.1): \
+                 that model uses {uses}",
+                written.join(", activation."),
+                if written.len() == 1 { "does not apply" } else { "do not apply" },
+                model.name(),
+            ));
+        }
+        Ok(Activation {
+            model,
+            tau1: raw.tau1.unwrap_or(d.tau1),
+            tau2: raw.tau2.unwrap_or(d.tau2),
+            k: raw.k.unwrap_or(d.k),
+            n: raw.n.unwrap_or(d.n),
+            delay: raw.delay.unwrap_or(d.delay),
+            gate_width: raw.gate_width.unwrap_or(d.gate_width),
+            k_velocity: raw.k_velocity.unwrap_or(d.k_velocity),
+            tau_r: raw.tau_r.unwrap_or(d.tau_r),
+            tau_d: raw.tau_d.unwrap_or(d.tau_d),
+            rho: raw.rho.unwrap_or(d.rho),
+            tau_on: raw.tau_on.unwrap_or(d.tau_on),
+            tau_off: raw.tau_off.unwrap_or(d.tau_off),
+            release_use: raw.release_use.unwrap_or(d.release_use),
+            release_recovery: raw.release_recovery.unwrap_or(d.release_recovery),
+            act_scale: 1.0,
+        })
+    }
+}
+
+impl From<Activation> for ActivationToml {
+    /// Every key of the chosen model, none of the other's (L&W's in their old order).
+    fn from(a: Activation) -> Self {
+        let gate = a.model.is_gate();
+        let (g, c) = (|v: f64| gate.then_some(v), |v: f64| (!gate).then_some(v));
+        ActivationToml {
+            model: Some(a.model),
+            tau1: g(a.tau1),
+            tau2: g(a.tau2),
+            tau_r: c(a.tau_r),
+            tau_d: c(a.tau_d),
+            rho: c(a.rho),
+            tau_on: c(a.tau_on),
+            tau_off: c(a.tau_off),
+            k: Some(a.k),
+            n: Some(a.n),
+            delay: Some(a.delay),
+            gate_width: g(a.gate_width),
+            k_velocity: Some(a.k_velocity),
+            release_use: c(a.release_use),
+            release_recovery: c(a.release_recovery),
         }
     }
 }

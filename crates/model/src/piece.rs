@@ -4,10 +4,12 @@
 //! ([`RunPiece`]). L&W's piece is in [`crate::ode`], the extended one in
 //! `crate::extended`; both build on this.
 
+use crate::calcium::Track;
 use crate::energetics::HeatModel;
 use crate::force_velocity::ForceVelocity;
 use crate::params::{Activation, Config, Energetics, Muscle, Passive};
 use crate::protocol::LengthInput;
+use crate::real::Real;
 use crate::see::See;
 use crate::solver::{Step, System};
 
@@ -100,13 +102,24 @@ pub struct TraceRow {
     pub passive_force: f64,
     /// Measured force `F = P + P_PE`, `P0` (`= force` without a passive element).
     pub total_force: f64,
+    /// The calcium model's buffer occupancy `b` (MODEL.md §11.1); 0 for L&W's gates.
+    pub buffer: f64,
+    /// The available release `R` (MODEL.md §11.2); 1 without depletion.
+    pub release: f64,
 }
 
 /// What every smooth piece knows: the gate is constant, the activator starts at `a0` at
-/// `t0`, and the most recent train onset is fixed.
+/// `t0` (or, for the calcium model, follows the run's [`Track`] on `ca`), and the most
+/// recent train onset is fixed.
 pub(crate) struct PieceBase<'a, L> {
     pub(crate) model: &'a Model,
     pub(crate) length: &'a L,
+    /// The calcium model's activator (MODEL.md §11.1), if the model is `"calcium"`.
+    pub(crate) track: Option<&'a Track>,
+    /// The track's Taylor steps that cover the piece (empty for L&W's gates).
+    pub(crate) ca: &'a [crate::calcium::Step],
+    /// The scale `s` on `Act` (MODEL.md §11.4–11.5; 1 is the model as written).
+    pub(crate) act_scale: f64,
     pub(crate) gate_open: bool,
     pub(crate) a0: f64,
     pub(crate) t0: f64,
@@ -121,10 +134,13 @@ pub(crate) struct PieceBase<'a, L> {
 }
 
 impl<'a, L> PieceBase<'a, L> {
-    pub(crate) fn new(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self {
+    pub(crate) fn new(model: &'a Model, length: &'a L, pc: &PieceSpec, track: Option<&'a Track>) -> Self {
         PieceBase {
             model,
             length,
+            track,
+            ca: track.map_or(&[], |tr| &tr.steps[pc.steps.0..pc.steps.1]),
+            act_scale: model.activation.act_scale,
             gate_open: pc.gate_open,
             a0: pc.a0,
             t0: pc.s,
@@ -132,6 +148,36 @@ impl<'a, L> PieceBase<'a, L> {
             ln_a0: pc.a0.ln(),
             ln_k: model.activation.k.ln(),
             labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
+        }
+    }
+
+    /// The calcium model's `c` and `dc/dt` at `t` (MODEL.md §11.1), from the Taylor step
+    /// that holds `t`.
+    #[inline(always)]
+    pub(crate) fn ca_at<T: Real>(&self, t: T) -> (T, T) {
+        let i = if self.ca.len() == 1 { 0 } else { self.ca.partition_point(|s| s.t0 <= t.value()).saturating_sub(1) };
+        self.ca[i].c_at(t)
+    }
+
+    /// Whether the activation is rising at `t`, for Decision (f) of MODEL.md §7: the
+    /// gate is open, or for the calcium model `dc/dt > 0` (§11.3).
+    pub(crate) fn rising(&self, t: f64) -> bool {
+        if self.track.is_some() { self.ca_at(t).1 > 0.0 } else { self.gate_open }
+    }
+
+    /// The activator at `t`: `a` of §4, or `c` of §11.1.
+    pub(crate) fn activator(&self, t: f64) -> f64 {
+        match self.track {
+            Some(_) => self.ca_at(t).0,
+            None => crate::activation::activator(&self.model.activation, self.gate_open, self.a0, t - self.t0),
+        }
+    }
+
+    /// The trace's `buffer` and `release` at `t` (0 and 1 for L&W's gates).
+    pub(crate) fn buffer_release(&self, t: f64) -> (f64, f64) {
+        match self.track {
+            Some(tr) => (tr.b(t), tr.release(t)),
+            None => (0.0, 1.0),
         }
     }
 }
@@ -154,13 +200,18 @@ pub(crate) fn heat_branch(follows_act: bool, v_mtu: f64, p: f64, lengthening: bo
 /// trace rows. [`Piece`] is L&W's model (MODEL.md §1–8); [`crate::extended::ExtPiece`]
 /// adds force–length and velocity-dependent `K` (§9.1, §9.3).
 pub(crate) trait RunPiece<'a, L: LengthInput>: System<N> + Sized {
-    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec) -> Self;
+    fn make(model: &'a Model, length: &'a L, pc: &PieceSpec, track: Option<&'a Track>) -> Self;
     /// Force `P` at `t` for stiff state `y0`.
     fn force_of(&self, t: f64, y0: f64) -> f64;
     /// Largest `P` over an accepted step.
     fn step_peak(&self, step: &Step<N>) -> f64;
     /// A trace row (or only its forces).
     fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow;
+    /// Largest `Act` over an accepted step where `Act` depends on the state (§9.3);
+    /// `None` where it is a function of time alone.
+    fn step_peak_act(&self, _step: &Step<N>) -> Option<f64> {
+        None
+    }
 }
 
 /// One smooth piece of the run: constant gate, activator `a0` at its start `s`.
@@ -173,4 +224,6 @@ pub(crate) struct PieceSpec {
     pub(crate) onset: Option<f64>,
     /// Whether `Act > act_min` on the piece (at `V_CE ≤ 0` with §9.3's `K_eff`).
     pub(crate) follows_act: bool,
+    /// The calcium track's steps `[from, to)` that cover the piece (`(0, 0)` for L&W's gates).
+    pub(crate) steps: (usize, usize),
 }

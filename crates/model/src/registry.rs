@@ -92,6 +92,14 @@ pub enum Param {
     LSlack,
     CPe,
     P0,
+    TauR,
+    TauD,
+    Rho,
+    TauOn,
+    TauOff,
+    ReleaseUse,
+    ReleaseRecovery,
+    ActScale,
 }
 
 /// How a parameter is searched: in log space (positive parameters: a step is a ratio)
@@ -157,7 +165,7 @@ const POSITIVE: (fn(f64) -> bool, &str) = (|v| v > 0.0, "must be > 0");
 const NON_NEGATIVE: (fn(f64) -> bool, &str) = (|v| v >= 0.0, "must be >= 0");
 
 /// Every fittable parameter.
-pub const REGISTRY: [Info; 22] = [
+pub const REGISTRY: [Info; 30] = [
     entry!(Tau1, "tau1", "activation", "s", 1e-3, 1.0, Log, POSITIVE, activation.tau1),
     entry!(Tau2, "tau2", "activation", "s", 1e-3, 1.0, Log, POSITIVE, activation.tau2),
     entry!(K, "k", "activation", "", 1e-3, 1.0, Log, POSITIVE, activation.k),
@@ -241,14 +249,94 @@ pub const REGISTRY: [Info; 22] = [
     // physical units: the model's force is then `p0 · (P + P_PE)` against the recorded
     // force (MODEL.md §9.5; `Trial::p0_ref`).
     entry!(P0, "p0", "muscle", "N", 1e-4, 1e5, Log, POSITIVE, muscle.p0),
+    // The calcium model (MODEL.md §11.1–11.2): search bounds are the documented ranges.
+    entry!(
+        TauR,
+        "tau_r",
+        "activation",
+        "s",
+        1e-4,
+        0.1,
+        Log,
+        (|v| (1e-4..=0.1).contains(&v), "must be in [1e-4, 0.1] (s)"),
+        activation.tau_r
+    ),
+    entry!(
+        TauD,
+        "tau_d",
+        "activation",
+        "s",
+        1e-3,
+        1.0,
+        Log,
+        (|v| (1e-3..=1.0).contains(&v), "must be in [1e-3, 1] (s)"),
+        activation.tau_d
+    ),
+    entry!(
+        Rho,
+        "rho",
+        "activation",
+        "",
+        0.0,
+        100.0,
+        Linear,
+        (|v| (0.0..=100.0).contains(&v), "must be in [0, 100]"),
+        activation.rho
+    ),
+    entry!(
+        TauOn,
+        "tau_on",
+        "activation",
+        "s",
+        1e-3,
+        10.0,
+        Log,
+        (|v| (1e-3..=10.0).contains(&v), "must be in [1e-3, 10] (s)"),
+        activation.tau_on
+    ),
+    entry!(
+        TauOff,
+        "tau_off",
+        "activation",
+        "s",
+        1e-2,
+        1e4,
+        Log,
+        (|v| (1e-2..=1e4).contains(&v), "must be in [1e-2, 1e4] (s)"),
+        activation.tau_off
+    ),
+    entry!(
+        ReleaseUse,
+        "release_use",
+        "activation",
+        "",
+        0.0,
+        0.99,
+        Linear,
+        (|v| (0.0..=0.99).contains(&v), "must be in [0, 0.99]"),
+        activation.release_use
+    ),
+    entry!(
+        ReleaseRecovery,
+        "release_recovery",
+        "activation",
+        "s",
+        1e-3,
+        100.0,
+        Log,
+        (|v| (1e-3..=100.0).contains(&v), "must be in [1e-3, 100] (s)"),
+        activation.release_recovery
+    ),
+    // Not a config key: the per-trial scale on Act of MODEL.md §11.4–11.5, set by a fit.
+    entry!(ActScale, "act_scale", "activation", "", 0.05, 20.0, Log, POSITIVE, activation.act_scale),
 ];
 
 impl Param {
     /// Every fittable parameter, in registry order.
-    pub const ALL: [Param; 22] = {
-        let mut out = [Param::Tau1; 22];
+    pub const ALL: [Param; 30] = {
+        let mut out = [Param::Tau1; 30];
         let mut i = 0;
-        while i < 22 {
+        while i < 30 {
             out[i] = REGISTRY[i].param;
             i += 1;
         }

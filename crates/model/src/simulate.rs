@@ -67,6 +67,8 @@ pub struct Summary {
     pub power: f64,
     /// Largest force, `P0`.
     pub peak_force: f64,
+    /// Largest crossbridge activation `Act` over the run (MODEL.md §11.3).
+    pub peak_act: f64,
     /// Pulses delivered inside the run, `t_k < cycles·T` (MODEL.md §7).
     pub n_pulses: usize,
     /// With a `[passive]` element (MODEL.md §9.2): `∫P_PE·V_MTU dt`, `P0·L0`.
@@ -97,6 +99,7 @@ impl Summary {
             ("heat", self.heat),
             ("power", self.power),
             ("peak_force", self.peak_force),
+            ("peak_act", self.peak_act),
             ("si.work_j", si.work_j),
             ("si.heat_j", si.heat_j),
             ("si.energy_j", si.energy_j),
@@ -166,6 +169,7 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
         efficiency: interval_efficiency(out.work, energy, out.n_pulses),
         power,
         peak_force: out.peak_force,
+        peak_act: out.peak_act,
         n_pulses: out.n_pulses,
         passive_work: out.passive.map(|p| p.work),
         passive_heat: out.passive.map(|p| p.heat),

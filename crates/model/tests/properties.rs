@@ -193,3 +193,70 @@ proptest! {
         }
     }
 }
+
+/// The calcium model (MODEL.md §11) on random protocols, with the buffer, depletion and
+/// the §9 extensions drawn (each on in about half the cases).
+fn calcium_config() -> impl Strategy<Value = Config> {
+    (
+        with_extensions(),
+        (1e-4f64..0.02, 0.003f64..0.2, 0.05f64..1.0),
+        (any::<bool>(), 0.0f64..20.0, 0.005f64..1.0, 0.05f64..5.0),
+        (any::<bool>(), 0.0f64..0.8, 0.01f64..2.0),
+        (100.0f64..300.0, 0.3f64..1.5),
+    )
+        .prop_map(|(mut c, (tau_r, tau_d, k), (buffer, rho, tau_on, tau_off), (dep, u, rec), (fs, scale))| {
+            c.activation.model = GateModel::Calcium;
+            (c.activation.tau_r, c.activation.tau_d, c.activation.k) = (tau_r, tau_d, k);
+            if buffer {
+                (c.activation.rho, c.activation.tau_on, c.activation.tau_off) = (rho, tau_on, tau_off);
+            }
+            if dep {
+                (c.activation.release_use, c.activation.release_recovery) = (u, rec);
+            }
+            // Half the cases at a tetanic rate (the workloopR trains), with a rundown scale.
+            if buffer {
+                c.protocol.stim_frequency = fs;
+                c.activation.act_scale = scale;
+            }
+            c
+        })
+}
+
+proptest! {
+    #![proptest_config(seeded(64))]
+
+    #[test]
+    fn the_calcium_model_meets_the_contract_on_random_protocols(cfg in calcium_config()) {
+        use hillfit_model::params::Method;
+        use hillfit_model::simulate_summary;
+        let mut c = cfg.clone();
+        let mut runs = Vec::new();
+        for m in [Method::Radau5, Method::Rodas5p] {
+            c.solver.method = m;
+            runs.push((m.name(), simulate_summary(&c).expect("default tolerances")));
+        }
+        c.solver.method = Method::Radau5;
+        let kv = c.activation.k_velocity > 0.0;
+        c.solver.rtol = if kv { 1e-11 } else { 1e-12 };
+        c.solver.atol = if kv { 1e-13 } else { 1e-14 };
+        let r = simulate_summary(&c).expect("tight tolerances");
+        let turnover = r.work.abs() + r.heat.abs();
+        prop_assert!(r.peak_act.is_finite() && r.peak_act >= 0.0);
+        for (method, s) in &runs {
+            for (what, a, b, scale) in [
+                ("work", s.work, r.work, turnover),
+                ("heat", s.heat, r.heat, turnover),
+                ("peak force", s.peak_force, r.peak_force, r.peak_force),
+            ] {
+                prop_assert!(
+                    (a - b).abs() <= 1e-6 * scale + if what == "peak force" { 10.0 } else { 2.0 } * cfg.solver.atol,
+                    "{method}: {what} {a} vs {b} (scale {scale}, {:?} {:?})", c.activation, c.protocol
+                );
+            }
+            // Act is a function of time alone without §9.3: the same peak to rounding.
+            if !kv {
+                prop_assert!((s.peak_act - r.peak_act).abs() <= 1e-12, "{} vs {}", s.peak_act, r.peak_act);
+            }
+        }
+    }
+}

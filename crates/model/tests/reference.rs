@@ -157,6 +157,7 @@ pub fn reference(cfg: &Config, rtol: f64) -> RefRun {
                 }
             }
             GateModel::Block => windows.push((on + ac.delay, on + pr.duty * period + ac.delay)),
+            GateModel::Calcium => panic!("this reference solves L&W's gates (MODEL.md §4) only"),
         }
     }
     windows.sort_by(|a, b| a.0.total_cmp(&b.0));
