@@ -14,7 +14,7 @@ use hillfit_data::workloop::{self, CycleDef};
 use hillfit_data::{ForceUnit, LengthUnit};
 use hillfit_inverse::fit::{Param, Trial};
 use hillfit_inverse::outputs;
-use hillfit_inverse::plan::{Cell, CellKind, FitJson, FitPlan, GroupOut, Mode, table_columns};
+use hillfit_inverse::plan::{Cell, CellKind, FitJson, FitPlan, GroupOut, Mode, table_columns_of};
 use hillfit_model::columns::{self, TraceColumns};
 use hillfit_model::{Model, Summary, simulate_summary};
 use hillfit_study::StudyError;
@@ -454,6 +454,11 @@ pub fn run_fit(plan: &FitPlan, ctl: &Ctl) -> PyResult<(Vec<GroupOut>, Correlatio
         .map(|o| {
             ctl.stop_if_cancelled();
             let free = plan.stages[o.stage - 1].0.clone();
+            // With rundown or per-trial values, the fit's own covariance (over every
+            // coordinate, its shared block here).
+            if let Some(j) = o.joint.as_ref().filter(|j| !j.extra_values.is_empty()) {
+                return (free, j.corr.clone());
+            }
             let members: Vec<&Trial> = plan.trials.iter().filter(|t| t.group == o.group).collect();
             let (_, c) = hillfit_inverse::sensitivity::gauss_newton(&o.params, &free, &members);
             (free, c)
@@ -470,7 +475,7 @@ pub fn fit_result<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let free = plan.last_free();
     let table = PyDict::new(py);
-    for col in table_columns(free) {
+    for col in table_columns_of(outputs, free) {
         let cells: Vec<Cell> = outputs.iter().map(|o| col.cell(o)).collect();
         let number = |c: &Cell| match c {
             Cell::Number(v) | Cell::Maybe(Some(v)) => *v,

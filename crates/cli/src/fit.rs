@@ -37,7 +37,7 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
     }
     figures::design::profiles(dir, outputs)?;
     for t in &plan.trials {
-        let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| &o.params);
+        let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| o.params_for(&t.name));
         write_trial(dir, t, p, "trial", "fitted model")?;
     }
     for (t, (_, p)) in plan.predicted.iter().zip(&predictions) {

@@ -71,10 +71,126 @@ pub fn trial_cost(p: &ModelParams, trial: &Trial, loss: Loss) -> f64 {
     }
 }
 
+/// What a fit gives one trial beyond its group's shared parameters (MODEL.md
+/// §11.4–11.5).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrialExtra {
+    /// Hours since the group's `t_0` when the trial takes part in rundown (its
+    /// `act_scale` is `exp(δ·hours)`); `None`: `s_j = 1`.
+    pub rundown_hours: Option<f64>,
+    /// The per-trial parameters this trial fits, one value of its own each.
+    pub per_trial: Vec<Param>,
+}
+
+/// Bounds of the rundown rate `δ` (per hour, linear scale; MODEL.md §11.4).
+pub const RUNDOWN_BOUNDS: (f64, f64) = (-3.0, 3.0);
+
+/// One coordinate of a fit: a shared parameter, the rundown rate `δ`, or one trial's
+/// value of a per-trial parameter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Column {
+    Shared(Param),
+    Rundown,
+    /// (index of the trial among the fitted ones, parameter).
+    Own(usize, Param),
+}
+
+impl Column {
+    pub fn bounds(self) -> (f64, f64) {
+        match self {
+            Column::Shared(q) | Column::Own(_, q) => q.bounds(),
+            Column::Rundown => RUNDOWN_BOUNDS,
+        }
+    }
+    fn to_search(self, v: f64) -> f64 {
+        match self {
+            Column::Shared(q) | Column::Own(_, q) => q.to_search(v),
+            Column::Rundown => v,
+        }
+    }
+    fn from_search(self, x: f64) -> f64 {
+        match self {
+            Column::Shared(q) | Column::Own(_, q) => q.from_search(x),
+            Column::Rundown => x,
+        }
+    }
+}
+
+/// The coordinates of a fit in order: the shared free parameters, `δ` when any trial
+/// takes part in rundown, then each trial's per-trial parameters in trial order.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub columns: Vec<Column>,
+    pub shared: usize,
+    extras: Vec<TrialExtra>,
+}
+
+impl Layout {
+    /// The layout of `free` over trials with `extras` (empty: no trial has any).
+    pub fn new(free: &[Param], extras: &[TrialExtra]) -> Self {
+        let mut columns: Vec<Column> = free.iter().map(|&q| Column::Shared(q)).collect();
+        if extras.iter().any(|e| e.rundown_hours.is_some()) {
+            columns.push(Column::Rundown);
+        }
+        for (j, e) in extras.iter().enumerate() {
+            columns.extend(e.per_trial.iter().map(|&q| Column::Own(j, q)));
+        }
+        Layout { columns, shared: free.len(), extras: extras.to_vec() }
+    }
+
+    /// Whether the fit has coordinates beyond the shared parameters.
+    pub fn extended(&self) -> bool {
+        self.columns.len() > self.shared
+    }
+
+    /// `δ` among `values` (own units), if fitted.
+    pub fn rundown(&self, values: &[f64]) -> Option<f64> {
+        self.columns.iter().position(|c| *c == Column::Rundown).and_then(|i| values.get(i).copied())
+    }
+
+    /// Trial `j`'s parameters: the group's `shared`, with its rundown scale
+    /// `act_scale = exp(δ·hours)` and its own values of per-trial parameters, from the
+    /// layout's `values` (own units).
+    pub fn trial_params(&self, shared: &ModelParams, values: &[f64], j: usize) -> ModelParams {
+        let mut p = shared.clone();
+        if !self.extended() {
+            return p;
+        }
+        if let (Some(d), Some(h)) = (self.rundown(values), self.extras.get(j).and_then(|e| e.rundown_hours)) {
+            p.activation.act_scale = (d * h).exp();
+        }
+        for (c, v) in self.columns.iter().zip(values) {
+            if let Column::Own(i, q) = c {
+                if *i == j {
+                    q.set(&mut p, *v);
+                }
+            }
+        }
+        p
+    }
+
+    /// Every trial's parameters at `values` over the group's `shared` ones.
+    pub fn all_params(&self, shared: &ModelParams, values: &[f64], n: usize) -> Vec<ModelParams> {
+        (0..n).map(|j| self.trial_params(shared, values, j)).collect()
+    }
+
+    /// Starting values (own units): `base`'s for the shared and per-trial parameters, 0
+    /// for `δ`.
+    pub fn start(&self, base: &ModelParams) -> Vec<f64> {
+        self.columns
+            .iter()
+            .map(|c| match c {
+                Column::Shared(q) | Column::Own(_, q) => q.get(base),
+                Column::Rundown => 0.0,
+            })
+            .collect()
+    }
+}
+
 /// The objective in search coordinates ([`Param::to_search`]).
 struct Objective<'a> {
     base: &'a ModelParams,
-    free: &'a [Param],
+    layout: &'a Layout,
     trials: &'a [&'a Trial],
     loss: Loss,
     evals: &'a AtomicU64,
@@ -82,26 +198,35 @@ struct Objective<'a> {
 }
 
 impl Objective<'_> {
-    fn params_at(&self, x: &[f64]) -> Option<ModelParams> {
+    /// The group's shared parameters and the layout's values (own units) at `x`.
+    fn params_at(&self, x: &[f64]) -> Option<(ModelParams, Vec<f64>)> {
         let mut p = self.base.clone();
-        for (q, &v) in self.free.iter().zip(x) {
-            let (lo, hi) = q.bounds();
-            let v = q.from_search(v);
+        let mut values = Vec::with_capacity(x.len());
+        for (c, &v) in self.layout.columns.iter().zip(x) {
+            let (lo, hi) = c.bounds();
+            let v = c.from_search(v);
             if !(v >= lo && v <= hi) {
                 return None;
             }
-            q.set(&mut p, v);
+            if let Column::Shared(q) = c {
+                q.set(&mut p, v);
+            }
+            values.push(v);
         }
-        (p.muscle.s_h >= p.muscle.s_l).then_some(p)
+        let each = self.layout.all_params(&p, &values, self.trials.len());
+        each.iter().all(|q| q.muscle.s_h >= q.muscle.s_l).then_some((p, values))
     }
 
     fn eval(&self, x: &[f64]) -> f64 {
         self.evals.fetch_add(1, Ordering::Relaxed);
         let c = match self.params_at(x) {
-            Some(p) => {
+            Some((p, values)) => {
                 // Trials in parallel, summed in a fixed order: the same cost on any
                 // number of threads.
-                let costs: Vec<f64> = self.trials.par_iter().map(|t| trial_cost(&p, t, self.loss)).collect();
+                let costs: Vec<f64> = (0..self.trials.len())
+                    .into_par_iter()
+                    .map(|j| trial_cost(&self.layout.trial_params(&p, &values, j), self.trials[j], self.loss))
+                    .collect();
                 costs.iter().sum::<f64>().min(PENALTY)
             }
             None => PENALTY,
@@ -133,7 +258,7 @@ pub struct FitOptions {
     pub spread: f64,
 }
 
-/// One start's outcome.
+/// One start's outcome; values in the [`Layout`]'s order (the free parameters first).
 #[derive(Clone, Debug, Serialize)]
 pub struct StartResult {
     pub start: Vec<f64>,
@@ -170,6 +295,16 @@ pub struct FitResult {
     /// Free parameters that ended within 0.1 % of a search bound.
     pub at_bounds: Vec<Param>,
     pub starts: Vec<StartResult>,
+    /// The coordinates beyond the shared ones (MODEL.md §11.4–11.5): `δ` and the
+    /// per-trial values, in the [`Layout`]'s order, with their Gauss–Newton SEs from the
+    /// same covariance as `se`; empty without rundown or per-trial parameters.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub extra_values: Vec<f64>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub extra_se: Vec<Option<f64>>,
+    /// Whether `δ` ended within 0.1 % of its range's ends.
+    #[serde(skip)]
+    pub rundown_at_bound: bool,
 }
 
 fn simplex(x: &[f64], step: f64) -> Vec<Vec<f64>> {
@@ -255,7 +390,22 @@ pub fn fit(
     trials: &[&Trial],
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<FitResult, FitError> {
-    if opts.free.is_empty() {
+    fit_with(base, opts, trials, &[], None, progress)
+}
+
+/// [`fit`] with each trial's rundown time and per-trial parameters (`extras`, in the
+/// order of `trials`, or empty), the coordinates beyond the shared ones starting at
+/// `extra_start` (in the [`Layout`]'s order; default: `δ = 0`, per-trial values at
+/// `base`'s).
+pub fn fit_with(
+    base: &ModelParams,
+    opts: &FitOptions,
+    trials: &[&Trial],
+    extras: &[TrialExtra],
+    extra_start: Option<&[f64]>,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<FitResult, FitError> {
+    if opts.free.is_empty() && extras.iter().all(|e| e.per_trial.is_empty() && e.rundown_hours.is_none()) {
         return Err(FitError::NoFreeParameters);
     }
     if trials.is_empty() {
@@ -268,7 +418,22 @@ pub fn fit(
             return Err(FitError::OutOfBounds { name: q.name().into(), value: v, lo, hi });
         }
     }
-    let x0: Vec<f64> = opts.free.iter().map(|q| q.to_search(q.get(base))).collect();
+    let layout = Layout::new(&opts.free, extras);
+    let mut start = layout.start(base);
+    if let Some(tail) = extra_start.filter(|t| t.len() == start.len() - layout.shared) {
+        start[layout.shared..].copy_from_slice(tail);
+    }
+    for (c, &v) in layout.columns.iter().zip(&start).skip(layout.shared) {
+        let (lo, hi) = c.bounds();
+        if !(v >= lo && v <= hi) {
+            let name = match c {
+                Column::Own(j, q) => format!("{} of trial {}", q.name(), trials[*j].name),
+                _ => "rundown".into(),
+            };
+            return Err(FitError::OutOfBounds { name, value: v, lo, hi });
+        }
+    }
+    let x0: Vec<f64> = layout.columns.iter().zip(&start).map(|(c, v)| c.to_search(*v)).collect();
     let starts = starts_around(&x0, opts);
     // The solver's tolerance sets how far any cost can be trusted: force errors of
     // ~10·rtol of the data's scale.
@@ -278,15 +443,16 @@ pub fn fit(
         Loss::Sae => 10.0 * base.solver.rtol * scale.sqrt(),
     };
     let evals = AtomicU64::new(0);
-    let obj = Objective { base, free: &opts.free, trials, loss: opts.loss, evals: &evals, progress };
+    let obj = Objective { base, layout: &layout, trials, loss: opts.loss, evals: &evals, progress };
+    let cols = &layout.columns;
     let results: Vec<StartResult> = starts
         .par_iter()
         .map(|s| {
             let (x, f, start_cost, iterations, restarts, converged) = minimise(&obj, s.clone(), opts.max_iters, floor);
             StartResult {
-                start: opts.free.iter().zip(s).map(|(q, v)| q.from_search(*v)).collect(),
+                start: cols.iter().zip(s).map(|(q, v)| q.from_search(*v)).collect(),
                 start_cost,
-                values: opts.free.iter().zip(&x).map(|(q, v)| q.from_search(*v)).collect(),
+                values: cols.iter().zip(&x).map(|(q, v)| q.from_search(*v)).collect(),
                 cost: f,
                 iterations,
                 restarts,
@@ -298,26 +464,38 @@ pub fn fit(
     let best =
         results.iter().enumerate().min_by(|a, b| a.1.cost.total_cmp(&b.1.cost).then(a.0.cmp(&b.0))).map(|(i, _)| i);
     let best = &results[best.unwrap_or(0)];
-    let p = base.with(&opts.free, &best.values);
+    let k = layout.shared;
+    let p = base.with(&opts.free, &best.values[..k]);
     // SEs from tight, extrapolated sensitivities (sensitivity.rs, MODEL.md §10).
-    let (se, corr) = crate::sensitivity::gauss_newton(&p, &opts.free, trials);
-    let k = opts.free.iter().position(|q| *q == Param::K);
+    let (se_all, corr_all) = if layout.extended() {
+        layout_gauss_newton(&layout, &p, &best.values, trials)
+    } else {
+        crate::sensitivity::gauss_newton(&p, &opts.free, trials)
+    };
+    let corr: Option<Vec<Vec<f64>>> =
+        corr_all.map(|c| c.into_iter().take(k).map(|row| row.into_iter().take(k).collect()).collect());
+    let kk = opts.free.iter().position(|q| *q == Param::K);
     let n = opts.free.iter().position(|q| *q == Param::N);
-    let corr_k_n = match (k, n, &corr) {
+    let corr_k_n = match (kk, n, &corr) {
         (Some(a), Some(b), Some(c)) => Some(c[a][b]),
         _ => None,
     };
-    let (rmse, r2, sse) = goodness(&p, trials);
+    let each = layout.all_params(&p, &best.values, trials.len());
+    let (rmse, r2, sse) = goodness_each(&each, trials);
     let cost = match opts.loss {
         Loss::Sse => sse,
-        Loss::Sae => trials.iter().map(|t| trial_cost(&p, t, Loss::Sae)).sum(),
+        Loss::Sae => trials.iter().zip(&each).map(|(t, q)| trial_cost(q, t, Loss::Sae)).sum(),
     };
-    let at_bounds = at_bounds(&opts.free, &best.values);
+    let at_bounds = at_bounds(&opts.free, &best.values[..k]);
+    let rundown_at_bound = layout.rundown(&best.values).is_some_and(|d| {
+        let (lo, hi) = RUNDOWN_BOUNDS;
+        d <= lo + 1e-3 * (hi - lo) || d >= hi - 1e-3 * (hi - lo)
+    });
     Ok(FitResult {
         at_bounds,
         free: opts.free.clone(),
-        values: best.values.clone(),
-        se,
+        values: best.values[..k].to_vec(),
+        se: se_all[..k].to_vec(),
         corr_k_n,
         corr,
         cost,
@@ -325,14 +503,74 @@ pub fn fit(
         r2,
         evaluations: evals.load(Ordering::Relaxed),
         converged: best.converged,
-        starts: results,
+        starts: results.clone(),
+        extra_values: best.values[k..].to_vec(),
+        extra_se: se_all[k..].to_vec(),
+        rundown_at_bound,
     })
+}
+
+/// Gauss–Newton SEs and correlations of every coordinate of `layout` at `values` (own
+/// units), `shared` the group's parameters: trial `j`'s sensitivities are taken at its
+/// own parameters; a per-trial column is zero on the other trials, and `δ`'s column is
+/// `∂F_j/∂s_j · s_j · hours_j` (MODEL.md §11.4).
+pub fn layout_gauss_newton(
+    layout: &Layout,
+    shared: &ModelParams,
+    values: &[f64],
+    trials: &[&Trial],
+) -> (Vec<Option<f64>>, Option<Vec<Vec<f64>>>) {
+    use crate::sensitivity::{SensOptions, gauss_newton_from, trial_jacobian};
+    let k = layout.columns.len();
+    let none = || (vec![None; k], None);
+    let opts = SensOptions::default();
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); k];
+    let (mut sse, mut m) = (0.0, 0usize);
+    for (j, t) in trials.iter().enumerate() {
+        let pj = layout.trial_params(shared, values, j);
+        let Some(base) = model_force(&pj, t) else { return none() };
+        // The trial's columns: (layout index, parameter, factor).
+        let mut mine: Vec<(usize, Param, f64)> = Vec::new();
+        for (i, c) in layout.columns.iter().enumerate() {
+            match *c {
+                Column::Shared(q) => mine.push((i, q, 1.0)),
+                Column::Own(jj, q) if jj == j => mine.push((i, q, 1.0)),
+                Column::Rundown => {
+                    if let Some(h) = layout.extras.get(j).and_then(|e| e.rundown_hours) {
+                        mine.push((i, Param::ActScale, pj.activation.act_scale * h));
+                    }
+                }
+                Column::Own(..) => {}
+            }
+        }
+        let free: Vec<Param> = mine.iter().map(|c| c.1).collect();
+        let Ok(jac) = trial_jacobian(&pj, &free, t, &opts) else { return none() };
+        sse += base.iter().zip(&t.force_p0).map(|(a, d)| (a - d) * (a - d)).sum::<f64>();
+        m += base.len();
+        let mut filled = vec![false; k];
+        for ((i, _, f), col) in mine.iter().zip(jac) {
+            cols[*i].extend(col.iter().map(|v| v * f));
+            filled[*i] = true;
+        }
+        for (i, c) in cols.iter_mut().enumerate() {
+            if !filled[i] {
+                c.extend(std::iter::repeat_n(0.0, base.len()));
+            }
+        }
+    }
+    gauss_newton_from(&cols, sse, m)
 }
 
 /// RMSE, R² and SSE of force over the trials at `p`.
 pub fn goodness(p: &ModelParams, trials: &[&Trial]) -> (f64, f64, f64) {
+    let each = vec![p.clone(); trials.len()];
+    goodness_each(&each, trials)
+}
+
+/// [`goodness`] with each trial at its own parameters (`ps[j]` for `trials[j]`).
+pub fn goodness_each(ps: &[ModelParams], trials: &[&Trial]) -> (f64, f64, f64) {
     let (mut sse, mut n, mut sum, mut sum2) = (0.0, 0usize, 0.0, 0.0);
-    for t in trials {
+    for (t, p) in trials.iter().zip(ps) {
         let f = model_force(p, t);
         for (i, d) in t.force_p0.iter().enumerate() {
             let m = f.as_ref().map_or(f64::NAN, |f| f[i]);

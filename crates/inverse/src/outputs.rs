@@ -73,24 +73,40 @@ pub fn refinements(outputs: &[GroupOut]) -> (Option<String>, Option<String>) {
 }
 
 /// `predictions.csv`: how well the fit predicts each trial it did not fit, a row per
-/// trial and one per cycle of a work loop (measured against predicted work).
+/// trial and one per cycle of a work loop (measured against predicted work); with
+/// per-trial parameters (MODEL.md §11.5) a last column `per_trial_from` says where each
+/// trial's values came from (`own`, `mean`, `own+mean`).
 pub fn predictions(p: &[Prediction]) -> String {
-    let mut csv = Table::header([
-        "trial",
-        "group",
-        "rmse",
-        "r2",
-        "cycle",
-        "measured_work_j",
-        "predicted_work_j",
-        "work_rel_error",
-    ]);
+    let from = p.iter().any(|q| q.per_trial_from.is_some());
+    let mut head =
+        vec!["trial", "group", "rmse", "r2", "cycle", "measured_work_j", "predicted_work_j", "work_rel_error"];
+    if from {
+        head.push("per_trial_from");
+    }
+    let mut csv = Table::header(head);
     for p in p {
         let (t, g) = (p.trial.as_str(), p.group.as_str());
-        csv.push([t, g, &p.rmse.to_string(), &p.r2.to_string(), "", "", "", ""]);
+        let tail = p.per_trial_from.clone().unwrap_or_default();
+        let row = |mut r: Vec<String>| {
+            if from {
+                r.push(tail.clone());
+            }
+            r
+        };
+        let s = |x: &str| x.to_owned();
+        csv.push(row(vec![s(t), s(g), p.rmse.to_string(), p.r2.to_string(), s(""), s(""), s(""), s("")]));
         for c in &p.cycles {
             let (a, b, e) = (c.measured_j, c.predicted_j, c.rel_error);
-            csv.push([t, g, "", "", &c.cycle.to_string(), &a.to_string(), &b.to_string(), &e.to_string()]);
+            csv.push(row(vec![
+                s(t),
+                s(g),
+                s(""),
+                s(""),
+                c.cycle.to_string(),
+                a.to_string(),
+                b.to_string(),
+                e.to_string(),
+            ]));
         }
     }
     csv.finish()

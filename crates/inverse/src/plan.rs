@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::fit::{self, FitOptions, FitResult, Loss, ModelParams, Param, Trial};
+use crate::fit::{self, Column, FitOptions, FitResult, Layout, Loss, ModelParams, Param, Trial, TrialExtra};
 use crate::polish::{self, Refinement};
 use crate::sensitivity::{self, SensError};
 
@@ -68,7 +68,9 @@ pub enum Mode {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FitTable {
-    pub free: Vec<String>,
+    /// Default: `["tau1", "tau2", "k", "n"]`, or `["tau_r", "tau_d", "k", "n"]` under
+    /// `[activation] model = "calcium"` (MODEL.md §11.1).
+    pub free: Option<Vec<String>>,
     pub loss: String,
     pub mode: Mode,
     #[serde(deserialize_with = "whole_starts")]
@@ -90,12 +92,20 @@ pub struct FitTable {
     /// A `[[trial]]` name: every group starts with the `τ1, τ2` at which the model's
     /// twitch has that trial's time to peak and half-relaxation time (twitch.rs).
     pub start_from_twitch: Option<String>,
+    /// Rundown across the day (MODEL.md §11.4): each trial's `Act` scaled by
+    /// `exp(δ·(t_j − t_0)/3600)`, `δ` per hour fitted.
+    pub rundown: bool,
+    /// workloopR's `ddfmtimes.csv` (`File_ID`, `mtime`): the trials' recording times by
+    /// data file name, for `rundown`.
+    pub mtimes: Option<PathBuf>,
+    /// Parameters fitted with one value per fitted trial (MODEL.md §11.5).
+    pub per_trial: Vec<String>,
 }
 
 impl Default for FitTable {
     fn default() -> Self {
         Self {
-            free: vec!["tau1".into(), "tau2".into(), "k".into(), "n".into()],
+            free: None,
             loss: "sse".into(),
             mode: Mode::Joint,
             starts: 4,
@@ -107,6 +117,9 @@ impl Default for FitTable {
             polish: false,
             profile: Vec::new(),
             start_from_twitch: None,
+            rundown: false,
+            mtimes: None,
+            per_trial: Vec::new(),
         }
     }
 }
@@ -134,6 +147,16 @@ pub struct TrialTable {
     /// zero phase, cutoff as a fraction of the Nyquist frequency (workloopR uses 0.05).
     /// Position transducers are noisy and the model differentiates length.
     pub smooth_length: Option<f64>,
+    /// Recording time, s, for `[fit] rundown` (MODEL.md §11.4).
+    pub recorded_at: Option<f64>,
+    /// `false`: the trial takes no part in rundown (`s_j = 1`, does not set `t_0`).
+    pub rundown: Option<bool>,
+    /// Per-trial parameters of this trial alone, beyond `[fit] per_trial` (`[[trial]]`).
+    #[serde(default)]
+    pub own: Vec<String>,
+    /// A predicted trial's own values of per-trial parameters (`[predict.values]`).
+    #[serde(default)]
+    pub values: BTreeMap<String, f64>,
 }
 
 /// `data = "file.csv"`, or a `[trial.data]` table with `path` and the units of
@@ -222,8 +245,24 @@ pub struct GroupOut {
     pub converged: bool,
     /// Parameters that ended on a search bound (the fit is then not an interior optimum).
     pub at_bounds: Vec<String>,
+    /// `1/(1 + Kⁿ)`, the most `Act` can be with an L&W gate (MODEL.md §11.3); absent for
+    /// the calcium model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub act_at_full_activator: Option<f64>,
+    /// The rundown rate `δ` per hour with its SE (MODEL.md §11.4), when the group's
+    /// trials take part in rundown.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rundown: Option<ValueSe>,
+    /// Per fitted trial, its per-trial parameters' values with their SEs (MODEL.md §11.5;
+    /// the group's first trial's `act_scale` is held at 1, with no SE).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub trial_values: BTreeMap<String, BTreeMap<String, ValueSe>>,
     #[serde(skip)]
     pub params: ModelParams,
+    /// Each fitted trial's parameters where they differ from `params` (rundown, per-trial
+    /// values); see [`GroupOut::params_for`].
+    #[serde(skip)]
+    pub trial_params: BTreeMap<String, ModelParams>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub per_trial: Vec<FitResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -231,6 +270,27 @@ pub struct GroupOut {
     /// `[fit] polish` and `[fit] profile` results.
     #[serde(flatten)]
     pub refinement: Refinement,
+}
+
+/// A fitted value with its Gauss–Newton standard error (`None`: unpinned, or held).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ValueSe {
+    pub value: f64,
+    pub se: Option<f64>,
+}
+
+impl GroupOut {
+    /// The parameters that model fitted trial `trial` (the group's, with its rundown scale
+    /// and per-trial values).
+    pub fn params_for(&self, trial: &str) -> &ModelParams {
+        self.trial_params.get(trial).unwrap_or(&self.params)
+    }
+}
+
+/// `1/(1 + Kⁿ)` for an L&W gate (MODEL.md §11.3), `None` for the calcium model.
+fn act_at_full_activator(p: &ModelParams) -> Option<f64> {
+    (p.activation.model != hillfit_model::params::GateModel::Calcium)
+        .then(|| 1.0 / (1.0 + p.activation.k.powf(p.activation.n)))
 }
 
 /// Most starts of a fit (`fit.starts`) and Nelder–Mead iterations per start
@@ -258,7 +318,7 @@ type Stage = (Vec<Param>, Option<Vec<String>>, Mode);
 
 /// The loss and the stages of `[fit]`, with the profiled parameters free in the last
 /// stage and polish or profiles only on least squares.
-fn stages_of(fit: &FitTable, path: &Path) -> Result<(Loss, Vec<Stage>)> {
+fn stages_of(fit: &FitTable, path: &Path, model: hillfit_model::params::GateModel) -> Result<(Loss, Vec<Stage>)> {
     let loss = match fit.loss.as_str() {
         "sse" => Loss::Sse,
         "sae" => Loss::Sae,
@@ -267,7 +327,8 @@ fn stages_of(fit: &FitTable, path: &Path) -> Result<(Loss, Vec<Stage>)> {
         }
     };
     let tables: Vec<StageTable> = if fit.stage.is_empty() {
-        vec![StageTable { free: fit.free.clone(), groups: None, mode: Some(fit.mode) }]
+        let free = fit.free.clone().unwrap_or_else(|| default_free(model).iter().map(|s| (*s).to_owned()).collect());
+        vec![StageTable { free, groups: None, mode: Some(fit.mode) }]
     } else {
         fit.stage.clone()
     };
@@ -293,6 +354,15 @@ fn stages_of(fit: &FitTable, path: &Path) -> Result<(Loss, Vec<Stage>)> {
         return Err(bad_input(format!("{}: fit.polish and fit.profile need loss = \"sse\"", path.display())));
     }
     Ok((loss, stages))
+}
+
+/// A fit's free parameters when `fit.free` is not given: L&W's activation constants, or
+/// the calcium model's (MODEL.md §11.1).
+pub fn default_free(model: hillfit_model::params::GateModel) -> [&'static str; 4] {
+    match model {
+        hillfit_model::params::GateModel::Calcium => ["tau_r", "tau_d", "k", "n"],
+        _ => ["tau1", "tau2", "k", "n"],
+    }
 }
 
 /// Every name the file uses exists: start and stage groups, predicted trials' groups;
@@ -414,6 +484,186 @@ fn twitch_starts(
     Ok(twitch_starts)
 }
 
+/// The fit's extras (MODEL.md §11.4–11.5): per fitted trial its rundown hours and
+/// per-trial parameters, per predicted trial its rundown hours and `[predict.values]`;
+/// every rule of `rundown`, `mtimes`, `per_trial`, `own` and `values` checked by name.
+type Extras = (Vec<TrialExtra>, Vec<TrialExtra>, Vec<Vec<(Param, f64)>>);
+
+fn extras_of(
+    path: &Path,
+    file: &FitFile,
+    stages: &[Stage],
+    (trials, predicted): (&[Trial], &[Trial]),
+    starts: &BTreeMap<String, ModelParams>,
+) -> Result<Extras> {
+    let fit = &file.fit;
+    let at = |msg: String| bad_input(format!("{}: {msg}", path.display()));
+    let shared: Vec<Param> = stages.iter().flat_map(|s| s.0.iter().copied()).collect();
+    let per_trial = params_of_opt(&fit.per_trial, path, "fit.per_trial")?;
+    let mut own: Vec<Vec<Param>> = Vec::with_capacity(file.trial.len());
+    for (i, t) in file.trial.iter().enumerate() {
+        own.push(params_of_opt(&t.own, path, &format!("trial {} ({}): own", i + 1, trials[i].name))?);
+        if !t.values.is_empty() {
+            return Err(at(format!(
+                "trial {} ({}): values: only a [[predict]] trial gives values (a fitted trial's per-trial values are                  fitted)",
+                i + 1,
+                trials[i].name
+            )));
+        }
+    }
+    for (i, t) in file.predict.iter().enumerate() {
+        if !t.own.is_empty() {
+            return Err(at(format!(
+                "predict {} ({}): own: a predicted trial fits nothing; give its values in [predict.values]",
+                i + 1,
+                predicted[i].name
+            )));
+        }
+    }
+    let any_own = own.iter().any(|o| !o.is_empty());
+    let keyed = |j: Option<usize>| match j {
+        None => "fit.per_trial".to_owned(),
+        Some(j) => format!("trial {} ({}): own", j + 1, trials[j].name),
+    };
+    let listed = per_trial
+        .iter()
+        .map(|&q| (q, None))
+        .chain(own.iter().enumerate().flat_map(|(j, o)| o.iter().map(move |&q| (q, Some(j)))));
+    for (q, j) in listed.clone() {
+        if shared.contains(&q) {
+            return Err(at(format!(
+                "{}: {} is also free (fit.free or a stage's free): a parameter is shared or per trial, not both",
+                keyed(j),
+                q.name()
+            )));
+        }
+        if fit.rundown && q == Param::ActScale {
+            return Err(at(format!(
+                "{}: act_scale per trial and fit.rundown = true both set each trial's scale of Act: choose one                  (MODEL.md §11.5)",
+                keyed(j)
+            )));
+        }
+        if let Some(why) = starts.values().next().and_then(|p| hillfit_model::registry::unused_by_model(q, p, &[])) {
+            return Err(at(format!("{}: {} is {why}", keyed(j), q.name())));
+        }
+    }
+    if fit.rundown && shared.contains(&Param::ActScale) {
+        return Err(at("fit.free: act_scale and fit.rundown = true both set the scale of Act: choose one                        (MODEL.md §11.4)"
+            .into()));
+    }
+    if (fit.rundown || !per_trial.is_empty() || any_own) && stages.iter().any(|s| s.2 == Mode::PerTrialAverage) {
+        let what = if fit.rundown { "fit.rundown" } else { "fit.per_trial (or a trial's own)" };
+        return Err(at(format!(
+            "{what} needs mode = \"joint\": mode = \"per_trial_average\" fits each trial alone (MODEL.md §11.4–11.5)"
+        )));
+    }
+    if (fit.rundown || !per_trial.is_empty() || any_own) && (fit.polish || !fit.profile.is_empty()) {
+        return Err(at("fit.polish and fit.profile are not available with fit.rundown or per-trial parameters".into()));
+    }
+    // Recording times, s: `recorded_at`, else the mtimes file's row for the data file.
+    let mtimes: Option<Vec<(String, f64)>> = match &fit.mtimes {
+        Some(m) => {
+            let p = path.parent().unwrap_or(Path::new(".")).join(m);
+            let text = std::fs::read_to_string(&p)
+                .map_err(|e| at(format!("fit.mtimes = {:?}: cannot read {}: {e}", m.display(), p.display())))?;
+            Some(hillfit_data::batch::parse_mtimes(&text).map_err(|e| bad_input(format!("{}: {e}", p.display())))?)
+        }
+        None => None,
+    };
+    if mtimes.is_some() && !fit.rundown {
+        return Err(at("fit.mtimes is read only with fit.rundown = true".into()));
+    }
+    let time_of = |kind: &str, i: usize, table: &TrialTable, t: &Trial| -> Result<Option<f64>> {
+        if !fit.rundown || table.rundown == Some(false) {
+            return Ok(None);
+        }
+        if let Some(s) = table.recorded_at {
+            if !s.is_finite() {
+                return Err(at(format!("{kind} {} ({}): recorded_at = {s}: must be finite (s)", i + 1, t.name)));
+            }
+            return Ok(Some(s));
+        }
+        let file_name = table.data.split().0.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+        if let Some((_, s)) = mtimes.iter().flatten().find(|(id, _)| *id == file_name) {
+            return Ok(Some(*s));
+        }
+        Err(at(format!(
+            "{kind} {} ({}): fit.rundown = true needs the trial's recording time: recorded_at = SECONDS in its              table{}, or rundown = false in its table to leave it out (MODEL.md §11.4)",
+            i + 1,
+            t.name,
+            if fit.mtimes.is_some() { format!(", or a row for {file_name:?} in fit.mtimes") } else { String::new() }
+        )))
+    };
+    let fitted_times: Vec<Option<f64>> = file
+        .trial
+        .iter()
+        .zip(trials)
+        .enumerate()
+        .map(|(i, (tb, t))| time_of("trial", i, tb, t))
+        .collect::<Result<_>>()?;
+    let predicted_times: Vec<Option<f64>> = file
+        .predict
+        .iter()
+        .zip(predicted)
+        .enumerate()
+        .map(|(i, (tb, t))| time_of("predict", i, tb, t))
+        .collect::<Result<_>>()?;
+    // t_0 per group: the earliest time among its fitted trials that take part.
+    let t0 = |g: &str| {
+        trials
+            .iter()
+            .zip(&fitted_times)
+            .filter(|(t, s)| t.group == g && s.is_some())
+            .filter_map(|(_, s)| *s)
+            .reduce(f64::min)
+    };
+    let hours = |g: &str, s: Option<f64>| s.zip(t0(g)).map(|(s, t0)| (s - t0) / 3600.0);
+    let mut extras = Vec::with_capacity(trials.len());
+    for (j, t) in trials.iter().enumerate() {
+        let mut names = per_trial.clone();
+        for &q in &own[j] {
+            if !names.contains(&q) {
+                names.push(q);
+            }
+        }
+        // A common scale trades off against K: the group's first fitted trial keeps 1.
+        let first = trials.iter().position(|u| u.group == t.group) == Some(j);
+        if first {
+            names.retain(|q| *q != Param::ActScale);
+        }
+        extras.push(TrialExtra { rundown_hours: hours(&t.group, fitted_times[j]), per_trial: names });
+    }
+    let mut predicted_extras = Vec::with_capacity(predicted.len());
+    let mut values = Vec::with_capacity(predicted.len());
+    for (i, (tb, t)) in file.predict.iter().zip(predicted).enumerate() {
+        let names: Vec<Param> = trials
+            .iter()
+            .zip(&extras)
+            .filter(|(u, _)| u.group == t.group)
+            .flat_map(|(_, e)| e.per_trial.iter().copied())
+            .collect();
+        let mut own_values = Vec::with_capacity(tb.values.len());
+        for (k, v) in &tb.values {
+            let key = format!("predict {} ({}): values.{k}", i + 1, t.name);
+            let q = Param::parse(k).map_err(|e| at(format!("{key}: {e}")))?;
+            if !names.contains(&q) {
+                return Err(at(format!(
+                    "{key}: {k} is not a per-trial parameter of group {:?} (fit.per_trial or a fitted trial's own)",
+                    t.group
+                )));
+            }
+            let (lo, hi) = q.bounds();
+            if !(*v >= lo && *v <= hi) {
+                return Err(at(format!("{key} = {v}: outside [{lo}, {hi}]")));
+            }
+            own_values.push((q, *v));
+        }
+        predicted_extras.push(TrialExtra { rundown_hours: hours(&t.group, predicted_times[i]), per_trial: vec![] });
+        values.push(own_values);
+    }
+    Ok((extras, predicted_extras, values))
+}
+
 fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
     let file: FitFile = hillfit_data::toml_file::parse(text).map_err(|msg| {
         let hint = if msg.contains("given twice") && msg.contains("data") {
@@ -492,6 +742,13 @@ pub struct FitPlan {
     /// How the trials' files were read, for the user (e.g. a `.ddf` artefact row left
     /// out), in the order of the trials.
     pub notes: Vec<String>,
+    /// Per fitted trial (in `trials` order), its rundown time and per-trial parameters
+    /// (MODEL.md §11.4–11.5); all default without `[fit] rundown` or `per_trial`.
+    pub extras: Vec<TrialExtra>,
+    /// Per predicted trial, its rundown time (`per_trial` unused) and its own values of
+    /// per-trial parameters (`[predict.values]`).
+    pub predicted_extras: Vec<TrialExtra>,
+    pub predicted_values: Vec<Vec<(Param, f64)>>,
     table: FitTable,
 }
 
@@ -500,7 +757,7 @@ impl FitPlan {
     /// relative to the file). Every fault is a [`PlanError`] naming the file and key.
     pub fn from_file(path: &Path, text: &str) -> Result<FitPlan> {
         let file = parse_file(path, text)?;
-        let (loss, stages) = stages_of(&file.fit, path)?;
+        let (loss, stages) = stages_of(&file.fit, path, file.activation.model)?;
         let base = ModelParams {
             muscle: file.muscle.clone(),
             activation: file.activation.clone(),
@@ -538,7 +795,14 @@ impl FitPlan {
         }
         check_used(path, &file.fit, &stages, &starts)?;
         let twitch_starts = twitch_starts(path, file.fit.start_from_twitch.as_deref(), &trials, &groups, &mut starts)?;
+        let extras = extras_of(path, &file, &stages, (&trials, &predicted), &starts)?;
+        if let Some(m) = &file.fit.mtimes {
+            inputs.push(path.parent().unwrap_or(Path::new(".")).join(m));
+        }
         Ok(FitPlan {
+            extras: extras.0,
+            predicted_extras: extras.1,
+            predicted_values: extras.2,
             path: path.to_path_buf(),
             loss,
             base,
@@ -578,6 +842,8 @@ impl FitPlan {
         done: &(dyn Fn(&GroupOut) + Sync),
     ) -> Result<Vec<GroupOut>> {
         let mut current = self.starts.clone();
+        // Per group, the rundown and per-trial values so far (the next stage starts there).
+        let mut tails: BTreeMap<String, Vec<f64>> = BTreeMap::new();
         let mut outputs: Vec<GroupOut> = Vec::new();
         for (si, (free, chosen, mode)) in self.stages.iter().enumerate() {
             let chosen = chosen.clone().unwrap_or_else(|| self.groups.clone());
@@ -592,8 +858,9 @@ impl FitPlan {
             let results: Vec<Result<GroupOut>> = chosen
                 .par_iter()
                 .map(|g| {
-                    let members: Vec<&Trial> = self.trials.iter().filter(|t| &t.group == g).collect();
-                    let r = fit_group(g, si, *mode, &current[g], &opts, &members, progress)?;
+                    let (members, extras) = self.members(g);
+                    let tail = tails.get(g).map(Vec::as_slice);
+                    let r = fit_group(g, si, *mode, &current[g], &opts, (&members, &extras), tail, progress)?;
                     done(&r);
                     Ok(r)
                 })
@@ -622,6 +889,11 @@ impl FitPlan {
                     current.insert(r.group.clone(), r.params.clone());
                 }
             }
+            for r in &results {
+                if let Some(j) = r.joint.as_ref().filter(|j| !j.extra_values.is_empty()) {
+                    tails.insert(r.group.clone(), j.extra_values.clone());
+                }
+            }
             outputs.retain(|o| !results.iter().any(|r| r.group == o.group));
             outputs.extend(results);
         }
@@ -640,15 +912,64 @@ impl FitPlan {
         Ok(outputs)
     }
 
-    /// The `[[predict]]` trials predicted with their group's fitted parameters.
+    /// Group `g`'s fitted trials with their extras.
+    fn members(&self, g: &str) -> (Vec<&Trial>, Vec<TrialExtra>) {
+        let mut members = Vec::new();
+        let mut extras = Vec::new();
+        for (t, e) in self.trials.iter().zip(&self.extras) {
+            if t.group == g {
+                members.push(t);
+                extras.push(e.clone());
+            }
+        }
+        (members, extras)
+    }
+
+    /// The `[[predict]]` trials predicted with their group's fitted parameters: at their
+    /// own rundown time (MODEL.md §11.4), and with per-trial parameters from their
+    /// `[predict.values]` or else the mean of the fitted trials' values (§11.5).
     pub fn predict(&self, outputs: &[GroupOut]) -> Vec<(Prediction, ModelParams)> {
         self.predicted
             .iter()
-            .filter_map(|t| {
+            .enumerate()
+            .filter_map(|(i, t)| {
                 let o = outputs.iter().find(|o| o.group == t.group)?;
-                let (rmse, r2, _) = fit::goodness(&o.params, &[t]);
-                let cycles = cycle_work(&self.base, &o.params, t);
-                Some((Prediction { trial: t.name.clone(), group: t.group.clone(), rmse, r2, cycles }, o.params.clone()))
+                let mut p = o.params.clone();
+                if let (Some(d), Some(h)) = (o.rundown, self.predicted_extras.get(i).and_then(|e| e.rundown_hours)) {
+                    p.activation.act_scale = (d.value * h).exp();
+                }
+                let own = self.predicted_values.get(i).map_or(&[][..], Vec::as_slice);
+                let mut names: Vec<&str> = Vec::new();
+                for v in o.trial_values.values() {
+                    for k in v.keys() {
+                        if !names.contains(&k.as_str()) {
+                            names.push(k);
+                        }
+                    }
+                }
+                let (mut from_own, mut from_mean) = (false, false);
+                for k in names {
+                    let Ok(q) = Param::parse(k) else { continue };
+                    if let Some((_, v)) = own.iter().find(|(r, _)| *r == q) {
+                        q.set(&mut p, *v);
+                        from_own = true;
+                    } else {
+                        let vals: Vec<f64> =
+                            o.trial_values.values().filter_map(|m| m.get(k)).map(|v| v.value).collect();
+                        q.set(&mut p, vals.iter().sum::<f64>() / vals.len() as f64);
+                        from_mean = true;
+                    }
+                }
+                let per_trial_from = match (from_own, from_mean) {
+                    (true, false) => Some("own".to_owned()),
+                    (false, true) => Some("mean".to_owned()),
+                    (true, true) => Some("own+mean".to_owned()),
+                    (false, false) => None,
+                };
+                let (rmse, r2, _) = fit::goodness(&p, &[t]);
+                let cycles = cycle_work(&self.base, &p, t);
+                let trial = t.name.clone();
+                Some((Prediction { trial, group: t.group.clone(), rmse, r2, cycles, per_trial_from }, p))
             })
             .collect()
     }
@@ -720,6 +1041,10 @@ pub struct Prediction {
     pub r2: f64,
     /// Per-cycle work of a trial whose length moves (empty for an isometric one).
     pub cycles: Vec<CycleWork>,
+    /// Where its per-trial values came from (MODEL.md §11.5): `own` (`[predict.values]`),
+    /// `mean` (of the fitted trials'), `own+mean`; absent without per-trial parameters.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub per_trial_from: Option<String>,
 }
 
 /// One cycle's net work, measured and predicted, by `hillfit analyze`'s rule
@@ -778,21 +1103,25 @@ pub fn cycle_work(base: &ModelParams, p: &ModelParams, t: &Trial) -> Vec<CycleWo
         .collect()
 }
 
-/// Fit one group in the given mode.
+/// Fit one group in the given mode; `extras` are its members' (MODEL.md §11.4–11.5),
+/// `extra_start` the start of their coordinates (the previous stage's result).
+#[allow(clippy::too_many_arguments)]
 fn fit_group(
     group: &str,
     stage: usize,
     mode: Mode,
     start: &ModelParams,
     opts: &FitOptions,
-    members: &[&Trial],
+    (members, extras): (&[&Trial], &[TrialExtra]),
+    extra_start: Option<&[f64]>,
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<GroupOut> {
     let trials: Vec<String> = members.iter().map(|t| t.name.clone()).collect();
     let frequency = members.first().map_or(f64::NAN, |t| t.frequency);
     let (r, per_trial) = match mode {
         Mode::Joint => {
-            let r = fit::fit(start, opts, members, progress).map_err(|e| bad_input(format!("group {group}: {e}")))?;
+            let r = fit::fit_with(start, opts, members, extras, extra_start, progress)
+                .map_err(|e| bad_input(format!("group {group}: {e}")))?;
             (r, Vec::new())
         }
         Mode::PerTrialAverage => {
@@ -806,6 +1135,37 @@ fn fit_group(
         }
     };
     let name = |q: &Param| q.name().to_owned();
+    let params = start.with(&opts.free, &r.values);
+    let layout = Layout::new(&opts.free, if mode == Mode::Joint { extras } else { &[] });
+    let all: Vec<f64> = r.values.iter().chain(&r.extra_values).copied().collect();
+    let all_se: Vec<Option<f64>> = r.se.iter().chain(&r.extra_se).copied().collect();
+    let mut rundown = None;
+    let mut trial_values: BTreeMap<String, BTreeMap<String, ValueSe>> = BTreeMap::new();
+    let mut trial_params = BTreeMap::new();
+    if layout.extended() {
+        for (i, c) in layout.columns.iter().enumerate() {
+            let v = ValueSe { value: all[i], se: all_se[i] };
+            match *c {
+                Column::Rundown => rundown = Some(v),
+                Column::Own(j, q) => {
+                    trial_values.entry(trials[j].clone()).or_default().insert(q.name().to_owned(), v);
+                }
+                Column::Shared(_) => {}
+            }
+        }
+        // The first trial's act_scale, held at 1, is its value too.
+        if extras.iter().skip(1).any(|e| e.per_trial.contains(&Param::ActScale)) {
+            let held = ValueSe { value: params.activation.act_scale, se: None };
+            trial_values.entry(trials[0].clone()).or_default().insert("act_scale".into(), held);
+        }
+        for (j, t) in trials.iter().enumerate() {
+            trial_params.insert(t.clone(), layout.trial_params(&params, &all, j));
+        }
+    }
+    let mut at_bounds: Vec<String> = r.at_bounds.iter().map(name).collect();
+    if r.rundown_at_bound {
+        at_bounds.push("rundown".into());
+    }
     Ok(GroupOut {
         group: group.to_owned(),
         frequency,
@@ -821,8 +1181,12 @@ fn fit_group(
         r2: r.r2,
         evaluations: r.evaluations,
         converged: r.converged,
-        at_bounds: r.at_bounds.iter().map(name).collect(),
-        params: start.with(&opts.free, &r.values),
+        at_bounds,
+        act_at_full_activator: act_at_full_activator(&params),
+        rundown,
+        trial_values,
+        params,
+        trial_params,
         joint: (mode == Mode::Joint).then(|| r.clone()),
         per_trial,
         refinement: Default::default(),
@@ -913,6 +1277,9 @@ fn average(start: &ModelParams, opts: &FitOptions, members: &[&Trial], fits: &[F
         converged: fits.iter().all(|f| f.converged),
         at_bounds,
         starts: Vec::new(),
+        extra_values: Vec::new(),
+        extra_se: Vec::new(),
+        rundown_at_bound: false,
     }
 }
 
@@ -965,6 +1332,19 @@ pub fn readable(x: f64) -> String {
 /// of a fit's results; `free` are the parameters whose SE columns the CSV carries.
 pub fn tables(outputs: &[GroupOut], free: &[Param]) -> (String, String) {
     (csv_table(outputs, free), md_table(outputs, free))
+}
+
+/// [`table_columns`] for these results: with `rundown` and `rundown_se` (δ per hour,
+/// MODEL.md §11.4) when any group fitted a rundown.
+pub fn table_columns_of(outputs: &[GroupOut], free: &[Param]) -> Vec<TableColumn> {
+    let mut cols = table_columns(free);
+    if outputs.iter().any(|o| o.rundown.is_some()) {
+        let value: fn(&GroupOut) -> Cell = |o| Cell::Maybe(o.rundown.map(|r| r.value));
+        let se: fn(&GroupOut) -> Cell = |o| Cell::Maybe(o.rundown.and_then(|r| r.se));
+        cols.push(TableColumn { name: "rundown".into(), kind: CellKind::Number, get: Get::Of(value) });
+        cols.push(TableColumn { name: "rundown_se".into(), kind: CellKind::Number, get: Get::Of(se) });
+    }
+    cols
 }
 
 /// A cell of the fit table.
@@ -1068,7 +1448,7 @@ pub fn table_columns(free: &[Param]) -> Vec<TableColumn> {
 
 /// `table.csv`: the columns of [`table_columns`], a row per group.
 fn csv_table(outputs: &[GroupOut], free: &[Param]) -> String {
-    let cols = table_columns(free);
+    let cols = table_columns_of(outputs, free);
     let mut csv = Table::header(cols.iter().map(|c| c.name.as_str()));
     for o in outputs {
         csv.push(cols.iter().map(|c| c.cell(o).to_string()));
