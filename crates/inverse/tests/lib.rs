@@ -3,6 +3,7 @@
 mod covariance;
 mod design;
 mod estimator;
+mod extras;
 mod fitting;
 mod informed;
 mod real;

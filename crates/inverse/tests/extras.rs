@@ -1,0 +1,122 @@
+//! Rundown across a day's trials and per-trial parameters (MODEL.md §11.4–11.5), and a
+//! calcium-model fit (§11.1), on synthetic trials made by the forward model.
+
+use hillfit_inverse::fit::{FitOptions, Loss, ModelParams, Param, Trial, TrialExtra, fit, fit_with};
+use hillfit_model::params::{Config, GateModel, Passive};
+
+use crate::fitting::{dogfish, params, synth_trial};
+
+/// An isometric dogfish twitch (one pulse at 1.67 Hz, 0.6 s).
+fn twitch() -> Config {
+    let mut c = dogfish(1.6667, 0.02, 0.0);
+    c.protocol.amplitude_pp = 0.0;
+    c
+}
+
+fn opts(free: &[Param]) -> FitOptions {
+    FitOptions { free: free.to_vec(), loss: Loss::Sse, starts: 1, seed: 1, max_iters: 3000, spread: 0.0 }
+}
+
+#[test]
+fn a_known_rundown_comes_back_within_two_standard_errors() {
+    // Three twitches recorded at 0, 600 and 1200 s losing force at δ = −0.6 per hour.
+    let delta: f64 = -0.6;
+    let times: [f64; 3] = [0.0, 600.0, 1200.0];
+    let trials: Vec<Trial> = times
+        .iter()
+        .enumerate()
+        .map(|(i, &s)| {
+            let mut c = twitch();
+            c.activation.act_scale = (delta * s / 3600.0).exp();
+            synth_trial(&c, 0.002, 40 + i as u64, &format!("t{i}"))
+        })
+        .collect();
+    let refs: Vec<&Trial> = trials.iter().collect();
+    let extras: Vec<TrialExtra> =
+        times.iter().map(|s| TrialExtra { rundown_hours: Some(s / 3600.0), per_trial: vec![] }).collect();
+    let mut start = params(&twitch());
+    start.activation.k *= 1.2;
+    let free = [Param::K, Param::Tau2];
+    let r = fit_with(&start, &opts(&free), &refs, &extras, None, &|_| {}).unwrap();
+    let (d, se) = (r.extra_values[0], r.extra_se[0].expect("δ is pinned"));
+    eprintln!("rundown: δ = {d} ± {se} (truth {delta}); k = {:?}", r.values);
+    assert!((d - delta).abs() <= 2.0 * se, "δ {d} ± {se} vs truth {delta}");
+    assert!(se < 0.05, "three trials 20 minutes apart pin δ: se {se}");
+    // Without rundown the same fit is worse: the drift is in the data.
+    let plain = fit(&start, &opts(&free), &refs, &|_| {}).unwrap();
+    assert!(plain.cost > 2.0 * r.cost, "rundown explains the drift: {} vs {}", plain.cost, r.cost);
+}
+
+/// A 5 Hz dogfish work loop (two cycles, the first stimulated) with a passive element.
+fn looped() -> Config {
+    let mut c = dogfish(5.0, 0.25, 0.0);
+    c.protocol.amplitude_pp = 0.12;
+    c.protocol.cycles = 2;
+    c.passive = Some(Passive { k_pe: 0.1, s_pe: 20.0, l_slack: -0.02, c_pe: 0.0 });
+    c
+}
+
+#[test]
+fn known_per_trial_scales_and_passive_constants_come_back_within_two_standard_errors() {
+    let scales = [1.0, 0.8, 1.15];
+    let k_pe = [0.1, 0.16, 0.06];
+    let trials: Vec<Trial> = (0..3)
+        .map(|i| {
+            let mut c = looped();
+            c.activation.act_scale = scales[i];
+            c.passive.as_mut().unwrap().k_pe = k_pe[i];
+            synth_trial(&c, 0.002, 50 + i as u64, &format!("loop{i}"))
+        })
+        .collect();
+    let refs: Vec<&Trial> = trials.iter().collect();
+    // The first trial's act_scale is held at 1 (it trades off against K).
+    let extras: Vec<TrialExtra> = (0..3)
+        .map(|i| TrialExtra {
+            rundown_hours: None,
+            per_trial: if i == 0 { vec![Param::KPe] } else { vec![Param::ActScale, Param::KPe] },
+        })
+        .collect();
+    let mut start: ModelParams = params(&looped());
+    start.activation.k *= 1.15;
+    let r = fit_with(&start, &opts(&[Param::K]), &refs, &extras, None, &|_| {}).unwrap();
+    eprintln!("per trial: {:?} ± {:?}, k {:?}", r.extra_values, r.extra_se, r.values);
+    let truth = [k_pe[0], scales[1], k_pe[1], scales[2], k_pe[2]];
+    assert_eq!(r.extra_values.len(), truth.len());
+    for ((v, se), t) in r.extra_values.iter().zip(&r.extra_se).zip(truth) {
+        let se = se.expect("every per-trial value is pinned");
+        assert!((v - t).abs() <= 2.0 * se, "{v} ± {se} vs truth {t}");
+    }
+    let k = dogfish(5.0, 0.25, 0.0).activation.k;
+    assert!((r.values[0] - k).abs() <= 2.0 * r.se[0].unwrap(), "shared k {} vs {k}", r.values[0]);
+}
+
+/// The calcium model (MODEL.md §11.1) with a slow buffer, isometric: `duty` sets the
+/// train (100 Hz).
+fn calcium(duty: f64) -> Config {
+    let mut c = twitch();
+    c.activation.model = GateModel::Calcium;
+    c.activation.k = 0.3;
+    c.activation.n = 3.0;
+    c.activation.rho = 1.0;
+    c.protocol.stim_frequency = 100.0;
+    c.protocol.duty = duty;
+    c
+}
+
+#[test]
+fn a_calcium_twitch_and_train_give_back_tau_r_tau_d_k_and_n() {
+    let trials = [synth_trial(&calcium(0.006), 0.0, 1, "twitch"), synth_trial(&calcium(0.0667), 0.0, 2, "train")];
+    let refs: Vec<&Trial> = trials.iter().collect();
+    let free = [Param::TauR, Param::TauD, Param::K, Param::N];
+    let truth = params(&calcium(0.006));
+    let mut start = truth.clone();
+    for (q, f) in free.iter().zip([1.25, 0.8, 1.2, 0.85]) {
+        q.set(&mut start, q.get(&truth) * f);
+    }
+    let r = fit(&start, &opts(&free), &refs, &|_| {}).unwrap();
+    eprintln!("calcium: {:?} in {} evaluations", r.values, r.evaluations);
+    for (q, v) in free.iter().zip(&r.values) {
+        let t = q.get(&truth);
+        assert!(((v - t) / t).abs() < 0.01, "{}: {v} vs truth {t}", q.name());
+    }
+}
