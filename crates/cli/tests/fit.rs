@@ -264,3 +264,140 @@ fn trials_whose_output_names_collide_and_repeated_free_parameters_are_refused() 
         assert!(!dir.join("hillfit-out").exists());
     }
 }
+
+/// `fit.json` of a fit run in `dir` (default output folder).
+fn fit_json(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(dir.join("hillfit-out/fit/fit.json")).unwrap()).unwrap()
+}
+
+/// The clean 5 Hz trial `c` (1–3) of the synthetic dogfish set.
+fn clean(c: u32) -> String {
+    workspace(&format!("fixtures/synth/fit_dogfish_clean/dogfish_5_c{c}.csv"))
+}
+
+#[test]
+fn rundown_reads_times_from_tables_and_mtimes_and_predicts_at_each_trials_own_time() {
+    let dir = scratch("fit-rundown");
+    // The files hold no drift: δ comes back near 0, with an SE, in fit.json and table.csv.
+    fs::write(dir.join("mt.csv"), ",File_ID,mtime\n1,dogfish_5_c1.csv,1000\n").unwrap();
+    let text = format!(
+        "[activation]\ntau1 = 0.035\ntau2 = 0.1\nk = 0.26\nn = 6\n\n[fit]\nfree = [\"k\"]\nstarts = 1\nmax_iters = 80\nrundown = true\nmtimes = \"mt.csv\"\n\
+         \n[[trial]]\nfrequency = 5\ndata = {:?}\n\
+         \n[[trial]]\nfrequency = 5\ndata = {:?}\nrecorded_at = 1600\n\
+         \n[[trial]]\nfrequency = 5\ndata = {:?}\nrundown = false\n\
+         \n[[predict]]\nname = \"later\"\nfrequency = 5\ndata = {:?}\nrecorded_at = 2200\n",
+        clean(1),
+        clean(2),
+        clean(3),
+        clean(3)
+    );
+    fs::write(dir.join("r.toml"), &text).unwrap();
+    let o = hillfit(&dir, &["fit", "r.toml", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j = fit_json(&dir);
+    let g = &j["groups"][0];
+    let (d, se) = (g["rundown"]["value"].as_f64().unwrap(), g["rundown"]["se"].as_f64().unwrap());
+    assert!(d.abs() < 1e-3 && se > 0.0, "δ {d} ± {se}");
+    let (k, n) = (g["values"]["k"].as_f64().unwrap(), 6.0);
+    let full = g["act_at_full_activator"].as_f64().unwrap();
+    assert!((full - 1.0 / (1.0 + k.powf(n))).abs() < 1e-12, "{full} with k {k}, n {n}");
+    let rows = table(&dir.join("hillfit-out/fit/table.csv"));
+    assert!((num(&rows[0], "rundown") - d).abs() < 1e-12 && num(&rows[0], "rundown_se") > 0.0);
+    assert!(g.get("trial_values").is_none());
+    let pred = fs::read_to_string(dir.join("hillfit-out/fit/predictions.csv")).unwrap();
+    assert!(pred.starts_with("trial,group,rmse,r2,cycle,measured_work_j,predicted_work_j,work_rel_error\nlater,"));
+    // A trial with neither recorded_at nor an mtimes row is refused by name.
+    fs::write(dir.join("bad.toml"), text.replace("recorded_at = 1600\n", "")).unwrap();
+    let o = hillfit(&dir, &["fit", "bad.toml", "--quiet"]);
+    let msg = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{msg}");
+    assert!(msg.contains("bad.toml") && msg.contains("trial 2 (dogfish_5_c2)") && msg.contains("recorded_at"), "{msg}");
+    assert!(msg.contains("\"dogfish_5_c2.csv\" in fit.mtimes"), "{msg}");
+}
+
+#[test]
+fn per_trial_values_are_reported_per_trial_and_predictions_say_where_theirs_came_from() {
+    let dir = scratch("fit-per-trial");
+    let text = format!(
+        "[activation]\ntau1 = 0.035\ntau2 = 0.1\nk = 0.26\nn = 6\n\n[fit]\nfree = [\"k\"]\nper_trial = [\"act_scale\"]\nstarts = 1\nmax_iters = 120\n\
+         \n[[trial]]\nfrequency = 5\ndata = {:?}\n\
+         \n[[trial]]\nfrequency = 5\ndata = {:?}\n\
+         \n[[predict]]\nfrequency = 5\ndata = {:?}\n\
+         \n[[predict]]\nname = \"own\"\nfrequency = 5\ndata = {:?}\n[predict.values]\nact_scale = 0.9\n",
+        clean(1),
+        clean(2),
+        clean(3),
+        clean(3)
+    );
+    fs::write(dir.join("p.toml"), &text).unwrap();
+    let o = hillfit(&dir, &["fit", "p.toml", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j = fit_json(&dir);
+    let tv = &j["groups"][0]["trial_values"];
+    // The first trial's scale is held at 1; the second's is fitted, near 1 on these files.
+    assert_eq!(tv["dogfish_5_c1"]["act_scale"]["value"].as_f64(), Some(1.0));
+    assert!(tv["dogfish_5_c1"]["act_scale"]["se"].is_null());
+    let s2 = tv["dogfish_5_c2"]["act_scale"]["value"].as_f64().unwrap();
+    assert!((s2 - 1.0).abs() < 0.02 && tv["dogfish_5_c2"]["act_scale"]["se"].as_f64().unwrap() > 0.0, "{tv}");
+    let rows = table(&dir.join("hillfit-out/fit/table.csv"));
+    assert!(!rows[0].contains_key("act_scale") && !rows[0].contains_key("rundown"));
+    let pred = table(&dir.join("hillfit-out/fit/predictions.csv"));
+    let from: Vec<(&str, &str)> = pred
+        .iter()
+        .filter(|r| !r["rmse"].is_empty())
+        .map(|r| (r["trial"].as_str(), r["per_trial_from"].as_str()))
+        .collect();
+    assert_eq!(from, [("dogfish_5_c3", "mean"), ("own", "own")]);
+    let preds = j["predictions"].as_array().unwrap();
+    let rmse = |i: usize| preds[i]["rmse"].as_f64().unwrap();
+    assert!(rmse(1) > rmse(0) + 1e-3, "act_scale 0.9 predicts worse: {} vs {}", rmse(1), rmse(0));
+}
+
+#[test]
+fn rundown_and_per_trial_refusals_name_the_file_and_key() {
+    let dir = scratch("fit-extras-bad");
+    let trials = format!(
+        "\n[[trial]]\nfrequency = 5\ndata = {:?}\nrecorded_at = 0\n\n[[trial]]\nfrequency = 5\ndata = {:?}\nrecorded_at = 600\n",
+        clean(1),
+        clean(2)
+    );
+    let predict = format!("\n[[predict]]\nfrequency = 5\ndata = {:?}\n", clean(3));
+    for (fit, extra, needle) in [
+        ("free = [\"k\"]\nper_trial = [\"k\"]", "", "fit.per_trial: k is also free"),
+        ("free = [\"k\"]\nper_trial = [\"act_scale\"]\nmode = \"per_trial_average\"", "", "per_trial_average"),
+        ("free = [\"k\"]\nrundown = true\nmode = \"per_trial_average\"", "", "per_trial_average"),
+        ("free = [\"k\"]\nrundown = true\nper_trial = [\"act_scale\"]", "", "choose one"),
+        ("free = [\"k\"]\nper_trial = [\"k_pe\"]", "", "[passive]"),
+        ("free = [\"k\"]", "own = [\"nope\"]\n", "trial 2 (dogfish_5_c2): own: "),
+        ("free = [\"k\"]\nper_trial = [\"act_scale\"]", "[predict.values]\nn = 3\n", "values.n: n is not a per-trial"),
+        ("free = [\"k\"]\nrundown = true", "", "predict 1 (dogfish_5_c3): fit.rundown = true needs"),
+    ] {
+        // `extra` goes into the last [[trial]] (own) or after [[predict]] (its values).
+        let text = if extra.starts_with("[predict") {
+            format!("[fit]\n{fit}\nstarts = 1\nmax_iters = 5\n{trials}{predict}{extra}")
+        } else {
+            format!("[fit]\n{fit}\nstarts = 1\nmax_iters = 5\n{trials}{extra}{predict}")
+        };
+        fs::write(dir.join("bad.toml"), &text).unwrap();
+        let o = hillfit(&dir, &["fit", "bad.toml", "--quiet"]);
+        let msg = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{needle}: {msg}\n{text}");
+        assert!(msg.contains("bad.toml") && msg.contains(needle) && !msg.contains("panicked"), "{needle}: {msg}");
+    }
+}
+
+#[test]
+fn a_calcium_fit_frees_its_own_activation_constants_by_default() {
+    let dir = scratch("fit-calcium");
+    let text = format!(
+        "[activation]\nmodel = \"calcium\"\nk = 0.3\n\n[fit]\nstarts = 1\nmax_iters = 30\n\n[[trial]]\nfrequency = 5\ndata = {:?}\n",
+        clean(1)
+    );
+    fs::write(dir.join("c.toml"), &text).unwrap();
+    let o = hillfit(&dir, &["fit", "c.toml", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let g = &fit_json(&dir)["groups"][0];
+    let free: Vec<&str> = g["values"].as_object().unwrap().keys().map(String::as_str).collect();
+    assert_eq!(free, ["k", "n", "tau_d", "tau_r"]);
+    assert!(g.get("act_at_full_activator").is_none(), "no gate, no cap: {g}");
+}
