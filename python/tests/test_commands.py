@@ -148,6 +148,10 @@ def test_fit_matches_cli(cli):
     assert (out / "table.md").read_text() == got["table_md"]
     fit_json = read_json(out / "fit.json")
     assert got["groups"] == fit_json["groups"]
+    # An L&W gate caps Act at 1/(1 + K^n) (MODEL.md §11.3).
+    g0 = got["groups"][0]
+    cap = 1 / (1 + g0["values"]["k"] ** g0["values"]["n"])
+    assert g0["act_at_full_activator"] == pytest.approx(cap, rel=1e-12)
     g = table["group"][0]
     assert set(got["se"][g]) == {"k", "n"}
     c = got["correlations"][g]

@@ -85,7 +85,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let starts = plan.stages.len();
     let done = |o: &GroupOut| {
         pb.inc(1);
-        let values: Vec<String> = o.values.iter().map(|(k, v)| format!("{k} {}", readable(*v))).collect();
+        let mut values: Vec<String> = o.values.iter().map(|(k, v)| format!("{k} {}", readable(*v))).collect();
+        if let Some(r) = o.rundown {
+            values.push(format!("rundown {} per hour", readable(r.value)));
+        }
         pb.println(format!(
             "  group {}{}: {}; RMSE {} P0, cost {}, {} evaluations{}",
             o.group,

@@ -102,13 +102,15 @@ impl Column {
             Column::Rundown => RUNDOWN_BOUNDS,
         }
     }
-    fn to_search(self, v: f64) -> f64 {
+    /// The search coordinate of value `v`.
+    fn search_of(self, v: f64) -> f64 {
         match self {
             Column::Shared(q) | Column::Own(_, q) => q.to_search(v),
             Column::Rundown => v,
         }
     }
-    fn from_search(self, x: f64) -> f64 {
+    /// The value at search coordinate `x`.
+    fn value_of(self, x: f64) -> f64 {
         match self {
             Column::Shared(q) | Column::Own(_, q) => q.from_search(x),
             Column::Rundown => x,
@@ -204,7 +206,7 @@ impl Objective<'_> {
         let mut values = Vec::with_capacity(x.len());
         for (c, &v) in self.layout.columns.iter().zip(x) {
             let (lo, hi) = c.bounds();
-            let v = c.from_search(v);
+            let v = c.value_of(v);
             if !(v >= lo && v <= hi) {
                 return None;
             }
@@ -213,8 +215,13 @@ impl Objective<'_> {
             }
             values.push(v);
         }
-        let each = self.layout.all_params(&p, &values, self.trials.len());
-        each.iter().all(|q| q.muscle.s_h >= q.muscle.s_l).then_some((p, values))
+        let ordered = |q: &ModelParams| q.muscle.s_h >= q.muscle.s_l;
+        let ok = if self.layout.extended() {
+            self.layout.all_params(&p, &values, self.trials.len()).iter().all(ordered)
+        } else {
+            ordered(&p)
+        };
+        ok.then_some((p, values))
     }
 
     fn eval(&self, x: &[f64]) -> f64 {
@@ -433,7 +440,7 @@ pub fn fit_with(
             return Err(FitError::OutOfBounds { name, value: v, lo, hi });
         }
     }
-    let x0: Vec<f64> = layout.columns.iter().zip(&start).map(|(c, v)| c.to_search(*v)).collect();
+    let x0: Vec<f64> = layout.columns.iter().zip(&start).map(|(c, v)| c.search_of(*v)).collect();
     let starts = starts_around(&x0, opts);
     // The solver's tolerance sets how far any cost can be trusted: force errors of
     // ~10·rtol of the data's scale.
@@ -450,9 +457,9 @@ pub fn fit_with(
         .map(|s| {
             let (x, f, start_cost, iterations, restarts, converged) = minimise(&obj, s.clone(), opts.max_iters, floor);
             StartResult {
-                start: cols.iter().zip(s).map(|(q, v)| q.from_search(*v)).collect(),
+                start: cols.iter().zip(s).map(|(q, v)| q.value_of(*v)).collect(),
                 start_cost,
-                values: cols.iter().zip(&x).map(|(q, v)| q.from_search(*v)).collect(),
+                values: cols.iter().zip(&x).map(|(q, v)| q.value_of(*v)).collect(),
                 cost: f,
                 iterations,
                 restarts,

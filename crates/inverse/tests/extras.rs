@@ -120,3 +120,36 @@ fn a_calcium_twitch_and_train_give_back_tau_r_tau_d_k_and_n() {
         assert!(((v - t) / t).abs() < 0.01, "{}: {v} vs truth {t}", q.name());
     }
 }
+
+#[test]
+fn a_predicted_trial_runs_down_at_its_own_time_and_takes_the_mean_per_trial_value() {
+    use hillfit_inverse::plan::FitPlan;
+    let fix = |c: u32| {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        root.join(format!("fixtures/synth/fit_dogfish_clean/dogfish_5_c{c}.csv")).display().to_string()
+    };
+    let text = format!(
+        "[fit]\nfree = [\"k\"]\nrundown = true\nstarts = 1\nmax_iters = 5\n\
+         \n[[trial]]\nfrequency = 5\ndata = {:?}\nrecorded_at = 100\n\
+         \n[[trial]]\nfrequency = 5\ndata = {:?}\nrecorded_at = 700\n\
+         \n[[predict]]\nfrequency = 5\ndata = {:?}\nrecorded_at = 1900\n",
+        fix(1),
+        fix(2),
+        fix(3)
+    );
+    let plan = FitPlan::from_file(std::path::Path::new("fit.toml"), &text).unwrap();
+    let hours: Vec<Option<f64>> = plan.extras.iter().map(|e| e.rundown_hours).collect();
+    assert_eq!(hours, [Some(0.0), Some(600.0 / 3600.0)]);
+    assert_eq!(plan.predicted_extras[0].rundown_hours, Some(0.5));
+    let mut out = plan.run(&|_| {}).unwrap();
+    // A fitted trial's parameters carry its own scale.
+    let fitted = out[0].rundown.unwrap().value;
+    let s = out[0].params_for("dogfish_5_c2").activation.act_scale;
+    assert_eq!(s, (fitted * 600.0 / 3600.0).exp());
+    assert_eq!(out[0].params_for("dogfish_5_c1").activation.act_scale, 1.0);
+    let d = -0.8;
+    out[0].rundown.as_mut().unwrap().value = d;
+    let (pred, p) = &plan.predict(&out)[0];
+    assert!((p.activation.act_scale - (d * 0.5f64).exp()).abs() < 1e-15, "{}", p.activation.act_scale);
+    assert!(pred.per_trial_from.is_none());
+}
