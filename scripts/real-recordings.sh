@@ -22,7 +22,8 @@
 #   estimate every work-loop file with configs/workloopR_muscle.toml (the `after` fit's
 #           muscle, no force offset), clamps counted where P > 0.05 P0 and elsewhere
 #   scripts/real-recordings.sh [OUT_DIR]     (default hillfit-out/real-recordings)
-# About FULL_TIME on both cores (the gfree fit and the calcium fits take most of it).
+# About 30 minutes on both cores of a loaded machine (23 min of CPU; the calcium fits of
+# the two other splits take 20 of them, the main calcium fit under 2), 1.5 min in QUICK mode.
 #   HILLFIT=PATH   run that binary instead of building the release one
 #   QUICK=1        the same runs and report with each fit stopped after QUICK_ITERS
 #                  (default 20) Nelder–Mead iterations: checks the script, not the study
