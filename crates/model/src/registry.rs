@@ -407,18 +407,46 @@ impl Param {
 
 /// Why free parameter `q` cannot change the force of model `p` (so a fit or a design
 /// would get no information about it from any trial), or `None` where it can; `free` is
-/// the whole free set, since freeing `k_pe` brings `s_pe` and `l_slack` into play. The
+/// the whole free set, since freeing `k_pe` brings `s_pe` and `l_slack` into play (and
+/// `rho` brings `tau_on` and `tau_off`, `release_use` brings `release_recovery`). The
 /// rules follow from the model's switches: the force–length curve (MODEL.md §9.1) is
 /// the only user of `fl_gamma` and `lce_offset`, the passive element (§9.2) of its four
-/// constants, the twitch gate (§4) of `gate_width`.
+/// constants, the twitch gate (§4) of `gate_width`, L&W's gates of `tau1` and `tau2`,
+/// the calcium model (§11.1) of its keys, its buffer (`rho > 0`) of `tau_on` and
+/// `tau_off`, and release depletion (§11.2, `release_use > 0`) of `release_recovery`.
+/// `act_scale` is refused whatever the model ([`not_free`]): it is a per-trial value
+/// (`[fit] per_trial`), never a shared free parameter.
 pub fn unused_by_model(q: Param, p: &ModelParams, free: &[Param]) -> Option<&'static str> {
     use crate::params::{ForceLength, GateModel};
+    let calcium = p.activation.model == GateModel::Calcium;
     match q {
+        Param::ActScale => not_free(q),
         Param::FlGamma | Param::LceOffset if p.muscle.force_length == ForceLength::None => {
             Some("used only by the force–length curve, and muscle.force_length is \"none\" (MODEL.md §9.1)")
         }
         Param::GateWidth if p.activation.model == GateModel::Block => Some(
             "used only by the twitch gate, and activation.model is \"block\" (the gate is open for the whole train)",
+        ),
+        Param::Tau1 | Param::Tau2 | Param::GateWidth if calcium => {
+            Some("constants of L&W's gates, and activation.model is \"calcium\" (MODEL.md §11.1: it has no gate)")
+        }
+        Param::TauR
+        | Param::TauD
+        | Param::Rho
+        | Param::TauOn
+        | Param::TauOff
+        | Param::ReleaseUse
+        | Param::ReleaseRecovery
+            if !calcium =>
+        {
+            Some("constants of the calcium model, and activation.model is an L&W gate (MODEL.md §11.1)")
+        }
+        Param::TauOn | Param::TauOff if p.activation.rho == 0.0 && !free.contains(&Param::Rho) => {
+            Some("used only by the slow buffer, which is off: activation.rho = 0 and rho is not free (MODEL.md §11.1)")
+        }
+        Param::ReleaseRecovery if p.activation.release_use == 0.0 && !free.contains(&Param::ReleaseUse) => Some(
+            "used only by release depletion, which is off: activation.release_use = 0 and release_use is not free \
+             (MODEL.md §11.2)",
         ),
         _ if q.is_passive() && p.passive.is_none() => {
             Some("a constant of the passive element, and there is no [passive] table (MODEL.md §9.2)")
@@ -432,8 +460,17 @@ pub fn unused_by_model(q: Param, p: &ModelParams, free: &[Param]) -> Option<&'st
     }
 }
 
-/// The parameters of `free` that model `p` does not use, each with the reason
-/// ([`unused_by_model`]), in `free`'s order.
+/// Why `q` is never a free parameter of a fit or a design, whatever the model: `act_scale`
+/// is a per-trial value (MODEL.md §11.5; a common scale trades off against `K`).
+pub fn not_free(q: Param) -> Option<&'static str> {
+    (q == Param::ActScale).then_some(NOT_FREE)
+}
+
+/// [`not_free`]'s reason (the message says it apart from the unused parameters).
+const NOT_FREE: &str = "a per-trial scale on Act, not a shared constant (MODEL.md §11.5): list it in [fit] per_trial";
+
+/// The parameters of `free` that model `p` does not use or that are never free, each
+/// with the reason ([`unused_by_model`]), in `free`'s order.
 pub fn unused_free(p: &ModelParams, free: &[Param]) -> Vec<(Param, &'static str)> {
     free.iter().filter_map(|&q| unused_by_model(q, p, free).map(|why| (q, why))).collect()
 }
@@ -441,10 +478,17 @@ pub fn unused_free(p: &ModelParams, free: &[Param]) -> Vec<(Param, &'static str)
 /// A message naming the parameters of [`unused_free`] and why they carry no
 /// information, grouped by reason: `fl_gamma, lce_offset carry no information (the
 /// model does not use them): fl_gamma, lce_offset: used only by the force–length curve, …`.
+/// A name that is never free ([`not_free`]) is said apart: `act_scale is not a free
+/// parameter: a per-trial scale on Act, … list it in [fit] per_trial`.
 pub fn unused_message(unused: &[(Param, &'static str)]) -> String {
+    let (never, unused): (Vec<_>, Vec<_>) = unused.iter().copied().partition(|(_, why)| *why == NOT_FREE);
+    let never = never.first().map(|(q, why)| format!("{} is not a free parameter: {why}", q.name()));
+    if unused.is_empty() {
+        return never.unwrap_or_default();
+    }
     let names: Vec<&str> = unused.iter().map(|(q, _)| q.name()).collect();
     let mut reasons: Vec<(&str, Vec<&str>)> = Vec::new();
-    for (q, why) in unused {
+    for (q, why) in &unused {
         match reasons.iter_mut().find(|(w, _)| w == why) {
             Some((_, v)) => v.push(q.name()),
             None => reasons.push((why, vec![q.name()])),
@@ -452,11 +496,15 @@ pub fn unused_message(unused: &[(Param, &'static str)]) -> String {
     }
     let reasons: Vec<String> = reasons.iter().map(|(w, v)| format!("{}: {w}", v.join(", "))).collect();
     let (verb, them) = if names.len() == 1 { ("carries", "it") } else { ("carry", "them") };
-    format!(
+    let msg = format!(
         "{} {verb} no information (the model does not use {them}): {}; free only parameters the model uses",
         names.join(", "),
         reasons.join("; ")
-    )
+    );
+    match never {
+        Some(n) => format!("{n}; {msg}"),
+        None => msg,
+    }
 }
 
 #[cfg(test)]
@@ -497,20 +545,70 @@ mod tests {
         let p = ModelParams::default();
         let all = Param::ALL;
         let unused: Vec<&str> = unused_free(&p, &all).iter().map(|(q, _)| q.name()).collect();
-        assert_eq!(unused, ["fl_gamma", "lce_offset", "k_pe", "s_pe", "l_slack", "c_pe"]);
+        let calcium_keys = ["tau_r", "tau_d", "rho", "tau_on", "tau_off", "release_use", "release_recovery"];
+        let expected: Vec<&str> = ["fl_gamma", "lce_offset", "k_pe", "s_pe", "l_slack", "c_pe"]
+            .into_iter()
+            .chain(calcium_keys)
+            .chain(["act_scale"])
+            .collect();
+        assert_eq!(unused, expected);
         // Each switch brings its parameters into play.
         let mut on = p.clone();
         on.muscle.force_length = ForceLength::Gaussian;
         on.passive = Some(Passive { k_pe: 0.1, ..Passive::default() });
-        assert_eq!(unused_free(&on, &all), []);
+        let names = |v: Vec<(Param, &str)>| v.into_iter().map(|(q, _)| q.name()).collect::<Vec<_>>();
+        let lw: Vec<Param> = all.into_iter().filter(|q| !calcium_keys.contains(&q.name())).collect();
+        assert_eq!(names(unused_free(&on, &lw)), ["act_scale"]);
         // The elastic part off: its shape constants do nothing unless k_pe is free.
         on.passive = Some(Passive::default());
-        let names = |v: Vec<(Param, &str)>| v.into_iter().map(|(q, _)| q.name()).collect::<Vec<_>>();
         assert_eq!(names(unused_free(&on, &[Param::SPe, Param::LSlack, Param::CPe])), ["s_pe", "l_slack"]);
         assert_eq!(names(unused_free(&on, &[Param::SPe, Param::LSlack, Param::KPe])), Vec::<&str>::new());
         // The block gate is open for the whole train: no gate width.
         on.activation.model = GateModel::Block;
         assert_eq!(names(unused_free(&on, &[Param::GateWidth, Param::Delay])), ["gate_width"]);
+        // The calcium keys with an L&W gate, each named with the switch.
+        for model in [GateModel::Twitch, GateModel::Block] {
+            on.activation.model = model;
+            let free: Vec<Param> = calcium_keys.iter().map(|n| Param::parse(n).unwrap()).collect();
+            let why = unused_free(&on, &free);
+            assert_eq!(names(why.clone()), calcium_keys);
+            assert!(why.iter().all(|(_, w)| w.contains("activation.model is an L&W gate")), "{why:?}");
+        }
+        // The calcium model has no gate: tau1, tau2, gate_width do nothing; with its
+        // buffer on and depletion on, every calcium key is used.
+        let mut ca = on.clone();
+        ca.activation.model = GateModel::Calcium;
+        ca.activation.rho = 2.0;
+        ca.activation.release_use = 0.3;
+        let free = [Param::Tau1, Param::K, Param::Tau2, Param::GateWidth, Param::TauR, Param::TauOn];
+        assert_eq!(names(unused_free(&ca, &free)), ["tau1", "tau2", "gate_width"]);
+        assert!(unused_message(&unused_free(&ca, &free)).contains("activation.model is \"calcium\""));
+        let every: Vec<Param> = calcium_keys.iter().map(|n| Param::parse(n).unwrap()).collect();
+        assert_eq!(unused_free(&ca, &every), []);
+        // The buffer off (rho = 0): tau_on and tau_off do nothing unless rho is free.
+        ca.activation.rho = 0.0;
+        let why = unused_free(&ca, &[Param::TauOn, Param::TauOff, Param::K]);
+        assert_eq!(names(why.clone()), ["tau_on", "tau_off"]);
+        assert!(why[0].1.contains("activation.rho = 0"), "{why:?}");
+        assert_eq!(unused_free(&ca, &[Param::TauOn, Param::TauOff, Param::Rho]), []);
+        // Depletion off (release_use = 0): release_recovery does nothing unless
+        // release_use is free; release_use itself is a switch, always used.
+        ca.activation.release_use = 0.0;
+        let why = unused_free(&ca, &[Param::ReleaseRecovery, Param::ReleaseUse, Param::Rho]);
+        assert_eq!(why, []);
+        let why = unused_free(&ca, &[Param::ReleaseRecovery, Param::Rho]);
+        assert_eq!(names(why.clone()), ["release_recovery"]);
+        assert!(why[0].1.contains("activation.release_use = 0"), "{why:?}");
+        // act_scale is never free, whatever the model: the message says to use per_trial.
+        for model in [GateModel::Twitch, GateModel::Calcium] {
+            ca.activation.model = model;
+            let msg = unused_message(&unused_free(&ca, &[Param::K, Param::ActScale]));
+            assert!(msg.starts_with("act_scale is not a free parameter"), "{msg}");
+            assert!(msg.contains("[fit] per_trial") && !msg.contains("carries no information"), "{msg}");
+        }
+        ca.activation.model = GateModel::Twitch;
+        let both = unused_message(&unused_free(&ca, &[Param::ActScale, Param::TauR]));
+        assert!(both.starts_with("act_scale is not a free parameter") && both.contains("; tau_r carries no"), "{both}");
         let msg = unused_message(&unused_free(&p, &[Param::Tau1, Param::FlGamma, Param::KPe, Param::LceOffset]));
         assert!(msg.starts_with("fl_gamma, k_pe, lce_offset carry no information"), "{msg}");
         assert!(msg.contains("fl_gamma, lce_offset: used only by the force–length curve"), "{msg}");
