@@ -1,6 +1,6 @@
 //! Experiment design (MODEL.md §10, INTERFACE.md `hillfit design`): which trials pin
 //! the free parameters best. Each candidate trial (a sinusoidal work loop of the
-//! `[design.grid]`, an isometric twitch, an isometric tetanus) gives a Fisher
+//! `[design.grid]`, an isometric twitch, tetanus or train of N pulses) gives a Fisher
 //! information `I = JᵀJ/σ²` in log-parameter space from the sensitivities of
 //! [`crate::sensitivity`] at the prior values; a design adds its trials' `I`.
 //! Selection is greedy without replacement, then best-improvement exchange; criterion
@@ -302,14 +302,48 @@ pub enum Kind {
     WorkLoop,
     Twitch,
     Tetanus,
+    /// An isometric train of this many pulses at the base stimulus frequency
+    /// (`"train:N"` in `design.isometric`).
+    Train(u32),
 }
 
+/// Most pulses of a `"train:N"` candidate.
+pub const MAX_TRAIN: u32 = 1000;
+
 impl Kind {
-    pub fn name(self) -> &'static str {
+    /// The name in tables and in `design.isometric`: `work_loop`, `twitch`, `tetanus`,
+    /// `train:4`.
+    pub fn name(self) -> String {
         match self {
-            Kind::WorkLoop => "work_loop",
-            Kind::Twitch => "twitch",
-            Kind::Tetanus => "tetanus",
+            Kind::WorkLoop => "work_loop".into(),
+            Kind::Twitch => "twitch".into(),
+            Kind::Tetanus => "tetanus".into(),
+            Kind::Train(n) => format!("train:{n}"),
+        }
+    }
+
+    /// [`Kind::name`] as a file name may carry it (`train4`).
+    pub fn file_name(self) -> String {
+        self.name().replace(':', "")
+    }
+
+    /// Whether the trial is isometric.
+    pub fn is_isometric(self) -> bool {
+        self != Kind::WorkLoop
+    }
+
+    /// A `design.isometric` entry: `"twitch"`, `"tetanus"` or `"train:N"` with N in
+    /// 1..=[`MAX_TRAIN`].
+    pub fn parse_isometric(s: &str) -> Result<Kind, String> {
+        let rule = format!("must be \"twitch\", \"tetanus\" or \"train:N\" with N in 1..={MAX_TRAIN}");
+        match s {
+            "twitch" => Ok(Kind::Twitch),
+            "tetanus" => Ok(Kind::Tetanus),
+            _ => match s.strip_prefix("train:").map(|n| n.trim().parse::<u32>()) {
+                Some(Ok(n)) if (1..=MAX_TRAIN).contains(&n) => Ok(Kind::Train(n)),
+                Some(_) => Err(format!("{s:?}: the pulse count {rule}")),
+                None => Err(format!("{s:?}: {rule}")),
+            },
         }
     }
 }
@@ -326,7 +360,7 @@ pub struct Candidate {
 }
 
 impl Candidate {
-    /// A short label: `loop f=1.25 D=0.121 phi=5 fs=22`, `twitch`, `tetanus`.
+    /// A short label: `loop f=1.25 D=0.121 phi=5 fs=22`, `twitch`, `tetanus`, `train:4`.
     pub fn label(&self) -> String {
         match self.kind {
             Kind::WorkLoop => {
@@ -334,7 +368,7 @@ impl Candidate {
                     (short(self.frequency), short(self.duty), short(self.phase), short(self.stim_frequency));
                 format!("loop f={f} D={d} phi={p} fs={s}")
             }
-            k => k.name().to_owned(),
+            k => k.name(),
         }
     }
 }
@@ -358,8 +392,8 @@ pub struct DesignPlan {
     pub sample_rate: f64,
     pub n_trials: usize,
     pub criterion: Criterion,
-    pub twitch: bool,
-    pub tetanus: bool,
+    /// The isometric candidates in `design.isometric`'s order (each once).
+    pub isometric: Vec<Kind>,
     pub tetanus_duration: f64,
     pub frequency: Axis,
     pub duty: Axis,
@@ -400,10 +434,9 @@ fn free_of(d: &DesignTable, prior: &ModelParams) -> Result<Vec<Param>, DesignErr
 
 /// Candidates of the grid (work loops × stimulus frequencies, plus the isometric
 /// trials), at most [`MAX_CANDIDATES`].
-fn candidate_count(g: &GridTable, stim: &Axis, twitch: bool, tetanus: bool) -> Result<u128, DesignError> {
+fn candidate_count(g: &GridTable, stim: &Axis, isometric: usize) -> Result<u128, DesignError> {
     let count = g.frequency.len() as u128 * g.duty.len() as u128 * g.phase.len() as u128 * stim.len() as u128
-        + u128::from(twitch)
-        + u128::from(tetanus);
+        + isometric as u128;
     if count > MAX_CANDIDATES as u128 {
         return Err(bad(format!(
             "design.grid has {count} candidates ({} frequencies × {} duties × {} phases × {} stimulus \
@@ -417,21 +450,17 @@ fn candidate_count(g: &GridTable, stim: &Axis, twitch: bool, tetanus: bool) -> R
     Ok(count)
 }
 
-/// `design.isometric`: whether a twitch and a tetanus are candidates.
-fn isometric_of(d: &DesignTable) -> Result<(bool, bool), DesignError> {
-    let (mut twitch, mut tetanus) = (false, false);
+/// `design.isometric`: the isometric candidates, in listed order, each once.
+fn isometric_of(d: &DesignTable) -> Result<Vec<Kind>, DesignError> {
+    let mut out = Vec::new();
     for s in &d.isometric {
-        let slot = match s.as_str() {
-            "twitch" => &mut twitch,
-            "tetanus" => &mut tetanus,
-            other => return Err(bad(format!("design.isometric: {other:?}: must be \"twitch\" or \"tetanus\""))),
-        };
-        if *slot {
+        let k = Kind::parse_isometric(s).map_err(|e| bad(format!("design.isometric: {e}")))?;
+        if out.contains(&k) {
             return Err(bad(format!("design.isometric: {s:?} appears twice")));
         }
-        *slot = true;
+        out.push(k);
     }
-    Ok((twitch, tetanus))
+    Ok(out)
 }
 
 impl DesignTable {
@@ -479,14 +508,14 @@ impl DesignPlan {
         };
         let free = free_of(d, &prior)?;
         let criterion = d.check()?;
-        let (twitch, tetanus) = isometric_of(d)?;
+        let isometric = isometric_of(d)?;
         let g = &d.grid;
         axis(&g.frequency, "frequency")?;
         axis(&g.duty, "duty")?;
         axis(&g.phase, "phase")?;
         let stim = g.stim_frequency.clone().unwrap_or(Axis::List(vec![f.protocol.stim_frequency]));
         axis(&stim, "stim_frequency")?;
-        let count = candidate_count(g, &stim, twitch, tetanus)?;
+        let count = candidate_count(g, &stim, isometric.len())?;
         if !(1..=MAX_TRIALS as i64).contains(&d.n_trials) || d.n_trials as u128 > count {
             return Err(bad(format!(
                 "design.n_trials = {}: must be in 1..={} (at most the {count} candidates and {MAX_TRIALS})",
@@ -505,8 +534,7 @@ impl DesignPlan {
             sample_rate: d.sample_rate,
             n_trials: d.n_trials as usize,
             criterion,
-            twitch,
-            tetanus,
+            isometric,
             tetanus_duration: d.tetanus_duration,
             frequency: g.frequency.clone(),
             duty: g.duty.clone(),
@@ -561,8 +589,11 @@ impl DesignPlan {
         for s in plan.stim_frequency.values() {
             plan.check(&mk(fmin, dmax, p0, s))?;
         }
-        if plan.twitch || plan.tetanus {
-            plan.check(&plan.isometric(Kind::Tetanus))?;
+        if !plan.isometric.is_empty() {
+            plan.check(&plan.isometric_candidate(Kind::Tetanus))?;
+        }
+        for &k in &plan.isometric {
+            plan.check(&plan.isometric_candidate(k))?;
         }
         Ok(())
     }
@@ -573,6 +604,18 @@ impl DesignPlan {
             self.protocol_of(c).validate().map_err(|e| at(e.to_string()))?;
         } else if !(c.stim_frequency > 0.0 && c.stim_frequency * self.tetanus_duration <= 1e7) {
             return Err(at("stim_frequency × tetanus_duration must be in (0, 1e7] pulses".into()));
+        } else if let Kind::Train(n) = c.kind {
+            // The train's pulses lie inside its record (which lasts the tetanus's).
+            let last = ISO_ONSET + f64::from(n - 1) / c.stim_frequency;
+            if !(last < self.span(c)) {
+                return Err(bad(format!(
+                    "design.isometric: \"train:{n}\": {n} pulses at {} Hz end at {last} s, after the {} s record \
+                     (tetanus_duration {} s plus 0.5 s of relaxation)",
+                    c.stim_frequency,
+                    self.span(c),
+                    self.tetanus_duration
+                )));
+            }
         }
         let span = self.span(c);
         if span * self.sample_rate > MAX_SAMPLES || span.is_nan() {
@@ -600,7 +643,7 @@ impl DesignPlan {
 
     /// Number of candidates: grid conditions, then the isometric trials.
     pub fn n_candidates(&self) -> u64 {
-        self.n_grid() + u64::from(self.twitch) + u64::from(self.tetanus)
+        self.n_grid() + self.isometric.len() as u64
     }
 
     fn n_grid(&self) -> u64 {
@@ -608,12 +651,11 @@ impl DesignPlan {
     }
 
     /// Candidate `i` in grid order (frequency-major, then duty, phase, stimulus
-    /// frequency), then twitch, then tetanus.
+    /// frequency), then the isometric trials in `design.isometric`'s order.
     pub fn candidate(&self, i: u64) -> Candidate {
         let n = self.n_grid();
         if i >= n {
-            let iso = if self.twitch && i == n { Kind::Twitch } else { Kind::Tetanus };
-            return self.isometric(iso);
+            return self.isometric_candidate(self.isometric[(i - n) as usize]);
         }
         let (nd, np, ns) = (self.duty.len(), self.phase.len(), self.stim_frequency.len());
         Candidate {
@@ -625,7 +667,7 @@ impl DesignPlan {
         }
     }
 
-    fn isometric(&self, kind: Kind) -> Candidate {
+    fn isometric_candidate(&self, kind: Kind) -> Candidate {
         Candidate {
             kind,
             frequency: self.protocol.frequency,
@@ -646,8 +688,9 @@ impl DesignPlan {
     }
 
     /// Record length of a candidate, s: `cycles` periods for a work loop; for the
-    /// isometric trials the base protocol's record, or the tetanus plus 0.5 s of
-    /// relaxation if longer.
+    /// isometric trials (twitch, tetanus, every train) the base protocol's record, or the
+    /// tetanus plus 0.5 s of relaxation if longer (MODEL.md §12: a train records
+    /// `tetanus_duration`).
     pub fn span(&self, c: &Candidate) -> f64 {
         match c.kind {
             Kind::WorkLoop => self.protocol.cycles as f64 / c.frequency,
@@ -671,14 +714,22 @@ impl DesignPlan {
                 }
             }
             kind => {
-                let dur = if kind == Kind::Twitch { 1.0 / c.stim_frequency } else { self.tetanus_duration };
+                let dur = match kind {
+                    Kind::Tetanus => self.tetanus_duration,
+                    Kind::Train(n) => f64::from(n) / c.stim_frequency,
+                    _ => 1.0 / c.stim_frequency,
+                };
                 let mut pulses = vec![ISO_ONSET];
-                if kind == Kind::Tetanus {
-                    let mut j = 1u64;
-                    while (j as f64) / c.stim_frequency < dur {
-                        pulses.push(ISO_ONSET + j as f64 / c.stim_frequency);
-                        j += 1;
+                match kind {
+                    Kind::Tetanus => {
+                        let mut j = 1u64;
+                        while (j as f64) / c.stim_frequency < dur {
+                            pulses.push(ISO_ONSET + j as f64 / c.stim_frequency);
+                            j += 1;
+                        }
                     }
+                    Kind::Train(n) => pulses.extend((1..n).map(|j| ISO_ONSET + f64::from(j) / c.stim_frequency)),
+                    _ => {}
                 }
                 Drive {
                     length: Sinusoid { amplitude_pp: 0.0, frequency: c.frequency },

@@ -307,11 +307,21 @@ pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
         "[muscle]\nname = {:?}\np0 = {}\nl0 = {}\nvmax = {}\ng = {}\ns_l = {}\ns_h = {}\nx0 = {}\n",
         m.name, m.p0, m.l0, m.vmax, m.g, m.s_l, m.s_h, m.x0
     );
-    let _ = writeln!(
-        s,
-        "[activation]\nmodel = \"twitch\"\ntau1 = {}\ntau2 = {}\nk = {}\nn = {}\n",
-        a.tau1, a.tau2, a.k, a.n
-    );
+    if a.model == hillfit_model::params::GateModel::Calcium {
+        // Only the calcium model's keys (MODEL.md §11.1's writer rule), so it reads back.
+        let _ = writeln!(
+            s,
+            "[activation]\nmodel = \"calcium\"\ntau_r = {}\ntau_d = {}\nrho = {}\ntau_on = {}\ntau_off = {}\nk = {}\n\
+             n = {}\ndelay = {}\nrelease_use = {}\nrelease_recovery = {}\n",
+            a.tau_r, a.tau_d, a.rho, a.tau_on, a.tau_off, a.k, a.n, a.delay, a.release_use, a.release_recovery
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "[activation]\nmodel = \"twitch\"\ntau1 = {}\ntau2 = {}\nk = {}\nn = {}\n",
+            a.tau1, a.tau2, a.k, a.n
+        );
+    }
     let free: Vec<String> = plan.free.iter().map(|q| format!("{:?}", q.name())).collect();
     let _ = writeln!(s, "[fit]\nfree = [{}]\nloss = \"sse\"\nmode = \"joint\"\nstarts = 4\n", free.join(", "));
     for (i, c) in chosen.iter().enumerate() {
@@ -322,8 +332,9 @@ pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
             ),
             Kind::Twitch => "isometric twitch: one pulse".to_owned(),
             Kind::Tetanus => format!("isometric tetanus: {} s at {} Hz", plan.tetanus_duration, c.stim_frequency),
+            Kind::Train(p) => format!("isometric train: {p} pulse(s) at {} Hz", c.stim_frequency),
         };
-        let (n, kind) = (i + 1, c.kind.name());
+        let (n, kind) = (i + 1, c.kind.file_name());
         let _ = writeln!(
             s,
             "# {what}\n[[trial]]\ndata = \"trial{n}_{kind}.csv\"\nfrequency = {}\ngroup = \"design\"\nname = \"trial{n}_{kind}\"\n",

@@ -11,6 +11,11 @@
 //! against plain central differences at `h = 6e-6` on a 1e-13 solve, every column agrees
 //! to ≤ 1e-7 (MODEL.md §10 asks ≤ 1e-5). A step in log space is a relative step in the
 //! parameter, so every parameter is treated alike whatever its unit.
+//! A parameter at (or within a step of) a bound of its valid range, such as `rho = 0`
+//! or `release_use = 0` (linear scale, where the step is `h` in the parameter's unit),
+//! gets one-sided three-point differences into the range instead, Richardson-
+//! extrapolated in the same way ([`Stencil`]): `(−3F(x) + 4F(x + h) − F(x + 2h))/2h` errs
+//! by `−h²F‴/3`, which `h` and `h/2` cancel.
 //! The four solves per parameter run in parallel; results do not depend on the thread
 //! count (each column is computed by a fixed sequence of solves).
 
@@ -33,6 +38,9 @@ pub enum SensError {
     /// A parameter that is not positive has no logarithm.
     #[error("{name} = {value}: log-parameter sensitivities need a positive value")]
     NotPositive { name: String, value: f64 },
+    /// A parameter whose valid range is too narrow for the step on either side.
+    #[error("{name} = {value}: a step of {step} (search coordinates) leaves its range ({rule}) on both sides")]
+    Range { name: String, value: f64, rule: &'static str, step: f64 },
     /// Tolerances or step outside their ranges.
     #[error(
         "sensitivity options rtol = {rtol}, atol = {atol}, step = {step}: need rtol in [1e-14, 1e-6], atol in \
@@ -120,9 +128,81 @@ pub fn trial_drive(trial: &Trial) -> Option<Drive<hillfit_model::protocol::Sampl
     })
 }
 
+/// How a column's differences are taken: central where every step stays inside the
+/// parameter's valid range, else one-sided into the range (a parameter at a range bound
+/// such as `rho = 0` or `release_use = 0`, or `tau_r = 0.1`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stencil {
+    /// `[F(x + h) − F(x − h)]/2h`.
+    Central,
+    /// Three points up from `x`: `[−3F(x) + 4F(x + h) − F(x + 2h)]/2h`.
+    Forward,
+    /// Three points down from `x` (the forward formula with step `−h`).
+    Backward,
+}
+
+impl Stencil {
+    /// Offsets in search coordinates of the solves a column needs, for step `h`.
+    fn offsets(self, h: f64, richardson: bool) -> Vec<f64> {
+        let s = if self == Stencil::Backward { -h } else { h };
+        match (self, richardson) {
+            (Stencil::Central, true) => vec![h, -h, 0.5 * h, -0.5 * h],
+            (Stencil::Central, false) => vec![h, -h],
+            (_, true) => vec![0.0, 0.5 * s, s, 2.0 * s],
+            (_, false) => vec![0.0, s, 2.0 * s],
+        }
+    }
+
+    /// The derivative at sample `i` from the solves at [`Stencil::offsets`].
+    fn derivative(self, f: &[Vec<f64>], i: usize, h: f64, richardson: bool) -> f64 {
+        match (self, richardson) {
+            (Stencil::Central, true) => {
+                let d1 = (f[0][i] - f[1][i]) / (2.0 * h);
+                let d2 = (f[2][i] - f[3][i]) / h;
+                (4.0 * d2 - d1) / 3.0
+            }
+            (Stencil::Central, false) => (f[0][i] - f[1][i]) / (2.0 * h),
+            (side, r) => {
+                let s = if side == Stencil::Backward { -h } else { h };
+                // Both three-point differences err by −s²F‴/3 + O(s³): Richardson of s
+                // and s/2 cancels the s² term, as it does for the central ones.
+                let (f0, a, b, c) = if r { (&f[0], &f[1], &f[2], &f[3]) } else { (&f[0], &f[1], &f[1], &f[2]) };
+                let d1 = (-3.0 * f0[i] + 4.0 * b[i] - c[i]) / (2.0 * s);
+                if r {
+                    let d2 = (-3.0 * f0[i] + 4.0 * a[i] - b[i]) / s;
+                    (4.0 * d2 - d1) / 3.0
+                } else {
+                    d1
+                }
+            }
+        }
+    }
+}
+
+/// The stencil of parameter `q` at value `v` for step `h` in search coordinates: central
+/// where `x ± h` stay inside the parameter's valid range (the registry's rule), else
+/// forward where `x + 2h` does, else backward where `x − 2h` does; `None` if neither
+/// (a range narrower than the step).
+pub fn stencil(q: Param, v: f64, h: f64) -> Option<Stencil> {
+    let ok = |o: f64| {
+        let w = q.from_search(q.to_search(v) + o);
+        w.is_finite() && (q.info().valid.0)(w)
+    };
+    if ok(h) && ok(-h) {
+        Some(Stencil::Central)
+    } else if ok(2.0 * h) {
+        Some(Stencil::Forward)
+    } else if ok(-2.0 * h) {
+        Some(Stencil::Backward)
+    } else {
+        None
+    }
+}
+
 /// Sensitivities in search coordinates ([`crate::param::Param::to_search`]), one column
 /// per free parameter: `cols[j][i] = ∂F(t_i)/∂ln θ_j = θ_j·∂F(t_i)/∂θ_j` for the
-/// log-scale parameters, `∂F(t_i)/∂θ_j` for the linear ones.
+/// log-scale parameters, `∂F(t_i)/∂θ_j` for the linear ones. Each column is central or
+/// one-sided by [`stencil`] (one-sided at a range bound, MODEL.md §10).
 pub fn log_jacobian<L: LengthInput + Sync>(
     p: &ModelParams,
     free: &[Param],
@@ -131,20 +211,45 @@ pub fn log_jacobian<L: LengthInput + Sync>(
     opts: &SensOptions,
 ) -> Result<Vec<Vec<f64>>, SensError> {
     opts.check()?;
+    let stencils = free
+        .iter()
+        .map(|&q| {
+            let v = q.get(p);
+            let positive = v > 0.0 || q.scale() == Scale::Linear;
+            if !(positive && v.is_finite()) {
+                return Err(SensError::NotPositive { name: q.name().into(), value: v });
+            }
+            stencil(q, v, opts.step).ok_or_else(|| SensError::Range {
+                name: q.name().into(),
+                value: v,
+                rule: q.info().valid.1,
+                step: opts.step,
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    log_jacobian_stencils(p, free, drive, times, opts, &stencils)
+}
+
+/// [`log_jacobian`] with each column's stencil given (for checking a one-sided column
+/// against the central one where both are defined); the steps are not checked against
+/// the parameters' ranges.
+pub fn log_jacobian_stencils<L: LengthInput + Sync>(
+    p: &ModelParams,
+    free: &[Param],
+    drive: &Drive<L>,
+    times: &[f64],
+    opts: &SensOptions,
+    stencils: &[Stencil],
+) -> Result<Vec<Vec<f64>>, SensError> {
+    opts.check()?;
+    assert_eq!(free.len(), stencils.len(), "one stencil per free parameter");
     let mut tight = p.clone();
     tight.solver.rtol = opts.rtol;
     tight.solver.atol = opts.atol;
-    let h = opts.step;
-    // Offsets in ln θ: ±h, and ±h/2 for Richardson.
-    let offsets: Vec<f64> = if opts.richardson { vec![h, -h, 0.5 * h, -0.5 * h] } else { vec![h, -h] };
-    let jobs: Vec<(usize, f64)> = (0..free.len()).flat_map(|j| offsets.iter().map(move |&o| (j, o))).collect();
-    for &q in free {
-        let v = q.get(p);
-        let positive = v > 0.0 || q.scale() == Scale::Linear;
-        if !(positive && v.is_finite()) {
-            return Err(SensError::NotPositive { name: q.name().into(), value: v });
-        }
-    }
+    let (h, r) = (opts.step, opts.richardson);
+    let offsets: Vec<Vec<f64>> = stencils.iter().map(|s| s.offsets(h, r)).collect();
+    let jobs: Vec<(usize, f64)> =
+        offsets.iter().enumerate().flat_map(|(j, o)| o.iter().map(move |&o| (j, o))).collect();
     let solved: Vec<Result<Vec<f64>, SensError>> = jobs
         .par_iter()
         .map(|&(j, o)| {
@@ -155,22 +260,13 @@ pub fn log_jacobian<L: LengthInput + Sync>(
             forces_at(&pp, drive, times, q.name(), v)
         })
         .collect();
-    let solved: Vec<Vec<f64>> = solved.into_iter().collect::<Result<_, _>>()?;
-    let per = offsets.len();
-    Ok((0..free.len())
-        .map(|j| {
-            let s = &solved[j * per..(j + 1) * per];
-            (0..times.len())
-                .map(|i| {
-                    let d1 = (s[0][i] - s[1][i]) / (2.0 * h);
-                    if opts.richardson {
-                        let d2 = (s[2][i] - s[3][i]) / h;
-                        (4.0 * d2 - d1) / 3.0
-                    } else {
-                        d1
-                    }
-                })
-                .collect()
+    let mut solved = solved.into_iter().collect::<Result<Vec<_>, _>>()?.into_iter();
+    Ok(stencils
+        .iter()
+        .zip(&offsets)
+        .map(|(s, o)| {
+            let f: Vec<Vec<f64>> = solved.by_ref().take(o.len()).collect();
+            (0..times.len()).map(|i| s.derivative(&f, i, h, r)).collect()
         })
         .collect())
 }
@@ -264,7 +360,8 @@ pub fn gauss_newton(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> (Vec<
 }
 
 /// Gauss–Newton standard errors at `p`: residual variance × (JᵀJ)⁻¹, with the Jacobian
-/// of the force residuals by central differences (relative step 1e-4). Returns the SEs
+/// of the force residuals by central differences (relative step 1e-4; one-sided where a
+/// step would leave the parameter's range). Returns the SEs
 /// and the correlation matrix ([`Covariance`]): a parameter the data cannot pin gets SE
 /// `None`, and the correlation matrix is then `None`, as when a model solve fails.
 pub fn plain_gauss_newton(
@@ -285,16 +382,23 @@ pub fn plain_gauss_newton(
             Scale::Log => 1e-4 * v.abs().max(1e-12),
             Scale::Linear => 1e-4 * v.abs().max(0.1),
         };
+        // One-sided at a bound of the parameter's range (rho = 0, release_use = 0, …).
+        let valid = |w: f64| (q.info().valid.0)(w);
+        let (up, down, span) = match (valid(v + h), valid(v - h)) {
+            (true, false) => (v + h, v, h),
+            (false, true) => (v, v - h, h),
+            _ => (v + h, v - h, 2.0 * h),
+        };
         let mut forces = [Vec::new(), Vec::new()];
-        for (s, side) in [(1.0, 0), (-1.0, 1)] {
+        for (w, side) in [(up, 0), (down, 1)] {
             let mut pp = p.clone();
-            q.set(&mut pp, v + s * h);
+            q.set(&mut pp, w);
             match trials.iter().map(|t| model_force(&pp, t)).collect::<Option<Vec<_>>>() {
                 Some(f) => forces[side] = f.concat(),
                 None => return (vec![None; k], None),
             }
         }
-        jac.push(forces[0].iter().zip(&forces[1]).map(|(a, b)| (a - b) / (2.0 * h)).collect());
+        jac.push(forces[0].iter().zip(&forces[1]).map(|(a, b)| (a - b) / span).collect());
     }
     let resid: f64 =
         base.iter().zip(trials).flat_map(|(b, t)| b.iter().zip(&t.force_p0).map(|(m, d)| (m - d) * (m - d))).sum();

@@ -172,3 +172,122 @@ fn polish_reaches_the_nelder_mead_optimum_and_profiles_bracket_it() {
         assert!((0.5..2.0).contains(&ratio), "{}: profile width / GN width = {ratio}", r.parameter);
     }
 }
+
+/// A calcium-model design (MODEL.md §11.1–11.2) with the buffer and depletion on, two
+/// work loops and isometric trains.
+const CALCIUM: &str = r#"
+[muscle]
+vmax = 3.8
+[activation]
+model = "calcium"
+tau_r = 0.002
+tau_d = 0.02
+k = 0.5
+n = 3.0
+rho = 2.0
+tau_on = 0.05
+release_use = 0.3
+[protocol]
+frequency = 5.0
+amplitude_pp = 0.12
+stim_frequency = 100.0
+cycles = 2
+[design]
+free = ["tau_r", "tau_d", "k", "n", "rho", "tau_on", "release_use"]
+sigma = 0.01
+sample_rate = 1000.0
+n_trials = 2
+isometric = ["train:4", "twitch", "train:1"]
+tetanus_duration = 0.1
+[design.grid]
+frequency = [5.0]
+duty = [0.2, 0.3]
+phase = [-10.0]
+"#;
+
+#[test]
+fn trains_of_n_pulses_are_candidates_after_the_grid_in_listed_order() {
+    let plan = DesignPlan::parse(CALCIUM).unwrap();
+    assert_eq!(plan.n_candidates(), 5);
+    let kinds: Vec<Kind> = (0..5).map(|i| plan.candidate(i).kind).collect();
+    assert_eq!(kinds, [Kind::WorkLoop, Kind::WorkLoop, Kind::Train(4), Kind::Twitch, Kind::Train(1)]);
+    assert_eq!(plan.candidate(2).label(), "train:4");
+    // N pulses at the base stimulus frequency from the isometric onset; the record lasts
+    // as the tetanus's does (MODEL.md §12: "train:N" records tetanus_duration).
+    let (drive, times) = plan.drive(&plan.candidate(2));
+    let pulses = &drive.trains[0].pulses;
+    assert_eq!(pulses.len(), 4);
+    assert!((pulses[3] - pulses[0] - 0.03).abs() < 1e-12, "{pulses:?}");
+    let tetanus = DesignPlan::parse(&CALCIUM.replace("\"train:1\"]", "\"train:1\", \"tetanus\"]")).unwrap();
+    let (_, t_tet) = tetanus.drive(&tetanus.candidate(5));
+    assert_eq!(times, t_tet);
+    // One pulse is the twitch's drive.
+    let (one, _) = plan.drive(&plan.candidate(4));
+    let (tw, _) = plan.drive(&plan.candidate(3));
+    assert_eq!(one.trains[0].pulses, tw.trains[0].pulses);
+    // Bad N and duplicates are refused naming the key.
+    for (to, needle) in [
+        ("\"train:0\"", "train:0"),
+        ("\"train:1001\"", "1..=1000"),
+        ("\"train:x\"", "train:x"),
+        ("\"train:-2\"", "train:-2"),
+        ("\"pulses:4\"", "\"train:N\""),
+        ("\"train:4\", \"train:4\"", "\"train:4\" appears twice"),
+        // 70 pulses at 100 Hz from 0.02 s end past the 0.62 s record.
+        ("\"train:70\"", "after the 0.62 s record"),
+    ] {
+        let text = CALCIUM.replace("\"train:4\"", to);
+        let e = DesignPlan::parse(&text).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("design.isometric") && e.contains(needle), "{to}: {e}");
+    }
+}
+
+#[test]
+fn one_sided_columns_agree_with_central_ones_and_a_prior_at_a_bound_is_designed_for() {
+    use hillfit_inverse::sensitivity::{Stencil, log_jacobian_stencils, stencil};
+    let plan = DesignPlan::parse(CALCIUM).unwrap();
+    let opts = SensOptions::default();
+    let k = plan.free.len();
+    // At an interior point every column is central; forced one-sided either way, each
+    // column agrees with it to MODEL.md §10's 1e-5.
+    for i in [1, 2] {
+        let c = plan.candidate(i);
+        let (drive, times) = plan.drive(&c);
+        let central = log_jacobian(&plan.prior, &plan.free, &drive, &times, &opts).unwrap();
+        let same = log_jacobian_stencils(&plan.prior, &plan.free, &drive, &times, &opts, &vec![Stencil::Central; k]);
+        assert_eq!(central, same.unwrap());
+        for side in [Stencil::Forward, Stencil::Backward] {
+            let j = log_jacobian_stencils(&plan.prior, &plan.free, &drive, &times, &opts, &vec![side; k]).unwrap();
+            for (q, e) in plan.free.iter().zip(column_rel_diff(&j, &central)) {
+                assert!(e <= 1e-5, "{} {side:?} {}: ‖ΔJ‖/‖J‖ = {e:e}", c.label(), q.name());
+            }
+        }
+    }
+    // rho = 0 and release_use = 0 (linear scale, at their lower bound): one-sided.
+    let text = CALCIUM
+        .replace("rho = 2.0", "rho = 0.0")
+        .replace("release_use = 0.3", "release_use = 0.0")
+        .replace(", \"tau_on\"", "");
+    let plan = DesignPlan::parse(&text).unwrap();
+    assert_eq!(stencil(Param::Rho, 0.0, opts.step), Some(Stencil::Forward));
+    assert_eq!(stencil(Param::ReleaseUse, 0.99, opts.step), Some(Stencil::Backward));
+    assert_eq!(stencil(Param::TauR, 0.1, opts.step), Some(Stencil::Backward), "a log-scale upper bound");
+    assert_eq!(stencil(Param::Rho, 1.0, opts.step), Some(Stencil::Central));
+    let c = plan.candidate(2);
+    let (drive, times) = plan.drive(&c);
+    let j = log_jacobian(&plan.prior, &plan.free, &drive, &times, &opts).unwrap();
+    // Against plain forward differences on a tighter solve with another step.
+    let fine = SensOptions::reference();
+    let r = log_jacobian_stencils(&plan.prior, &plan.free, &drive, &times, &fine, &vec![Stencil::Forward; k - 1]);
+    for (q, e) in plan.free.iter().zip(column_rel_diff(&j, &r.unwrap())) {
+        assert!(e <= 1e-5, "{}: ‖ΔJ‖/‖J‖ = {e:e}", q.name());
+    }
+    // Both switches carry information at 0 (a release used up, a buffer that fills).
+    for name in ["rho", "release_use"] {
+        let col = &j[plan.free.iter().position(|q| q.name() == name).unwrap()];
+        assert!(col.iter().map(|v| v * v).sum::<f64>().sqrt() > 1e-3, "{name}: {col:?}");
+    }
+    // And the whole design runs there.
+    let out = hillfit_inverse::outputs::design(&plan, &opts, &|| {}, &|| false).unwrap();
+    assert!(out.chosen_se.iter().all(|s| s.is_some_and(|v| v > 0.0)), "{:?}", out.chosen_se);
+}
