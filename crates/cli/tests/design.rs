@@ -156,3 +156,122 @@ fn fit_polish_and_profile_write_their_tables_and_plots() {
         assert!(!dir.join("bad").exists());
     }
 }
+
+/// The bundled calcium design for the workloopR muscle, cut to one loop and the given
+/// isometric candidates at 2 kHz (quick).
+fn calcium(isometric: &str, n_trials: usize) -> String {
+    let text = fs::read_to_string(workspace("configs/design_workloopR_calcium.toml")).unwrap();
+    let a = text.find("isometric = [").unwrap();
+    let b = a + text[a..].find('\n').unwrap();
+    let c = text.find("[design.grid]").unwrap();
+    format!(
+        "{}isometric = {isometric}{}[design.grid]\nfrequency = [28.0]\nduty = [0.3267]\nphase = [-20.0]\n",
+        &text[..a],
+        &text[b..c]
+    )
+    .replace("n_trials = 4", &format!("n_trials = {n_trials}"))
+    .replace("sample_rate = 10000.0", "sample_rate = 2000.0")
+}
+
+#[test]
+fn a_calcium_design_names_its_trains_and_its_skeleton_reads_back() {
+    let dir = scratch("design-calcium");
+    fs::write(dir.join("d.toml"), calcium(r#"["train:4", "twitch", "train:10"]"#, 4)).unwrap();
+    let o = hillfit(&dir, &["design", "d.toml", "--out", "out"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("  train:4\n") && text.contains("  train:10\n"), "{text}");
+    let design = fs::read_to_string(dir.join("out/design.csv")).unwrap();
+    assert!(design.contains(",train:4,") && design.contains(",train:10,"), "{design}");
+    assert!(design.lines().next().unwrap().ends_with("rho_se,tau_on_se,release_use_se"), "{design}");
+    // The skeleton carries the calcium prior with that model's keys only, and its model
+    // sections read back as a config (MODEL.md §11.1's writer rule).
+    let skel = fs::read_to_string(dir.join("out/design.toml")).unwrap();
+    let v: toml::Value = toml::from_str(&skel).unwrap();
+    let act = v["activation"].as_table().unwrap();
+    assert_eq!(act["model"].as_str(), Some("calcium"));
+    for k in ["tau_r", "tau_d", "rho", "tau_on", "tau_off", "k", "n", "release_use", "release_recovery"] {
+        assert!(act.contains_key(k), "{k}: {skel}");
+    }
+    let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
+    assert_eq!(num(&act["rho"]), Some(2.0));
+    assert!(!act.contains_key("tau1") && !act.contains_key("gate_width"), "{skel}");
+    assert_eq!(v["passive"]["k_pe"].as_float(), Some(0.003378), "{skel}");
+    assert!(skel.contains("data = \"trial1_") && skel.contains("_train4.csv\""), "{skel}");
+    let model = &skel[..skel.find("[fit]").unwrap()];
+    fs::write(dir.join("back.toml"), model).unwrap();
+    let o = hillfit(&dir, &["simulate", "back.toml", "--quiet", "--out", "sim"]);
+    assert!(o.status.success(), "{}\n{model}", stderr(&o));
+    // A prior at the bound of rho and release_use (switches off) is designed for: the
+    // sensitivities there are one-sided.
+    let off = calcium(r#"["train:4", "tetanus"]"#, 2)
+        .replace("rho = 2.0", "rho = 0.0")
+        .replace("release_use = 0.3", "release_use = 0.0")
+        .replace(", \"tau_on\"", "");
+    fs::write(dir.join("off.toml"), off).unwrap();
+    let o = hillfit(&dir, &["design", "off.toml", "--quiet", "--out", "off"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cmp = fs::read_to_string(dir.join("off/compare.csv")).unwrap();
+    let se = |name: &str| -> f64 {
+        let l = cmp.lines().find(|l| l.starts_with(&format!("{name},"))).unwrap();
+        l.split(',').nth(1).unwrap().parse().unwrap()
+    };
+    assert!(se("rho") > 0.0 && se("release_use") > 0.0, "{cmp}");
+}
+
+#[test]
+fn calcium_switches_and_act_scale_are_refused_in_design_and_fit() {
+    let dir = scratch("design-calcium-refused");
+    let refused = |o: &std::process::Output, f: &str, needles: &[&str]| {
+        let msg = stderr(o);
+        assert_eq!(o.status.code(), Some(2), "{needles:?}: {msg}");
+        assert!(msg.contains(f), "{msg}");
+        for n in needles {
+            assert!(msg.contains(n), "lacks {n:?}: {msg}");
+        }
+        assert!(!msg.contains("panicked") && !dir.join("out").exists(), "{msg}");
+    };
+    let free = "free = [\"tau_r\", \"tau_d\", \"k\", \"n\", \"rho\", \"tau_on\", \"release_use\"]";
+    let base = calcium(r#"["twitch"]"#, 1);
+    for (text, needles) in [
+        (base.replace(free, r#"free = ["tau1", "k"]"#), &["tau1 carries no information", "\"calcium\""][..]),
+        (
+            base.replace("rho = 2.0", "rho = 0.0").replace(free, r#"free = ["tau_on", "tau_off", "k"]"#),
+            &["tau_on, tau_off carry no information", "activation.rho = 0"],
+        ),
+        (
+            base.replace("release_use = 0.3", "release_use = 0.0").replace(free, r#"free = ["release_recovery"]"#),
+            &["release_recovery carries", "activation.release_use = 0"],
+        ),
+        (base.replace(free, r#"free = ["k", "act_scale"]"#), &["act_scale is not a free parameter", "[fit] per_trial"]),
+        (
+            fs::read_to_string(workspace("configs/design_dogfish.toml"))
+                .unwrap()
+                .replace("free = [\"tau1\", \"tau2\", \"k\", \"n\"]", r#"free = ["tau1", "tau_d", "rho"]"#),
+            &["tau_d, rho carry no information", "an L&W gate"],
+        ),
+    ] {
+        fs::write(dir.join("d.toml"), &text).unwrap();
+        let o = hillfit(&dir, &["design", "d.toml", "--quiet", "--out", "out"]);
+        refused(&o, "d.toml: design.free", needles);
+    }
+    // fit.free: the same rules, before any fitting.
+    let data = workspace("fixtures/synth/fit_dogfish_clean/dogfish_5_c1.csv");
+    let fit = |activation: &str, free: &str| {
+        format!(
+            "[activation]\n{activation}\n[fit]\nfree = {free}\nstarts = 1\nmax_iters = 3\n\n[[trial]]\ndata = \
+             \"{data}\"\nfrequency = 5\n"
+        )
+    };
+    for (text, needles) in [
+        (fit("model = \"calcium\"", r#"["tau_r", "tau2"]"#), &["tau2 carries no information", "\"calcium\""][..]),
+        (fit("model = \"calcium\"", r#"["tau_on"]"#), &["tau_on carries", "activation.rho = 0"]),
+        (fit("model = \"calcium\"", r#"["release_recovery", "k"]"#), &["release_recovery", "release_use = 0"]),
+        (fit("model = \"twitch\"", r#"["tau1", "release_use"]"#), &["release_use carries", "an L&W gate"]),
+        (fit("model = \"calcium\"", r#"["act_scale", "k"]"#), &["act_scale is not a free parameter", "per_trial"]),
+    ] {
+        fs::write(dir.join("f.toml"), &text).unwrap();
+        let o = hillfit(&dir, &["fit", "f.toml", "--quiet", "--out", "out"]);
+        refused(&o, "f.toml: fit.free", needles);
+    }
+}

@@ -243,8 +243,11 @@ pub fn select(infos: &[DMatrix<f64>], n: usize, crit: Criterion) -> Result<Selec
 // DESIGN.toml
 
 hillfit_study::study_file! {
-    /// DESIGN.toml: the prior's config sections and `[design]`.
+    /// DESIGN.toml: the prior's config sections (with the passive element of MODEL.md
+    /// §9.2 when `[passive]` is present) and `[design]`.
     pub struct DesignFile {
+        #[serde(default)]
+        pub passive: Option<hillfit_model::params::Passive>,
         pub design: DesignTable,
     }
 }
@@ -286,13 +289,17 @@ pub struct GridTable {
     pub stim_frequency: Option<Axis>,
 }
 
+/// A baseline trial: a work loop (`frequency`, `duty`, `phase`, optional
+/// `stim_frequency`) or an isometric trial (`isometric = "twitch"`, `"tetanus"`,
+/// `"train:N"`, as the candidates).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BaselineTable {
-    pub frequency: f64,
-    pub duty: f64,
-    pub phase: f64,
+    pub frequency: Option<f64>,
+    pub duty: Option<f64>,
+    pub phase: Option<f64>,
     pub stim_frequency: Option<f64>,
+    pub isometric: Option<String>,
 }
 
 /// What a candidate trial is.
@@ -498,13 +505,16 @@ impl DesignPlan {
         f.activation.validate().map_err(cfg)?;
         f.protocol.validate().map_err(cfg)?;
         f.solver.validate().map_err(cfg)?;
+        if let Some(p) = &f.passive {
+            p.validate().map_err(cfg)?;
+        }
         let d = &f.design;
         let prior = ModelParams {
             muscle: f.muscle.clone(),
             activation: f.activation.clone(),
             energetics: f.energetics.clone(),
             solver: f.solver.clone(),
-            passive: None,
+            passive: f.passive.clone(),
         };
         let free = free_of(d, &prior)?;
         let criterion = d.check()?;
@@ -545,14 +555,31 @@ impl DesignPlan {
         plan.baseline = d
             .baseline
             .iter()
-            .map(|b| Candidate {
-                kind: Kind::WorkLoop,
-                frequency: b.frequency,
-                duty: b.duty,
-                phase: b.phase,
-                stim_frequency: b.stim_frequency.unwrap_or(f.protocol.stim_frequency),
+            .enumerate()
+            .map(|(i, b)| {
+                let at = |e: String| bad(format!("design.baseline {}: {e}", i + 1));
+                match (&b.isometric, b.frequency, b.duty, b.phase) {
+                    (None, Some(frequency), Some(duty), Some(phase)) => Ok(Candidate {
+                        kind: Kind::WorkLoop,
+                        frequency,
+                        duty,
+                        phase,
+                        stim_frequency: b.stim_frequency.unwrap_or(f.protocol.stim_frequency),
+                    }),
+                    (Some(s), None, None, None) if b.stim_frequency.is_none() => {
+                        Ok(plan
+                            .isometric_candidate(Kind::parse_isometric(s).map_err(|e| at(format!("isometric: {e}")))?))
+                    }
+                    (Some(_), ..) => Err(at(
+                        "isometric takes no frequency, duty, phase or stim_frequency (it runs at the base protocol's)"
+                            .into(),
+                    )),
+                    _ => Err(at(
+                        "a work loop needs frequency, duty and phase (or give isometric = \"twitch\", …)".into()
+                    )),
+                }
             })
-            .collect();
+            .collect::<Result<_, _>>()?;
         for (i, b) in plan.baseline.clone().iter().enumerate() {
             plan.check(b).map_err(|e| bad(format!("design.baseline {}: {e}", i + 1)))?;
         }

@@ -322,6 +322,13 @@ pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
             a.tau1, a.tau2, a.k, a.n
         );
     }
+    if let Some(e) = &plan.prior.passive {
+        let _ = writeln!(
+            s,
+            "[passive]\nk_pe = {}\ns_pe = {}\nl_slack = {}\nc_pe = {}\n",
+            e.k_pe, e.s_pe, e.l_slack, e.c_pe
+        );
+    }
     let free: Vec<String> = plan.free.iter().map(|q| format!("{:?}", q.name())).collect();
     let _ = writeln!(s, "[fit]\nfree = [{}]\nloss = \"sse\"\nmode = \"joint\"\nstarts = 4\n", free.join(", "));
     for (i, c) in chosen.iter().enumerate() {

@@ -240,6 +240,18 @@ fn trains_of_n_pulses_are_candidates_after_the_grid_in_listed_order() {
         let e = DesignPlan::parse(&text).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains("design.isometric") && e.contains(needle), "{to}: {e}");
     }
+    // A baseline may hold isometric trials (what a lab has already recorded).
+    let with = |b: &str| format!("{CALCIUM}\n[[design.baseline]]\n{b}\n");
+    let plan = DesignPlan::parse(&with("isometric = \"train:6\"")).unwrap();
+    assert_eq!(plan.baseline[0].kind, Kind::Train(6));
+    for (b, needle) in [
+        ("isometric = \"train:6\"\nphase = 5.0", "isometric takes no frequency"),
+        ("isometric = \"train:0\"", "design.baseline 1: isometric: \"train:0\""),
+        ("frequency = 5.0\nduty = 0.2", "needs frequency, duty and phase"),
+    ] {
+        let e = DesignPlan::parse(&with(b)).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("design.baseline 1") && e.contains(needle), "{b}: {e}");
+    }
 }
 
 #[test]
