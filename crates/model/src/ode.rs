@@ -738,8 +738,8 @@ fn plan_pieces(model: &Model, cuts: &[f64], windows: &[(f64, f64)], onsets: &[f6
 }
 
 /// The calcium model's pieces (MODEL.md §11.3): between consecutive `cuts` (which hold
-/// every release time), split where `c` crosses the level at which `s·Act = act_min`,
-/// each with the track's steps that cover it.
+/// every release time), split where `c` crosses the level at which `s·Act = act_min` and
+/// at the track's step boundaries, each with the track's steps that cover it.
 fn plan_calcium(model: &Model, cuts: &[f64], track: &Track, onsets: &[f64]) -> Vec<PieceSpec> {
     let act = &model.activation;
     let r = model.fv.act_min / act.act_scale;
@@ -761,7 +761,16 @@ fn plan_calcium(model: &Model, cuts: &[f64], track: &Track, onsets: &[f64]) -> V
         if c_star.is_finite() {
             points.extend(track.crossings(c_star, s, e));
         }
+        // The track's step boundaries too, so that no solver step spans more than one
+        // Taylor step (about 1.5 of the fastest active time constant of q, c, b). Where the
+        // stiff state sits still (Act under act_min, or an isometric muscle on the tie
+        // V_CE = 0) the steps grow long, and a step carried over from rest into the piece
+        // after a release would jump the whole transient of Act: the heat quadrature's
+        // error estimate sees it only at the stage times and can miss it.
+        points.extend(track.steps.iter().map(|st| st.t0).filter(|&t| t > s && t < e));
         points.push(e);
+        points.sort_by(f64::total_cmp);
+        points.dedup();
         for w in points.windows(2) {
             let (a, b) = (w[0], w[1]);
             if b <= a {
