@@ -1,6 +1,7 @@
 //! Integration tests of the forward model: physics checks against closed forms, an
 //! independent reference solve, conservation, convergence, and config validation.
 
+mod calcium;
 mod configs;
 mod extensions;
 mod golden;

@@ -199,7 +199,7 @@ proptest! {
 fn calcium_config() -> impl Strategy<Value = Config> {
     (
         with_extensions(),
-        (1e-4f64..0.02, 0.003f64..0.2, 0.05f64..1.0),
+        (1e-4f64..0.02, 0.003f64..0.2, 0.05f64..3.0),
         (any::<bool>(), 0.0f64..20.0, 0.005f64..1.0, 0.05f64..5.0),
         (any::<bool>(), 0.0f64..0.8, 0.01f64..2.0),
         (100.0f64..300.0, 0.3f64..1.5),
@@ -243,13 +243,18 @@ proptest! {
         let turnover = r.work.abs() + r.heat.abs();
         prop_assert!(r.peak_act.is_finite() && r.peak_act >= 0.0);
         for (method, s) in &runs {
+            // As in the test above, runs of small turnover meet the absolute tolerance
+            // instead. A weak activation (K up to 3) crosses act_min at every pulse, and each
+            // crossing starts a piece whose steps are held to atol: Rodas5P's heat is seen
+            // 2.7e-10 off in runs of turnover 2e-5 (Radau IIA's stays under 1e-10).
+            let quadrature = if *method == "rodas5p" { 4.0 } else { 2.0 };
             for (what, a, b, scale) in [
                 ("work", s.work, r.work, turnover),
                 ("heat", s.heat, r.heat, turnover),
                 ("peak force", s.peak_force, r.peak_force, r.peak_force),
             ] {
                 prop_assert!(
-                    (a - b).abs() <= 1e-6 * scale + if what == "peak force" { 10.0 } else { 2.0 } * cfg.solver.atol,
+                    (a - b).abs() <= 1e-6 * scale + if what == "peak force" { 10.0 } else { quadrature } * cfg.solver.atol,
                     "{method}: {what} {a} vs {b} (scale {scale}, {:?} {:?})", c.activation, c.protocol
                 );
             }

@@ -126,7 +126,11 @@ impl Ctx<'_> {
     fn calcium_rates(&self, y: &[f64; NS]) -> [f64; 3] {
         let ac = &self.cfg.activation;
         let (q, c, b) = (y[4], y[5], y[6]);
-        [-q / ac.tau_r, q / ac.tau_r - c * (1.0 + ac.rho * (1.0 - b)) / ac.tau_d, c * (1.0 - b) / ac.tau_on - b / ac.tau_off]
+        [
+            -q / ac.tau_r,
+            q / ac.tau_r - c * (1.0 + ac.rho * (1.0 - b)) / ac.tau_d,
+            c * (1.0 - b) / ac.tau_on - b / ac.tau_off,
+        ]
     }
 
     /// Whether the activation rises, for Decision (f): the gate is open, or `dc/dt > 0`.
@@ -212,10 +216,8 @@ fn pulses_and_onsets(cfg: &Config) -> (Vec<(f64, f64)>, Vec<f64>) {
         let n_pulses = (0..).take_while(|&j| (j as f64) / pr.stim_frequency < pr.duty * period).count();
         trains.push((on, n_pulses));
     }
-    let pulses = trains
-        .iter()
-        .flat_map(|&(on, n)| (0..n).map(move |j| (on, on + j as f64 / pr.stim_frequency)))
-        .collect();
+    let pulses =
+        trains.iter().flat_map(|&(on, n)| (0..n).map(move |j| (on, on + j as f64 / pr.stim_frequency))).collect();
     (pulses, onsets)
 }
 
@@ -348,16 +350,7 @@ fn hermite_max(x0: f64, x1: f64, d0: f64, d1: f64, h: f64) -> f64 {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn dopri5(
-    ctx: &Ctx,
-    t0: f64,
-    t1: f64,
-    y: &mut [f64; NS],
-    h: &mut f64,
-    rtol: f64,
-    peak: &mut f64,
-    peak_act: &mut f64,
-) {
+fn dopri5(ctx: &Ctx, t0: f64, t1: f64, y: &mut [f64; NS], h: &mut f64, rtol: f64, peak: &mut f64, peak_act: &mut f64) {
     const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
     const A: [[f64; 6]; 7] = [
         [0.0; 6],
