@@ -738,8 +738,8 @@ fn plan_pieces(model: &Model, cuts: &[f64], windows: &[(f64, f64)], onsets: &[f6
 }
 
 /// The calcium model's pieces (MODEL.md §11.3): between consecutive `cuts` (which hold
-/// every release time), split where `c` crosses the level at which `s·Act = act_min` and
-/// at the track's step boundaries, each with the track's steps that cover it.
+/// every release time), split where `c` crosses the level at which `s·Act = act_min`, and
+/// under it at the track's step boundaries, each with the track's steps that cover it.
 fn plan_calcium(model: &Model, cuts: &[f64], track: &Track, onsets: &[f64]) -> Vec<PieceSpec> {
     let act = &model.activation;
     let r = model.fv.act_min / act.act_scale;
@@ -761,26 +761,39 @@ fn plan_calcium(model: &Model, cuts: &[f64], track: &Track, onsets: &[f64]) -> V
         if c_star.is_finite() {
             points.extend(track.crossings(c_star, s, e));
         }
-        // The track's step boundaries too, so that no solver step spans more than one
-        // Taylor step (about 1.5 of the fastest active time constant of q, c, b). Where the
-        // stiff state sits still (Act under act_min, or an isometric muscle on the tie
-        // V_CE = 0) the steps grow long, and a step carried over from rest into the piece
-        // after a release would jump the whole transient of Act: the heat quadrature's
-        // error estimate sees it only at the stage times and can miss it.
-        points.extend(track.steps.iter().map(|st| st.t0).filter(|&t| t > s && t < e));
         points.push(e);
-        points.sort_by(f64::total_cmp);
-        points.dedup();
         for w in points.windows(2) {
             let (a, b) = (w[0], w[1]);
             if b <= a {
                 continue;
             }
-            let from = track.step_index(a);
-            let to = track.steps.partition_point(|st| st.t0 < b).max(from + 1);
             let c_mid = track.c(0.5 * (a + b));
             let follows_act = activation::crossbridge(act, c_mid) * act.act_scale > model.fv.act_min;
-            pieces.push(PieceSpec { s: a, e: b, gate_open: false, a0: 0.0, onset, follows_act, steps: (from, to) });
+            // Under act_min the stiff state does not see Act (Act_e = act_min), so its
+            // steps grow long, and one carried over from rest into the piece after a
+            // release would jump the whole transient of Act: the heat quadrature's error
+            // estimate sees it only at the stage times and can miss it. There the piece is
+            // cut at the track's step boundaries too, so that no solver step spans more
+            // than one Taylor step (about 1.5 of the fastest active time constant of q, c, b).
+            let mut from_t = a;
+            let inner = if follows_act { &[][..] } else { track.steps.get(track.step_index(a) + 1..).unwrap_or(&[]) };
+            for t in inner.iter().map(|st| st.t0).take_while(|&t| t < b).chain([b]) {
+                if t <= from_t {
+                    continue;
+                }
+                let from = track.step_index(from_t);
+                let to = track.steps.partition_point(|st| st.t0 < t).max(from + 1);
+                pieces.push(PieceSpec {
+                    s: from_t,
+                    e: t,
+                    gate_open: false,
+                    a0: 0.0,
+                    onset,
+                    follows_act,
+                    steps: (from, to),
+                });
+                from_t = t;
+            }
         }
     }
     pieces
