@@ -634,7 +634,7 @@ impl DesignPlan {
         } else if let Kind::Train(n) = c.kind {
             // The train's pulses lie inside its record (which lasts the tetanus's).
             let last = ISO_ONSET + f64::from(n - 1) / c.stim_frequency;
-            if !(last < self.span(c)) {
+            if last >= self.span(c) {
                 return Err(bad(format!(
                     "design.isometric: \"train:{n}\": {n} pulses at {} Hz end at {last} s, after the {} s record \
                      (tetanus_duration {} s plus 0.5 s of relaxation)",

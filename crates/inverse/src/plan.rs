@@ -543,7 +543,9 @@ fn extras_of(
                 keyed(j)
             )));
         }
-        if let Some(why) = starts.values().next().and_then(|p| hillfit_model::registry::unused_by_model(q, p, &[])) {
+        // act_scale is the one name that is per-trial only (never free): not refused here.
+        let inert = |p: &ModelParams| hillfit_model::registry::unused_by_model(q, p, &[]);
+        if let Some(why) = starts.values().next().and_then(inert).filter(|_| q != Param::ActScale) {
             return Err(at(format!("{}: {} is {why}", keyed(j), q.name())));
         }
     }
