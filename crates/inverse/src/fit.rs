@@ -540,7 +540,11 @@ pub fn layout_gauss_newton(
         let mut mine: Vec<(usize, Param, f64)> = Vec::new();
         for (i, c) in layout.columns.iter().enumerate() {
             match *c {
-                Column::Shared(q) => mine.push((i, q, 1.0)),
+                // A trial with its own value of a shared parameter does not see the shared one.
+                Column::Shared(q) if !layout.extras.get(j).is_some_and(|e| e.per_trial.contains(&q)) => {
+                    mine.push((i, q, 1.0))
+                }
+                Column::Shared(_) => {}
                 Column::Own(jj, q) if jj == j => mine.push((i, q, 1.0)),
                 Column::Rundown => {
                     if let Some(h) = layout.extras.get(j).and_then(|e| e.rundown_hours) {

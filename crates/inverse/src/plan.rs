@@ -505,7 +505,8 @@ fn extras_of(
         own.push(params_of_opt(&t.own, path, &format!("trial {} ({}): own", i + 1, trials[i].name))?);
         if !t.values.is_empty() {
             return Err(at(format!(
-                "trial {} ({}): values: only a [[predict]] trial gives values (a fitted trial's per-trial values are                  fitted)",
+                "trial {} ({}): values: only a [[predict]] trial gives values (a fitted trial's per-trial values are \
+                 fitted)",
                 i + 1,
                 trials[i].name
             )));
@@ -530,7 +531,9 @@ fn extras_of(
         .map(|&q| (q, None))
         .chain(own.iter().enumerate().flat_map(|(j, o)| o.iter().map(move |&q| (q, Some(j)))));
     for (q, j) in listed.clone() {
-        if shared.contains(&q) {
+        // A trial's own value of a shared parameter is allowed (the others keep the
+        // shared one); a name of `per_trial` is every trial's, so not shared too.
+        if j.is_none() && shared.contains(&q) {
             return Err(at(format!(
                 "{}: {} is also free (fit.free or a stage's free): a parameter is shared or per trial, not both",
                 keyed(j),
@@ -539,7 +542,8 @@ fn extras_of(
         }
         if fit.rundown && q == Param::ActScale {
             return Err(at(format!(
-                "{}: act_scale per trial and fit.rundown = true both set each trial's scale of Act: choose one                  (MODEL.md §11.5)",
+                "{}: act_scale per trial and fit.rundown = true both set each trial's scale of Act: choose one \
+                 (MODEL.md §11.5)",
                 keyed(j)
             )));
         }
@@ -548,7 +552,8 @@ fn extras_of(
         }
     }
     if fit.rundown && shared.contains(&Param::ActScale) {
-        return Err(at("fit.free: act_scale and fit.rundown = true both set the scale of Act: choose one                        (MODEL.md §11.4)"
+        return Err(at("fit.free: act_scale and fit.rundown = true both set the scale of Act: choose one \
+         (MODEL.md §11.4)"
             .into()));
     }
     if (fit.rundown || !per_trial.is_empty() || any_own) && stages.iter().any(|s| s.2 == Mode::PerTrialAverage) {
@@ -588,7 +593,8 @@ fn extras_of(
             return Ok(Some(*s));
         }
         Err(at(format!(
-            "{kind} {} ({}): fit.rundown = true needs the trial's recording time: recorded_at = SECONDS in its              table{}, or rundown = false in its table to leave it out (MODEL.md §11.4)",
+            "{kind} {} ({}): fit.rundown = true needs the trial's recording time: recorded_at = SECONDS in its \
+             table{}, or rundown = false in its table to leave it out (MODEL.md §11.4)",
             i + 1,
             t.name,
             if fit.mtimes.is_some() { format!(", or a row for {file_name:?} in fit.mtimes") } else { String::new() }
@@ -953,12 +959,14 @@ impl FitPlan {
                     if let Some((_, v)) = own.iter().find(|(r, _)| *r == q) {
                         q.set(&mut p, *v);
                         from_own = true;
-                    } else {
+                    } else if o.trials.iter().all(|t| o.trial_values.get(t).is_some_and(|m| m.contains_key(k))) {
                         let vals: Vec<f64> =
                             o.trial_values.values().filter_map(|m| m.get(k)).map(|v| v.value).collect();
                         q.set(&mut p, vals.iter().sum::<f64>() / vals.len() as f64);
                         from_mean = true;
                     }
+                    // A name only some trials have of their own (`own`): the others',
+                    // and so a predicted trial's, is the group's shared value.
                 }
                 let per_trial_from = match (from_own, from_mean) {
                     (true, false) => Some("own".to_owned()),

@@ -153,3 +153,25 @@ fn a_predicted_trial_runs_down_at_its_own_time_and_takes_the_mean_per_trial_valu
     assert!((p.activation.act_scale - (d * 0.5f64).exp()).abs() < 1e-15, "{}", p.activation.act_scale);
     assert!(pred.per_trial_from.is_none());
 }
+
+#[test]
+fn a_trial_may_have_its_own_value_of_a_shared_parameter_but_per_trial_names_are_not_shared() {
+    use hillfit_inverse::plan::FitPlan;
+    let fix = |c: u32| {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        root.join(format!("fixtures/synth/fit_dogfish_clean/dogfish_5_c{c}.csv")).display().to_string()
+    };
+    let text = |fit: &str| {
+        format!(
+            "[fit]\n{fit}\n\n[[trial]]\nfrequency = 5\ndata = {:?}\n\n[[trial]]\nfrequency = 5\ndata = {:?}\nown = [\"k\"]\n",
+            fix(1),
+            fix(2)
+        )
+    };
+    let plan = FitPlan::from_file(std::path::Path::new("fit.toml"), &text("free = [\"k\", \"n\"]")).unwrap();
+    let own: Vec<Vec<Param>> = plan.extras.iter().map(|e| e.per_trial.clone()).collect();
+    assert_eq!(own, [vec![], vec![Param::K]]);
+    let e = FitPlan::from_file(std::path::Path::new("fit.toml"), &text("free = [\"k\"]\nper_trial = [\"n\", \"k\"]"))
+        .unwrap_err();
+    assert!(e.0.contains("fit.per_trial: k is also free"), "{}", e.0);
+}
