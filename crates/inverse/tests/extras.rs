@@ -175,3 +175,28 @@ fn a_trial_may_have_its_own_value_of_a_shared_parameter_but_per_trial_names_are_
         .unwrap_err();
     assert!(e.0.contains("fit.per_trial: k is also free"), "{}", e.0);
 }
+
+#[test]
+fn a_trials_own_value_of_a_shared_parameter_is_as_certain_as_that_trial_alone_makes_it() {
+    // Trial 1 has its own K; the shared K is trial 0's. Its column on trial 1 is zero, so
+    // trial 1's own K has the SE a fit of trial 1 alone gives (not inflated by trial 0's).
+    let ks = [0.25, 0.32];
+    let trials: Vec<Trial> = (0..2)
+        .map(|i| {
+            let mut c = twitch();
+            c.activation.k = ks[i];
+            synth_trial(&c, 0.002, 60 + i as u64, &format!("t{i}"))
+        })
+        .collect();
+    let refs: Vec<&Trial> = trials.iter().collect();
+    let extras = [TrialExtra::default(), TrialExtra { rundown_hours: None, per_trial: vec![Param::K] }];
+    let start = params(&twitch());
+    let r = fit_with(&start, &opts(&[Param::K]), &refs, &extras, None, &|_| {}).unwrap();
+    let alone = fit(&start, &opts(&[Param::K]), &refs[1..], &|_| {}).unwrap();
+    let (own, own_se) = (r.extra_values[0], r.extra_se[0].unwrap());
+    let ratio = own_se / alone.se[0].unwrap();
+    eprintln!("own k {own} ± {own_se}, alone {:?} ± {:?}, shared {:?}", alone.values, alone.se, r.values);
+    assert!((own - ks[1]).abs() <= 2.0 * own_se && (r.values[0] - ks[0]).abs() <= 2.0 * r.se[0].unwrap());
+    // 0.995 here; counting trial 0 in the own column would make it 1.115.
+    assert!((0.95..1.05).contains(&ratio), "own SE / alone SE = {ratio}");
+}
