@@ -610,6 +610,10 @@ struct March<'r, 's, F: Fn(f64, f64) -> usize> {
 
 impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
     /// Integrate every piece in turn, sampling rows and closing intervals.
+    // The run's parts (model, drive, activator track, integrator, plan, sampling, sink)
+    // are borrowed with different lifetimes and mutability; a struct of them would only
+    // rename the arguments.
+    #[allow(clippy::too_many_arguments)]
     fn pieces<'a, L: LengthInput, Y: RunPiece<'a, L>>(
         &mut self,
         model: &'a Model,
