@@ -64,7 +64,7 @@ fn study_error(source: &str, e: StudyError) -> PyErr {
 /// `hillfit simulate` without the files: `summary.json`'s fields (the same serde value,
 /// `cycles` as columns), and the `trace.csv` columns.
 pub fn simulate<'py>(py: Python<'py>, cfg: &Config, source: &str, trace: bool) -> PyResult<Bound<'py, PyDict>> {
-    let columns = TraceColumns { passive: cfg.passive.is_some(), si: None };
+    let columns = TraceColumns::of(cfg, false);
     let names = columns.names();
     let mut cols: Vec<Vec<f64>> = if trace { vec![Vec::new(); names.len()] } else { Vec::new() };
     let mut bad_row = None;

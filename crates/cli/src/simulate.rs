@@ -45,10 +45,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let source = args.config.display().to_string();
     let trace_path = stage.path("trace.csv");
     let file = BufWriter::new(fs::File::create(&trace_path).context("creating trace.csv")?);
-    let cols = TraceColumns {
-        passive: cfg.passive.is_some(),
-        si: (args.units == Units::Si).then_some((cfg.muscle.p0, cfg.muscle.l0)),
-    };
+    let cols = TraceColumns::of(&cfg, args.units == Units::Si);
     let mut trace = CsvWriter::with_header(file, cols.names()).context("writing trace.csv")?;
     let mut io_err = None;
     let mut bad_row = None;
@@ -102,11 +99,11 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let name = if cfg.muscle.name.is_empty() { args.config.display().to_string() } else { cfg.muscle.name.clone() };
     let p = &cfg.protocol;
     say!(
-        "{name}: {} cycle(s) at {} Hz, {} pulse(s), {:?} activation",
+        "{name}: {} cycle(s) at {} Hz, {} pulse(s), {} activation",
         p.cycles,
         p.frequency,
         summary.n_pulses,
-        cfg.activation.model
+        cfg.activation.model.name()
     )?;
     say!("  work        {:>12.6} P0·L0     {:>12.6} mJ", summary.work, summary.si.work_j * 1e3)?;
     say!("  heat        {:>12.6} P0·L0     {:>12.6} mJ", summary.heat, summary.si.heat_j * 1e3)?;
@@ -117,6 +114,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     say!("  power       {:>12.6} P0·L0/s   {:>12.6} mW", summary.power, summary.si.power_w * 1e3)?;
     say!("  peak force  {:>12.6} P0        {:>12.6} N", summary.peak_force, summary.peak_force * cfg.muscle.p0)?;
+    say!("  peak Act    {:>12.6}", summary.peak_act)?;
     say!(
         "wrote {}/summary.json and trace.csv{}",
         dir.display(),

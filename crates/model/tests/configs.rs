@@ -4,7 +4,8 @@ use hillfit_model::simulate_summary;
 
 use crate::{bundled, rel};
 
-const ALL: [&str; 6] = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block"];
+const ALL: [&str; 7] =
+    ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block", "calcium_train"];
 
 #[test]
 fn every_bundled_config_agrees_with_a_tight_reference_to_1e6() {

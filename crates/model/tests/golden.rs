@@ -22,7 +22,8 @@ use rayon::prelude::*;
 use crate::bundled;
 
 /// The bundled configs that `hillfit simulate` runs.
-const SIMULATE: [&str; 6] = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block"];
+const SIMULATE: [&str; 7] =
+    ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block", "calcium_train"];
 
 fn golden_path(file: &str) -> PathBuf {
     PathBuf::from(format!("{}/../../fixtures/golden/{file}", env!("CARGO_MANIFEST_DIR")))
