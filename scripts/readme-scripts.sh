@@ -36,4 +36,5 @@ run scripts/readme-figures.sh
 run scripts/make-fit-fixtures.sh --check
 run scripts/bench.sh simulate
 run scripts/bench.sh read-rounds 1
+run scripts/bench.sh calcium-rounds 1
 echo "README scripts (quick mode): $((SECONDS - start)) s"

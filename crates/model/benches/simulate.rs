@@ -13,7 +13,9 @@ fn load(name: &str) -> Config {
     hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}")).model
 }
 
-#[divan::bench(args = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block"])]
+#[divan::bench(
+    args = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block", "calcium_train"]
+)]
 fn simulate(bencher: divan::Bencher, name: &str) {
     let cfg = load(name);
     bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
@@ -26,6 +28,33 @@ fn simulate_rodas5p(bencher: divan::Bencher, name: &str) {
     let mut cfg = load(name);
     cfg.solver.method = hillfit_model::params::Method::Rodas5p;
     bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
+}
+
+/// The calcium activation model (MODEL.md §11.1–11.2) against L&W's twitch gate on one
+/// protocol, `dogfish_1.25`'s: `twitch` as bundled, `calcium` with the calcium model's
+/// default constants (no buffer, no depletion), `calcium_buffer_depletion` with the
+/// buffer (`rho = 4`) and depletion (`release_use = 0.1`) of `calcium_train.toml`. The
+/// contract: a calcium `simulate` costs at most 1.3 × the twitch one (`scripts/bench.sh
+/// calcium-rounds` alternates them and prints the ratio of medians).
+#[divan::bench(args = ["twitch", "calcium", "calcium_buffer_depletion"])]
+fn simulate_calcium(bencher: divan::Bencher, which: &str) {
+    let cfg = calcium_variant(which);
+    bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
+}
+
+/// `dogfish_1.25` with the activation model of [`simulate_calcium`]'s `which`.
+fn calcium_variant(which: &str) -> Config {
+    use hillfit_model::params::GateModel;
+    let mut cfg = load("dogfish_1.25");
+    if which != "twitch" {
+        cfg.activation.model = GateModel::Calcium;
+    }
+    if which == "calcium_buffer_depletion" {
+        cfg.activation.rho = 4.0;
+        cfg.activation.release_use = 0.1;
+        cfg.activation.release_recovery = 0.3;
+    }
+    cfg
 }
 
 /// The grid of `configs/sweep_dogfish.toml`: 3 frequencies × 20 duties × 40 phases,
