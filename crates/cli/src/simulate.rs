@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use hillfit_model::columns::{self, TraceColumns};
+use hillfit_model::params::GateModel;
 use hillfit_model::simulate;
 
 use crate::{Global, bad_input};
@@ -98,13 +99,13 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
 
     let name = if cfg.muscle.name.is_empty() { args.config.display().to_string() } else { cfg.muscle.name.clone() };
     let p = &cfg.protocol;
-    say!(
-        "{name}: {} cycle(s) at {} Hz, {} pulse(s), {} activation",
-        p.cycles,
-        p.frequency,
-        summary.n_pulses,
-        cfg.activation.model.name()
-    )?;
+    // The model by its config value; L&W's gates keep the words the README shows.
+    let model = match cfg.activation.model {
+        GateModel::Twitch => "Twitch",
+        GateModel::Block => "Block",
+        m => m.name(),
+    };
+    say!("{name}: {} cycle(s) at {} Hz, {} pulse(s), {model} activation", p.cycles, p.frequency, summary.n_pulses)?;
     say!("  work        {:>12.6} P0·L0     {:>12.6} mJ", summary.work, summary.si.work_j * 1e3)?;
     say!("  heat        {:>12.6} P0·L0     {:>12.6} mJ", summary.heat, summary.si.heat_j * 1e3)?;
     say!("  energy      {:>12.6} P0·L0     {:>12.6} mJ", summary.energy, summary.si.energy_j * 1e3)?;
@@ -114,7 +115,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     say!("  power       {:>12.6} P0·L0/s   {:>12.6} mW", summary.power, summary.si.power_w * 1e3)?;
     say!("  peak force  {:>12.6} P0        {:>12.6} N", summary.peak_force, summary.peak_force * cfg.muscle.p0)?;
-    say!("  peak Act    {:>12.6}", summary.peak_act)?;
+    if !cfg.activation.model.is_gate() {
+        // The calcium model's activation is not capped at 1/(1 + Kⁿ) (MODEL.md §11.1).
+        say!("  peak Act    {:>12.6}", summary.peak_act)?;
+    }
     say!(
         "wrote {}/summary.json and trace.csv{}",
         dir.display(),

@@ -1,6 +1,7 @@
 //! End-to-end tests of the `hillfit` binary: outputs, exit statuses, messages, and
 //! output folders that appear whole or not at all.
 
+mod calcium;
 mod data;
 mod design;
 mod fit;

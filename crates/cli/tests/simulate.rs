@@ -111,7 +111,7 @@ fn bad_configs_exit_2_naming_the_key_and_write_nothing() {
 #[test]
 fn every_bundled_config_runs_as_is() {
     let dir = scratch("sim-all");
-    for name in ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block"] {
+    for name in ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block", "calcium_train"] {
         let o = hillfit(&dir, &["simulate", &workspace(&format!("configs/{name}.toml")), "--out", name]);
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         assert!(dir.join(name).join("summary.json").exists());

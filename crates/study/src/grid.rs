@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use hillfit_model::params::{Config, OutputOptions};
+use hillfit_model::params::{CALCIUM_KEYS, Config, GATE_KEYS, OutputOptions};
 use hillfit_model::registry::{ModelParams, Param};
 use serde::Deserialize;
 
@@ -312,12 +312,19 @@ impl Grid {
 }
 
 /// Set activation key `key` of `c` to `v`, by the parameter registry (MODEL.md §9.5):
-/// any numeric key of `[activation]`.
+/// any numeric key of `[activation]` that the base's model uses (a key of the other
+/// activation model is refused naming the model, as in `[activation]`, §11.1).
 fn set_activation(c: &mut Config, key: &str, v: f64) -> Result<(), StudyError> {
     let unknown = || StudyError::UnknownOverride { key: key.to_owned() };
     let q = Param::parse(key).map_err(|_| unknown())?;
-    if q.info().section != "activation" {
+    // `act_scale` is set by a fit (§11.4–11.5), never written in a file.
+    if q.info().section != "activation" || q == Param::ActScale {
         return Err(unknown());
+    }
+    let model = c.activation.model;
+    let other = if model.is_gate() { &CALCIUM_KEYS[..] } else { &GATE_KEYS[..] };
+    if other.contains(&key) {
+        return Err(StudyError::OverrideModel { key: key.to_owned(), model: model.name() });
     }
     let mut p = ModelParams::of(c);
     q.set(&mut p, v);

@@ -47,6 +47,13 @@ pub enum StudyError {
     /// A key of a `[sweep.activation."F"]` table that is no activation parameter.
     #[error("sweep.activation: unknown key {key:?}")]
     UnknownOverride { key: String },
+    /// A key of a `[sweep.activation."F"]` table that the base's activation model does
+    /// not use (MODEL.md §11.1).
+    #[error(
+        "sweep.activation: {key} does not apply with activation.model = \"{model}\" (MODEL.md §11.1): \
+         override the keys of that model"
+    )]
+    OverrideModel { key: String, model: &'static str },
     /// A `[sweep.activation."F"]` table whose key is not a frequency.
     #[error("sweep.activation.{key:?}: the key must be a frequency in Hz")]
     OverrideKey { key: String },
@@ -174,6 +181,11 @@ mod tests {
                 "sweep.phase: steps = 1 with from = 0 != to = 1: give steps >= 2, or from = to for one value",
             ),
             (StudyError::UnknownOverride { key: "x".into() }, "sweep.activation: unknown key \"x\""),
+            (
+                StudyError::OverrideModel { key: "tau1".into(), model: "calcium" },
+                "sweep.activation: tau1 does not apply with activation.model = \"calcium\" (MODEL.md §11.1): \
+                 override the keys of that model",
+            ),
             (StudyError::OverrideKey { key: "a".into() }, "sweep.activation.\"a\": the key must be a frequency in Hz"),
             (
                 StudyError::Line { path: "s.csv".into(), line: 3, problem: RowError::Value { column: 2 } },
