@@ -60,7 +60,9 @@ PathLike = Union[str, "os.PathLike[str]"]
 def load_config(config: ConfigLike) -> Config:
     """Read and check a config once (INTERFACE.md "Config"); pass the result to
     :func:`simulate`, :func:`synth`, :func:`estimate` or :func:`read_trace` to skip
-    parsing on every call. ``Config.to_toml()`` gives every key with its value."""
+    parsing on every call. ``Config.to_toml()`` gives every key of the config's
+    activation model with its value (only that model's keys, MODEL.md §11.1, so the text
+    reads back as the same config)."""
     return _hillfit.load_config(config)
 
 
@@ -69,7 +71,7 @@ def simulate(config: ConfigLike, trace: bool = True) -> Dict[str, Any]:
 
     Returns ``summary.json`` as a dict: ``work``, ``heat``, ``energy`` (P0·L0),
     ``efficiency`` (W/E, ``None`` when E <= 0), ``power`` (P0·L0/s), ``peak_force``
-    (P0), ``n_pulses``; ``cycles`` (arrays per cycle: ``index``, ``work``, ``heat``,
+    (P0), ``peak_act`` (the continuous maximum of Act), ``n_pulses``; ``cycles`` (arrays per cycle: ``index``, ``work``, ``heat``,
     ``energy`` in P0·L0, ``efficiency``, NaN when undefined); ``si`` (``work_j``,
     ``heat_j``, ``energy_j`` in J, ``power_w`` in W); ``solver`` (method, steps, ...).
     With a ``[passive]`` element also ``passive_work``, ``passive_heat``,
@@ -80,7 +82,10 @@ def simulate(config: ConfigLike, trace: bool = True) -> Dict[str, Any]:
     (L0/s, shortening positive), ``gate`` (0/1, int8), ``a`` and ``act`` (0–1),
     ``force`` (P0), ``x_see`` (L0), ``l_ce`` (L0), ``v_ce`` (L0/s), ``work_rate`` and
     ``heat_rate`` (P0·L0/s), ``work``, ``heat``, ``energy`` (P0·L0, cumulative); with
-    a ``[passive]`` element also ``passive_force`` and ``total_force`` (P0).
+    ``[activation] model = "calcium"`` also ``buffer`` (the slow buffer's occupancy b,
+    0–1; ``a`` is then the activator c and ``gate`` 0), and ``release`` (the available
+    release R, 0–1) when ``release_use > 0`` (MODEL.md §11.1–11.2); with a
+    ``[passive]`` element also ``passive_force`` and ``total_force`` (P0).
     """
     return _hillfit.simulate(config, trace)
 

@@ -7,7 +7,7 @@ import pytest
 import hillfit
 from conftest import CONFIGS, DATA, FIXTURES, read_csv, read_json, same
 
-BUNDLED = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block"]
+BUNDLED = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block", "calcium_train"]
 SUMMARY_KEYS = ["work", "heat", "energy", "efficiency", "power", "peak_force", "n_pulses"]
 
 

@@ -154,3 +154,131 @@ def test_fit_with_passive_constants_free(cli, tmp_path):
         same_json(got[k], v, k, ordered=False)
     g = got["table"]["group"][0]
     assert set(got["se"][g]) == {"k", "k_pe", "c_pe", "s_pe"}
+
+
+# The calcium activation model (MODEL.md §11.1–11.2): a dict config with the buffer
+# and depletion, the same config as a file for the command.
+CALCIUM = {
+    "muscle": {"name": "calcium parity"},
+    "activation": {
+        "model": "calcium",
+        "tau_r": 0.003,
+        "tau_d": 0.025,
+        "rho": 3.0,
+        "tau_on": 0.04,
+        "tau_off": 1.5,
+        "release_use": 0.15,
+        "release_recovery": 0.25,
+        "k": 0.35,
+        "n": 3.0,
+    },
+    "protocol": {"frequency": 4.0, "amplitude_pp": 0.05, "duty": 0.3, "stim_frequency": 80.0, "cycles": 3,
+                 "stimulated_cycles": "all"},
+}
+
+
+def _toml(d):
+    """A nested dict of the simple values above as TOML text."""
+    def value(v):
+        if isinstance(v, str):
+            return f'"{v}"'
+        return repr(v)
+    return "".join(f"[{t}]\n" + "".join(f"{k} = {value(v)}\n" for k, v in kv.items()) + "\n" for t, kv in d.items())
+
+
+def _calcium_file(tmp_path, d=CALCIUM, name="calcium.toml"):
+    p = tmp_path / name
+    p.write_text(_toml(d))
+    return p
+
+
+@pytest.mark.parametrize("depletion", [True, False], ids=["depletion", "buffer_only"])
+def test_simulate_a_calcium_dict_field_for_field(cli, tmp_path, depletion):
+    d = {**CALCIUM, "activation": {**CALCIUM["activation"], "release_use": 0.15 if depletion else 0.0}}
+    path = _calcium_file(tmp_path, d)
+    *_, out = cli("simulate", path)
+    want = without_provenance(read_json(out / "summary.json"))
+    assert "peak_act" in want
+    for config in (d, str(path), hillfit.load_config(d)):
+        got = hillfit.simulate(config)
+        assert list(got) == list(want) + ["trace"]
+        for k, v in want.items():
+            if k == "cycles":
+                same_records(got[k], v, k)
+            else:
+                same_json(got[k], v, k)
+        check_trace(got["trace"], out / "trace.csv")
+    trace = got["trace"]
+    assert "buffer" in trace and ("release" in trace) == depletion
+    assert list(trace)[15:] == (["buffer", "release"] if depletion else ["buffer"])
+    assert np.all((trace["buffer"] >= 0) & (trace["buffer"] < 1)) and np.all(trace["gate"] == 0)
+    assert got["peak_act"] >= trace["act"].max()
+
+
+def test_synth_estimate_and_sweep_on_a_calcium_config(cli, tmp_path):
+    path = _calcium_file(tmp_path)
+    *_, out = cli("synth", path, "--noise", "0.003", "--seed", "5")
+    want = read_csv(out / "synth.csv")
+    got = hillfit.synth(CALCIUM, noise=0.003, seed=5)
+    for k in ["time", "length", "force"]:
+        assert same(got[k], want[k]), k
+    assert same(got["stim"].astype(float), want["stim"])
+    data = out / "synth.csv"
+    *_, est = cli("estimate", data, "--config", path)
+    want = without_provenance(read_json(est / "estimate.json"))
+    got = hillfit.estimate(data, CALCIUM)
+    same_json({k: got[k] for k in want}, want)
+    check_trace(got["trace"], est / "estimate.csv")
+    # A sweep around the calcium base, with calcium keys per frequency.
+    sweep = _toml(CALCIUM) + (
+        "[sweep]\nfrequency = [2.0, 4.0]\nduty = [0.2, 0.3]\nphase = [0.0, 10.0]\n\n"
+        '[sweep.activation."2"]\ntau_d = 0.04\nrelease_use = 0.05\n'
+    )
+    sp = tmp_path / "sweep.toml"
+    sp.write_text(sweep)
+    *_, sw = cli("sweep", sp)
+    want = read_csv(sw / "sweep.csv")
+    got = hillfit.sweep(sp, threads=2)
+    for k, v in want.items():
+        assert same(got["table"][k], v), k
+    assert np.all(np.isfinite(got["work"]))
+
+
+def test_a_calcium_config_is_written_with_its_own_keys_and_reads_back():
+    cfg = hillfit.load_config(CALCIUM)
+    text = cfg.to_toml()
+    for k in ["tau1", "tau2", "gate_width"]:
+        assert f"\n{k} =" not in text, text
+    for k in ["tau_r", "rho", "release_use", "release_recovery"]:
+        assert f"\n{k} =" in text, text
+    back = hillfit.load_config(text)
+    assert back.to_toml() == text
+    assert hillfit.simulate(back, trace=False)["work"] == hillfit.simulate(CALCIUM, trace=False)["work"]
+    twitch = hillfit.load_config(CONFIGS / "dogfish_1.25.toml").to_toml()
+    assert "\ntau1 =" in twitch and "\nrho =" not in twitch and "\nrelease_use =" not in twitch
+
+
+@pytest.mark.parametrize(
+    "activation, key, model",
+    [
+        ({"model": "calcium", "tau1": 0.03}, "tau1", "calcium"),
+        ({"model": "calcium", "gate_width": 0.01}, "gate_width", "calcium"),
+        ({"model": "twitch", "rho": 2.0}, "rho", "twitch"),
+        ({"release_use": 0.2}, "release_use", "twitch"),
+    ],
+    ids=["calcium_tau1", "calcium_gate_width", "twitch_rho", "default_release_use"],
+)
+def test_keys_of_the_other_model_are_refused_as_the_command_refuses_them(cli, tmp_path, activation, key, model):
+    d = {"activation": activation}
+    path = _calcium_file(tmp_path, d, "bad.toml")
+    rc, _, err, _ = cli("simulate", path, check=False)
+    assert rc == 2, err
+    message = cli_message(err)
+    assert f"activation.{key}" in message and f'activation.model = "{model}"' in message, message
+    with pytest.raises(hillfit.HillfitError) as e:
+        hillfit.simulate(d)
+    assert f"activation.{key}" in str(e.value) and f'activation.model = "{model}"' in str(e.value)
+    # The same text from a file, word for word.
+    with pytest.raises(hillfit.HillfitError) as e:
+        hillfit.simulate(str(path))
+    assert str(e.value) == message

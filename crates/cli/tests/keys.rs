@@ -1,6 +1,7 @@
 //! Every output key that docs/INTERFACE.md documents is written. The section "Output
 //! keys" lists, per file, the JSON keys (as paths) and CSV columns; this runs the
-//! commands that write those files (simulate with and without `[passive]`, estimate,
+//! commands that write those files (simulate with and without `[passive]` and with the
+//! calcium activation model, estimate,
 //! fit with `[[predict]]` trials and `start_from_twitch`, design with `--verify`,
 //! sweep, synth, analyze, isometric) and checks each entry against what they wrote.
 
@@ -108,6 +109,8 @@ fn write_outputs(dir: &Path) -> BTreeMap<&'static str, Vec<String>> {
     let passive = fs::read_to_string(cfg("dogfish_1.25.toml")).unwrap() + "\n[passive]\nk_pe = 0.05\nc_pe = 0.01\n";
     fs::write(dir.join("passive.toml"), passive).unwrap();
     run_ok(dir, &["simulate", "passive.toml", "--quiet", "--out", "simulate-passive"]);
+    // The calcium model with depletion: trace.csv's `buffer` and `release`.
+    run_ok(dir, &["simulate", &cfg("calcium_train.toml"), "--quiet", "--out", "simulate-calcium"]);
     let (ddf, muscle) = (fix("workloopR/workloop.ddf"), cfg("workloopR_muscle.toml"));
     run_ok(dir, &["estimate", &ddf, "--config", &muscle, "--quiet", "--out", "estimate"]);
     // The real-recordings fit at its start (one iteration), with the twitch start and
