@@ -162,7 +162,7 @@ impl Track {
     }
 
     /// The times in `(s, e)` where `c` crosses `level`, ascending (sign changes of
-    /// `c − level` on [`SCAN`] samples per step, refined by bisection to rounding).
+    /// `c − level` on `SCAN` samples per step, refined by bisection to rounding).
     pub fn crossings(&self, level: f64, s: f64, e: f64) -> Vec<f64> {
         let mut out = Vec::new();
         if self.steps.is_empty() {
