@@ -1,7 +1,8 @@
 """Python against the `hillfit` command, field for field: every key of summary.json,
 estimate.json and fit.json (but the provenance the command adds), in the file's order,
 and every column of trace.csv, estimate.csv and table.csv, on every bundled config, a
-config with a `[passive]` element, and a fit with passive constants free."""
+config with a `[passive]` element, a fit with passive constants free, and calcium
+activation configs (MODEL.md §11) as dicts and files."""
 
 import math
 
