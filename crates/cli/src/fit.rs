@@ -37,7 +37,7 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
     }
     figures::design::profiles(dir, outputs)?;
     for t in &plan.trials {
-        let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| &o.params);
+        let p = outputs.iter().find(|o| o.group == t.group).map_or(&plan.base, |o| o.params_for(&t.name));
         write_trial(dir, t, p, "trial", "fitted model")?;
     }
     for (t, (_, p)) in plan.predicted.iter().zip(&predictions) {
@@ -85,7 +85,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let starts = plan.stages.len();
     let done = |o: &GroupOut| {
         pb.inc(1);
-        let values: Vec<String> = o.values.iter().map(|(k, v)| format!("{k} {}", readable(*v))).collect();
+        let mut values: Vec<String> = o.values.iter().map(|(k, v)| format!("{k} {}", readable(*v))).collect();
+        if let Some(r) = o.rundown {
+            values.push(format!("rundown {} per hour", readable(r.value)));
+        }
         pb.println(format!(
             "  group {}{}: {}; RMSE {} P0, cost {}, {} evaluations{}",
             o.group,
