@@ -87,8 +87,8 @@ fn bad_config_values_name_key_value_and_rule() {
         ("muscle", "vmaxx", "3.8", &["unknown key \"vmaxx\" in [muscle]", "vmax"]),
         ("muscle", "force_length", "3", &["muscle.force_length", "\"none\" or \"gaussian\""]),
         ("muscle", "force_length", "\"cosine\"", &["muscle.force_length = \"cosine\"", "\"none\" or \"gaussian\""]),
-        ("activation", "model", "3", &["activation.model", "\"twitch\" or \"block\""]),
-        ("activation", "model", "\"fast\"", &["activation.model = \"fast\"", "\"twitch\" or \"block\""]),
+        ("activation", "model", "3", &["activation.model", "\"twitch\", \"block\" or \"calcium\""]),
+        ("activation", "model", "\"fast\"", &["activation.model = \"fast\"", "\"twitch\", \"block\" or \"calcium\""]),
         ("protocol", "cycles", "99999999999", &["protocol.cycles = 99999999999", "1..=100000"]),
         ("protocol", "cycles", "-1", &["protocol.cycles = -1", "1..=100000"]),
         ("protocol", "cycles", "2.5", &["protocol.cycles = 2.5", "1..=100000", "no decimal point"]),
@@ -160,7 +160,7 @@ fn bad_fit_file_values_name_key_value_and_rule() {
         ("fit", "spread", "\"wide\"", &["fit.spread", "must be a number"]),
         ("fit", "frees", "[\"k\"]", &["unknown key \"frees\" in [fit]", "free"]),
         ("muscle", "vmax", "\"fast\"", &["muscle.vmax", "must be a number"]),
-        ("activation", "model", "\"x\"", &["activation.model", "\"twitch\" or \"block\""]),
+        ("activation", "model", "\"x\"", &["activation.model", "\"twitch\", \"block\" or \"calcium\""]),
     ];
     for (section, key, value, needles) in cases {
         check(&dir, "f.toml", &set(&base, section, key, value), &["fit", "f.toml", "--quiet"], needles);
