@@ -153,3 +153,50 @@ fn a_predicted_trial_runs_down_at_its_own_time_and_takes_the_mean_per_trial_valu
     assert!((p.activation.act_scale - (d * 0.5f64).exp()).abs() < 1e-15, "{}", p.activation.act_scale);
     assert!(pred.per_trial_from.is_none());
 }
+
+#[test]
+fn a_trial_may_have_its_own_value_of_a_shared_parameter_but_per_trial_names_are_not_shared() {
+    use hillfit_inverse::plan::FitPlan;
+    let fix = |c: u32| {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        root.join(format!("fixtures/synth/fit_dogfish_clean/dogfish_5_c{c}.csv")).display().to_string()
+    };
+    let text = |fit: &str| {
+        format!(
+            "[fit]\n{fit}\n\n[[trial]]\nfrequency = 5\ndata = {:?}\n\n[[trial]]\nfrequency = 5\ndata = {:?}\nown = [\"k\"]\n",
+            fix(1),
+            fix(2)
+        )
+    };
+    let plan = FitPlan::from_file(std::path::Path::new("fit.toml"), &text("free = [\"k\", \"n\"]")).unwrap();
+    let own: Vec<Vec<Param>> = plan.extras.iter().map(|e| e.per_trial.clone()).collect();
+    assert_eq!(own, [vec![], vec![Param::K]]);
+    let e = FitPlan::from_file(std::path::Path::new("fit.toml"), &text("free = [\"k\"]\nper_trial = [\"n\", \"k\"]"))
+        .unwrap_err();
+    assert!(e.0.contains("fit.per_trial: k is also free"), "{}", e.0);
+}
+
+#[test]
+fn a_trials_own_value_of_a_shared_parameter_is_as_certain_as_that_trial_alone_makes_it() {
+    // Trial 1 has its own K; the shared K is trial 0's. Its column on trial 1 is zero, so
+    // trial 1's own K has the SE a fit of trial 1 alone gives (not inflated by trial 0's).
+    let ks = [0.25, 0.32];
+    let trials: Vec<Trial> = (0..2)
+        .map(|i| {
+            let mut c = twitch();
+            c.activation.k = ks[i];
+            synth_trial(&c, 0.002, 60 + i as u64, &format!("t{i}"))
+        })
+        .collect();
+    let refs: Vec<&Trial> = trials.iter().collect();
+    let extras = [TrialExtra::default(), TrialExtra { rundown_hours: None, per_trial: vec![Param::K] }];
+    let start = params(&twitch());
+    let r = fit_with(&start, &opts(&[Param::K]), &refs, &extras, None, &|_| {}).unwrap();
+    let alone = fit(&start, &opts(&[Param::K]), &refs[1..], &|_| {}).unwrap();
+    let (own, own_se) = (r.extra_values[0], r.extra_se[0].unwrap());
+    let ratio = own_se / alone.se[0].unwrap();
+    eprintln!("own k {own} ± {own_se}, alone {:?} ± {:?}, shared {:?}", alone.values, alone.se, r.values);
+    assert!((own - ks[1]).abs() <= 2.0 * own_se && (r.values[0] - ks[0]).abs() <= 2.0 * r.se[0].unwrap());
+    // 0.995 here; counting trial 0 in the own column would make it 1.115.
+    assert!((0.95..1.05).contains(&ratio), "own SE / alone SE = {ratio}");
+}

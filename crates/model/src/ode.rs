@@ -610,6 +610,10 @@ struct March<'r, 's, F: Fn(f64, f64) -> usize> {
 
 impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
     /// Integrate every piece in turn, sampling rows and closing intervals.
+    // The run's parts (model, drive, activator track, integrator, plan, sampling, sink)
+    // are borrowed with different lifetimes and mutability; a struct of them would only
+    // rename the arguments.
+    #[allow(clippy::too_many_arguments)]
     fn pieces<'a, L: LengthInput, Y: RunPiece<'a, L>>(
         &mut self,
         model: &'a Model,
@@ -738,8 +742,8 @@ fn plan_pieces(model: &Model, cuts: &[f64], windows: &[(f64, f64)], onsets: &[f6
 }
 
 /// The calcium model's pieces (MODEL.md §11.3): between consecutive `cuts` (which hold
-/// every release time), split where `c` crosses the level at which `s·Act = act_min`,
-/// each with the track's steps that cover it.
+/// every release time), split where `c` crosses the level at which `s·Act = act_min`, and
+/// under it at the track's step boundaries, each with the track's steps that cover it.
 fn plan_calcium(model: &Model, cuts: &[f64], track: &Track, onsets: &[f64]) -> Vec<PieceSpec> {
     let act = &model.activation;
     let r = model.fv.act_min / act.act_scale;
@@ -767,11 +771,33 @@ fn plan_calcium(model: &Model, cuts: &[f64], track: &Track, onsets: &[f64]) -> V
             if b <= a {
                 continue;
             }
-            let from = track.step_index(a);
-            let to = track.steps.partition_point(|st| st.t0 < b).max(from + 1);
             let c_mid = track.c(0.5 * (a + b));
             let follows_act = activation::crossbridge(act, c_mid) * act.act_scale > model.fv.act_min;
-            pieces.push(PieceSpec { s: a, e: b, gate_open: false, a0: 0.0, onset, follows_act, steps: (from, to) });
+            // Under act_min the stiff state does not see Act (Act_e = act_min), so its
+            // steps grow long, and one carried over from rest into the piece after a
+            // release would jump the whole transient of Act: the heat quadrature's error
+            // estimate sees it only at the stage times and can miss it. There the piece is
+            // cut at the track's step boundaries too, so that no solver step spans more
+            // than one Taylor step (about 1.5 of the fastest active time constant of q, c, b).
+            let mut from_t = a;
+            let inner = if follows_act { &[][..] } else { track.steps.get(track.step_index(a) + 1..).unwrap_or(&[]) };
+            for t in inner.iter().map(|st| st.t0).take_while(|&t| t < b).chain([b]) {
+                if t <= from_t {
+                    continue;
+                }
+                let from = track.step_index(from_t);
+                let to = track.steps.partition_point(|st| st.t0 < t).max(from + 1);
+                pieces.push(PieceSpec {
+                    s: from_t,
+                    e: t,
+                    gate_open: false,
+                    a0: 0.0,
+                    onset,
+                    follows_act,
+                    steps: (from, to),
+                });
+                from_t = t;
+            }
         }
     }
     pieces
