@@ -23,7 +23,8 @@
 #           muscle, no force offset), clamps counted where P > 0.05 P0 and elsewhere
 #   scripts/real-recordings.sh [OUT_DIR]     (default hillfit-out/real-recordings)
 # About 30 minutes on both cores of a loaded machine (23 min of CPU; the calcium fits of
-# the two other splits take 20 of them, the main calcium fit under 2), 1.5 min in QUICK mode.
+# the two other splits take 20 of the 30, the main calcium fit under 2), 1.5 min in QUICK
+# mode with the release binary.
 #   HILLFIT=PATH   run that binary instead of building the release one
 #   QUICK=1        the same runs and report with each fit stopped after QUICK_ITERS
 #                  (default 20) Nelder–Mead iterations: checks the script, not the study
