@@ -79,7 +79,10 @@ for b in blocks:
 sys.stdout.write(head + "".join(out["trial"]) + "".join(out["predict"]))
 PY
 }
-for sp in 01+03 01+02; do
+# Quick mode runs one of the two other splits (the script is checked, not the study).
+splits="01+03 01+02"
+if [ "${QUICK:-0}" = 1 ]; then splits="01+03"; fi
+for sp in $splits; do
   for model in after calcium; do
     if [ "$model" = calcium ]; then src=configs/fit_workloopR_calcium.toml; else src=configs/fit_workloopR.toml; fi
     split "$(config "$src")" ${sp//+/ } | sed -e "s|\"\.\./fixtures|\"$PWD/fixtures|" > "$out/split_${sp}_$model.toml"
@@ -196,6 +199,9 @@ def trial_rmse(kind, stem):
     return rmse(list(csv.DictReader(open(glob.glob(f"{out}/{kind}/trial_{stem}*.csv")[0]))))
 for sp, kinds in [("02+04", ("after", "calcium")), ("01+03", ("split_01+03_after", "split_01+03_calcium")),
                   ("01+02", ("split_01+02_after", "split_01+02_calcium"))]:
+    if not all(os.path.isdir(f"{out}/{k}") for k in kinds):
+        print(f"| {sp} | (not run in quick mode) | | | | |")
+        continue
     a, c = ({p["trial"]: p["rmse"] for p in fit(k)["predictions"]} for k in kinds)
     tet = "/".join(f"{trial_rmse(k, 'tetanus'):.4f}" for k in kinds)
     cost = "/".join(f"{fit(k)['groups'][0]['cost']:.4g}" for k in kinds)
