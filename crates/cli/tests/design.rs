@@ -194,9 +194,9 @@ fn a_calcium_design_names_its_trains_and_its_skeleton_reads_back() {
         assert!(act.contains_key(k), "{k}: {skel}");
     }
     let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
-    assert_eq!(num(&act["rho"]), Some(2.0));
+    assert_eq!(num(&act["rho"]), Some(3.4652));
     assert!(!act.contains_key("tau1") && !act.contains_key("gate_width"), "{skel}");
-    assert_eq!(v["passive"]["k_pe"].as_float(), Some(0.003378), "{skel}");
+    assert_eq!(v["passive"]["k_pe"].as_float(), Some(0.0005489), "{skel}");
     assert!(skel.contains("data = \"trial1_") && skel.contains("_train4.csv\""), "{skel}");
     let model = &skel[..skel.find("[fit]").unwrap()];
     fs::write(dir.join("back.toml"), model).unwrap();
@@ -205,9 +205,10 @@ fn a_calcium_design_names_its_trains_and_its_skeleton_reads_back() {
     // A prior at the bound of rho and release_use (switches off) is designed for: the
     // sensitivities there are one-sided.
     let off = calcium(r#"["train:4", "tetanus"]"#, 2)
-        .replace("rho = 2.0", "rho = 0.0")
-        .replace("release_use = 0.3", "release_use = 0.0")
+        .replace("rho = 3.4652", "rho = 0.0")
+        .replace("release_use = 0.27468", "release_use = 0.0")
         .replace(", \"tau_on\"", "");
+    assert!(off.contains("rho = 0.0") && off.contains("release_use = 0.0"), "the prior's switches are off: {off}");
     fs::write(dir.join("off.toml"), off).unwrap();
     let o = hillfit(&dir, &["design", "off.toml", "--quiet", "--out", "off"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -236,11 +237,11 @@ fn calcium_switches_and_act_scale_are_refused_in_design_and_fit() {
     for (text, needles) in [
         (base.replace(free, r#"free = ["tau1", "k"]"#), &["tau1 carries no information", "\"calcium\""][..]),
         (
-            base.replace("rho = 2.0", "rho = 0.0").replace(free, r#"free = ["tau_on", "tau_off", "k"]"#),
+            base.replace("rho = 3.4652", "rho = 0.0").replace(free, r#"free = ["tau_on", "tau_off", "k"]"#),
             &["tau_on, tau_off carry no information", "activation.rho = 0"],
         ),
         (
-            base.replace("release_use = 0.3", "release_use = 0.0").replace(free, r#"free = ["release_recovery"]"#),
+            base.replace("release_use = 0.27468", "release_use = 0.0").replace(free, r#"free = ["release_recovery"]"#),
             &["release_recovery carries", "activation.release_use = 0"],
         ),
         (base.replace(free, r#"free = ["k", "act_scale"]"#), &["act_scale is not a free parameter", "[fit] per_trial"]),
