@@ -39,7 +39,36 @@ pub struct Step {
     pub t1: f64,
     inv_h: f64,
     c: [f64; ORDER + 1],
+    /// `dc/du`'s coefficients, `(k + 1)·c[k + 1]`.
+    dc: [f64; ORDER],
     b: [f64; ORDER + 1],
+}
+
+/// `Σ c[k]·uᵏ` by Estrin's scheme: pairs `c[2i] + c[2i+1]·u`, then pairs of those with
+/// `u²`, `u⁴`, …; the same terms as Horner's rule in a tree of depth `log₂ n` instead of
+/// a chain of `n` dependent multiply-adds (the force ODE evaluates it at every stage).
+#[inline(always)]
+fn estrin<T: Real, const M: usize>(c: &[f64; M], u: T) -> T {
+    let mut buf = [T::cst(0.0); ORDER.div_ceil(2) + 1];
+    let mut m = M.div_ceil(2);
+    for (i, slot) in buf.iter_mut().enumerate().take(m) {
+        *slot = if 2 * i + 1 < M { u * c[2 * i + 1] + c[2 * i] } else { T::cst(c[2 * i]) };
+    }
+    let mut p = u * u;
+    while m > 1 {
+        let next = m.div_ceil(2);
+        for i in 0..next {
+            buf[i] = if 2 * i + 1 < m { buf[2 * i + 1] * p + buf[2 * i] } else { buf[2 * i] };
+        }
+        m = next;
+        p = p * p;
+    }
+    buf[0]
+}
+
+/// The derivative's coefficients of `Σ c[k]·uᵏ`.
+fn derivative(c: &[f64; ORDER + 1]) -> [f64; ORDER] {
+    std::array::from_fn(|k| (k + 1) as f64 * c[k + 1])
 }
 
 impl Step {
@@ -47,13 +76,7 @@ impl Step {
     #[inline(always)]
     pub fn c_at<T: Real>(&self, t: T) -> (T, T) {
         let u = (t - self.t0) * self.inv_h;
-        let mut v = T::cst(self.c[ORDER]);
-        let mut d = T::cst(0.0);
-        for k in (0..ORDER).rev() {
-            d = d * u + v;
-            v = v * u + self.c[k];
-        }
-        (v, d * self.inv_h)
+        (estrin(&self.c, u), estrin(&self.dc, u) * self.inv_h)
     }
 
     /// `b` at `t`.
@@ -256,7 +279,14 @@ fn march(act: &Activation, y: &mut [f64; 3], s: f64, e: f64, steps: &mut Vec<Ste
         let scale = y[0].abs() + y[1].abs() + y[2].abs();
         if scale == 0.0 {
             // At rest nothing moves until the next release.
-            steps.push(Step { t0, t1: e, inv_h: 1.0 / (e - t0), c: [0.0; ORDER + 1], b: [0.0; ORDER + 1] });
+            steps.push(Step {
+                t0,
+                t1: e,
+                inv_h: 1.0 / (e - t0),
+                c: [0.0; ORDER + 1],
+                dc: [0.0; ORDER],
+                b: [0.0; ORDER + 1],
+            });
             return;
         }
         let (mut q, mut c, mut b) = ([0.0; ORDER + 1], [0.0; ORDER + 1], [0.0; ORDER + 1]);
@@ -286,7 +316,7 @@ fn march(act: &Activation, y: &mut [f64; 3], s: f64, e: f64, steps: &mut Vec<Ste
             b[k] *= pow;
             pow *= h;
         }
-        let step = Step { t0, t1, inv_h: 1.0 / h, c, b };
+        let step = Step { t0, t1, inv_h: 1.0 / h, c, dc: derivative(&c), b };
         y[0] *= (-h * itr).exp();
         y[1] = step.c.iter().sum();
         y[2] = step.b.iter().sum();
