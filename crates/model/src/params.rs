@@ -536,11 +536,48 @@ impl Config {
         self.muscle.validate()?;
         self.activation.validate()?;
         self.protocol.validate()?;
+        if self.activation.model == GateModel::Calcium {
+            // The calcium model keeps its activator's Taylor steps for the whole run
+            // (a few per release, about 0.5 kB each, MODEL.md §11.3).
+            let pr = &self.protocol;
+            let pulses = (pr.duty / pr.frequency * pr.stim_frequency).ceil() * pr.cycles as f64;
+            check(
+                "protocol.stim_frequency",
+                pr.stim_frequency,
+                pulses <= MAX_CALCIUM_PULSES,
+                "gives more than 10^6 pulses in the run, the most the calcium model takes",
+            )?;
+        }
         self.solver.validate()?;
         if let Some(p) = &self.passive {
             p.validate()?;
         }
         self.output.validate(&self.protocol)
+    }
+}
+
+/// The most stimulus pulses a calcium-model run takes from a config (its activator track
+/// holds a few Taylor steps per release).
+pub const MAX_CALCIUM_PULSES: f64 = 1e6;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_calcium_run_of_more_than_a_million_pulses_is_refused_before_it_allocates() {
+        let mut c = Config::default();
+        c.activation.model = GateModel::Calcium;
+        (c.protocol.cycles, c.protocol.stim_frequency, c.protocol.duty) = (100_000, 100.0, 0.5);
+        c.output.dt = 0.01;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("protocol.stim_frequency") && e.contains("10^6 pulses"), "{e}");
+        // The same protocol is L&W's to run (its limit is 10^7 pulses), and a smaller one
+        // the calcium model's.
+        c.activation.model = GateModel::Twitch;
+        assert!(c.validate().is_ok());
+        (c.activation.model, c.protocol.cycles) = (GateModel::Calcium, 1000);
+        assert!(c.validate().is_ok());
     }
 }
 
