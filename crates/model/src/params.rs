@@ -560,27 +560,6 @@ impl Config {
 /// holds a few Taylor steps per release).
 pub const MAX_CALCIUM_PULSES: f64 = 1e6;
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_calcium_run_of_more_than_a_million_pulses_is_refused_before_it_allocates() {
-        let mut c = Config::default();
-        c.activation.model = GateModel::Calcium;
-        (c.protocol.cycles, c.protocol.stim_frequency, c.protocol.duty) = (100_000, 100.0, 0.5);
-        c.output.dt = 0.01;
-        let e = c.validate().unwrap_err().to_string();
-        assert!(e.contains("protocol.stim_frequency") && e.contains("10^6 pulses"), "{e}");
-        // The same protocol is L&W's to run (its limit is 10^7 pulses), and a smaller one
-        // the calcium model's.
-        c.activation.model = GateModel::Twitch;
-        assert!(c.validate().is_ok());
-        (c.activation.model, c.protocol.cycles) = (GateModel::Calcium, 1000);
-        assert!(c.validate().is_ok());
-    }
-}
-
 impl OutputOptions {
     /// Check the trace step against its range, for a run of `protocol`.
     pub fn validate(&self, protocol: &Protocol) -> Result<(), ConfigError> {
@@ -646,5 +625,26 @@ impl SolverOptions {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check("solver.rtol", self.rtol, (1e-14..=1e-2).contains(&self.rtol), "must be in [1e-14, 1e-2]")?;
         check("solver.atol", self.atol, (1e-16..=1e-2).contains(&self.atol), "must be in [1e-16, 1e-2]")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_calcium_run_of_more_than_a_million_pulses_is_refused_before_it_allocates() {
+        let mut c = Config::default();
+        c.activation.model = GateModel::Calcium;
+        (c.protocol.cycles, c.protocol.stim_frequency, c.protocol.duty) = (100_000, 100.0, 0.5);
+        c.output.dt = 0.01;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("protocol.stim_frequency") && e.contains("10^6 pulses"), "{e}");
+        // The same protocol is L&W's to run (its limit is 10^7 pulses), and a smaller one
+        // the calcium model's.
+        c.activation.model = GateModel::Twitch;
+        assert!(c.validate().is_ok());
+        (c.activation.model, c.protocol.cycles) = (GateModel::Calcium, 1000);
+        assert!(c.validate().is_ok());
     }
 }
