@@ -230,6 +230,30 @@ impl<L: LengthInput> ExtPiece<'_, L> {
         let at = System::at(self, t);
         self.stiff(&at, q, q > 1.0).force
     }
+
+    /// Largest value of `pick(state part)` over an accepted step: the ends, and an
+    /// interior maximum where its derivative along the interpolant (`∂/∂t + ∂/∂q·dq/dt`,
+    /// by dual numbers; not the stiff right-hand side at an interpolated state, which
+    /// amplifies its error) changes sign from + to −. Serves the peak force and, with
+    /// §9.3, the peak `Act`.
+    fn max_along(&self, step: &Step<N>, pick: impl Fn(&Stiff<Dual2>) -> Dual2) -> f64 {
+        let along = |t: f64, q: f64| {
+            // Seeds: derivative 0 along the state, 1 along time (as in the solver).
+            let at = System::at(self, Dual2::variable(t, 1));
+            let v = pick(&self.stiff(&at, Dual2::variable(q, 0), q > 1.0));
+            (v.v, v.d[1] + v.d[0] * step.rate_at(P, t))
+        };
+        let (v0, d0) = along(step.t0, step.y0[P]);
+        let (v1, d1) = along(step.t1, step.y1[P]);
+        let mut best = v0.max(v1);
+        if d0 > 0.0 && d1 < 0.0 {
+            let g = |t: f64| along(t, step.at0(t)).1;
+            let tol = 1e-12 * (step.t1 - step.t0).max(1e-300) + 1e-15 * step.t1.abs();
+            let tm = find_root(g, step.t0, step.t1, d0, d1, tol);
+            best = best.max(along(tm, step.at0(tm)).0);
+        }
+        best
+    }
 }
 
 impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
@@ -251,22 +275,7 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
     /// right-hand side at an interpolated state, which amplifies its error) changes
     /// sign from + to −.
     fn step_peak(&self, step: &Step<N>) -> f64 {
-        let along = |t: f64, q: f64| {
-            // Seeds: derivative 0 along the state, 1 along time (as in the solver).
-            let at = System::at(self, Dual2::variable(t, 1));
-            let p = self.stiff(&at, Dual2::variable(q, 0), q > 1.0).force;
-            (p.v, p.d[1] + p.d[0] * step.rate_at(P, t))
-        };
-        let (p0, d0) = along(step.t0, step.y0[P]);
-        let (p1, d1) = along(step.t1, step.y1[P]);
-        let mut best = p0.max(p1);
-        if d0 > 0.0 && d1 < 0.0 {
-            let g = |t: f64| along(t, step.at0(t)).1;
-            let tol = 1e-12 * (step.t1 - step.t0).max(1e-300) + 1e-15 * step.t1.abs();
-            let tm = find_root(g, step.t0, step.t1, d0, d1, tol);
-            best = best.max(along(tm, step.at0(tm)).0);
-        }
-        best
+        self.max_along(step, |st| st.force)
     }
 
     fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
@@ -313,24 +322,7 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
     /// the ends, and an interior maximum where `dAct/dt` along the interpolant changes
     /// sign from + to −. Without §9.3 `Act` is a function of time alone (`None`).
     fn step_peak_act(&self, step: &Step<N>) -> Option<f64> {
-        if self.kv == 0.0 {
-            return None;
-        }
-        let along = |t: f64, q: f64| {
-            let at = System::at(self, Dual2::variable(t, 1));
-            let a = self.stiff(&at, Dual2::variable(q, 0), q > 1.0).act;
-            (a.v, a.d[1] + a.d[0] * step.rate_at(P, t))
-        };
-        let (a0, d0) = along(step.t0, step.y0[P]);
-        let (a1, d1) = along(step.t1, step.y1[P]);
-        let mut best = a0.max(a1);
-        if d0 > 0.0 && d1 < 0.0 {
-            let g = |t: f64| along(t, step.at0(t)).1;
-            let tol = 1e-12 * (step.t1 - step.t0).max(1e-300) + 1e-15 * step.t1.abs();
-            let tm = find_root(g, step.t0, step.t1, d0, d1, tol);
-            best = best.max(along(tm, step.at0(tm)).0);
-        }
-        Some(best)
+        (self.kv != 0.0).then(|| self.max_along(step, |st| st.act))
     }
 }
 
