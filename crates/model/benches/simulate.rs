@@ -33,10 +33,15 @@ fn simulate_rodas5p(bencher: divan::Bencher, name: &str) {
 /// The calcium activation model (MODEL.md §11.1–11.2) against L&W's twitch gate on one
 /// protocol, `dogfish_1.25`'s: `twitch` as bundled, `calcium` with the calcium model's
 /// default constants (no buffer, no depletion), `calcium_buffer_depletion` with the
-/// buffer (`rho = 4`) and depletion (`release_use = 0.1`) of `calcium_train.toml`. The
-/// contract: a calcium `simulate` costs at most 1.3 × the twitch one (`scripts/bench.sh
-/// calcium-rounds` alternates them and prints the ratio of medians).
-#[divan::bench(args = ["twitch", "calcium", "calcium_buffer_depletion"])]
+/// buffer (`rho = 4`) and depletion (`release_use = 0.1`) of `calcium_train.toml`, and
+/// `calcium_matched`: the calcium model with its rise and decay set to the twitch's
+/// `τ1, τ2` (`tau_r = 0.035`, `tau_d = 0.1`), so that its transients are as fast as the
+/// twitch's and the ratio to `twitch` is the calcium model's own overhead (at the default
+/// `tau_r = 0.002`, `tau_d = 0.02` the force rises and falls 10–17 × faster and the
+/// solver takes 1.7 × the steps). The contract: a calcium `simulate` costs at most
+/// 1.3 × the twitch one (`scripts/bench.sh calcium-rounds` alternates them and prints
+/// the ratio of medians).
+#[divan::bench(args = ["twitch", "calcium", "calcium_buffer_depletion", "calcium_matched"])]
 fn simulate_calcium(bencher: divan::Bencher, which: &str) {
     let cfg = calcium_variant(which);
     bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
@@ -53,6 +58,9 @@ fn calcium_variant(which: &str) -> Config {
         cfg.activation.rho = 4.0;
         cfg.activation.release_use = 0.1;
         cfg.activation.release_recovery = 0.3;
+    }
+    if which == "calcium_matched" {
+        (cfg.activation.tau_r, cfg.activation.tau_d) = (0.035, 0.1);
     }
     cfg
 }
@@ -80,23 +88,38 @@ fn sweep_3x20x40(bencher: divan::Bencher) {
     bencher.bench(|| configs.par_iter().map(|c| simulate_summary(c).map_or(0.0, |s| s.work)).sum::<f64>());
 }
 
-/// `dogfish_1.25` with each extension of MODEL.md §9 on (and all of them): force–length
-/// (`lce_offset = −0.1`), `k_velocity = 2`, a passive element, all three.
-#[divan::bench(args = ["force_length", "k_velocity", "passive", "all"])]
+/// `dogfish_1.25`'s protocol with each extension of MODEL.md §9 on, one at a time and all
+/// three together, beside the same run without them (`plain`, the bundled config as is),
+/// so that each extension's cost is a ratio to `plain` measured in the same process (and
+/// `scripts/bench.sh ab` pairs them by name across builds). The values are the bundled
+/// configs': force–length as in `configs/recovery8/*.toml` (`force_length = "gaussian"`
+/// at the default `fl_gamma = 0.45`, `lce_offset = 0`); the passive element of
+/// `configs/recovery8/*.toml` (`k_pe = 0.1`, `s_pe = 20`, `l_slack = −0.02`) with the
+/// viscous part of `configs/workloopR_muscle.toml` (`c_pe = 0.001035`), so that every
+/// term of §9.2 is computed; `k_velocity = 2` (no bundled config sets it). The calcium
+/// model's counterpart is [`simulate_calcium`].
+#[divan::bench(args = ["plain", "force_length", "k_velocity", "passive", "all"])]
 fn simulate_extension(bencher: divan::Bencher, which: &str) {
+    let cfg = extension_variant(which);
+    bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
+}
+
+/// `dogfish_1.25` with the extensions of [`simulate_extension`]'s `which`.
+fn extension_variant(which: &str) -> Config {
     use hillfit_model::params::{ForceLength, Passive};
     let mut cfg = load("dogfish_1.25");
-    if which == "force_length" || which == "all" {
+    let all = which == "all";
+    if which == "force_length" || all {
         cfg.muscle.force_length = ForceLength::Gaussian;
-        cfg.muscle.lce_offset = -0.1;
     }
-    if which == "k_velocity" || which == "all" {
+    if which == "k_velocity" || all {
         cfg.activation.k_velocity = 2.0;
     }
-    if which == "passive" || which == "all" {
-        cfg.passive = Some(Passive { k_pe: 0.05, s_pe: 10.0, l_slack: -0.03, c_pe: 0.02 });
+    if which == "passive" || all {
+        cfg.passive = Some(Passive { k_pe: 0.1, s_pe: 20.0, l_slack: -0.02, c_pe: 0.001035 });
     }
-    bencher.bench(|| simulate_summary(divan::black_box(&cfg)).map(|s| s.work));
+    assert!(["plain", "force_length", "k_velocity", "passive", "all"].contains(&which), "{which}");
+    cfg
 }
 
 /// The bundled configs under the earlier energetics reading (`thermoelastic =
