@@ -171,7 +171,7 @@ PY
           cat "$work/stderr" >&2
           exit 1
         }
-        ab_report divan "$r" "$b" < "$work/divan" | tee -a "$log"
+        ab_report divan "$r" "$b" "$work/divan" | tee -a "$log"
       done
     done
     git show "$full:crates/model/benches/simulate.rs" > "$work/old_simulate.rs" 2> /dev/null || : > "$work/old_simulate.rs"
@@ -210,24 +210,27 @@ PY
   fi
 }
 
-# `ab_report divan ROUND BUILD < DIVAN_OUTPUT`: one "bench ROUND BUILD PATH MEDIAN_µs"
+# `ab_report divan ROUND BUILD DIVAN_OUTPUT`: one "bench ROUND BUILD PATH MEDIAN_µs"
 # line per benchmark of divan's tree; `ab_report table LOG SHORT [OLD_RS NEW_RS]`: the
 # medians, ratios and notes of `ab`'s log.
 ab_report() {
   python3 - "$@" <<'PY'
 import re, statistics, sys
 
-def divan(r, b):
+def divan(r, b, path):
+    # The script itself comes on stdin (the here-document), so divan's output is a file.
     stack = []
-    for line in sys.stdin:
-        cols = line.rstrip("\n").split("│")
-        if len(cols) < 4 or "fastest" in cols[0]:
-            continue
-        m = re.match(r"^([│├╰─ ]*)(\S+)", cols[0])
-        if not m:
+    for line in open(path):
+        # A row: the tree prefix (which may hold │ of enclosing groups), the name, then
+        # the columns fastest │ slowest │ median │ mean │ samples │ iters.
+        m = re.match(r"^([│├╰─ ]*)(\S+)(.*)$", line.rstrip("\n"))
+        if not m or "fastest" in line:
             continue
         depth = len(m.group(1)) // 3
         stack[depth - 1:] = [m.group(2)]
+        cols = m.group(3).split("│")
+        if len(cols) < 4:
+            continue
         med = cols[2].split()
         if len(med) != 2:
             continue
@@ -324,7 +327,7 @@ def table(log, short, old_rs=None, new_rs=None):
                     print(f"| {k} | {med(v['new']):.1f} | {med(v['new']) / p:.3f} |")
 
 if sys.argv[1] == "divan":
-    divan(int(sys.argv[2]), sys.argv[3])
+    divan(int(sys.argv[2]), sys.argv[3], sys.argv[4])
 else:
     table(*sys.argv[2:])
 PY
