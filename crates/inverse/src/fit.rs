@@ -324,20 +324,52 @@ fn simplex(x: &[f64], step: f64) -> Vec<Vec<f64>> {
     s
 }
 
+/// How a fit's Nelder–Mead search ends.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum End {
+    /// Nelder–Mead to its own end: simplex costs within 1e-8 of the cost, restarted
+    /// from its best point until a restart gains less than 1e-7 of the cost; the
+    /// Gauss–Newton SEs at that end.
+    #[default]
+    NelderMead,
+    /// A Levenberg–Marquardt polish follows (`[fit] polish`, polish.rs): Nelder–Mead
+    /// stops once its simplex's costs lie within [`HANDOFF`] of the cost, without
+    /// restarts, and the SEs are left to the end of the polish (`se` all `None`,
+    /// `corr` `None`).
+    Polish,
+}
+
+/// The simplex spread (relative to the cost) at which Nelder–Mead hands over to the
+/// polish ([`End::Polish`]): close enough for Levenberg–Marquardt's quadratic model, and
+/// long before Nelder–Mead's own end (1e-8), whose last decades cost most of its
+/// evaluations.
+pub const HANDOFF: f64 = 1e-5;
+
 /// Nelder–Mead from `x`, restarted from its best point with a fresh simplex until a
 /// restart no longer improves the cost by more than 1e-7 of itself, or the cost reaches
-/// `floor` (the forward solver's own noise level).
-fn minimise(obj: &Objective, x: Vec<f64>, max_iters: u64, floor: f64) -> (Vec<f64>, f64, f64, u64, u32, bool) {
+/// `floor` (the forward solver's own noise level); with [`End::Polish`], one run to a
+/// simplex spread of [`HANDOFF`].
+fn minimise(
+    obj: &Objective,
+    x: Vec<f64>,
+    max_iters: u64,
+    floor: f64,
+    end: End,
+) -> (Vec<f64>, f64, f64, u64, u32, bool) {
     let (mut x, mut f) = (x.clone(), obj.eval(&x));
     let f_start = f;
     let (mut iters, mut restarts, mut converged) = (0u64, 0u32, false);
     let mut step = 0.1;
+    let (rel, restart) = match end {
+        End::NelderMead => (1e-8, true),
+        End::Polish => (HANDOFF, false),
+    };
     while iters < max_iters {
         if f <= floor {
             converged = true;
             break;
         }
-        let tol = (1e-8 * f.abs()).max(0.1 * floor);
+        let tol = (rel * f.abs()).max(0.1 * floor);
         let Ok(solver) = NelderMead::new(simplex(&x, step)).with_sd_tolerance(tol) else { break };
         let problem = Objective { ..*obj };
         let run = Executor::new(problem, solver).configure(|s| s.max_iters(max_iters - iters)).run();
@@ -351,7 +383,7 @@ fn minimise(obj: &Objective, x: Vec<f64>, max_iters: u64, floor: f64) -> (Vec<f6
             x = bx;
             f = fx;
         }
-        if !improved {
+        if !improved || !restart {
             converged = stopped;
             break;
         }
@@ -412,6 +444,20 @@ pub fn fit_with(
     extra_start: Option<&[f64]>,
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<FitResult, FitError> {
+    fit_ending(base, opts, trials, extras, extra_start, End::NelderMead, progress)
+}
+
+/// [`fit_with`] ending as `end` says: with [`End::Polish`] the caller polishes the
+/// result and computes its SEs there.
+pub fn fit_ending(
+    base: &ModelParams,
+    opts: &FitOptions,
+    trials: &[&Trial],
+    extras: &[TrialExtra],
+    extra_start: Option<&[f64]>,
+    end: End,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<FitResult, FitError> {
     if opts.free.is_empty() && extras.iter().all(|e| e.per_trial.is_empty() && e.rundown_hours.is_none()) {
         return Err(FitError::NoFreeParameters);
     }
@@ -455,7 +501,7 @@ pub fn fit_with(
     let results: Vec<StartResult> = starts
         .par_iter()
         .map(|s| {
-            let (x, f, start_cost, iterations, restarts, converged) = minimise(&obj, s.clone(), opts.max_iters, floor);
+            let (x, f, start_cost, iterations, restarts, converged) = minimise(&obj, s.clone(), opts.max_iters, floor, end);
             StartResult {
                 start: cols.iter().zip(s).map(|(q, v)| q.value_of(*v)).collect(),
                 start_cost,
@@ -474,7 +520,9 @@ pub fn fit_with(
     let k = layout.shared;
     let p = base.with(&opts.free, &best.values[..k]);
     // SEs from tight, extrapolated sensitivities (sensitivity.rs, MODEL.md §10).
-    let (se_all, corr_all) = if layout.extended() {
+    let (se_all, corr_all) = if end == End::Polish {
+        (vec![None; layout.columns.len()], None)
+    } else if layout.extended() {
         layout_gauss_newton(&layout, &p, &best.values, trials)
     } else {
         crate::sensitivity::gauss_newton(&p, &opts.free, trials)

@@ -85,8 +85,11 @@ pub struct FitTable {
     pub start: BTreeMap<String, BTreeMap<String, f64>>,
     /// Successive stages; each fixes what the previous stages fitted.
     pub stage: Vec<StageTable>,
-    /// Levenberg–Marquardt polish after Nelder–Mead (joint SSE fits; polish.rs).
-    pub polish: bool,
+    /// Levenberg–Marquardt polish after Nelder–Mead (joint SSE fits; polish.rs). Unset:
+    /// on wherever it is available (joint stages of an SSE fit without rundown or
+    /// per-trial parameters); `false`: Nelder–Mead's own end; `true`: refused where it
+    /// is not available.
+    pub polish: Option<bool>,
     /// Profile-likelihood intervals of these free parameters (last stage; polish.rs).
     pub profile: Vec<String>,
     /// A `[[trial]]` name: every group starts with the `τ1, τ2` at which the model's
@@ -114,7 +117,7 @@ impl Default for FitTable {
             spread: 0.3,
             start: BTreeMap::new(),
             stage: Vec::new(),
-            polish: false,
+            polish: None,
             profile: Vec::new(),
             start_from_twitch: None,
             rundown: false,
@@ -350,7 +353,7 @@ fn stages_of(fit: &FitTable, path: &Path, model: hillfit_model::params::GateMode
             )));
         }
     }
-    if (fit.polish || !fit.profile.is_empty()) && loss != Loss::Sse {
+    if (fit.polish == Some(true) || !fit.profile.is_empty()) && loss != Loss::Sse {
         return Err(bad_input(format!("{}: fit.polish and fit.profile need loss = \"sse\"", path.display())));
     }
     Ok((loss, stages))
@@ -564,7 +567,7 @@ fn extras_of(
             "{what} needs mode = \"joint\": mode = \"per_trial_average\" fits each trial alone (MODEL.md §11.4–11.5)"
         )));
     }
-    if (fit.rundown || !per_trial.is_empty() || any_own) && (fit.polish || !fit.profile.is_empty()) {
+    if (fit.rundown || !per_trial.is_empty() || any_own) && (fit.polish == Some(true) || !fit.profile.is_empty()) {
         return Err(at("fit.polish and fit.profile are not available with fit.rundown or per-trial parameters".into()));
     }
     // Recording times, s: `recorded_at`, else the mtimes file's row for the data file.
@@ -826,6 +829,14 @@ impl FitPlan {
         })
     }
 
+    /// Whether joint stages end with the Levenberg–Marquardt polish: `[fit] polish` as
+    /// given, and where it is not given wherever the polish is available (an SSE fit
+    /// without rundown or per-trial parameters).
+    pub fn polish_on(&self) -> bool {
+        let extended = self.extras.iter().any(|e| e.rundown_hours.is_some() || !e.per_trial.is_empty());
+        self.loss == Loss::Sse && self.table.polish.unwrap_or(!extended)
+    }
+
     /// The free parameters of the last stage (the columns of the table's SEs).
     pub fn last_free(&self) -> &[Param] {
         self.stages.last().map_or(&[], |s| &s.0)
@@ -863,29 +874,29 @@ impl FitPlan {
                 max_iters: self.table.max_iters,
                 spread: self.table.spread,
             };
-            let results: Vec<Result<GroupOut>> = chosen
-                .par_iter()
-                .map(|g| {
-                    let (members, extras) = self.members(g);
-                    let tail = tails.get(g).map(Vec::as_slice);
-                    let r = fit_group(g, si, *mode, &current[g], &opts, (&members, &extras), tail, progress)?;
-                    done(&r);
-                    Ok(r)
-                })
-                .collect();
-            let mut results: Vec<GroupOut> = results.into_iter().collect::<Result<_>>()?;
             let profile = if si + 1 == self.stages.len() {
                 params_of_opt(&self.table.profile, &self.path, "fit.profile")?
             } else {
                 vec![]
             };
-            if (self.table.polish || !profile.is_empty()) && *mode == Mode::Joint && self.loss == Loss::Sse {
-                for r in &mut results {
-                    let members: Vec<&Trial> = self.trials.iter().filter(|t| t.group == r.group).collect();
-                    refine(r, &members, free, self.table.polish, &profile)
-                        .map_err(|e| bad_input(format!("group {}: {e}", r.group)))?;
-                }
-            }
+            let polish_here = self.polish_on() && *mode == Mode::Joint;
+            let end = if polish_here { fit::End::Polish } else { fit::End::NelderMead };
+            let results: Vec<Result<GroupOut>> = chosen
+                .par_iter()
+                .map(|g| {
+                    let (members, extras) = self.members(g);
+                    let tail = tails.get(g).map(Vec::as_slice);
+                    let mut r =
+                        fit_group(g, si, *mode, &current[g], &opts, (&members, &extras), (tail, end), progress)?;
+                    if polish_here || (!profile.is_empty() && *mode == Mode::Joint && self.loss == Loss::Sse) {
+                        refine(&mut r, &members, free, (polish_here, self.table.polish == Some(true)), &profile)
+                            .map_err(|e| bad_input(format!("group {}: {e}", r.group)))?;
+                    }
+                    done(&r);
+                    Ok(r)
+                })
+                .collect();
+            let results: Vec<GroupOut> = results.into_iter().collect::<Result<_>>()?;
             if results.len() == 1 && self.groups.len() > 1 {
                 for p in current.values_mut() {
                     for &q in free {
@@ -1123,14 +1134,14 @@ fn fit_group(
     start: &ModelParams,
     opts: &FitOptions,
     (members, extras): (&[&Trial], &[TrialExtra]),
-    extra_start: Option<&[f64]>,
+    (extra_start, end): (Option<&[f64]>, fit::End),
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<GroupOut> {
     let trials: Vec<String> = members.iter().map(|t| t.name.clone()).collect();
     let frequency = members.first().map_or(f64::NAN, |t| t.frequency);
     let (r, per_trial) = match mode {
         Mode::Joint => {
-            let r = fit::fit_with(start, opts, members, extras, extra_start, progress)
+            let r = fit::fit_ending(start, opts, members, extras, extra_start, end, progress)
                 .map_err(|e| bad_input(format!("group {group}: {e}")))?;
             (r, Vec::new())
         }
@@ -1204,37 +1215,54 @@ fn fit_group(
 }
 
 /// Polish a joint SSE fit's result in place (values, cost, fit statistics and the
-/// Gauss–Newton SEs at the polished values; the raw Nelder–Mead result stays in
-/// `joint`), and profile the parameters `profile` (those that are free).
+/// Gauss–Newton SEs at the polished values; Nelder–Mead's end stays in `joint`, with the
+/// SEs and correlations of the final values), and profile the parameters `profile`
+/// (those that are free). A fit polished here ended with [`fit::End::Polish`], so its
+/// SEs are computed here, at the end, whether or not the polish moved it; if the polish
+/// fails, Nelder–Mead's end stands with its SEs, or the error is returned when
+/// `[fit] polish = true` asked for the polish.
 fn refine(
     out: &mut GroupOut,
     members: &[&Trial],
     free: &[Param],
-    polish_on: bool,
+    (polish_on, explicit): (bool, bool),
     profile_of: &[Param],
 ) -> std::result::Result<(), SensError> {
     let values: Vec<f64> =
         free.iter().map(|q| out.values.get(q.name()).copied().unwrap_or(q.get(&out.params))).collect();
     if polish_on {
-        let r = polish::polish(&out.params, free, members, &values, 50)?;
-        if r.cost < out.cost {
-            out.params = out.params.with(free, &r.values);
-            for (q, v) in free.iter().zip(&r.values) {
-                out.values.insert(q.name().to_owned(), *v);
+        match polish::polish(&out.params, free, members, &values, 50) {
+            Ok(r) => {
+                if r.cost < out.cost {
+                    out.params = out.params.with(free, &r.values);
+                    for (q, v) in free.iter().zip(&r.values) {
+                        out.values.insert(q.name().to_owned(), *v);
+                    }
+                    let (rmse, r2, sse) = fit::goodness(&out.params, members);
+                    (out.rmse, out.r2, out.cost) = (rmse, r2, sse);
+                }
+                // Nelder–Mead stopped at the hand-over: the fit ends where the polish
+                // does.
+                out.converged = r.converged;
+                out.refinement.polish = Some(r);
             }
-            let (rmse, r2, sse) = fit::goodness(&out.params, members);
-            (out.rmse, out.r2, out.cost) = (rmse, r2, sse);
-            let (se, corr) = sensitivity::gauss_newton(&out.params, free, members);
-            for (q, s) in free.iter().zip(&se) {
-                out.se.insert(q.name().to_owned(), *s);
-            }
-            let k = free.iter().position(|q| *q == Param::K);
-            let n = free.iter().position(|q| *q == Param::N);
-            if let (Some(a), Some(b), Some(c)) = (k, n, &corr) {
-                out.corr_k_n = Some(c[a][b]);
-            }
+            Err(e) if explicit => return Err(e),
+            Err(_) => {}
         }
-        out.refinement.polish = Some(r);
+        let (se, corr) = sensitivity::gauss_newton(&out.params, free, members);
+        for (q, s) in free.iter().zip(&se) {
+            out.se.insert(q.name().to_owned(), *s);
+            out.identifiable.insert(q.name().to_owned(), s.is_some());
+        }
+        let k = free.iter().position(|q| *q == Param::K);
+        let n = free.iter().position(|q| *q == Param::N);
+        out.corr_k_n = match (k, n, &corr) {
+            (Some(a), Some(b), Some(c)) => Some(c[a][b]),
+            _ => None,
+        };
+        if let Some(j) = out.joint.as_mut() {
+            (j.se, j.corr, j.corr_k_n) = (se, corr, out.corr_k_n);
+        }
     }
     let which: Vec<Param> = profile_of.iter().copied().filter(|q| free.contains(q)).collect();
     if !which.is_empty() {

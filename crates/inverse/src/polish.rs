@@ -15,6 +15,7 @@
 //! squares); for large `m` that is `ΔSSE/s² ≤ 3.84`, the χ²₁ rule with `s² = SSE/(m−k)`.
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::fit::{ModelParams, Param, Trial, model_force};
@@ -31,39 +32,67 @@ pub struct Polished {
     pub iterations: usize,
     /// Forward solves made (residuals and sensitivities).
     pub solves: u64,
+    /// Of `solves`, those spent on the finite-difference sensitivities of the steps.
+    pub sensitivity_solves: u64,
     pub converged: bool,
 }
 
+/// The force residuals of every trial at `p`, the trials solved in parallel and joined
+/// in trial order (the same residuals, and so the same cost, on any number of threads).
 fn residuals(p: &ModelParams, trials: &[&Trial]) -> Option<Vec<f64>> {
+    let each: Vec<Option<Vec<f64>>> = trials
+        .par_iter()
+        .map(|t| {
+            let f = model_force(p, t)?;
+            Some(f.iter().zip(&t.force_p0).map(|(m, d)| m - d).collect())
+        })
+        .collect();
     let mut r = Vec::new();
-    for t in trials {
-        let f = model_force(p, t)?;
-        r.extend(f.iter().zip(&t.force_p0).map(|(m, d)| m - d));
+    for e in each {
+        r.extend(e?);
     }
     Some(r)
 }
 
-/// Sensitivities for the polish steps: a step direction needs no 1e-5 accuracy, so a
-/// plain central difference on a 1e-10 solve (2 solves per parameter, each cheaper than
-/// the tight ones) serves; the SEs reported after the polish use the tight ones.
-pub const STEP_SENS: SensOptions = SensOptions { rtol: 1e-10, atol: 1e-12, step: 1e-4, richardson: false };
+/// Sensitivities for the polish steps: a step direction needs no 1e-5 accuracy (each
+/// step is accepted or refused on the residuals, at the run's own tolerance), so a plain
+/// central difference on solves at the default tolerances serves, with a step of 1e-3 in
+/// the search coordinate (the solver's ~1e-8 noise over it is ~1e-5 of a column, its
+/// truncation ~1e-7); the SEs reported after the polish use the tight ones. On
+/// `configs/fit_workloopR.toml` the polish's costs agree with those of a 1e-10 or a 1e-12
+/// Jacobian to six digits over 50 iterations, at 0.6× (0.2×) of their time.
+pub const STEP_SENS: SensOptions = SensOptions { rtol: 1e-8, atol: 1e-10, step: 1e-3, richardson: false };
 
+/// Damping factors of Levenberg–Marquardt's `λ` after a step that lowers the cost and
+/// after one that does not. Gentler than the classical 10 and 10: a curved valley (the
+/// passive constants of `configs/fit_workloopR.toml`) then alternates less between a
+/// refused short step and an accepted one (its cost after 50 iterations 76.9723 instead
+/// of 76.9753).
+const LAMBDA_DOWN: f64 = 3.0;
+const LAMBDA_UP: f64 = 2.0;
+
+/// The residuals' Jacobian in search coordinates over every trial (the trials in
+/// parallel, joined in trial order), with the forces of trials recorded in N scaled as
+/// [`model_force`] scales them ([`sensitivity::trial_search_jacobian`]).
 fn log_jac(p: &ModelParams, free: &[Param], trials: &[&Trial]) -> Result<Vec<Vec<f64>>, SensError> {
-    let opts = STEP_SENS;
+    let each: Vec<Result<Vec<Vec<f64>>, SensError>> =
+        trials.par_iter().map(|t| sensitivity::trial_search_jacobian(p, free, t, &STEP_SENS)).collect();
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); free.len()];
-    for t in trials {
-        let drive = sensitivity::trial_drive(t).ok_or_else(|| SensError::NoSamples { trial: t.name.clone() })?;
-        let j = sensitivity::log_jacobian(p, free, &drive, &t.time_s, &opts)?;
-        for (c, jc) in cols.iter_mut().zip(j) {
+    for j in each {
+        for (c, jc) in cols.iter_mut().zip(j?) {
             c.extend(jc);
         }
     }
     Ok(cols)
 }
 
-fn solves_per_jacobian(free: usize, trials: usize) -> u64 {
-    let opts = STEP_SENS;
-    (free * trials * if opts.richardson { 4 } else { 2 }) as u64
+/// Forward solves of one polish Jacobian: a central difference (two solves) per free
+/// parameter and trial, and a trial recorded in N with `p0` free one more (its `p0`
+/// column is the force itself).
+fn solves_per_jacobian(free: &[Param], trials: &[&Trial]) -> u64 {
+    let per = if STEP_SENS.richardson { 4 } else { 2 };
+    let p0 = free.contains(&Param::P0);
+    trials.iter().map(|t| (free.len() * per + usize::from(p0 && t.p0_ref.is_some())) as u64).sum()
 }
 
 /// Polish `values` of `free` (over `base`) on `trials` by Levenberg–Marquardt.
@@ -80,7 +109,7 @@ pub fn polish(
     let value = |x: &[f64]| -> Vec<f64> { free.iter().zip(x).map(|(q, v)| q.from_search(*v)).collect() };
     let at = |x: &[f64]| base.with(free, &value(x));
     let mut r = residuals(&at(&x), trials).ok_or_else(|| fail("the model could not be solved at the start"))?;
-    let mut solves = trials.len() as u64;
+    let (mut solves, mut sensitivity_solves) = (trials.len() as u64, 0);
     let mut cost: f64 = r.iter().map(|v| v * v).sum();
     let start_cost = cost;
     let mut lambda = 1e-3;
@@ -88,7 +117,8 @@ pub fn polish(
     'outer: while iterations < max_iters {
         iterations += 1;
         let cols = log_jac(&at(&x), free, trials)?;
-        solves += solves_per_jacobian(k, trials.len());
+        sensitivity_solves += solves_per_jacobian(free, trials);
+        solves += solves_per_jacobian(free, trials);
         let jtj = DMatrix::from_fn(k, k, |a, b| cols[a].iter().zip(&cols[b]).map(|(u, v)| u * v).sum::<f64>());
         let g = DVector::from_fn(k, |a, _| cols[a].iter().zip(&r).map(|(u, v)| u * v).sum::<f64>());
         for _ in 0..12 {
@@ -97,7 +127,7 @@ pub fn polish(
                 m[(i, i)] += lambda * jtj[(i, i)].max(1e-300);
             }
             let Some(ch) = m.cholesky() else {
-                lambda *= 10.0;
+                lambda *= LAMBDA_UP;
                 continue;
             };
             let delta = ch.solve(&(-&g));
@@ -118,7 +148,7 @@ pub fn polish(
                     x = trial_x;
                     r = rn;
                     cost = c;
-                    lambda = (lambda / 10.0).max(1e-12);
+                    lambda = (lambda / LAMBDA_DOWN).max(1e-12);
                     if gain <= 1e-10 * cost {
                         converged = true;
                         break 'outer;
@@ -126,13 +156,13 @@ pub fn polish(
                     continue 'outer;
                 }
             }
-            lambda *= 10.0;
+            lambda *= LAMBDA_UP;
         }
         // No step lowers the cost: the start is a minimum to the solver's precision.
         converged = true;
         break;
     }
-    Ok(Polished { values: value(&x), cost, start_cost, iterations, solves, converged })
+    Ok(Polished { values: value(&x), cost, start_cost, iterations, solves, sensitivity_solves, converged })
 }
 
 /// The profile of one parameter.

@@ -281,6 +281,32 @@ pub fn in_own_units(mut cols: Vec<Vec<f64>>, p: &ModelParams, free: &[Param]) ->
     cols
 }
 
+/// The sensitivities of a measured trial at its sample times in search coordinates
+/// ([`log_jacobian`]'s columns), of the force [`model_force`] gives: for a trial recorded
+/// in N (`p0_ref`), every column scaled by `p0 / p0_ref` and `p0`'s column the force
+/// itself (times the search slope), as [`trial_jacobian`] does in the parameters' units.
+pub fn trial_search_jacobian(
+    p: &ModelParams,
+    free: &[Param],
+    trial: &Trial,
+    opts: &SensOptions,
+) -> Result<Vec<Vec<f64>>, SensError> {
+    let drive = trial_drive(trial).ok_or_else(|| SensError::NoSamples { trial: trial.name.clone() })?;
+    let mut cols = log_jacobian(p, free, &drive, &trial.time_s, opts)?;
+    if let Some(r) = trial.p0_ref {
+        for (c, q) in cols.iter_mut().zip(free) {
+            if *q == Param::P0 {
+                let g = forces_at(p, &drive, &trial.time_s, "p0", p.muscle.p0)?;
+                let slope = q.search_slope(p.muscle.p0);
+                *c = g.iter().map(|v| v / r * slope).collect();
+            } else {
+                c.iter_mut().for_each(|x| *x *= p.muscle.p0 / r);
+            }
+        }
+    }
+    Ok(cols)
+}
+
 /// The sensitivities of a measured trial at its sample times, in the parameters' units.
 pub fn trial_jacobian(
     p: &ModelParams,
