@@ -122,15 +122,44 @@ pub fn polish(
         let jtj = DMatrix::from_fn(k, k, |a, b| cols[a].iter().zip(&cols[b]).map(|(u, v)| u * v).sum::<f64>());
         let g = DVector::from_fn(k, |a, _| cols[a].iter().zip(&r).map(|(u, v)| u * v).sum::<f64>());
         for _ in 0..12 {
-            let mut m = jtj.clone();
-            for i in 0..k {
-                m[(i, i)] += lambda * jtj[(i, i)].max(1e-300);
-            }
-            let Some(ch) = m.cholesky() else {
+            // A projected step: a parameter on a bound whose step points out of its
+            // range is held there (its row and column dropped) and the rest solved
+            // again, until no parameter is added; clamping such a step instead would
+            // shorten the other components with it.
+            let mut held = vec![false; k];
+            let delta = loop {
+                let mut m = jtj.clone();
+                let mut rhs = -&g;
+                for i in 0..k {
+                    m[(i, i)] += lambda * jtj[(i, i)].max(1e-300);
+                }
+                for i in (0..k).filter(|&i| held[i]) {
+                    for j in 0..k {
+                        m[(i, j)] = 0.0;
+                        m[(j, i)] = 0.0;
+                    }
+                    m[(i, i)] = 1.0;
+                    rhs[i] = 0.0;
+                }
+                let Some(ch) = m.cholesky() else { break None };
+                let delta = ch.solve(&rhs);
+                let mut more = false;
+                for (i, q) in free.iter().enumerate() {
+                    let (lo, hi) = q.bounds();
+                    let out = (x[i] <= q.to_search(lo) && delta[i] < 0.0) || (x[i] >= q.to_search(hi) && delta[i] > 0.0);
+                    if out && !held[i] {
+                        held[i] = true;
+                        more = true;
+                    }
+                }
+                if !more {
+                    break Some(delta);
+                }
+            };
+            let Some(delta) = delta else {
                 lambda *= LAMBDA_UP;
                 continue;
             };
-            let delta = ch.solve(&(-&g));
             let trial_x: Vec<f64> = x
                 .iter()
                 .zip(free)

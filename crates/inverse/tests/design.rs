@@ -173,6 +173,38 @@ fn polish_reaches_the_nelder_mead_optimum_and_profiles_bracket_it() {
     }
 }
 
+/// Data whose gate delay (0) lies below the fitted range (1e-4 to 0.1 s): the polish
+/// started on that bound holds the delay there (its step points out of the range) and
+/// converges in the others, at or below Nelder–Mead's cost on the same range. Clamping
+/// the whole step instead shortened every component with the one that was cut.
+#[test]
+fn a_polish_on_a_bound_holds_that_parameter_and_converges_in_the_others() {
+    use hillfit_inverse::fit::{FitOptions, Loss, fit};
+    use hillfit_inverse::polish::polish;
+    use rand::SeedableRng;
+    let text = PLAN.replace("\"n\", \"vmax\"]", "\"n\"]").replace("n = 2.8\n", "n = 2.8\ndelay = 0.0\n");
+    let plan = DesignPlan::parse(&text).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let trials: Vec<_> =
+        [0u64, 9].iter().map(|&i| plan.synth_trial(&plan.candidate(i), &format!("t{i}"), &mut rng).unwrap()).collect();
+    let refs: Vec<_> = trials.iter().collect();
+    let mut free = plan.free.clone();
+    free.push(Param::Delay);
+    let d = free.len() - 1;
+    let (lo, _) = Param::Delay.bounds();
+    let mut prior = plan.prior.clone();
+    prior.activation.delay = lo;
+    let opts = FitOptions { free: free.clone(), loss: Loss::Sse, starts: 1, seed: 1, max_iters: 4000, spread: 0.0 };
+    let nm = fit(&prior, &opts, &refs, &|_| {}).unwrap();
+    let truth: Vec<f64> = free.iter().map(|q| q.get(&prior)).collect();
+    let start: Vec<f64> =
+        truth.iter().enumerate().map(|(i, v)| if i == d { *v } else { v * if i % 2 == 0 { 1.1 } else { 0.9 } }).collect();
+    let p = polish(&prior, &free, &refs, &start, 50).unwrap();
+    assert!(p.converged, "{p:?}");
+    assert!((p.values[d] / lo - 1.0).abs() < 1e-12, "the delay stays on its bound: {}", p.values[d]);
+    assert!(p.cost <= nm.cost * (1.0 + 1e-6), "polish {} vs Nelder–Mead {}", p.cost, nm.cost);
+}
+
 /// A calcium-model design (MODEL.md §11.1–11.2) with the buffer and depletion on, two
 /// work loops and isometric trains.
 const CALCIUM: &str = r#"
