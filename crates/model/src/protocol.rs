@@ -45,6 +45,9 @@ pub struct SampledLength {
     y: Vec<f64>,
     /// Second derivatives at the knots.
     m: Vec<f64>,
+    /// `(n − 1)/(t_last − t_first)`: the interval a time falls in, were the samples
+    /// evenly spaced (the first guess of [`SampledLength::interval`]).
+    per_second: f64,
 }
 
 impl SampledLength {
@@ -77,16 +80,38 @@ impl SampledLength {
                 m[i] = d[i] - c[i] * m[i + 1];
             }
         }
-        Ok(Self { t: t_s, y: length_l0, m })
+        let per_second = (n - 1) as f64 / (t_s[n - 1] - t_s[0]);
+        Ok(Self { t: t_s, y: length_l0, m, per_second })
     }
 
+    /// The spline interval of `t`: `i` with `t_i ≤ t < t_{i+1}`, the first one before
+    /// the samples (and for NaN) and the last one after. The solver asks at every
+    /// evaluation, so the interval is guessed from the mean spacing and walked at most
+    /// a few samples to the exact one (a rig's clock is even to a few samples); a guess
+    /// further off (uneven sampling) falls back to bisection. Either way the same
+    /// interval as a bisection over all samples.
+    #[inline]
     fn interval(&self, t: f64) -> usize {
         let n = self.t.len();
-        match self.t.partition_point(|&x| x <= t) {
-            0 => 0,
-            i if i >= n => n - 2,
-            i => i - 1,
+        // Also NaN: before every sample.
+        if !(t >= self.t[0]) {
+            return 0;
         }
+        if t >= self.t[n - 1] {
+            return n - 2;
+        }
+        // Here t_0 ≤ t < t_{n−1}: the interval lies in 0..=n−2.
+        let mut i = (((t - self.t[0]) * self.per_second) as usize).min(n - 2);
+        for _ in 0..4 {
+            if self.t[i] > t {
+                i -= 1;
+            } else if self.t[i + 1] <= t {
+                i += 1;
+            } else {
+                return i;
+            }
+        }
+        self.t.partition_point(|&x| x <= t) - 1
     }
 
     /// First and last sample times, s.
@@ -146,6 +171,32 @@ pub fn protocol_trains(p: &Protocol) -> Vec<Train> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The guessed-and-walked interval is the bisection's, on even, jittered and very
+    /// uneven sampling, at the knots, between them and outside the span.
+    #[test]
+    fn the_interval_is_the_bisections_however_the_samples_are_spaced() {
+        let bisect = |t: &[f64], x: f64| match t.partition_point(|&v| v <= x) {
+            0 => 0,
+            i if i >= t.len() => t.len() - 2,
+            i => i - 1,
+        };
+        let even: Vec<f64> = (0..2001).map(|i| 0.1 + i as f64 * 5e-4).collect();
+        let jitter: Vec<f64> = (0..2001).map(|i| 0.1 + (i as f64 + 0.3 * (i as f64 * 1.7).sin()) * 5e-4).collect();
+        let uneven: Vec<f64> = (0..300).map(|i| (i as f64 / 299.0).powi(3) * 2.0).collect();
+        for t in [even, jitter, uneven, vec![0.0, 1.0], vec![0.0, 1e-9, 1.0]] {
+            let s = SampledLength::new(t.clone(), vec![0.0; t.len()]).unwrap();
+            let (a, b) = (t[0], t[t.len() - 1]);
+            let mut probes = vec![f64::NAN, f64::NEG_INFINITY, f64::INFINITY, a - 1.0, b + 1.0];
+            probes.extend(t.iter().copied());
+            probes.extend(t.windows(2).map(|w| 0.5 * (w[0] + w[1])));
+            probes.extend(t.iter().map(|&v| v.next_down()));
+            probes.extend((0..5000).map(|k| a + (b - a) * k as f64 / 4999.0));
+            for x in probes {
+                assert_eq!(s.interval(x), bisect(&t, x), "t = {x} on {} samples", t.len());
+            }
+        }
+    }
 
     #[test]
     fn sinusoid_starts_at_its_minimum_and_shortens_in_the_second_half() {
