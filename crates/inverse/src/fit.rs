@@ -501,7 +501,8 @@ pub fn fit_ending(
     let results: Vec<StartResult> = starts
         .par_iter()
         .map(|s| {
-            let (x, f, start_cost, iterations, restarts, converged) = minimise(&obj, s.clone(), opts.max_iters, floor, end);
+            let (x, f, start_cost, iterations, restarts, converged) =
+                minimise(&obj, s.clone(), opts.max_iters, floor, end);
             StartResult {
                 start: cols.iter().zip(s).map(|(q, v)| q.value_of(*v)).collect(),
                 start_cost,

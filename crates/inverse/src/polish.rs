@@ -146,7 +146,8 @@ pub fn polish(
                 let mut more = false;
                 for (i, q) in free.iter().enumerate() {
                     let (lo, hi) = q.bounds();
-                    let out = (x[i] <= q.to_search(lo) && delta[i] < 0.0) || (x[i] >= q.to_search(hi) && delta[i] > 0.0);
+                    let out =
+                        (x[i] <= q.to_search(lo) && delta[i] < 0.0) || (x[i] >= q.to_search(hi) && delta[i] > 0.0);
                     if out && !held[i] {
                         held[i] = true;
                         more = true;

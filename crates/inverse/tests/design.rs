@@ -197,8 +197,11 @@ fn a_polish_on_a_bound_holds_that_parameter_and_converges_in_the_others() {
     let opts = FitOptions { free: free.clone(), loss: Loss::Sse, starts: 1, seed: 1, max_iters: 4000, spread: 0.0 };
     let nm = fit(&prior, &opts, &refs, &|_| {}).unwrap();
     let truth: Vec<f64> = free.iter().map(|q| q.get(&prior)).collect();
-    let start: Vec<f64> =
-        truth.iter().enumerate().map(|(i, v)| if i == d { *v } else { v * if i % 2 == 0 { 1.1 } else { 0.9 } }).collect();
+    let start: Vec<f64> = truth
+        .iter()
+        .enumerate()
+        .map(|(i, v)| if i == d { *v } else { v * if i % 2 == 0 { 1.1 } else { 0.9 } })
+        .collect();
     let p = polish(&prior, &free, &refs, &start, 50).unwrap();
     assert!(p.converged, "{p:?}");
     assert!((p.values[d] / lo - 1.0).abs() < 1e-12, "the delay stays on its bound: {}", p.values[d]);
