@@ -145,6 +145,54 @@ impl<L: LengthInput> Piece<'_, L> {
         (force, v_ce, dforce, (dforce - p * at.dact_e) * at.inv_act_e)
     }
 
+    /// `Act`, `Act_e` and `dAct_e/dt` at `t` (§3, §4, §11.1, §11.4–11.5): the part of
+    /// [`System::at`] a force needs, on its own for the force-only samples of a fit.
+    #[inline(always)]
+    fn act_parts<T: Real>(&self, t: T) -> (T, T, T) {
+        let m = self.base.model;
+        let ap = &m.activation;
+        let dt = t - self.base.t0;
+        // a, Act and (da/dt)/a. While the gate is closed a decays log-linearly, so
+        // Act = r/(1 + r) with ln r = n·(ln a − ln K) needs no logarithm.
+        let (act, rate_over_a) = if self.base.track.is_some() {
+            // §11.1: Act = cⁿ/(cⁿ + Kⁿ) with c from the run's Taylor track.
+            let (c, dc) = self.base.ca_at(t);
+            if c.value() > 0.0 {
+                let r = ((c.ln() - self.base.ln_k) * ap.n).exp();
+                (if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }, dc / c)
+            } else {
+                (T::cst(0.0), T::cst(0.0))
+            }
+        } else if self.base.gate_open {
+            let a = activation::activator(ap, true, self.base.a0, dt);
+            let act = if a.value() > 0.0 {
+                let r = ((a.ln() - self.base.ln_k) * ap.n).exp();
+                if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }
+            } else {
+                T::cst(0.0)
+            };
+            (act, (-a + 1.0) / (a * ap.tau1))
+        } else if self.base.a0 > 0.0 {
+            let ln_a = dt * (-1.0 / ap.tau2) + self.base.ln_a0;
+            let r = ((ln_a - self.base.ln_k) * ap.n).exp();
+            let act = if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) };
+            (act, T::cst(-1.0 / ap.tau2))
+        } else {
+            (T::cst(0.0), T::cst(0.0))
+        };
+        let scale = self.base.act_scale;
+        if scale != 1.0 {
+            // §11.4–11.5: Act → s·Act, and everything downstream uses the scaled value.
+            let d = act * (-act + 1.0) * rate_over_a * (ap.n * scale);
+            let act = act * scale;
+            if self.base.follows_act { (act, act, d) } else { (act, T::cst(m.fv.act_min), T::cst(0.0)) }
+        } else if self.base.follows_act {
+            (act, act, act * (-act + 1.0) * rate_over_a * ap.n)
+        } else {
+            (act, T::cst(m.fv.act_min), T::cst(0.0))
+        }
+    }
+
     /// Force `P = Act_e·p` and `dP/dt` on the interpolant of `step` at `t`.
     fn force_on(&self, step: &Step<N>, t: f64) -> (f64, f64) {
         let at = System::at(self, t);
@@ -172,7 +220,7 @@ impl<L: LengthInput> Piece<'_, L> {
     /// A trace row, or only its force.
     fn sample(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
         if force_only {
-            let force = System::at(self, t).act_e * y[P];
+            let force = self.act_parts(t).1 * y[P];
             let total_force = match &self.base.model.passive {
                 Some(pe) => force + pe.force(self.base.length.length(t), self.base.length.velocity(t)),
                 None => force,
@@ -232,48 +280,8 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
     /// `V_MTU` and the labile heat factor.
     #[inline(always)]
     fn at<T: Real>(&self, t: T) -> PieceAt<T> {
-        let m = self.base.model;
-        let ap = &m.activation;
+        let (act, act_e, dact_e) = self.act_parts(t);
         let dt = t - self.base.t0;
-        // a, Act and (da/dt)/a. While the gate is closed a decays log-linearly, so
-        // Act = r/(1 + r) with ln r = n·(ln a − ln K) needs no logarithm.
-        let (act, rate_over_a) = if self.base.track.is_some() {
-            // §11.1: Act = cⁿ/(cⁿ + Kⁿ) with c from the run's Taylor track.
-            let (c, dc) = self.base.ca_at(t);
-            if c.value() > 0.0 {
-                let r = ((c.ln() - self.base.ln_k) * ap.n).exp();
-                (if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }, dc / c)
-            } else {
-                (T::cst(0.0), T::cst(0.0))
-            }
-        } else if self.base.gate_open {
-            let a = activation::activator(ap, true, self.base.a0, dt);
-            let act = if a.value() > 0.0 {
-                let r = ((a.ln() - self.base.ln_k) * ap.n).exp();
-                if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }
-            } else {
-                T::cst(0.0)
-            };
-            (act, (-a + 1.0) / (a * ap.tau1))
-        } else if self.base.a0 > 0.0 {
-            let ln_a = dt * (-1.0 / ap.tau2) + self.base.ln_a0;
-            let r = ((ln_a - self.base.ln_k) * ap.n).exp();
-            let act = if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) };
-            (act, T::cst(-1.0 / ap.tau2))
-        } else {
-            (T::cst(0.0), T::cst(0.0))
-        };
-        let scale = self.base.act_scale;
-        let (act, act_e, dact_e) = if scale != 1.0 {
-            // §11.4–11.5: Act → s·Act, and everything downstream uses the scaled value.
-            let d = act * (-act + 1.0) * rate_over_a * (ap.n * scale);
-            let act = act * scale;
-            if self.base.follows_act { (act, act, d) } else { (act, T::cst(m.fv.act_min), T::cst(0.0)) }
-        } else if self.base.follows_act {
-            (act, act, act * (-act + 1.0) * rate_over_a * ap.n)
-        } else {
-            (act, T::cst(m.fv.act_min), T::cst(0.0))
-        };
         let labile_factor = match self.base.labile0 {
             Some(base) if act.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
             _ => T::cst(0.0),
@@ -640,7 +648,11 @@ impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
                     }
                     if ts >= step.t0 {
                         // The interpolant keeps P ≥ 0 as the steps do (§6).
-                        let mut y = step.at(ts);
+                        // A force-only sample needs P's interpolant alone.
+                        let mut y = if force_only { [0.0; N] } else { step.at(ts) };
+                        if force_only {
+                            y[P] = step.at0(ts);
+                        }
                         y[P] = piece.project0(y[P]);
                         sink(&piece.row_of(ts, &y, force_only));
                     }
