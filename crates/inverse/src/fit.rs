@@ -340,10 +340,12 @@ pub enum End {
 }
 
 /// The simplex spread (relative to the cost) at which Nelder–Mead hands over to the
-/// polish ([`End::Polish`]): close enough for Levenberg–Marquardt's quadratic model, and
-/// long before Nelder–Mead's own end (1e-8), whose last decades cost most of its
-/// evaluations.
-pub const HANDOFF: f64 = 1e-5;
+/// polish ([`End::Polish`]): the polish's Gauss–Newton model then takes over within 7–10
+/// steps on recovery-8's fits and fit_dogfish's well-determined groups (18 on its
+/// poorly determined 5 Hz one), where Nelder–Mead's remaining decades to its own end
+/// (1e-8) cost 3–4× its evaluations so far. Measured against a hand-over at 1e-5: the
+/// same or lower costs (to 1e-6 relative) at 0.55–0.87× the CPU time.
+pub const HANDOFF: f64 = 1e-3;
 
 /// Nelder–Mead from `x`, restarted from its best point with a fresh simplex until a
 /// restart no longer improves the cost by more than 1e-7 of itself, or the cost reaches

@@ -93,8 +93,8 @@ impl SampledLength {
     #[inline]
     fn interval(&self, t: f64) -> usize {
         let n = self.t.len();
-        // Also NaN: before every sample.
-        if !(t >= self.t[0]) {
+        // NaN counts as before every sample.
+        if t.is_nan() || t < self.t[0] {
             return 0;
         }
         if t >= self.t[n - 1] {
