@@ -409,7 +409,7 @@ fn starts_around(x0: &[f64], opts: &FitOptions) -> Vec<Vec<f64>> {
 
 /// The parameters within 0.1 % of a search bound (of the range, or of the factor for a
 /// log-scale one).
-fn at_bounds(free: &[Param], values: &[f64]) -> Vec<Param> {
+pub fn at_bounds(free: &[Param], values: &[f64]) -> Vec<Param> {
     free.iter()
         .zip(values)
         .filter(|(q, v)| {

@@ -1240,6 +1240,8 @@ fn refine(
                     }
                     let (rmse, r2, sse) = fit::goodness(&out.params, members);
                     (out.rmse, out.r2, out.cost) = (rmse, r2, sse);
+                    out.act_at_full_activator = act_at_full_activator(&out.params);
+                    out.at_bounds = fit::at_bounds(free, &r.values).iter().map(|q| q.name().to_owned()).collect();
                 }
                 // Nelder–Mead stopped at the hand-over: the fit ends where the polish
                 // does.
