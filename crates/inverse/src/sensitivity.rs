@@ -293,18 +293,33 @@ pub fn trial_search_jacobian(
 ) -> Result<Vec<Vec<f64>>, SensError> {
     let drive = trial_drive(trial).ok_or_else(|| SensError::NoSamples { trial: trial.name.clone() })?;
     let mut cols = log_jacobian(p, free, &drive, &trial.time_s, opts)?;
+    in_newtons(&mut cols, p, free, (&drive, trial), Param::P0.search_slope(p.muscle.p0))?;
+    Ok(cols)
+}
+
+/// Columns of the normalised force turned into those of a trial recorded in N
+/// (`p0_ref`; nothing to do otherwise): the model predicts `p0 / p0_ref · G(θ)` with `G`
+/// normalised and independent of p0, so every column scales by `p0 / p0_ref` and p0's
+/// is `G / p0_ref` times `p0_slope` (its search slope in search coordinates, 1 in its
+/// own units).
+fn in_newtons(
+    cols: &mut [Vec<f64>],
+    p: &ModelParams,
+    free: &[Param],
+    (drive, trial): (&Drive<hillfit_model::protocol::SampledLength>, &Trial),
+    p0_slope: f64,
+) -> Result<(), SensError> {
     if let Some(r) = trial.p0_ref {
         for (c, q) in cols.iter_mut().zip(free) {
             if *q == Param::P0 {
-                let g = forces_at(p, &drive, &trial.time_s, "p0", p.muscle.p0)?;
-                let slope = q.search_slope(p.muscle.p0);
-                *c = g.iter().map(|v| v / r * slope).collect();
+                let g = forces_at(p, drive, &trial.time_s, "p0", p.muscle.p0)?;
+                *c = g.iter().map(|v| v / r * p0_slope).collect();
             } else {
                 c.iter_mut().for_each(|x| *x *= p.muscle.p0 / r);
             }
         }
     }
-    Ok(cols)
+    Ok(())
 }
 
 /// The sensitivities of a measured trial at its sample times, in the parameters' units.
@@ -316,18 +331,8 @@ pub fn trial_jacobian(
 ) -> Result<Vec<Vec<f64>>, SensError> {
     let drive = trial_drive(trial).ok_or_else(|| SensError::NoSamples { trial: trial.name.clone() })?;
     let mut cols = in_own_units(log_jacobian(p, free, &drive, &trial.time_s, opts)?, p, free);
-    // Force recorded in N: the model predicts `p0 / p0_ref · G(θ)` with `G` normalised
-    // (and independent of p0), so every column scales and p0's is `G / p0_ref`.
-    if let Some(r) = trial.p0_ref {
-        for (c, q) in cols.iter_mut().zip(free) {
-            if *q == Param::P0 {
-                let g = forces_at(p, &drive, &trial.time_s, "p0", p.muscle.p0)?;
-                *c = g.iter().map(|v| v / r).collect();
-            } else {
-                c.iter_mut().for_each(|x| *x *= p.muscle.p0 / r);
-            }
-        }
-    }
+    // `v / r · 1` is `v / r` exactly.
+    in_newtons(&mut cols, p, free, (&drive, trial), 1.0)?;
     Ok(cols)
 }
 
