@@ -7,8 +7,10 @@ use crate::{bundled, rel};
 const ALL: [&str; 7] =
     ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block", "calcium_train"];
 
+/// To 1e-7: the contract is 1e-6, and the default tolerances hold a tenfold margin on it
+/// (for conditions no test has seen).
 #[test]
-fn every_bundled_config_agrees_with_a_tight_reference_to_1e6() {
+fn every_bundled_config_agrees_with_a_tight_reference_to_1e7() {
     for name in ALL {
         let cfg = bundled(name);
         let s = simulate_summary(&cfg).unwrap();
@@ -23,7 +25,7 @@ fn every_bundled_config_agrees_with_a_tight_reference_to_1e6() {
             ("peak_force", s.peak_force, r.peak_force),
         ] {
             let e = rel(a, b);
-            assert!(e < 1e-6, "{name}: {what} {a} vs reference {b}: relative error {e:e}");
+            assert!(e < 1e-7, "{name}: {what} {a} vs reference {b}: relative error {e:e}");
         }
         assert!(s.work.is_finite() && s.heat > 0.0 && s.peak_force > 0.0, "{name}: {s:?}");
     }
