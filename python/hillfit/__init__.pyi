@@ -70,7 +70,8 @@ def sweep(
     max_conditions: int = ...,
 ) -> Dict[str, Any]:
     """frequency Hz × duty (fraction) × phase (% of cycle); arrays (nf, nd, np): work P0·L0,
-    power P0·L0/s, efficiency, peak_force P0, n_pulses."""
+    power P0·L0/s, efficiency, peak_force P0, n_pulses; with [passive] also passive_work and
+    total_work P0·L0."""
 def to_pandas(result: Mapping[str, Any]) -> Any: ...
 
 def design(

@@ -16,7 +16,7 @@ use hillfit_inverse::fit::{Param, Trial};
 use hillfit_inverse::outputs;
 use hillfit_inverse::plan::{Cell, CellKind, FitJson, FitPlan, GroupOut, Mode, table_columns_of};
 use hillfit_model::columns::{self, TraceColumns};
-use hillfit_model::{Model, Summary, simulate_summary};
+use hillfit_model::{Model, Summary};
 use hillfit_study::StudyError;
 use hillfit_study::grid::Grid;
 use hillfit_study::synth::SynthOptions;
@@ -605,6 +605,8 @@ pub struct SweepCols {
     power: Vec<f64>,
     peak_force: Vec<f64>,
     n_pulses: Vec<i64>,
+    /// `passive_work` and `total_work`, with a `[passive]` table (MODEL.md §9.2).
+    passive: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// `run_range` over the whole grid, keeping the summaries instead of CSV text.
@@ -619,6 +621,7 @@ pub fn run_sweep(g: &Grid, source: &str, ctl: &Ctl) -> PyResult<SweepCols> {
         power: Vec::with_capacity(len),
         peak_force: Vec::with_capacity(len),
         n_pulses: Vec::with_capacity(len),
+        passive: g.base().passive.is_some().then(|| (Vec::with_capacity(len), Vec::with_capacity(len))),
     };
     let mut at = 0;
     while at < g.len() {
@@ -627,22 +630,7 @@ pub fn run_sweep(g: &Grid, source: &str, ctl: &Ctl) -> PyResult<SweepCols> {
             .into_par_iter()
             .map(|i| {
                 ctl.stop_if_cancelled();
-                let cfg = g.config(i)?;
-                let condition = || {
-                    format!(
-                        "frequency {}, duty {}, phase {}",
-                        cfg.protocol.frequency, cfg.protocol.duty, cfg.protocol.phase
-                    )
-                };
-                let s =
-                    simulate_summary(&cfg).map_err(|source| StudyError::Solve { condition: condition(), source })?;
-                for (what, value) in
-                    [("work", s.work), ("heat", s.heat), ("power", s.power), ("peak_force", s.peak_force)]
-                {
-                    if !value.is_finite() {
-                        return Err(StudyError::NonFinite { condition: condition(), what, value });
-                    }
-                }
+                let s = hillfit_study::run::condition(g, i)?;
                 ctl.tick();
                 Ok(s)
             })
@@ -656,6 +644,10 @@ pub fn run_sweep(g: &Grid, source: &str, ctl: &Ctl) -> PyResult<SweepCols> {
             c.power.push(s.power);
             c.peak_force.push(s.peak_force);
             c.n_pulses.push(s.n_pulses as i64);
+            if let (Some((pw, tw)), Some(p), Some(t)) = (&mut c.passive, s.passive_work, s.total_work) {
+                pw.push(p);
+                tw.push(t);
+            }
         }
         at = stop;
     }
@@ -686,12 +678,20 @@ pub fn sweep_result<'py>(py: Python<'py>, g: &Grid, c: SweepCols) -> PyResult<Bo
         ("peak_force", c.peak_force),
     ];
     // The grid-shaped arrays and the flat columns do not share memory.
-    for (name, v) in float_cols {
+    let put = |name: &str, v: Vec<f64>| -> PyResult<()> {
         d.set_item(name, v.clone().into_pyarray(py).reshape(shape)?)?;
-        table.set_item(name, v.into_pyarray(py))?;
+        table.set_item(name, v.into_pyarray(py))
+    };
+    for (name, v) in float_cols {
+        put(name, v)?;
     }
     d.set_item("n_pulses", c.n_pulses.clone().into_pyarray(py).reshape(shape)?)?;
     table.set_item("n_pulses", c.n_pulses.into_pyarray(py))?;
+    // With `[passive]`, its columns last, as in sweep.csv.
+    if let Some((pw, tw)) = c.passive {
+        put("passive_work", pw)?;
+        put("total_work", tw)?;
+    }
     d.set_item("table", table)?;
     Ok(d)
 }

@@ -179,6 +179,22 @@ def test_sweep_matches_cli(cli):
     assert same(got["duty"], [0.1, 0.2, 0.3])
 
 
+def test_sweep_with_a_passive_element_matches_cli(cli, tmp_path):
+    """A sweep file takes `[passive]`: both front ends give passive_work and total_work."""
+    cfg = tmp_path / "passive.toml"
+    passive = "[passive]\nk_pe = 0.1\ns_pe = 20.0\nl_slack = -0.02\nc_pe = 0.001\n\n"
+    cfg.write_text(passive + (DATA / "sweep_small.toml").read_text())
+    *_, out = cli("sweep", cfg)
+    want = read_csv(out / "sweep.csv")
+    assert list(want)[-2:] == ["passive_work", "total_work"]
+    got = hillfit.sweep(cfg, threads=2)
+    assert list(got["table"])[-2:] == ["passive_work", "total_work"]
+    for k, v in want.items():
+        assert same(got["table"][k], v), k
+    assert got["passive_work"].shape == (2, 3, 4)
+    assert np.all(got["passive_work"] != 0.0)
+
+
 def test_sweep_axes_as_arguments():
     """A plain config and axes as arguments: the same conditions as a sweep file."""
     cfg = CONFIGS / "dogfish_1.25.toml"

@@ -136,6 +136,9 @@ fn write_outputs(dir: &Path) -> BTreeMap<&'static str, Vec<String>> {
         .replace("steps = 40", "steps = 2");
     fs::write(dir.join("sweep.toml"), sweep).unwrap();
     run_ok(dir, &["sweep", "sweep.toml", "--quiet", "--out", "sweep"]);
+    let sweep = fs::read_to_string(dir.join("sweep.toml")).unwrap() + "\n[passive]\nk_pe = 0.05\n";
+    fs::write(dir.join("sweep-passive.toml"), sweep).unwrap();
+    run_ok(dir, &["sweep", "sweep-passive.toml", "--quiet", "--out", "sweep-passive"]);
     run_ok(dir, &["synth", &cfg("dogfish_5.toml"), "--quiet", "--out", "synth"]);
     run_ok(dir, &["analyze", &ddf, "--quiet", "--out", "analyze"]);
     run_ok(dir, &["isometric", &fix("workloopR/twitch.ddf"), "--quiet", "--out", "isometric"]);

@@ -103,6 +103,59 @@ fn a_sweep_point_equals_simulate_on_the_same_condition() {
     assert_eq!(row[9].parse::<u64>().unwrap(), s["n_pulses"].as_u64().unwrap());
 }
 
+/// A sweep file takes every model section: with `[passive]`, each condition carries the
+/// passive element (MODEL.md §9.2) and `sweep.csv` gains `passive_work` and `total_work`,
+/// equal to `simulate`'s on the same condition; shards of it merge byte for byte.
+#[test]
+fn a_sweep_with_a_passive_element_matches_simulate_and_merges() {
+    let dir = scratch("sweep-passive");
+    let passive = "[passive]\nk_pe = 0.1\ns_pe = 20.0\nl_slack = -0.02\nc_pe = 0.001\n\n";
+    fs::write(dir.join("s.toml"), format!("{passive}{SMALL}")).unwrap();
+    let o = hillfit(&dir, &["sweep", "s.toml", "--quiet", "--out", "whole"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = fs::read_to_string(dir.join("whole/sweep.csv")).unwrap();
+    assert_eq!(
+        csv.lines().next().unwrap(),
+        "frequency,duty,phase,work,heat,energy,efficiency,power,peak_force,n_pulses,passive_work,total_work"
+    );
+    let row: Vec<f64> = csv
+        .lines()
+        .find(|l| l.starts_with("1.25,0.2,-10,"))
+        .expect("row 1.25 Hz duty 0.2 phase -10")
+        .split(',')
+        .map(|c| c.parse().unwrap())
+        .collect();
+    fs::write(
+        dir.join("c.toml"),
+        format!("{passive}[protocol]\nfrequency = 1.25\nduty = 0.2\nphase = -10.0\ncycles = 2\n"),
+    )
+    .unwrap();
+    let o = hillfit(&dir, &["simulate", "c.toml", "--out", "sim"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("sim/summary.json")).unwrap()).unwrap();
+    for (col, key) in [(3, "work"), (4, "heat"), (7, "power"), (10, "passive_work"), (11, "total_work")] {
+        assert_eq!(row[col], s[key].as_f64().unwrap(), "{key}");
+    }
+    assert!(row[10] != 0.0 && row[11] == row[3] + row[10], "{row:?}");
+    // Shards of it merge to the whole file.
+    for i in [1, 0] {
+        let o = hillfit(&dir, &["sweep", "s.toml", "--quiet", "--shard", &format!("{i}/2"), "--out", &format!("p{i}")]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let o = hillfit(&dir, &["merge", "p0", "p1", "--quiet", "--out", "merged"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(csv, fs::read_to_string(dir.join("merged/sweep.csv")).unwrap());
+    assert_eq!(fs::read(dir.join("whole/optima.csv")).unwrap(), fs::read(dir.join("merged/optima.csv")).unwrap());
+    // A plain shard and a passive one are two sweeps.
+    fs::write(dir.join("plain.toml"), SMALL).unwrap();
+    let o = hillfit(&dir, &["sweep", "plain.toml", "--quiet", "--shard", "1/2", "--out", "plain1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = hillfit(&dir, &["merge", "p0", "plain1", "--quiet", "--out", "mixed"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("passive"), "{}", stderr(&o));
+}
+
 #[test]
 fn bad_sweeps_exit_2() {
     let dir = scratch("sweep-bad");

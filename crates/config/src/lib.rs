@@ -15,8 +15,11 @@ pub use hillfit_model::ConfigError;
 
 hillfit_model::config_sections! {
     /// The file as written: the model's sections, then `[data]` and `[estimate]`.
+    #[derive(Clone, Default, PartialEq, ::serde::Serialize)]
     struct File {
+        #[serde(default)]
         pub data: DataOptions,
+        #[serde(default)]
         pub estimate: EstimateOptions,
     }
 }

@@ -242,12 +242,13 @@ pub fn select(infos: &[DMatrix<f64>], n: usize, crit: Criterion) -> Result<Selec
 // ---------------------------------------------------------------------------------------
 // DESIGN.toml
 
-hillfit_study::study_file! {
+hillfit_model::config_sections! {
     /// DESIGN.toml: the prior's config sections (with the passive element of MODEL.md
-    /// §9.2 when `[passive]` is present) and `[design]`.
-    pub struct DesignFile {
-        #[serde(default)]
-        pub passive: Option<hillfit_model::params::Passive>,
+    /// §9.2 when `[passive]` is present; no `[output]`: a design's traces are sampled at
+    /// `sample_rate`) and `[design]`.
+    pub struct DesignFile
+    sections [muscle, activation, protocol, energetics, passive, solver]
+    {
         pub design: DesignTable,
     }
 }

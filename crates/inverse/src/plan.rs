@@ -11,7 +11,6 @@ use std::path::{Path, PathBuf};
 use hillfit_data::DataOptions;
 use hillfit_data::csvout::Table;
 use hillfit_data::{read_trace, workloop};
-use hillfit_model::params::{Activation, Energetics, Muscle, SolverOptions};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -32,20 +31,13 @@ fn bad_input(msg: impl Into<String>) -> PlanError {
     PlanError(msg.into())
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FitFile {
-    #[serde(default)]
-    pub muscle: Muscle,
-    #[serde(default)]
-    pub activation: Activation,
-    #[serde(default)]
-    pub energetics: Energetics,
-    #[serde(default)]
-    pub solver: SolverOptions,
-    /// The passive parallel element (MODEL.md §9.2), fitted against `P + P_PE`.
-    #[serde(default)]
-    pub passive: Option<hillfit_model::params::Passive>,
+hillfit_model::config_sections! {
+/// FIT.toml: the model's sections but `[protocol]` and `[output]` (each trial's protocol
+/// comes from its file and table; the passive element, when present, is fitted against
+/// `P + P_PE`), then `[fit]`, the trials and the predicted trials.
+pub struct FitFile
+sections [muscle, activation, energetics, passive, solver]
+{
     #[serde(default)]
     pub fit: FitTable,
     #[serde(default)]
@@ -53,6 +45,7 @@ pub struct FitFile {
     /// Trials not fitted but predicted with a fitted group's parameters.
     #[serde(default)]
     pub predict: Vec<TrialTable>,
+}
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]

@@ -496,37 +496,84 @@ impl Default for OutputOptions {
     }
 }
 
-/// Declares a struct with the forward model's config sections (`[muscle]`,
-/// `[activation]`, `[protocol]`, `[energetics]`, `[passive]`, `[solver]`, `[output]`),
-/// each defaulted when absent and `[passive]` on when present, followed by the given
-/// fields; unknown keys are refused. [`Config`] is the sections alone; a config file
-/// (`hillfit_config`) adds the sections of the readers and the estimator. The caller
-/// depends on `serde`.
+/// Declares a file's schema: the forward model's config sections, each declared here
+/// once and defaulted when absent (`[muscle]`, `[activation]`, `[protocol]`,
+/// `[energetics]`, `[passive]` — on when present —, `[solver]`, `[output]`), followed by
+/// the file's own fields as given; unknown keys are refused (with the TOML reader's line
+/// and column). Every file kind (config, FIT, SWEEP, DESIGN) is declared with it, so a
+/// section added here reaches all of them. By default a file takes every section;
+/// `sections [a, b, …]` after the name takes only those (a fit's protocol comes from its
+/// trials, so FIT takes no `[protocol]`). The macro derives `Debug` and `Deserialize`;
+/// the caller adds other derives. The caller depends on `serde`.
 #[macro_export]
 macro_rules! config_sections {
-    ($(#[$attr:meta])* $vis:vis struct $name:ident {
-        $($(#[$fattr:meta])* $fvis:vis $field:ident: $ty:ty),* $(,)?
-    }) => {
-        $(#[$attr])*
-        #[derive(Clone, Debug, Default, PartialEq, ::serde::Serialize, ::serde::Deserialize)]
-        #[serde(deny_unknown_fields, default)]
-        $vis struct $name {
+    ($(#[$attr:meta])* $vis:vis struct $name:ident { $($own:tt)* }) => {
+        $crate::config_sections! {
+            $(#[$attr])* $vis struct $name
+            sections [muscle, activation, protocol, energetics, passive, solver, output]
+            { $($own)* }
+        }
+    };
+    ($(#[$attr:meta])* $vis:vis struct $name:ident sections [$($sec:ident),* $(,)?] { $($own:tt)* }) => {
+        $crate::config_sections! { @munch [$(#[$attr])*] [$vis] [$name] [$($sec)*] [] { $($own)* } }
+    };
+    (@munch $attrs:tt $vis:tt $name:tt [muscle $($rest:ident)*] [$($acc:tt)*] $own:tt) => {
+        $crate::config_sections! { @munch $attrs $vis $name [$($rest)*] [$($acc)*
+            #[serde(default)]
             pub muscle: $crate::params::Muscle,
+        ] $own }
+    };
+    (@munch $attrs:tt $vis:tt $name:tt [activation $($rest:ident)*] [$($acc:tt)*] $own:tt) => {
+        $crate::config_sections! { @munch $attrs $vis $name [$($rest)*] [$($acc)*
+            #[serde(default)]
             pub activation: $crate::params::Activation,
+        ] $own }
+    };
+    (@munch $attrs:tt $vis:tt $name:tt [protocol $($rest:ident)*] [$($acc:tt)*] $own:tt) => {
+        $crate::config_sections! { @munch $attrs $vis $name [$($rest)*] [$($acc)*
+            #[serde(default)]
             pub protocol: $crate::params::Protocol,
+        ] $own }
+    };
+    (@munch $attrs:tt $vis:tt $name:tt [energetics $($rest:ident)*] [$($acc:tt)*] $own:tt) => {
+        $crate::config_sections! { @munch $attrs $vis $name [$($rest)*] [$($acc)*
+            #[serde(default)]
             pub energetics: $crate::params::Energetics,
+        ] $own }
+    };
+    (@munch $attrs:tt $vis:tt $name:tt [passive $($rest:ident)*] [$($acc:tt)*] $own:tt) => {
+        $crate::config_sections! { @munch $attrs $vis $name [$($rest)*] [$($acc)*
             /// The passive parallel element (MODEL.md §9.2): on when the table is present.
-            #[serde(skip_serializing_if = "Option::is_none")]
+            #[serde(default, skip_serializing_if = "Option::is_none")]
             pub passive: Option<$crate::params::Passive>,
+        ] $own }
+    };
+    (@munch $attrs:tt $vis:tt $name:tt [solver $($rest:ident)*] [$($acc:tt)*] $own:tt) => {
+        $crate::config_sections! { @munch $attrs $vis $name [$($rest)*] [$($acc)*
+            #[serde(default)]
             pub solver: $crate::params::SolverOptions,
+        ] $own }
+    };
+    (@munch $attrs:tt $vis:tt $name:tt [output $($rest:ident)*] [$($acc:tt)*] $own:tt) => {
+        $crate::config_sections! { @munch $attrs $vis $name [$($rest)*] [$($acc)*
+            #[serde(default)]
             pub output: $crate::params::OutputOptions,
-            $($(#[$fattr])* $fvis $field: $ty,)*
+        ] $own }
+    };
+    (@munch [$($attr:tt)*] [$vis:vis] [$name:ident] [] [$($acc:tt)*] { $($own:tt)* }) => {
+        $($attr)*
+        #[derive(Debug, ::serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        $vis struct $name {
+            $($acc)*
+            $($own)*
         }
     };
 }
 
 config_sections! {
     /// The forward model's config (INTERFACE.md "Config", its model sections).
+    #[derive(Clone, Default, PartialEq, ::serde::Serialize)]
     pub struct Config {}
 }
 

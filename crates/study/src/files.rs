@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use hillfit_data::csvout::CsvWriter;
 
 use crate::optima::{self, Block, FrequencyBest, OPTIMA_HEADER, Point};
-use crate::run::{CHUNK, HEADER, parse_shard, run_chunks, run_range};
+use crate::run::{CHUNK, HEADER, PASSIVE_COLUMNS, header, parse_shard, run_chunks, run_range};
 use crate::{Grid, StudyError};
 
 /// Grids this large keep their CSVs only: no plots, and nothing held in memory.
@@ -20,13 +20,11 @@ fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> StudyError {
     move |source| StudyError::Io { what, source }
 }
 
-/// `path` with the `sweep.csv` header written; rows follow as the text the sweep's
-/// [`CsvWriter`] made (run chunks are copied as they are).
-fn create(path: &Path, name: &str) -> Result<BufWriter<fs::File>, StudyError> {
+/// `path` with the `sweep.csv` header `head` written; rows follow as the text the
+/// sweep's [`CsvWriter`] made (run chunks are copied as they are).
+fn create(path: &Path, name: &str, head: &str) -> Result<BufWriter<fs::File>, StudyError> {
     let file = BufWriter::new(fs::File::create(path).map_err(io(format!("creating {name}")))?);
-    CsvWriter::with_header(file, HEADER.split(','))
-        .and_then(CsvWriter::into_inner)
-        .map_err(io(format!("writing {name}")))
+    CsvWriter::with_header(file, head.split(',')).and_then(CsvWriter::into_inner).map_err(io(format!("writing {name}")))
 }
 
 /// Run conditions `[start, end)` of `g` into `dir/sweep.csv`; `tick` counts finished
@@ -37,7 +35,7 @@ pub fn write_sweep(
     (start, end): (u64, u64),
     tick: &(dyn Fn(u64) + Sync),
 ) -> Result<(), StudyError> {
-    let mut w = create(&dir.join("sweep.csv"), "sweep.csv")?;
+    let mut w = create(&dir.join("sweep.csv"), "sweep.csv", &header(g))?;
     run_range(g, start, end, &mut |text| w.write_all(text.as_bytes()), tick)?;
     w.flush().map_err(io("writing sweep.csv"))
 }
@@ -61,7 +59,7 @@ pub fn write_chunked(
         fs::rename(&part, file(k))
     };
     run_chunks(g, start, end, &have, &mut write, tick)?;
-    let mut w = create(&dir.join("sweep.csv"), "sweep.csv")?;
+    let mut w = create(&dir.join("sweep.csv"), "sweep.csv", &header(g))?;
     for k in 0..(end - start).div_ceil(CHUNK) {
         let mut r = fs::File::open(file(k)).map_err(io(format!("reading chunk {k}")))?;
         std::io::copy(&mut r, &mut w).map_err(io("writing sweep.csv"))?;
@@ -209,18 +207,31 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<(u64, u64), StudyError> {
     if parts.len() as u64 != n || parts.iter().enumerate().any(|(k, (i, _))| *i != k as u64) {
         return Err(StudyError::ShardCount { n });
     }
-    let mut w = create(&out.join("sweep.csv"), "sweep.csv")?;
+    // Every shard's header is one of the two `sweep.csv` headers, the same in all (the
+    // shards' identities already agree on the sweep file, `[passive]` included).
+    let passive_header = format!("{HEADER}{PASSIVE_COLUMNS}");
+    let mut w: Option<(BufWriter<fs::File>, String)> = None;
     for (_, dir) in &parts {
         let path = dir.join("sweep.csv");
         let file = fs::File::open(&path).map_err(|source| StudyError::Open { path: path.clone(), source })?;
         let mut r = BufReader::new(file);
         let mut head = String::new();
-        r.by_ref().take(HEADER.len() as u64 + 2).read_line(&mut head).map_err(io("reading a shard"))?;
-        if head.trim_end_matches('\n') != HEADER {
+        r.by_ref().take(passive_header.len() as u64 + 2).read_line(&mut head).map_err(io("reading a shard"))?;
+        let head = head.trim_end_matches('\n');
+        if head != HEADER && head != passive_header {
             return Err(StudyError::Header { path });
         }
-        std::io::copy(&mut r, &mut w).map_err(io(format!("copying {} into sweep.csv", path.display())))?;
+        let (w, first) = match &mut w {
+            Some(w) => w,
+            None => w.insert((create(&out.join("sweep.csv"), "sweep.csv", head)?, head.to_owned())),
+        };
+        if head != first {
+            return Err(StudyError::Header { path });
+        }
+        std::io::copy(&mut r, w).map_err(io(format!("copying {} into sweep.csv", path.display())))?;
     }
-    w.flush().map_err(io("writing sweep.csv"))?;
+    if let Some((mut w, _)) = w {
+        w.flush().map_err(io("writing sweep.csv"))?;
+    }
     Ok((n, total.unwrap_or(0)))
 }

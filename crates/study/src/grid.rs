@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use hillfit_model::params::{CALCIUM_KEYS, Config, GATE_KEYS, OutputOptions};
+use hillfit_model::params::{CALCIUM_KEYS, Config, GATE_KEYS};
 use hillfit_model::registry::{ModelParams, Param};
 use serde::Deserialize;
 
@@ -154,39 +154,10 @@ pub struct SweepTable {
     pub activation: BTreeMap<String, BTreeMap<String, f64>>,
 }
 
-/// Declares the schema of a study file (a sweep file, DESIGN.toml): the base model's
-/// config sections `[muscle]`, `[activation]`, `[protocol]`, `[energetics]` and
-/// `[solver]`, each defaulted when absent, then the file's own tables, as given; any
-/// other key is refused. The caller depends on `serde`.
-#[macro_export]
-macro_rules! study_file {
-    ($(#[$attr:meta])* $vis:vis struct $name:ident {
-        $($(#[$fattr:meta])* $fvis:vis $field:ident: $ty:ty),* $(,)?
-    }) => {
-        $(#[$attr])*
-        #[derive(Debug, ::serde::Deserialize)]
-        #[serde(deny_unknown_fields)]
-        $vis struct $name {
-            #[serde(default)]
-            pub muscle: $crate::__model::params::Muscle,
-            #[serde(default)]
-            pub activation: $crate::__model::params::Activation,
-            #[serde(default)]
-            pub protocol: $crate::__model::params::Protocol,
-            #[serde(default)]
-            pub energetics: $crate::__model::params::Energetics,
-            #[serde(default)]
-            pub solver: $crate::__model::params::SolverOptions,
-            $($(#[$fattr])* $fvis $field: $ty,)*
-        }
-    };
-}
-
-study_file! {
-    /// A sweep file: the base config's sections, `[output]` and `[sweep]`.
+hillfit_model::config_sections! {
+    /// A sweep file: the base config's sections (every one, `[passive]` included) and
+    /// `[sweep]`.
     pub struct SweepFile {
-        #[serde(default)]
-        pub output: OutputOptions,
         pub sweep: SweepTable,
     }
 }
@@ -363,9 +334,9 @@ pub fn load_str(text: &str, max_conditions: u64) -> Result<Grid, StudyError> {
         activation: f.activation,
         protocol: f.protocol,
         energetics: f.energetics,
+        passive: f.passive,
         solver: f.solver,
         output: f.output,
-        ..Default::default()
     };
     let g = Grid { freqs: f.sweep.frequency, duties: f.sweep.duty, phases: f.sweep.phase, base, overrides };
     g.validate()?;

@@ -24,10 +24,6 @@ use thiserror::Error;
 
 pub use grid::{Axis, Grid, MAX_CONDITIONS, load_str};
 
-/// The model crate, for the paths [`study_file!`] writes.
-#[doc(hidden)]
-pub use hillfit_model as __model;
-
 /// A study that cannot be run. Every message is built here, from the variant's fields.
 #[derive(Debug, Error)]
 pub enum StudyError {

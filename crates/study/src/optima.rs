@@ -7,7 +7,7 @@ use std::io::{BufRead, Write};
 
 use hillfit_data::csvout::CsvWriter;
 
-use crate::run::HEADER;
+use crate::run::{HEADER, PASSIVE_COLUMNS};
 use crate::{RowError, StudyError};
 
 /// The columns of `sweep.csv` a summary needs.
@@ -77,15 +77,22 @@ pub fn scan(
     let io = |what: String| move |source| StudyError::Io { what, source };
     let mut current: Option<Block> = None;
     let mut rows = 0u64;
+    let mut columns = 10;
     for (n, line) in r.lines().enumerate() {
         let line = line.map_err(io(format!("reading {source}")))?;
         if n == 0 {
-            if line != HEADER {
+            if line.strip_prefix(HEADER) == Some(PASSIVE_COLUMNS) {
+                columns = 12;
+            } else if line != HEADER {
                 return Err(StudyError::Header { path: source.into() });
             }
             continue;
         }
-        let p = parse_point(&line).map_err(|problem| StudyError::Line { path: source.into(), line: n + 1, problem })?;
+        let p = parse_point(&line, columns).map_err(|problem| StudyError::Line {
+            path: source.into(),
+            line: n + 1,
+            problem,
+        })?;
         rows += 1;
         each(&p);
         match &mut current {
@@ -106,9 +113,9 @@ pub fn scan(
     Ok(rows)
 }
 
-fn parse_point(line: &str) -> Result<Point, RowError> {
+fn parse_point(line: &str, columns: usize) -> Result<Point, RowError> {
     let c: Vec<&str> = line.split(',').collect();
-    if c.len() != 10 {
+    if c.len() != columns {
         return Err(RowError::Columns);
     }
     let num = |i: usize| -> Result<f64, RowError> { c[i].parse().map_err(|_| RowError::Value { column: i + 1 }) };

@@ -14,6 +14,17 @@ use crate::grid::Grid;
 /// The header of `sweep.csv`.
 pub const HEADER: &str = "frequency,duty,phase,work,heat,energy,efficiency,power,peak_force,n_pulses";
 
+/// The columns `sweep.csv` gains when the base config has a `[passive]` table
+/// (MODEL.md §9.2).
+pub const PASSIVE_COLUMNS: &str = ",passive_work,total_work";
+
+/// The `sweep.csv` header of grid `g`: [`HEADER`], with [`PASSIVE_COLUMNS`] when its base
+/// config has the passive element.
+pub fn header(g: &Grid) -> String {
+    let passive = if g.base().passive.is_some() { PASSIVE_COLUMNS } else { "" };
+    format!("{HEADER}{passive}")
+}
+
 /// One `sweep.csv` row of condition `i`.
 fn row(out: &mut CsvWriter<Vec<u8>>, g: &Grid, i: u64, s: &Summary) -> std::io::Result<()> {
     let (f, d, p) = g.index(i);
@@ -22,6 +33,22 @@ fn row(out: &mut CsvWriter<Vec<u8>>, g: &Grid, i: u64, s: &Summary) -> std::io::
         None => &"",
     };
     let (fr, du, ph) = (g.freqs.get(f), g.duties.get(d), g.phases.get(p));
+    if let (Some(pw), Some(tw)) = (&s.passive_work, &s.total_work) {
+        return out.row_of::<[&dyn Display; 12], _>([
+            &fr,
+            &du,
+            &ph,
+            &s.work,
+            &s.heat,
+            &s.energy,
+            eff,
+            &s.power,
+            &s.peak_force,
+            &s.n_pulses,
+            pw,
+            tw,
+        ]);
+    }
     out.row_of::<[&dyn Display; 10], _>([
         &fr,
         &du,
@@ -52,6 +79,26 @@ pub fn parse_shard(spec: &str) -> Result<(u64, u64), StudyError> {
 pub fn shard_range(len: u64, i: u64, n: u64) -> (u64, u64) {
     let at = |k: u64| (len as u128 * k as u128 / n as u128) as u64;
     (at(i), at(i + 1))
+}
+
+/// Condition `i` of `g`, simulated: its summary, or an error naming the condition when
+/// it fails or gives a non-finite value (every front end's sweep runs its conditions
+/// through this).
+pub fn condition(g: &Grid, i: u64) -> Result<Summary, StudyError> {
+    let c = g.config(i)?;
+    let condition =
+        || format!("frequency {}, duty {}, phase {}", c.protocol.frequency, c.protocol.duty, c.protocol.phase);
+    let s = simulate_summary(&c).map_err(|source| StudyError::Solve { condition: condition(), source })?;
+    let passive = [("passive_work", s.passive_work), ("total_work", s.total_work)];
+    for (what, value) in [("work", s.work), ("heat", s.heat), ("power", s.power), ("peak_force", s.peak_force)]
+        .into_iter()
+        .chain(passive.into_iter().filter_map(|(w, v)| Some((w, v?))))
+    {
+        if !value.is_finite() {
+            return Err(StudyError::NonFinite { condition: condition(), what, value });
+        }
+    }
+    Ok(s)
 }
 
 /// Conditions per chunk of [`run_chunks`].
@@ -94,18 +141,7 @@ pub fn run_chunks(
         let results: Vec<Result<(u64, Summary), StudyError>> = (at..stop)
             .into_par_iter()
             .map(|i| {
-                let c = g.config(i)?;
-                let condition = || {
-                    format!("frequency {}, duty {}, phase {}", c.protocol.frequency, c.protocol.duty, c.protocol.phase)
-                };
-                let s = simulate_summary(&c).map_err(|source| StudyError::Solve { condition: condition(), source })?;
-                for (what, value) in
-                    [("work", s.work), ("heat", s.heat), ("power", s.power), ("peak_force", s.peak_force)]
-                {
-                    if !value.is_finite() {
-                        return Err(StudyError::NonFinite { condition: condition(), what, value });
-                    }
-                }
+                let s = condition(g, i)?;
                 tick(1);
                 Ok((i, s))
             })
