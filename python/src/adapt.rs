@@ -42,6 +42,12 @@ pub fn check_threads(n: usize, cores: usize) -> Result<(), String> {
     hillfit_data::text::check_threads("threads =", n, cores)
 }
 
+/// A fit plan's error as the CLI's exit status chooses it: bad input (`HillfitError`),
+/// or a failed solve (`RuntimeError`).
+pub fn plan_error(e: hillfit_inverse::plan::PlanError) -> PyErr {
+    if e.is_input() { bad(e.to_string()) } else { PyRuntimeError::new_err(e.to_string()) }
+}
+
 /// `main::study_error`: bad input naming the source, unless the machine failed. The
 /// variants that name a command-line option say the Python argument instead.
 fn study_error(source: &str, e: StudyError) -> PyErr {
@@ -448,7 +454,7 @@ pub fn run_fit(plan: &FitPlan, ctl: &Ctl) -> PyResult<(Vec<GroupOut>, Correlatio
             ctl.tick();
             ctl.stop_if_cancelled();
         })
-        .map_err(|e| bad(e.0))?;
+        .map_err(plan_error)?;
     let corr = outputs
         .par_iter()
         .map(|o| {

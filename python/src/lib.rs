@@ -579,7 +579,7 @@ fn fit<'py>(
             (None, Some(d)) => d.join(&src.name),
             (None, None) => PathBuf::from(&src.name),
         };
-        let plan = hillfit_inverse::plan::FitPlan::from_file(&path, &src.text).map_err(|e| bad(e.0))?;
+        let plan = hillfit_inverse::plan::FitPlan::from_file(&path, &src.text).map_err(adapt::plan_error)?;
         let budget = adapt::fit_budget(&plan, &src.text);
         let (outputs, corr) = long_call(py, threads, progress, budget, |ctl| adapt::run_fit(&plan, ctl))?;
         adapt::fit_result(py, &plan, &outputs, &corr)

@@ -13,7 +13,7 @@ use hillfit_inverse::fit::{ModelParams, Trial};
 use hillfit_inverse::plan::{FitJson, FitPlan, GroupOut, Prediction};
 use hillfit_plot::figures;
 
-use crate::{Global, bad_input};
+use crate::Global;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -66,7 +66,7 @@ pub fn write_fit(dir: &Path, plan: &FitPlan, outputs: &[GroupOut]) -> Result<(St
 pub fn run(args: &Args, global: &Global) -> Result<()> {
     let path = &args.config;
     let text = crate::input::read_text(path)?;
-    let plan = FitPlan::from_file(path, &text).map_err(|e| bad_input(e.0))?;
+    let plan = FitPlan::from_file(path, &text)?;
     let stage_dir = Staging::new(&global.out_dir("fit"), global.force, &plan.inputs)?;
     // A bar over the group fits of every stage, the evaluations so far, and a line per
     // group as it finishes.
@@ -100,7 +100,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             if o.converged { "" } else { ", not converged" }
         ));
     };
-    let outputs = plan.run_observed(&progress, &done).map_err(|e| bad_input(e.0))?;
+    let outputs = plan.run_observed(&progress, &done)?;
     pb.finish_and_clear();
 
     let (md, predictions) = write_fit(stage_dir.dir(), &plan, &outputs)?;

@@ -178,8 +178,11 @@ fn main() -> ExitCode {
                 interrupt::exit();
             }
             warn!("error: {}", message(&e));
+            // The exit status by the error's kind, for every command: the input at fault
+            // 2, anything else (a failed solve, the machine) 1.
             let input = |c: &(dyn std::error::Error + 'static)| {
                 c.is::<BadInput>()
+                    || c.downcast_ref::<hillfit_inverse::plan::PlanError>().is_some_and(|p| p.is_input())
                     || c.downcast_ref::<hillfit_plot::PlotError>().is_some_and(|p| p.is_input())
                     || matches!(c.downcast_ref(), Some(hillfit_data::outdir::OutError::Refused(_)))
             };

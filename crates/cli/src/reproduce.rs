@@ -75,8 +75,8 @@ fn table1(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
     let out = stage.path("table1");
     fs::create_dir_all(&out).context("creating table1")?;
     let path = dir.join("fit_dogfish.toml");
-    let plan = FitPlan::from_file(&path, &crate::input::read_text(&path)?).map_err(|e| bad_input(e.0))?;
-    let outputs = plan.run(&|_| {}).map_err(|e| bad_input(e.0))?;
+    let plan = FitPlan::from_file(&path, &crate::input::read_text(&path)?)?;
+    let outputs = plan.run(&|_| {})?;
     let (table, _) = fit::write_fit(&out, &plan, &outputs)?;
     let trials: Vec<(String, String)> = plan.trials.iter().map(|t| (t.name.clone(), t.group.clone())).collect();
     lw::table1(md, &table, &outputs, &trials);

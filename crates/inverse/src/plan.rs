@@ -15,20 +15,69 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::fit::{self, Column, FitOptions, FitResult, Layout, Loss, ModelParams, Param, Trial, TrialExtra};
+use crate::fit::{
+    self, Column, FitError, FitOptions, FitResult, Layout, Loss, ModelParams, Param, Trial, TrialError, TrialExtra,
+};
 use crate::polish::{self, Refinement};
 use crate::sensitivity::{self, SensError};
 
 /// A fit file that cannot be used or a fit that cannot be run; the message names the
 /// file and the key, trial or group.
-#[derive(Debug, Error, Clone, PartialEq)]
-#[error("{0}")]
-pub struct PlanError(pub String);
+#[derive(Debug, Error)]
+pub enum PlanError {
+    /// FIT.toml is not TOML, or has an unknown or mistyped key: the reader's message (it
+    /// names line and column), with a hint where one helps.
+    #[error("{}: {message}{hint}", path.display())]
+    Parse { path: PathBuf, message: String, hint: &'static str },
+    /// A value of a model section outside its documented range.
+    #[error("{}: {source}", path.display())]
+    Config { path: PathBuf, source: hillfit_model::ConfigError },
+    /// A key of `[fit]` whose value breaks its rule.
+    #[error("{}: {key} = {value}: {rule}", path.display())]
+    Key { path: PathBuf, key: String, value: String, rule: String },
+    /// A rule of the file that its keys together break (the message names them).
+    #[error("{}: {message}", path.display())]
+    Rule { path: PathBuf, message: String },
+    /// A `[[trial]]` or `[[predict]]` table (`kind`, 1-based `index`) that breaks a rule.
+    #[error("{}: {kind} {index}: {message}", path.display())]
+    Table { path: PathBuf, kind: String, index: usize, message: String },
+    /// A trial's data file that cannot be read or normalised (the reader's message names
+    /// the file).
+    #[error(transparent)]
+    Read(#[from] hillfit_data::ReadError),
+    /// A measured trial that cannot drive the model.
+    #[error(transparent)]
+    Trial(#[from] TrialError),
+    /// A group's fit that cannot be run.
+    #[error("group {group}: {source}")]
+    Fit { group: String, source: FitError },
+    /// One trial's fit of a `per_trial_average` group that cannot be run.
+    #[error("trial {trial}: {source}")]
+    TrialFit { trial: String, source: FitError },
+    /// A group's sensitivities (the polish, profiles) that could not be computed.
+    #[error("group {group}: {source}")]
+    Sens { group: String, source: SensError },
+    /// A fitted group whose result is not finite: the model could not be solved on
+    /// every trial.
+    #[error(
+        "{}: group {group}: the result {what} is not finite ({value}); the model could not be solved on every trial",
+        path.display()
+    )]
+    NotFinite { path: PathBuf, group: String, what: String, value: f64 },
+}
+
+impl PlanError {
+    /// Whether the input is at fault (exit status 2), not a failed solve (exit status 1).
+    pub fn is_input(&self) -> bool {
+        !matches!(self, PlanError::NotFinite { .. } | PlanError::Sens { source: SensError::Solve { .. }, .. })
+    }
+}
 
 type Result<T> = std::result::Result<T, PlanError>;
 
-fn bad_input(msg: impl Into<String>) -> PlanError {
-    PlanError(msg.into())
+/// A [`PlanError::Rule`] of the file at `path`.
+fn rule(path: &Path, message: impl Into<String>) -> PlanError {
+    PlanError::Rule { path: path.to_owned(), message: message.into() }
 }
 
 hillfit_model::config_sections! {
@@ -319,7 +368,12 @@ fn stages_of(fit: &FitTable, path: &Path, model: hillfit_model::params::GateMode
         "sse" => Loss::Sse,
         "sae" => Loss::Sae,
         other => {
-            return Err(bad_input(format!("{}: fit.loss = {other:?}: must be \"sse\" or \"sae\"", path.display())));
+            return Err(PlanError::Key {
+                path: path.to_owned(),
+                key: "fit.loss".into(),
+                value: format!("{other:?}"),
+                rule: "must be \"sse\" or \"sae\"".into(),
+            });
         }
     };
     let tables: Vec<StageTable> = if fit.stage.is_empty() {
@@ -332,22 +386,18 @@ fn stages_of(fit: &FitTable, path: &Path, model: hillfit_model::params::GateMode
     for (i, s) in tables.iter().enumerate() {
         let key = if fit.stage.is_empty() { "fit.free".to_owned() } else { format!("fit.stage[{}].free", i + 1) };
         if let Some(g) = s.groups.as_deref().and_then(twice) {
-            return Err(bad_input(format!("{}: fit.stage[{}].groups: {g:?} is given twice", path.display(), i + 1)));
+            return Err(rule(path, format!("fit.stage[{}].groups: {g:?} is given twice", i + 1)));
         }
         stages.push((params_of(&s.free, path, &key)?, s.groups.clone(), s.mode.unwrap_or(fit.mode)));
     }
     let last: &[Param] = stages.last().map_or(&[], |s: &(Vec<Param>, _, _)| &s.0);
     for q in params_of_opt(&fit.profile, path, "fit.profile")? {
         if !last.contains(&q) {
-            return Err(bad_input(format!(
-                "{}: fit.profile: {} is not free in the last stage",
-                path.display(),
-                q.name()
-            )));
+            return Err(rule(path, format!("fit.profile: {} is not free in the last stage", q.name())));
         }
     }
     if (fit.polish == Some(true) || !fit.profile.is_empty()) && loss != Loss::Sse {
-        return Err(bad_input(format!("{}: fit.polish and fit.profile need loss = \"sse\"", path.display())));
+        return Err(rule(path, "fit.polish and fit.profile need loss = \"sse\""));
     }
     Ok((loss, stages))
 }
@@ -372,31 +422,29 @@ fn check_names(
 ) -> Result<()> {
     for g in fit.start.keys() {
         if !groups.contains(g) {
-            return Err(bad_input(format!(
-                "{}: fit.start.{g:?} names no group (groups: {})",
-                path.display(),
-                groups.join(", ")
-            )));
+            return Err(rule(path, format!("fit.start.{g:?} names no group (groups: {})", groups.join(", "))));
         }
     }
     for (si, (_, chosen, _)) in stages.iter().enumerate() {
         if let Some(g) = chosen.iter().flatten().find(|g| !groups.contains(g)) {
-            return Err(bad_input(format!("{}: stage {}: unknown group {g:?}", path.display(), si + 1)));
+            return Err(rule(path, format!("stage {}: unknown group {g:?}", si + 1)));
         }
     }
     if stages.iter().any(|s| s.0.contains(&Param::P0)) {
         if let Some(t) = trials.iter().chain(predicted).find(|t| t.p0_ref.is_none()) {
-            return Err(bad_input(format!(
-                "{}: fit.free: p0 needs force in physical units (N or mN: the file's unit or data.force_unit), \
+            return Err(rule(
+                path,
+                format!(
+                    "fit.free: p0 needs force in physical units (N or mN: the file's unit or data.force_unit), \
                  but trial {:?} is in P0 (MODEL.md §9.5)",
-                path.display(),
-                t.name
-            )));
+                    t.name
+                ),
+            ));
         }
     }
     for t in predicted {
         if !groups.contains(&t.group) {
-            return Err(bad_input(format!("{}: predict {:?}: no fitted group {:?}", path.display(), t.name, t.group)));
+            return Err(rule(path, format!("predict {:?}: no fitted group {:?}", t.name, t.group)));
         }
     }
     Ok(())
@@ -412,17 +460,19 @@ fn unique_names(path: &Path, lists: [(&[TrialTable], &[Trial]); 2]) -> Result<()
         for (table, t) in tables.iter().zip(trials) {
             let key = crate::trial::file_stem(&t.name).to_lowercase();
             if let Some((_, a, at)) = seen.iter().find(|(k, _, _)| *k == key) {
-                return Err(bad_input(format!(
-                    "{}: trials {:?} (data {}) and {:?} (data {}) have one name as file names ({}); give each \
+                return Err(rule(
+                    path,
+                    format!(
+                        "trials {:?} (data {}) and {:?} (data {}) have one name as file names ({}); give each \
                      trial its own `name = \"...\"` (in file names, characters other than letters, digits, '.' and \
                      '-' become '_', and case is ignored)",
-                    path.display(),
-                    a.name,
-                    at.data.split().0.display(),
-                    t.name,
-                    table.data.split().0.display(),
-                    crate::trial::file_stem(&t.name),
-                )));
+                        a.name,
+                        at.data.split().0.display(),
+                        t.name,
+                        table.data.split().0.display(),
+                        crate::trial::file_stem(&t.name)
+                    ),
+                ));
             }
             seen.push((key, t, table));
         }
@@ -450,7 +500,7 @@ fn check_used(path: &Path, fit: &FitTable, stages: &[Stage], starts: &BTreeMap<S
             .collect();
         if !unused.is_empty() {
             let key = if fit.stage.is_empty() { "fit.free".to_owned() } else { format!("stage {}: free", si + 1) };
-            return Err(bad_input(format!("{}: {key}: {}", path.display(), unused_message(&unused))));
+            return Err(rule(path, format!("{key}: {}", unused_message(&unused))));
         }
     }
     Ok(())
@@ -467,7 +517,12 @@ fn twitch_starts(
 ) -> Result<Vec<(String, crate::twitch::TwitchStart)>> {
     let mut twitch_starts = Vec::new();
     if let Some(name) = name {
-        let at = |e: String| bad_input(format!("{}: fit.start_from_twitch = {name:?}: {e}", path.display()));
+        let at = |e: String| PlanError::Key {
+            path: path.to_owned(),
+            key: "fit.start_from_twitch".into(),
+            value: format!("{name:?}"),
+            rule: e,
+        };
         let names = || trials.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ");
         let t = trials.iter().find(|t| t.name == name).ok_or_else(|| at(format!("no such trial ({})", names())))?;
         for g in groups {
@@ -493,7 +548,7 @@ fn extras_of(
     starts: &BTreeMap<String, ModelParams>,
 ) -> Result<Extras> {
     let fit = &file.fit;
-    let at = |msg: String| bad_input(format!("{}: {msg}", path.display()));
+    let at = |msg: String| rule(path, msg);
     let shared: Vec<Param> = stages.iter().flat_map(|s| s.0.iter().copied()).collect();
     let per_trial = params_of_opt(&fit.per_trial, path, "fit.per_trial")?;
     let mut own: Vec<Vec<Param>> = Vec::with_capacity(file.trial.len());
@@ -569,7 +624,7 @@ fn extras_of(
             let p = path.parent().unwrap_or(Path::new(".")).join(m);
             let text = std::fs::read_to_string(&p)
                 .map_err(|e| at(format!("fit.mtimes = {:?}: cannot read {}: {e}", m.display(), p.display())))?;
-            Some(hillfit_data::batch::parse_mtimes(&text).map_err(|e| bad_input(format!("{}: {e}", p.display())))?)
+            Some(hillfit_data::batch::parse_mtimes(&text).map_err(|e| rule(&p, e))?)
         }
         None => None,
     };
@@ -676,17 +731,22 @@ fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
         } else {
             ""
         };
-        bad_input(format!("{}: {}{hint}", path.display(), msg.trim()))
+        PlanError::Parse { path: path.to_owned(), message: msg.trim().to_owned(), hint }
     })?;
-    let at = |e: hillfit_model::ConfigError| bad_input(format!("{}: {e}", path.display()));
+    let at = |source| PlanError::Config { path: path.to_owned(), source };
     file.muscle.validate().map_err(at)?;
     file.activation.validate().map_err(at)?;
     file.solver.validate().map_err(at)?;
     if file.trial.is_empty() {
-        return Err(bad_input(format!("{}: no [[trial]] tables", path.display())));
+        return Err(rule(path, "no [[trial]] tables"));
     }
     let f = &file.fit;
-    let at = |key: &str, v: String, rule: &str| bad_input(format!("{}: fit.{key} = {v}: {rule}", path.display()));
+    let at = |key: &str, value: String, rule: &str| PlanError::Key {
+        path: path.to_owned(),
+        key: format!("fit.{key}"),
+        value,
+        rule: rule.to_owned(),
+    };
     if !(1..=MAX_STARTS).contains(&f.starts) {
         return Err(at("starts", f.starts.to_string(), &format!("must be in 1..={MAX_STARTS}")));
     }
@@ -702,14 +762,12 @@ fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
 /// The parameters of the list `key` (`fit.free`, …): not empty, each known, none twice.
 fn params_of(names: &[String], path: &Path, key: &str) -> Result<Vec<Param>> {
     if names.is_empty() {
-        return Err(bad_input(format!("{}: {key} is empty", path.display())));
+        return Err(rule(path, format!("{key} is empty")));
     }
-    let params: Vec<Param> = names
-        .iter()
-        .map(|n| Param::parse(n).map_err(|e| bad_input(format!("{}: {key}: {e}", path.display()))))
-        .collect::<Result<_>>()?;
+    let params: Vec<Param> =
+        names.iter().map(|n| Param::parse(n).map_err(|e| rule(path, format!("{key}: {e}")))).collect::<Result<_>>()?;
     if let Some(q) = twice(&params) {
-        return Err(bad_input(format!("{}: {key}: {} is given twice", path.display(), q.name())));
+        return Err(rule(path, format!("{key}: {} is given twice", q.name())));
     }
     Ok(params)
 }
@@ -883,7 +941,7 @@ impl FitPlan {
                         fit_group(g, si, *mode, &current[g], &opts, (&members, &extras), (tail, end), progress)?;
                     if polish_here || (!profile.is_empty() && *mode == Mode::Joint && self.loss == Loss::Sse) {
                         refine(&mut r, &members, free, (polish_here, self.table.polish == Some(true)), &profile)
-                            .map_err(|e| bad_input(format!("group {}: {e}", r.group)))?;
+                            .map_err(|source| PlanError::Sens { group: r.group.clone(), source })?;
                     }
                     done(&r);
                     Ok(r)
@@ -914,11 +972,12 @@ impl FitPlan {
             let named = [("rmse", o.rmse), ("r2", o.r2), ("cost", o.cost)];
             let values = o.values.iter().map(|(k, v)| (k.as_str(), *v));
             if let Some((what, v)) = named.into_iter().chain(values).find(|(_, v)| !v.is_finite()) {
-                return Err(bad_input(format!(
-                    "{}: group {}: the result {what} is not finite ({v}); the model could not be solved on every trial",
-                    self.path.display(),
-                    o.group
-                )));
+                return Err(PlanError::NotFinite {
+                    path: self.path.clone(),
+                    group: o.group.clone(),
+                    what: what.to_owned(),
+                    value: v,
+                });
             }
         }
         Ok(outputs)
@@ -997,24 +1056,24 @@ fn start_of(path: &Path, g: &str, base: &ModelParams, start: Option<&BTreeMap<St
     for (k, v) in start {
         match Param::parse(k) {
             Ok(q) => q.set(&mut p, *v),
-            Err(e) => return Err(bad_input(format!("{}: fit.start.{g:?}: {e}", path.display()))),
+            Err(e) => return Err(rule(path, format!("fit.start.{g:?}: {e}"))),
         }
     }
     if p.passive.is_some() && base.passive.is_none() {
-        return Err(bad_input(format!(
-            "{}: fit.start.{g:?}: a passive parameter needs a [passive] table (MODEL.md §9.2)",
-            path.display()
-        )));
+        return Err(rule(
+            path,
+            format!("fit.start.{g:?}: a passive parameter needs a [passive] table (MODEL.md §9.2)"),
+        ));
     }
     let checked = p.muscle.validate().and_then(|()| p.activation.validate());
     let checked = checked.and_then(|()| p.passive.as_ref().map_or(Ok(()), |q| q.validate()));
-    checked.map_err(|e| bad_input(format!("{}: fit.start.{g:?}: {e}", path.display())))?;
+    checked.map_err(|e| rule(path, format!("fit.start.{g:?}: {e}")))?;
     Ok(p)
 }
 
 /// A trial as the fit reads it, with the reader's notes.
 fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelParams) -> Result<(Trial, Vec<String>)> {
-    let at = |msg: String| bad_input(format!("{}: {kind} {}: {msg}", path.display(), i + 1));
+    let at = |message: String| PlanError::Table { path: path.to_owned(), kind: kind.to_owned(), index: i + 1, message };
     if !(t.frequency > 0.0 && t.frequency.is_finite()) {
         return Err(at("frequency must be > 0".into()));
     }
@@ -1026,10 +1085,10 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
                       passive force the element carries (MODEL.md §9.2)"
             .into()));
     }
-    let mut tr = read_trace(&p).map_err(|e| bad_input(e.to_string()))?;
+    let mut tr = read_trace(&p)?;
     tr.drop_artefact();
     let physical = opts.force_unit.or(tr.force_unit).is_some_and(|u| u != hillfit_data::ForceUnit::P0);
-    let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
+    let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width)?;
     if let Some(w) = t.smooth_length {
         if !(w > 0.0 && w < 1.0) {
             return Err(at(format!("smooth_length = {w}: must be in (0, 1)")));
@@ -1041,7 +1100,7 @@ fn read_trial(path: &Path, kind: &str, i: usize, t: &TrialTable, base: &ModelPar
         .clone()
         .unwrap_or_else(|| p.file_stem().map_or(format!("{kind}{}", i + 1), |s| s.to_string_lossy().into_owned()));
     let group = t.group.clone().unwrap_or_else(|| format!("{}", t.frequency));
-    let mut trial = Trial::new(&name, &group, t.frequency, &m).map_err(|e| bad_input(e.to_string()))?;
+    let mut trial = Trial::new(&name, &group, t.frequency, &m)?;
     trial.p0_ref = physical.then_some(base.muscle.p0);
     Ok((trial, tr.notes))
 }
@@ -1135,14 +1194,15 @@ fn fit_group(
     let (r, per_trial) = match mode {
         Mode::Joint => {
             let r = fit::fit_ending(start, opts, members, extras, extra_start, end, progress)
-                .map_err(|e| bad_input(format!("group {group}: {e}")))?;
+                .map_err(|source| PlanError::Fit { group: group.to_owned(), source })?;
             (r, Vec::new())
         }
         Mode::PerTrialAverage => {
             let fits: Vec<FitResult> = members
                 .iter()
                 .map(|t| {
-                    fit::fit(start, opts, &[*t], progress).map_err(|e| bad_input(format!("trial {}: {e}", t.name)))
+                    fit::fit(start, opts, &[*t], progress)
+                        .map_err(|source| PlanError::TrialFit { trial: t.name.clone(), source })
                 })
                 .collect::<Result<_>>()?;
             (average(start, opts, members, &fits), fits)
@@ -1540,4 +1600,78 @@ pub fn negative_r2(r2: f64) -> String {
         "R² {r2:.4} is negative: the model predicts the measured force worse than the force's mean does (check the \
          trial's units, offsets and smoothing)"
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The messages are the ones the `format!` calls built before the errors were typed,
+    /// and only a failed solve is not the input's fault.
+    #[test]
+    fn messages_and_kinds() {
+        let path = || PathBuf::from("fit.toml");
+        let solve = SensError::Solve { name: "k".into(), value: 0.2, msg: "step size".into() };
+        let cases = [
+            (
+                PlanError::Key {
+                    path: path(),
+                    key: "fit.starts".into(),
+                    value: "0".into(),
+                    rule: "must be in 1..=64".into(),
+                },
+                "fit.toml: fit.starts = 0: must be in 1..=64",
+                true,
+            ),
+            (
+                PlanError::Rule { path: path(), message: "no [[trial]] tables".into() },
+                "fit.toml: no [[trial]] tables",
+                true,
+            ),
+            (
+                PlanError::Table {
+                    path: path(),
+                    kind: "trial".into(),
+                    index: 2,
+                    message: "frequency must be > 0".into(),
+                },
+                "fit.toml: trial 2: frequency must be > 0",
+                true,
+            ),
+            (
+                PlanError::Parse { path: path(), message: "line 3, column 1: unknown key".into(), hint: "" },
+                "fit.toml: line 3, column 1: unknown key",
+                true,
+            ),
+            (
+                PlanError::Fit { group: "5".into(), source: FitError::NoFreeParameters },
+                "group 5: nothing to fit: no free parameters",
+                true,
+            ),
+            (
+                PlanError::TrialFit { trial: "a".into(), source: FitError::NoTrials },
+                "trial a: nothing to fit: no trials",
+                true,
+            ),
+            (
+                PlanError::Sens { group: "5".into(), source: solve },
+                "group 5: the forward model could not be solved with k = 0.2: step size",
+                false,
+            ),
+            (
+                PlanError::Sens { group: "5".into(), source: SensError::Polish { problem: "singular" } },
+                "group 5: polish: singular",
+                true,
+            ),
+            (
+                PlanError::NotFinite { path: path(), group: "5".into(), what: "rmse".into(), value: f64::NAN },
+                "fit.toml: group 5: the result rmse is not finite (NaN); the model could not be solved on every trial",
+                false,
+            ),
+        ];
+        for (e, text, input) in cases {
+            assert_eq!(e.to_string(), text);
+            assert_eq!(e.is_input(), input, "{text}");
+        }
+    }
 }

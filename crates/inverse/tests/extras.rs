@@ -173,7 +173,9 @@ fn a_trial_may_have_its_own_value_of_a_shared_parameter_but_per_trial_names_are_
     assert_eq!(own, [vec![], vec![Param::K]]);
     let e = FitPlan::from_file(std::path::Path::new("fit.toml"), &text("free = [\"k\"]\nper_trial = [\"n\", \"k\"]"))
         .unwrap_err();
-    assert!(e.0.contains("fit.per_trial: k is also free"), "{}", e.0);
+    let rule = matches!(&e, hillfit_inverse::plan::PlanError::Rule { message, .. }
+        if message.contains("fit.per_trial: k is also free"));
+    assert!(rule && e.is_input(), "{e}");
 }
 
 #[test]

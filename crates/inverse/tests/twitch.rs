@@ -74,6 +74,8 @@ fn the_fit_file_key_sets_every_groups_start() {
     assert!((s.tau1 / 0.035 - 1.0).abs() < 0.02 && (s.tau2 / 0.1 - 1.0).abs() < 0.02, "{s:?}");
     let bad = text.replace("start_from_twitch = \"tw\"", "start_from_twitch = \"nope\"");
     let e = FitPlan::from_file(&path, &bad).unwrap_err();
-    assert!(e.0.contains("no such trial") && e.0.contains("tw"), "{e}");
+    let key = matches!(&e, hillfit_inverse::plan::PlanError::Key { key, value, rule, .. }
+        if key == "fit.start_from_twitch" && value == "\"nope\"" && rule == "no such trial (tw)");
+    assert!(key && e.is_input(), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
