@@ -64,7 +64,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             io_err = Some(e);
         }
     })
-    .map_err(|e| bad_input(format!("{source}: the model could not be solved: {e}")))?;
+    .map_err(|e| {
+        let msg = format!("{source}: the model could not be solved: {e}");
+        if e.is_input() { bad_input(msg) } else { anyhow::anyhow!(msg) }
+    })?;
     if let Some(e) = io_err {
         return Err(e).context("writing trace.csv");
     }

@@ -68,8 +68,10 @@ pub enum PlanError {
 
 impl PlanError {
     /// Whether the input is at fault (exit status 2), not a failed solve (exit status 1).
+    /// A non-finite result is the input's (INTERFACE.md: a value that would be written
+    /// as NaN or infinity exits 2 naming the input).
     pub fn is_input(&self) -> bool {
-        !matches!(self, PlanError::NotFinite { .. } | PlanError::Sens { source: SensError::Solve { .. }, .. })
+        !matches!(self, PlanError::Sens { source: SensError::Solve { .. }, .. })
     }
 }
 
@@ -1666,7 +1668,7 @@ mod tests {
             (
                 PlanError::NotFinite { path: path(), group: "5".into(), what: "rmse".into(), value: f64::NAN },
                 "fit.toml: group 5: the result rmse is not finite (NaN); the model could not be solved on every trial",
-                false,
+                true,
             ),
         ];
         for (e, text, input) in cases {

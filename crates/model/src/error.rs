@@ -48,6 +48,14 @@ pub enum SimError {
     LengthValue { sample: usize },
 }
 
+impl SimError {
+    /// Whether the input is at fault (the variants whose message says "invalid input"),
+    /// not a solve that failed on valid input (exit status 1 in the CLI).
+    pub fn is_input(&self) -> bool {
+        !matches!(self, SimError::StepSizeTooSmall { .. } | SimError::NonFinite { .. } | SimError::TooManySteps { .. })
+    }
+}
+
 /// `Ok` when `ok` and `value` is finite, else the error that names `key`, the value and
 /// its `rule`.
 pub fn check(key: &str, value: f64, ok: bool, rule: &str) -> Result<(), ConfigError> {

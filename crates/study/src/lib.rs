@@ -148,9 +148,15 @@ pub enum RowError {
 }
 
 impl StudyError {
-    /// Whether the input (not the machine) is at fault.
+    /// Whether the input is at fault (exit status 2), not the machine or a failed solve
+    /// (exit status 1). A non-finite result is the input's (INTERFACE.md: a value that
+    /// would be written as NaN or infinity exits 2 naming the input).
     pub fn is_input(&self) -> bool {
-        !matches!(self, StudyError::Io { .. })
+        match self {
+            StudyError::Io { .. } => false,
+            StudyError::Solve { source, .. } => source.is_input(),
+            _ => true,
+        }
     }
 }
 
@@ -200,5 +206,9 @@ mod tests {
             assert!(e.is_input(), "{e}");
             assert_eq!(e.to_string(), want);
         }
+        // A solve that fails on a valid condition is not the input's fault.
+        let failed = SimError::StepSizeTooSmall { time: 0.1, step: 1e-17 };
+        assert!(!StudyError::Solve { condition: "frequency 5".into(), source: failed }.is_input());
+        assert!(StudyError::Solve { condition: "frequency 5".into(), source: SimError::SampleOrder }.is_input());
     }
 }
