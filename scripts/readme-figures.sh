@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Print the README's result blocks anew (the simulate summary, the Table 1 fit, the sweep
+# Print the result blocks of the README and the guide anew (the simulate summary, the Table 1 fit, the sweep
 # optima, the isometric and folder analyses, the design), with their run times. The
-# simulate summary and the fit table are held to the README by the tests; the others
+# simulate summary and the fit table are held to the README and the guide by the tests; the others
 # are for pasting after a change that moves them.
 #   HILLFIT=PATH   run that binary instead of building the release one
 #   QUICK=1        the same commands with each fit stopped after QUICK_ITERS (default 20)

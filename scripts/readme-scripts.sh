@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every script the README tells users to run, in quick mode against an already built
+# Every script the README and the guide tell users to run, in quick mode against an already built
 # `hillfit` (the test command runs this after `cargo test`): the same commands and
 # reports with fewer iterations, so that a script that breaks (an output key gone, a
 # fixture that no longer remakes, a benchmark that no longer parses) fails the tests.

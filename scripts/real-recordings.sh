@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The real-recordings studies (README "Real recordings"): workloopR's twitch, tetanus and
+# The real-recordings studies (the guide's "Real recordings", docs/guide/src/real-recordings.md): workloopR's twitch, tetanus and
 # work loops (fixtures/workloopR), gear ratio 2, P0 = 4.97 N, L0 = 30 mm assumed.
 #   before  configs/fit_workloopR_isometric.toml: activation only, twitch + tetanus,
 #           no passive element, baseline force removed; loops predicted
@@ -98,7 +98,7 @@ sed -e 's/^free = \["tau1", "tau2", "k", "n", "delay", "vmax", /free = ["tau1", 
   -e 's/^c_pe = .*/c_pe = 0.0006686/' -e "s|\"\.\./fixtures|\"$PWD/fixtures|" configs/fit_workloopR.toml > "$out/fit_gfree.toml"
 if [ "${QUICK:-0}" = 1 ]; then sed -i "s/^max_iters = .*/max_iters = ${QUICK_ITERS:-20}/" "$out/fit_gfree.toml"; fi
 /usr/bin/time -f "gfree: %e s" "$bin" fit "$out/fit_gfree.toml" --out "$out/gfree" --force --quiet > "$out/gfree.log"
-# Issue #13: tau1, tau2 from twitch.ddf's kinetics with the fitted K, n and delay (one
+# tau1, tau2 from twitch.ddf's kinetics with the fitted K, n and delay (one
 # evaluation: fit.json's twitch_starts).
 sed -e 's/^max_iters = .*/max_iters = 1\nstart_from_twitch = "twitch"/' -e "s|\"\.\./fixtures|\"$PWD/fixtures|" \
   configs/fit_workloopR.toml > "$out/fit_twitch_start.toml"

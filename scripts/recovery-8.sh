@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The 8-parameter recovery study of issue #12 §3 (README "Recovering muscle properties"):
+# The 8-parameter recovery study (the guide's "Recovering muscle properties", docs/guide/src/fitting.md):
 # one muscle with force-length and passive elements on (configs/recovery8/*.toml);
 # trials an isometric twitch, an isometric tetanus and work loops at 1.25, 2.5 and 5 Hz,
 # sampled at 2 kHz by `hillfit synth`; free vmax, g, tau1, tau2, k, n, k_pe, s_pe

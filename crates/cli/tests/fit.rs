@@ -76,10 +76,10 @@ fn noisy_dogfish_set_fits_within_its_errors_at_or_below_the_true_cost() {
         assert_eq!(id.len(), 4);
         assert!(id.values().all(|v| v.as_bool() == Some(true)), "{id:?}");
     }
-    // The README shows this very table (scripts/readme-figures.sh prints it anew).
-    let readme = fs::read_to_string(workspace("README.md")).unwrap();
+    // The guide shows this very table (scripts/readme-figures.sh prints it anew).
+    let guide = fs::read_to_string(workspace("docs/guide/src/fitting.md")).unwrap();
     for row in fs::read_to_string(dir.join("a/table.md")).unwrap().lines() {
-        assert!(readme.contains(&format!("{row}\n")), "README lacks the fit table row {row:?}");
+        assert!(guide.contains(&format!("{row}\n")), "the guide's fitting page lacks the fit table row {row:?}");
     }
     for f in ["table.md", "fit.json", "trial_dogfish_1.25_c2.svg", "trial_dogfish_1.25_c2.png"] {
         assert!(fs::metadata(dir.join("a").join(f)).unwrap().len() > 100, "{f}");

@@ -5,6 +5,7 @@ mod calcium;
 mod data;
 mod design;
 mod fit;
+mod guide;
 mod inform;
 mod isometric;
 mod keys;

@@ -1,4 +1,4 @@
-//! Issue #10: hostile and careless input. No run may lose a user's file, panic, hang or
+//! Hostile and careless input. No run may lose a user's file, panic, hang or
 //! allocate without bound; bad input exits 2 with a message a person can act on. Every
 //! process runs under a timeout.
 

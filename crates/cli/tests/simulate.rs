@@ -11,10 +11,13 @@ fn simulate_writes_summary_and_trace() {
     for word in ["work", "heat", "efficiency", "power", "P0·L0", "mJ", "mW"] {
         assert!(out.contains(word), "summary lacks {word}: {out}");
     }
-    // The README shows this very summary (scripts/readme-figures.sh prints it anew).
-    let readme = fs::read_to_string(workspace("README.md")).unwrap();
-    for line in out.lines().filter(|l| !l.starts_with("wrote")) {
-        assert!(readme.contains(&format!("    {line}\n")), "README lacks the summary line {line:?}");
+    // The README and the guide's first tutorial show this very summary
+    // (scripts/readme-figures.sh prints it anew).
+    for page in ["README.md", "docs/guide/src/first-simulation.md"] {
+        let text = fs::read_to_string(workspace(page)).unwrap();
+        for line in out.lines().filter(|l| !l.starts_with("wrote")) {
+            assert!(text.contains(&format!("    {line}\n")), "{page} lacks the summary line {line:?}");
+        }
     }
     let base = dir.join("hillfit-out/simulate");
     let json: serde_json::Value =

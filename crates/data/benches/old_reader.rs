@@ -1,4 +1,4 @@
-//! The CSV reader as it was before issue #13 (the `csv` crate, `str::parse` per cell),
+//! The CSV reader as it was before the byte-level parser (the `csv` crate, `str::parse` per cell),
 //! kept only as the baseline that `benches/read.rs` measures the new reader against.
 
 use std::fs::File;

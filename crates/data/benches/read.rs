@@ -1,6 +1,6 @@
 //! CSV reading speed: a 1-million-row, 4-column file (about 36 MB). Run with
 //! `scripts/bench.sh read` or `cargo bench -p hillfit-data --bench read`. The `old_*`
-//! benches run the reader as it was before issue #13 (`benches/old_reader.rs`: the
+//! benches run the reader as it was before the byte-level parser (`benches/old_reader.rs`: the
 //! `csv` crate and `str::parse`) on the same file, as the baseline; run one bench per
 //! process, alternating, to compare them under the same load: `scripts/bench.sh
 //! read-rounds [N] [BENCH]` does that (each run is `cargo bench -p hillfit-data --bench

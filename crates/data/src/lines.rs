@@ -1,4 +1,4 @@
-//! Reading text input line by line within fixed bounds (issue #10, INTERFACE.md
+//! Reading text input line by line within fixed bounds (INTERFACE.md
 //! "Measured data"): a line longer than [`MAX_LINE`] bytes and a NUL byte ("binary
 //! data") are errors at the line where they occur, found before the rest of the file is
 //! read, so `/dev/zero`, a sparse file or a file with one enormous line fails at once and

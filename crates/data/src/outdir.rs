@@ -1,5 +1,5 @@
 //! Output folders (INTERFACE.md "Commands") that appear whole or not at all, and never at the cost of a user's
-//! files (README "Errors and limits", `--out` safety):
+//! files (the guide's "Errors and limits", `--out` safety):
 //!
 //! * `--out` is first normalised lexically ([`normalise`]: `.` dropped, `a/..` removed,
 //!   as a shell's `cd` does), and every rule below applies to the normalised path; a path

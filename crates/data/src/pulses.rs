@@ -9,7 +9,7 @@ use hillfit_model::activation::Train;
 /// 2.5 × the shortest inter-pulse interval. A train lasts from its first pulse to one
 /// pulse interval after its last (`fallback_s` for a single pulse), the span the
 /// `block` gate stays open. The loop runs over the pulses, whatever their values: NaN
-/// or infinite times give odd trains, never a hang or a panic (issue #10).
+/// or infinite times give odd trains, never a hang or a panic.
 pub fn group_trains(pulses: &[f64], gap: Option<f64>, train_frequency: Option<f64>, fallback_s: f64) -> Vec<Train> {
     if pulses.is_empty() {
         return Vec::new();

@@ -3,7 +3,7 @@
 //! optionally `stim` (0/1), in any order and case; other columns are ignored.
 //! `t` is accepted for `time` and `position` for `length` (workloopR's name).
 //!
-//! As rigs and spreadsheets write it (issue #13 §3):
+//! As rigs and spreadsheets write it:
 //! * a column name may carry its unit: `Time (s)`, `Length [mm]`, `Force (mN)`,
 //!   `force_N`, `length/mm`, `t ms`; unit names are case-insensitive: time `s`, `ms`
 //!   (converted to s); length `mm`, `m`, `µm`/`um` (read as mm ÷ 1000), `L0`; force `N`,
@@ -24,7 +24,7 @@
 //! Read in one pass over the bytes as a stream of bounded lines ([`crate::lines`]):
 //! rows are handed to a callback one at a time, so memory is bounded by what the caller
 //! keeps, and a file that is not text (a NUL byte) or has a line over 1 MiB fails at
-//! that line, before the rest is read (issue #10). Numbers are parsed from the bytes in
+//! that line, before the rest is read. Numbers are parsed from the bytes in
 //! place, no `String` per field: a plain row (`[-+]digits.digits` fields, no quotes or
 //! blanks) by an exact fast path (Clinger's, digits eight at a time), anything else by
 //! `fast-float2`, with the same values. Plain rows are parsed straight from the read
@@ -1270,8 +1270,8 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
 /// Read a whole CSV file into a [`Trace`]: time in s, length and force in the units the
 /// header names (`length_unit`, `force_unit`; `None` where it names none: the `[data]`
 /// table says), with the layout's `notes`. Read on the calling thread: on this
-/// project's shared 2-core machines a second thread cost more than it saved (issue #13
-/// bench figures); [`read_csv_threads`] uses more.
+/// project's shared 2-core machines a second thread cost more than it saved
+/// (`scripts/bench.sh read-rounds`); [`read_csv_threads`] uses more.
 pub fn read_csv(path: &Path) -> Result<Trace, ReadError> {
     read_csv_threads(path, 1)
 }

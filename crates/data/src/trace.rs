@@ -131,7 +131,7 @@ impl Trace {
 
     /// Sampling interval, s, of uniformly spaced samples (to 1e-6 relative). Errors,
     /// naming the file: "too few samples (N)" for fewer than two, or "samples are not
-    /// uniformly spaced" with the first interval that is off (issue #10).
+    /// uniformly spaced" with the first interval that is off.
     pub fn sample_interval(&self) -> Result<f64, ReadError> {
         let n = self.time_s.len();
         if n < 2 {
@@ -215,7 +215,7 @@ impl Trace {
 
     /// Convert to the model's units with `[data]` options and the muscle's `p0` (N) and
     /// `l0` (mm). Every converted value must be finite: an error names the file and the
-    /// first sample that is not (issue #10; INTERFACE.md "Measured data"). Units given
+    /// first sample that is not (INTERFACE.md "Measured data"). Units given
     /// in `opts` override the file's (a `.ddf`'s channels, a CSV header's `Force (mN)`;
     /// INTERFACE.md "Additions (second round)"); without either, columns are taken as
     /// already normalised. Offsets are in the column's units as recorded (before the

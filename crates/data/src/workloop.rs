@@ -5,7 +5,7 @@
 //!
 //! No loop here depends on a float value for its end: every loop runs over indices
 //! (a NaN compares as neither up nor down in [`find_peaks`]), so NaN, infinite or huge
-//! input gives NaN or empty results, never a hang or a panic (issue #10). Keeping
+//! input gives NaN or empty results, never a hang or a panic. Keeping
 //! values finite is the callers' part: the readers and [`crate::Trace::normalise`]
 //! refuse non-finite values.
 

@@ -1,4 +1,4 @@
-//! CSV dialects as rigs and spreadsheets write them (issue #13 §3; INTERFACE.md
+//! CSV dialects as rigs and spreadsheets write them (INTERFACE.md
 //! "Additions (second round)"): units in the header, `;` and tab delimiters, `#`
 //! comments, a byte-order mark, decimal commas, CRLF, quotes. Each gives the same trace
 //! as the clean comma file; a header that matches nothing lists what it found.

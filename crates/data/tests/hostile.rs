@@ -1,4 +1,4 @@
-//! Hostile and careless input (issue #10): devices, sparse files, enormous lines, binary
+//! Hostile and careless input: devices, sparse files, enormous lines, binary
 //! data and non-finite or huge numbers are errors that name the file and line, found
 //! at once and in bounded memory; nothing loops or panics on NaN, infinity or huge values.
 

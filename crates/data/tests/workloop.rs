@@ -17,7 +17,7 @@ fn workloop_ddf_matches_workloopr_per_cycle_work() {
     let expect = [(4, 0.003007098, 0.09085517), (5, 0.003282334, 0.09870268), (6, 0.003601049, 0.09812219)];
     for (k, w, p) in expect {
         let c = &cyc[k - 1];
-        // The issue asks for 0.5 %; the same filter, peak finder and rounding give the
+        // 0.5 % would do; the same filter, peak finder and rounding give the
         // printed digits exactly.
         assert!(((c.work_j - w) / w).abs() < 1e-6, "cycle {k}: work {} J vs workloopR {w} J", c.work_j);
         assert!(

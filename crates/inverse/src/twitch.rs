@@ -1,4 +1,4 @@
-//! A quick start for `τ1, τ2` from a measured twitch (issue #13; INTERFACE.md
+//! A quick start for `τ1, τ2` from a measured twitch (INTERFACE.md
 //! refinements, `[fit] start_from_twitch`): the twitch's time to peak and half-relaxation
 //! time, located as `hillfit isometric` locates them (workloopR's `isometric_timing`,
 //! [`hillfit_data::isometric`]) and refined between samples, and the `τ1, τ2` at which

@@ -1,4 +1,4 @@
-//! Issue #12 §4 on workloopR's recordings: the muscle fitted by configs/fit_workloopR.toml
+//! workloopR's recordings: the muscle fitted by configs/fit_workloopR.toml
 //! (configs/workloopR_muscle.toml) predicts a held-out loop within the target and its
 //! estimate does not clamp where the muscle carries force. The study itself, with every
 //! figure, is scripts/real-recordings.sh.
@@ -45,7 +45,7 @@ fn the_fitted_muscle_predicts_the_held_out_4_pulse_loop_within_0_06_p0() {
 /// Where the CE carries more than 0.05 P0, `Act = P/P′` stays below 1 on the four loops
 /// of wl_duration_trials (workloop.ddf, a preparation twice as strong as the fitted one,
 /// clamps 524 of 2397 there; at rest every file's force lies below the passive element's
-/// and the estimate clamps `Act` to 0 — README "Real recordings").
+/// and the estimate clamps `Act` to 0 — the guide's "Real recordings").
 #[test]
 fn the_estimate_with_the_fitted_muscle_clamps_under_5_percent_where_force_exceeds_0_05_p0() {
     let cfg = muscle();

@@ -1,7 +1,7 @@
-//! Issue #12 §3 in small: muscle properties, activation and passive constants come back
+//! The recovery study in small: muscle properties, activation and passive constants come back
 //! from synthetic trials of a muscle with the force–length and passive elements on. The
 //! full 8-parameter study (twitch, tetanus, three loops at 2 kHz) is
-//! `scripts/recovery-8.sh`; its figures are in the README.
+//! `scripts/recovery-8.sh`; its figures are in the guide (docs/guide/src/fitting.md).
 
 use std::time::Instant;
 

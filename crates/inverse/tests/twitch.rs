@@ -1,4 +1,4 @@
-//! Issue #13: `[fit] start_from_twitch` derives τ1, τ2 starts from a twitch's time to
+//! `[fit] start_from_twitch` derives τ1, τ2 starts from a twitch's time to
 //! peak and half-relaxation time through the model's own twitch.
 
 use hillfit_inverse::fit::Trial;

@@ -123,7 +123,7 @@ fn extension_variant(which: &str) -> Config {
 }
 
 /// The bundled configs under the earlier energetics reading (`thermoelastic =
-/// "shortening"`), which reproduces the first round's results bit for bit: against an
+/// "shortening"`), which reproduces the results of that reading bit for bit: against an
 /// old build's `simulate`, the code's own cost, without the new contract's steps.
 #[divan::bench(args = ["dogfish_0.71", "dogfish_1.25", "dogfish_5", "mouse_3", "fig2_twitch", "fig2_block"])]
 fn simulate_earlier_contract(bencher: divan::Bencher, name: &str) {

@@ -381,7 +381,7 @@ pub enum Thermoelastic {
 
 /// Options of the heat model (`[energetics]`, MODEL.md §7).
 ///
-/// The key of the first round, `lengthening_adds_labile_thermoelastic`, is refused with
+/// The earlier key `lengthening_adds_labile_thermoelastic` is refused with
 /// a message naming its two replacements (INTERFACE.md, "Additions (second round)").
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "EnergeticsToml")]
