@@ -107,6 +107,22 @@ impl Config {
 
 /// Parse a TOML config and validate it. Errors name the line (syntax, unknown or
 /// mistyped keys) or the key (values out of range).
+///
+/// ```
+/// let cfg = hillfit_config::parse("[protocol]\nduty = 0.3\n")?;
+/// assert_eq!(cfg.protocol.duty, 0.3);
+/// assert_eq!(cfg.muscle.vmax, 3.8); // every other key at its default
+///
+/// let e = hillfit_config::parse("[protocol]\nduty = 1.5\n").unwrap_err();
+/// assert!(e.to_string().contains("protocol.duty = 1.5"), "{e}");
+/// # Ok::<(), hillfit_config::ConfigError>(())
+/// ```
+///
+/// # Errors
+///
+/// [`ConfigError::Parse`] for text that is not TOML or has an unknown or mistyped key
+/// (the message starts with the line and column), [`ConfigError::Invalid`] for a value
+/// outside its range (naming the key, the value and the rule).
 pub fn parse(text: &str) -> Result<Config, ConfigError> {
     let file: File = hillfit_data::toml_file::parse(text).map_err(ConfigError::Parse)?;
     let cfg = Config::from(file);

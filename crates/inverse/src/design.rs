@@ -499,6 +499,23 @@ fn axis(a: &Axis, key: &str) -> Result<(), DesignError> {
 impl DesignPlan {
     /// Parse and check a DESIGN.toml text; every count is range-checked before anything
     /// is allocated. Messages name the key (the caller adds the file).
+    ///
+    /// ```
+    /// use hillfit_inverse::design::DesignPlan;
+    ///
+    /// let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/design_dogfish.toml");
+    /// let plan = DesignPlan::parse(&std::fs::read_to_string(path).unwrap())?;
+    /// assert_eq!(plan.free.len(), 4); // tau1, tau2, k, n
+    /// assert!(plan.n_candidates() > 100);
+    /// # Ok::<(), hillfit_inverse::design::DesignError>(())
+    /// ```
+    ///
+    /// # Errors
+    ///
+    /// A [`DesignError`] naming the key: text that is not TOML or has an unknown key, a
+    /// value of the prior outside its range, a free parameter the prior makes inert, a
+    /// count or grid out of range, a candidate with too few samples for its free
+    /// parameters.
     pub fn parse(text: &str) -> Result<DesignPlan, DesignError> {
         let f: DesignFile = hillfit_data::toml_file::parse(text).map_err(bad)?;
         let cfg = |e: hillfit_model::ConfigError| bad(e.to_string());

@@ -202,6 +202,26 @@ fn activation_of(p: f64, p_full: f64, act_floor: f64) -> (f64, bool) {
 /// 4. heat rate by §7 with this `Act` (times `f_L`, §9.1; `τ` from the trains'
 ///    onsets), work `−∫P dL_MTU`
 ///    and heat by the trapezoid rule.
+///
+/// ```
+/// use hillfit_inverse::{EstimateOptions, estimate};
+/// use hillfit_model::Model;
+///
+/// let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+/// let cfg = hillfit_config::parse(&std::fs::read_to_string(root.join("configs/workloopR_muscle.toml")).unwrap())?;
+/// let tr = hillfit_data::read_trace(&root.join("fixtures/workloopR/workloop.ddf"))?;
+/// let m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width)?;
+/// let (rows, summary) = estimate(&Model::from_config(&cfg), &m, &cfg.estimate)?;
+/// assert_eq!(rows.len(), m.time_s.len());
+/// assert!(summary.work > 0.0 && summary.efficiency.is_some());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
+/// # Errors
+///
+/// An [`EstimateError`] for a trace the differentiator cannot take: shorter than its
+/// window, columns of unequal length, times that do not increase or that jump across a
+/// window.
 pub fn estimate(
     model: &Model,
     m: &Measured,

@@ -819,6 +819,28 @@ pub struct FitPlan {
 impl FitPlan {
     /// Parse and check the text of the fit file at `path` and read its trials (paths
     /// relative to the file). Every fault is a [`PlanError`] naming the file and key.
+    ///
+    /// ```
+    /// use hillfit_inverse::plan::FitPlan;
+    ///
+    /// let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/fit_dogfish.toml");
+    /// let plan = FitPlan::from_file(&path, &std::fs::read_to_string(&path).unwrap())?;
+    /// assert_eq!(plan.groups, ["0.71", "1.25", "5"]);
+    /// assert_eq!(plan.trials.len(), 9);
+    /// // `plan.run(&|_cost| {})` fits every group (about a second on two cores).
+    ///
+    /// let bad = std::fs::read_to_string(&path).unwrap().replace("starts = 2", "starts = 0");
+    /// let e = FitPlan::from_file(&path, &bad).unwrap_err();
+    /// assert!(e.is_input() && e.to_string().ends_with("fit.starts = 0: must be in 1..=1000"), "{e}");
+    /// # Ok::<(), hillfit_inverse::plan::PlanError>(())
+    /// ```
+    ///
+    /// # Errors
+    ///
+    /// A [`PlanError`]: the file's text ([`PlanError::Parse`]), a section's range
+    /// ([`PlanError::Config`]), a key of `[fit]` ([`PlanError::Key`]), a rule its keys
+    /// break together ([`PlanError::Rule`]), a trial's table ([`PlanError::Table`]), its
+    /// data file ([`PlanError::Read`]) or its stimulus ([`PlanError::Trial`]).
     pub fn from_file(path: &Path, text: &str) -> Result<FitPlan> {
         let file = parse_file(path, text)?;
         let (loss, stages) = stages_of(&file.fit, path, file.activation.model)?;
@@ -898,6 +920,12 @@ impl FitPlan {
     /// Run the stages in order; a stage that fitted one group hands its values to every
     /// group, otherwise each group carries its own. Returns one result per group, in
     /// group order (the last stage that fitted it). `progress` gets every cost evaluated.
+    ///
+    /// # Errors
+    ///
+    /// [`PlanError::Fit`] (or [`PlanError::TrialFit`]) for a group that cannot be
+    /// fitted, [`PlanError::Sens`] for a polish or profile that fails where the file asked
+    /// for it, [`PlanError::NotFinite`] for a result that is not finite.
     pub fn run(&self, progress: &(dyn Fn(f64) + Sync)) -> Result<Vec<GroupOut>> {
         self.run_observed(progress, &|_| {})
     }
@@ -1622,7 +1650,7 @@ mod tests {
                     value: "0".into(),
                     rule: "must be in 1..=64".into(),
                 },
-                "fit.toml: fit.starts = 0: must be in 1..=64",
+                "fit.toml: fit.starts = 0: must be in 1..=1000",
                 true,
             ),
             (

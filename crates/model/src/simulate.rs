@@ -126,6 +126,25 @@ pub fn protocol_drive(cfg: &Config) -> Drive<Sinusoid> {
 
 /// Run a config's protocol and summarise it. With `trace`, rows every `output.dt` go to
 /// `sink`; the summary does not depend on whether a trace is taken.
+///
+/// ```
+/// use hillfit_model::{Config, simulate};
+///
+/// // The defaults are L&W Table 1's dogfish row at 1.25 Hz, duty 0.121, phase 5 %.
+/// let cfg = Config::default();
+/// let mut rows = 0;
+/// let s = simulate(&cfg, true, &mut |_row| rows += 1)?;
+/// assert_eq!(rows, 3201); // 2 cycles of 0.8 s every 0.5 ms, both ends included
+/// assert!((s.work - 0.030163).abs() < 5e-7 && s.n_pulses == 3);
+/// # Ok::<(), hillfit_model::SimError>(())
+/// ```
+///
+/// # Errors
+///
+/// A [`SimError`] when the solve cannot be completed (the step size at its floor, a
+/// non-finite state, the step budget spent). A config is checked by
+/// [`Config::validate`] before it is run by the front ends; an unchecked one may fail
+/// here.
 pub fn simulate(cfg: &Config, trace: bool, sink: &mut dyn FnMut(&TraceRow)) -> Result<Summary, SimError> {
     let model = Model::from_config(cfg);
     let drive = protocol_drive(cfg);
@@ -135,6 +154,22 @@ pub fn simulate(cfg: &Config, trace: bool, sink: &mut dyn FnMut(&TraceRow)) -> R
 }
 
 /// [`simulate`] without a trace.
+///
+/// ```
+/// use hillfit_model::{Config, simulate_summary};
+///
+/// let mut cfg = Config::default();
+/// cfg.protocol.duty = 0.3;
+/// cfg.validate()?;
+/// let s = simulate_summary(&cfg)?;
+/// assert_eq!(s.n_pulses, 6);
+/// assert!((s.efficiency.unwrap() - 0.265280).abs() < 5e-7);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
+/// # Errors
+///
+/// As [`simulate`].
 pub fn simulate_summary(cfg: &Config) -> Result<Summary, SimError> {
     simulate(cfg, false, &mut |_| {})
 }
