@@ -9,6 +9,7 @@ mod guide;
 mod inform;
 mod isometric;
 mod keys;
+mod layering;
 mod measured;
 mod messages;
 mod paths;

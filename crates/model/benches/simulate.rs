@@ -10,7 +10,11 @@ fn main() {
 fn load(name: &str) -> Config {
     let path = format!("{}/../../configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    hillfit_config::parse(&text).unwrap_or_else(|e| panic!("{path}: {e}")).model
+    // The model's own sections (the bundled configs loaded here have no `[data]` or
+    // `[estimate]`), checked as `hillfit_config::parse` checks them.
+    let cfg: Config = toml::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"));
+    cfg.validate().unwrap_or_else(|e| panic!("{path}: {e}"));
+    cfg
 }
 
 #[divan::bench(
