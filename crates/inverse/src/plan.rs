@@ -1648,7 +1648,7 @@ mod tests {
                     path: path(),
                     key: "fit.starts".into(),
                     value: "0".into(),
-                    rule: "must be in 1..=64".into(),
+                    rule: "must be in 1..=1000".into(),
                 },
                 "fit.toml: fit.starts = 0: must be in 1..=1000",
                 true,

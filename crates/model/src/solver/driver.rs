@@ -8,7 +8,7 @@
 //! crossing, or switches branch when the crossing is at the start (at most once per
 //! point), or takes shorter steps where both branches leave at once (a tangency).
 
-use super::{Crossing, LANDED, Stats, Step, System, crossing, next_step};
+use super::{Crossing, LANDED, Stats, Step, System, crossing, find_root, next_step};
 use crate::error::SimError;
 
 /// The rates at the start of a step: values, `∂f/∂y₀` and (for methods that use it)
@@ -240,6 +240,7 @@ impl<M> Driver<M> {
         M: Method<N, Y>,
     {
         let mut tries = Tries::default();
+        self.aim_at_take_off(sys, run, t1, y, f, above, &mut tries)?;
         loop {
             let (h, last, t_new) =
                 next_step(&self.stats, self.max_steps, self.h, run.t, tries.target.map_or(t1, |(tr, _)| tr))?;
@@ -266,6 +267,43 @@ impl<M> Driver<M> {
         }
     }
 
+    /// On the floor with a rate that keeps the state there, the step ends where that rate
+    /// turns (the state takes off there), if it turns before the step would end: a held
+    /// step past it would release the state late, by up to a step.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn aim_at_take_off<const N: usize, Y: System<N>>(
+        &mut self,
+        sys: &Y,
+        run: &Run<M::At>,
+        t1: f64,
+        y: &[f64; N],
+        f: &StartRates<N>,
+        above: bool,
+        tries: &mut Tries,
+    ) -> Result<(), SimError>
+    where
+        M: Method<N, Y>,
+    {
+        let Some(fl) = sys.floor0() else { return Ok(()) };
+        if !(y[0] == fl && f.f0[0] <= 0.0) {
+            return Ok(());
+        }
+        let (h, _, t_new) = next_step(&self.stats, self.max_steps, self.h, run.t, t1)?;
+        let mut rate = |t: f64| {
+            self.stats.evaluations += 1;
+            sys.rates(&sys.at(t), fl, above)[0]
+        };
+        let g1 = rate(t_new);
+        if g1 > 0.0 {
+            let tr = find_root(&mut rate, run.t, t_new, f.f0[0], g1, 1e-12 * h);
+            if tr - run.t > 1e-6 * h && tr < t_new {
+                tries.target = Some((tr, above));
+            }
+        }
+        Ok(())
+    }
+
     /// The floor and switching-level checks of an attempt.
     #[inline(always)]
     fn verdict<const N: usize, Y: System<N>>(
@@ -280,15 +318,22 @@ impl<M> Driver<M> {
         M: Method<N, Y>,
     {
         let (t, y, above) = (span.t, span.y, span.above);
-        // A step that ends below the floor (a slack SEE begins) lands on it.
+        // A step that ends below the floor (a slack SEE begins) lands on it; so does one
+        // that dips below it inside and comes back (its stages, or for methods without
+        // interior stages its interpolant, show where).
         if let Some(fl) = sys.floor0()
             && tries.relocations < 4
             && y[0] > fl
-            && a.end_state()[0] < fl
-            && let Crossing::At(tr) = crossing(fl, &self.method.step(a, span, &a.end_state(), false))
         {
-            self.land(tries, (tr, above), a.err(), h);
-            return Verdict::Retry;
+            let target = if a.end_state()[0] < fl {
+                crossing(fl, &self.method.step(a, span, &a.end_state(), false))
+            } else {
+                self.method.off_side(fl, a, Span { above: true, ..span }).unwrap_or(Crossing::None)
+            };
+            if let Crossing::At(tr) = target {
+                self.land(tries, (tr, above), a.err(), h);
+                return Verdict::Retry;
+            }
         }
         // A step whose stages left its branch's side (at the end, or inside and back):
         // land on the first crossing, or switch branch when it is at the start.

@@ -384,7 +384,7 @@ impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> 
         }
         let stage = quadrature_stages(tab, h, y, &z, &rates);
         let ynew = stage[S - 1];
-        let err = estimate::<N, S, Y>(tab, tol, h, y, &ynew, &z, &rates, f, w[S - 1]);
+        let err = estimate::<N, S, Y>(tab, tol, h, (y, &ynew), (&z, newton.held), &rates, f, w[S - 1]);
         if !err.is_finite() || ynew.iter().any(|v| !v.is_finite()) {
             return None;
         }
@@ -441,6 +441,8 @@ struct Newton<const S: usize> {
     /// The last correction, and its size in units of the tolerance.
     dz: [f64; S],
     last_norm: f64,
+    /// Whether the stiff component is held on the floor over the step.
+    held: bool,
 }
 
 impl<const S: usize> RadauIia<S> {
@@ -481,7 +483,8 @@ impl<const S: usize> RadauIia<S> {
         let mut eta = (0.8 * self.eta.max(f64::EPSILON).ln()).exp();
         let mut norm_prev = f64::INFINITY;
         let mut dz = [0.0; S];
-        let mut converged = hold_on_floor(stats, sys, ats, y, f0, above, z, f);
+        let held = hold_on_floor(stats, sys, ats, y, f0, above, z, f);
+        let mut converged = held;
         let mut last_norm = 0.0;
         let mut lu = None;
         for it in 0..if converged { 0 } else { MAX_NEWTON } {
@@ -534,7 +537,7 @@ impl<const S: usize> RadauIia<S> {
             return None;
         }
         self.eta = eta;
-        Some(Newton { dz, last_norm })
+        Some(Newton { dz, last_norm, held })
     }
 
     /// The step's interpolant through `y` at `t` and the stage values (`y1` replacing the
@@ -634,26 +637,31 @@ fn apply<const S: usize>(z: &mut [f64; S], dz: &[f64; S], sc: &[f64; S]) -> f64 
 
 /// The filtered embedded error estimate (scaled RMS) of a collocation step from the
 /// rates `f` at its start, the stage increments `z` and stage rates `rates`; `w_end` is
-/// the tolerance scale of component 0 at the end.
+/// the tolerance scale of component 0 at the end. A stiff component held on the floor
+/// over the step is exact there (it is the floor by construction, whatever its rate), so
+/// only the quadratures' errors count.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn estimate<const N: usize, const S: usize, Y: System<N>>(
     tab: &Tableau<S>,
     (rtol, atol): (f64, f64),
     h: f64,
-    y: &[f64; N],
-    ynew: &[f64; N],
-    z: &[f64; S],
+    (y, ynew): (&[f64; N], &[f64; N]),
+    (z, held): (&[f64; S], bool),
     rates: &[[f64; N]; S],
     f: &StartRates<N>,
     w_end: f64,
 ) -> f64 {
     let (fs, jac) = (&f.f0, &f.jac);
-    let mut raw0 = tab.gamma0 * h * fs[0];
-    for i in 0..S {
-        raw0 += tab.e[i] * z[i];
-    }
-    let x0 = raw0 / (1.0 - h * tab.gamma0 * jac[0]);
+    let x0 = if held {
+        0.0
+    } else {
+        let mut raw0 = tab.gamma0 * h * fs[0];
+        for i in 0..S {
+            raw0 += tab.e[i] * z[i];
+        }
+        raw0 / (1.0 - h * tab.gamma0 * jac[0])
+    };
     let sc = atol + rtol * w_end * y[0].abs().max(ynew[0].abs());
     let mut sum = (w_end * x0 / sc).powi(2);
     for q in 1..Y::CONTROLLED {
