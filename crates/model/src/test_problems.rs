@@ -4,6 +4,22 @@
 use crate::real::{Dual1, Dual2, Real};
 use crate::solver::{Radau, Rodas, Step, System};
 
+/// The [`System`] items of a problem whose time part is the time itself.
+macro_rules! time_is_the_time_part {
+    () => {
+        type At<T: Real> = T;
+        fn at<T: Real>(&self, t: T) -> T {
+            t
+        }
+        fn value_of(at: &Dual2) -> f64 {
+            at.v
+        }
+        fn lift(at: &f64) -> Dual1 {
+            Dual1::cst(*at)
+        }
+    };
+}
+
 /// Prothero–Robinson: `y' = λ(y − sin t) + cos t`, solution `y = sin t` from 0;
 /// component 1 integrates `y` (exact `1 − cos t`). Stiff for large `−λ`, with a slowly
 /// varying quasi-steady state: the situation of the muscle's force equation.
@@ -12,16 +28,7 @@ pub struct Prothero {
 }
 
 impl System<2> for Prothero {
-    type At<T: Real> = T;
-    fn at<T: Real>(&self, t: T) -> T {
-        t
-    }
-    fn value_of(at: &Dual2) -> f64 {
-        at.v
-    }
-    fn lift(at: &f64) -> Dual1 {
-        Dual1::cst(*at)
-    }
+    time_is_the_time_part!();
     fn rates<T: Real>(&self, t: &T, y: T, _above: bool) -> [T; 2] {
         [(y - t.sin()) * self.lambda + t.cos(), y]
     }
@@ -79,16 +86,7 @@ fn every_method_meets_its_tolerance_on_prothero_robinson_stiff_or_not() {
 pub struct Kink;
 
 impl System<2> for Kink {
-    type At<T: Real> = T;
-    fn at<T: Real>(&self, t: T) -> T {
-        t
-    }
-    fn value_of(at: &Dual2) -> f64 {
-        at.v
-    }
-    fn lift(at: &f64) -> Dual1 {
-        Dual1::cst(*at)
-    }
+    time_is_the_time_part!();
     fn rates<T: Real>(&self, _t: &T, y: T, above: bool) -> [T; 2] {
         [T::cst(if above { 2.0 } else { 1.0 }), y]
     }
@@ -105,16 +103,7 @@ impl System<2> for Kink {
 pub struct Floor;
 
 impl System<2> for Floor {
-    type At<T: Real> = T;
-    fn at<T: Real>(&self, t: T) -> T {
-        t
-    }
-    fn value_of(at: &Dual2) -> f64 {
-        at.v
-    }
-    fn lift(at: &f64) -> Dual1 {
-        Dual1::cst(*at)
-    }
+    time_is_the_time_part!();
     fn rates<T: Real>(&self, t: &T, y: T, _above: bool) -> [T; 2] {
         [-t.sin(), y]
     }

@@ -33,34 +33,12 @@ fn row(out: &mut CsvWriter<Vec<u8>>, g: &Grid, i: u64, s: &Summary) -> std::io::
         None => &"",
     };
     let (fr, du, ph) = (g.freqs.get(f), g.duties.get(d), g.phases.get(p));
-    if let (Some(pw), Some(tw)) = (&s.passive_work, &s.total_work) {
-        return out.row_of::<[&dyn Display; 12], _>([
-            &fr,
-            &du,
-            &ph,
-            &s.work,
-            &s.heat,
-            &s.energy,
-            eff,
-            &s.power,
-            &s.peak_force,
-            &s.n_pulses,
-            pw,
-            tw,
-        ]);
-    }
-    out.row_of::<[&dyn Display; 10], _>([
-        &fr,
-        &du,
-        &ph,
-        &s.work,
-        &s.heat,
-        &s.energy,
-        eff,
-        &s.power,
-        &s.peak_force,
-        &s.n_pulses,
-    ])
+    let plain: [&dyn Display; 10] =
+        [&fr, &du, &ph, &s.work, &s.heat, &s.energy, eff, &s.power, &s.peak_force, &s.n_pulses];
+    // With `[passive]`, its two columns follow (MODEL.md §9.2).
+    let passive = s.passive_work.as_ref().zip(s.total_work.as_ref());
+    let extra = passive.map(|(pw, tw)| [pw as &dyn Display, tw as &dyn Display]);
+    out.row_of(plain.into_iter().chain(extra.into_iter().flatten()))
 }
 
 /// Parse a shard spec `I/N` (0 ≤ I < N).
