@@ -434,7 +434,7 @@ pub fn fit_budget(plan: &FitPlan, text: &str) -> u64 {
     let int = |k: &str, d: i64| fit.and_then(|f| f.get(k)).and_then(|v| v.as_integer()).unwrap_or(d).max(1) as u64;
     let (starts, iters) = (int("starts", 4), int("max_iters", 4000));
     let mut n = 0;
-    for (_, chosen, mode) in &plan.stages {
+    for hillfit_inverse::plan::Stage { groups: chosen, mode, .. } in &plan.stages {
         let groups = chosen.clone().unwrap_or_else(|| plan.groups.clone());
         for g in &groups {
             let members = plan.trials.iter().filter(|t| &t.group == g).count() as u64;
@@ -459,7 +459,7 @@ pub fn run_fit(plan: &FitPlan, ctl: &Ctl) -> PyResult<(Vec<GroupOut>, Correlatio
         .par_iter()
         .map(|o| {
             ctl.stop_if_cancelled();
-            let free = plan.stages[o.stage - 1].0.clone();
+            let free = plan.stages[o.stage - 1].free.clone();
             // With rundown or per-trial values, the fit's own covariance (over every
             // coordinate, its shared block here).
             if let Some(j) = o.joint.as_ref().filter(|j| !j.extra_values.is_empty()) {

@@ -12,7 +12,15 @@ use super::file::*;
 use crate::fit::{Loss, ModelParams, Param, Trial, TrialExtra};
 
 /// A stage: its free parameters, the groups it fits (`None`: all) and the mode.
-pub(crate) type Stage = (Vec<Param>, Option<Vec<String>>, Mode);
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stage {
+    /// The parameters this stage fits.
+    pub free: Vec<Param>,
+    /// The groups it fits (`None`: every group).
+    pub groups: Option<Vec<String>>,
+    /// One parameter set per group, or L&W's per-trial average.
+    pub mode: Mode,
+}
 
 /// The loss and the stages of `[fit]`, with the profiled parameters free in the last
 /// stage and polish or profiles only on least squares.
@@ -45,9 +53,13 @@ pub(crate) fn stages_of(
         if let Some(g) = s.groups.as_deref().and_then(twice) {
             return Err(rule(path, format!("fit.stage[{}].groups: {g:?} is given twice", i + 1)));
         }
-        stages.push((params_of(&s.free, path, &key)?, s.groups.clone(), s.mode.unwrap_or(fit.mode)));
+        stages.push(Stage {
+            free: params_of(&s.free, path, &key)?,
+            groups: s.groups.clone(),
+            mode: s.mode.unwrap_or(fit.mode),
+        });
     }
-    let last: &[Param] = stages.last().map_or(&[], |s: &(Vec<Param>, _, _)| &s.0);
+    let last: &[Param] = stages.last().map_or(&[], |s: &Stage| &s.free);
     for q in params_of_opt(&fit.profile, path, "fit.profile")? {
         if !last.contains(&q) {
             return Err(rule(path, format!("fit.profile: {} is not free in the last stage", q.name())));
@@ -82,12 +94,12 @@ pub(crate) fn check_names(
             return Err(rule(path, format!("fit.start.{g:?} names no group (groups: {})", groups.join(", "))));
         }
     }
-    for (si, (_, chosen, _)) in stages.iter().enumerate() {
+    for (si, Stage { groups: chosen, .. }) in stages.iter().enumerate() {
         if let Some(g) = chosen.iter().flatten().find(|g| !groups.contains(g)) {
             return Err(rule(path, format!("stage {}: unknown group {g:?}", si + 1)));
         }
     }
-    if stages.iter().any(|s| s.0.contains(&Param::P0)) {
+    if stages.iter().any(|s| s.free.contains(&Param::P0)) {
         if let Some(t) = trials.iter().chain(predicted).find(|t| t.p0_ref.is_none()) {
             return Err(rule(
                 path,
@@ -151,7 +163,7 @@ pub(crate) fn check_used(
     use hillfit_model::registry::{unused_by_model, unused_message};
     // What earlier stages fitted has moved from its start by the time a later one runs.
     let mut so_far: Vec<Param> = Vec::new();
-    for (si, (free, chosen, _)) in stages.iter().enumerate() {
+    for (si, Stage { free, groups: chosen, .. }) in stages.iter().enumerate() {
         so_far.extend(free.iter().copied());
         let mut fitted = starts.iter().filter(|(g, _)| chosen.as_ref().is_none_or(|c| c.contains(g))).map(|(_, p)| p);
         let Some(first) = fitted.next() else { continue };
@@ -211,7 +223,7 @@ pub(crate) fn extras_of(
 ) -> Result<Extras> {
     let fit = &file.fit;
     let at = |msg: String| rule(path, msg);
-    let shared: Vec<Param> = stages.iter().flat_map(|s| s.0.iter().copied()).collect();
+    let shared: Vec<Param> = stages.iter().flat_map(|s| s.free.iter().copied()).collect();
     let per_trial = params_of_opt(&fit.per_trial, path, "fit.per_trial")?;
     let mut own: Vec<Vec<Param>> = Vec::with_capacity(file.trial.len());
     for (i, t) in file.trial.iter().enumerate() {
@@ -271,7 +283,7 @@ pub(crate) fn extras_of(
          (MODEL.md §11.4)"
             .into()));
     }
-    if (fit.rundown || !per_trial.is_empty() || any_own) && stages.iter().any(|s| s.2 == Mode::PerTrialAverage) {
+    if (fit.rundown || !per_trial.is_empty() || any_own) && stages.iter().any(|s| s.mode == Mode::PerTrialAverage) {
         let what = if fit.rundown { "fit.rundown" } else { "fit.per_trial (or a trial's own)" };
         return Err(at(format!(
             "{what} needs mode = \"joint\": mode = \"per_trial_average\" fits each trial alone (MODEL.md §11.4–11.5)"

@@ -19,8 +19,8 @@ pub struct FitPlan {
     pub path: PathBuf,
     pub loss: Loss,
     pub base: ModelParams,
-    /// Stages in order: free parameters, the groups fitted (`None`: all), the mode.
-    pub stages: Vec<(Vec<Param>, Option<Vec<String>>, Mode)>,
+    /// Stages in order.
+    pub stages: Vec<Stage>,
     /// Fitted trials, and `[[predict]]` trials predicted with a group's result.
     pub trials: Vec<Trial>,
     pub predicted: Vec<Trial>,
@@ -143,7 +143,7 @@ impl FitPlan {
 
     /// The free parameters of the last stage (the columns of the table's SEs).
     pub fn last_free(&self) -> &[Param] {
-        self.stages.last().map_or(&[], |s| &s.0)
+        self.stages.last().map_or(&[], |s| &s.free)
     }
 
     /// Run the stages in order; a stage that fitted one group hands its values to every
@@ -161,7 +161,7 @@ impl FitPlan {
 
     /// How many group fits the stages hold (for progress reports).
     pub fn fits_total(&self) -> usize {
-        self.stages.iter().map(|(_, chosen, _)| chosen.as_ref().map_or(self.groups.len(), Vec::len)).sum()
+        self.stages.iter().map(|s| s.groups.as_ref().map_or(self.groups.len(), Vec::len)).sum()
     }
 
     /// [`FitPlan::run`], calling `done` as each group's fit of a stage finishes.
@@ -174,7 +174,7 @@ impl FitPlan {
         // Per group, the rundown and per-trial values so far (the next stage starts there).
         let mut tails: BTreeMap<String, Vec<f64>> = BTreeMap::new();
         let mut outputs: Vec<GroupOut> = Vec::new();
-        for (si, (free, chosen, mode)) in self.stages.iter().enumerate() {
+        for (si, Stage { free, groups: chosen, mode }) in self.stages.iter().enumerate() {
             let chosen = chosen.clone().unwrap_or_else(|| self.groups.clone());
             let opts = FitOptions {
                 free: free.clone(),
