@@ -34,11 +34,11 @@ pub use hillfit_data::text::read_text;
 
 /// [`hillfit_data::text::finite`] as a Python error.
 fn finite(source: &str, values: &[(&str, f64)]) -> PyResult<()> {
-    hillfit_data::text::finite(source, values).map_err(bad)
+    hillfit_data::text::finite(source, values).map_err(|e| bad(e.to_string()))
 }
 
 /// [`hillfit_data::text::check_threads`], naming the argument `threads`.
-pub fn check_threads(n: usize, cores: usize) -> Result<(), String> {
+pub fn check_threads(n: usize, cores: usize) -> Result<(), hillfit_data::text::InputError> {
     hillfit_data::text::check_threads("threads =", n, cores)
 }
 

@@ -88,7 +88,7 @@ pub(crate) fn source_of(obj: &Bound<'_, PyAny>) -> PyResult<Source> {
             obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
         ))
     })?;
-    let text = adapt::read_text(&path).map_err(bad)?;
+    let text = adapt::read_text(&path).map_err(|e| bad(e.to_string()))?;
     Ok(Source { name: path.display().to_string(), text, path: Some(path) })
 }
 
@@ -272,7 +272,7 @@ impl Ctl {
 fn pool(threads: Option<usize>) -> PyResult<rayon::ThreadPool> {
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     let n = threads.unwrap_or(cores);
-    adapt::check_threads(n, cores).map_err(bad)?;
+    adapt::check_threads(n, cores).map_err(|e| bad(e.to_string()))?;
     rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .thread_name(|i| format!("hillfit-{i}"))

@@ -183,6 +183,7 @@ fn main() -> ExitCode {
             let input = |c: &(dyn std::error::Error + 'static)| {
                 c.is::<BadInput>()
                     || c.downcast_ref::<hillfit_inverse::plan::PlanError>().is_some_and(|p| p.is_input())
+                    || c.downcast_ref::<hillfit_data::text::InputError>().is_some_and(|p| p.is_input())
                     || c.downcast_ref::<hillfit_plot::PlotError>().is_some_and(|p| p.is_input())
                     || matches!(c.downcast_ref(), Some(hillfit_data::outdir::OutError::Refused(_)))
             };

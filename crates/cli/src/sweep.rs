@@ -86,7 +86,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     let done = finish(stage.dir())?;
     let run = crate::input::provenance(Some(&args.config), Some(&g.base().energetics))?;
-    let mut json = run.run_json("sweep", &[&args.config]).map_err(crate::bad_input)?;
+    let mut json = run.run_json("sweep", &[&args.config])?;
     if let Some(s) = &args.shard {
         json = shard_run_json(&json, s, &g)?;
     }

@@ -42,8 +42,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     w.into_inner().context("writing synth.csv")?.flush().context("writing synth.csv")?;
     fs::copy(&args.config, stage.path("config.toml")).context("copying the config")?;
     let run = crate::input::provenance(Some(&args.config), Some(&cfg.energetics))?;
-    fs::write(stage.path("run.json"), run.run_json("synth", &[&args.config]).map_err(crate::bad_input)?)
-        .context("writing run.json")?;
+    fs::write(stage.path("run.json"), run.run_json("synth", &[&args.config])?).context("writing run.json")?;
     let dir = stage.commit()?;
     say!(
         "{} samples every {} s, {pulses} pulse(s), force noise SD {} P0, seed {}",

@@ -4,10 +4,16 @@
 
 use std::path::Path;
 
-/// The SHA-256 of a file's bytes, in hex; the message names the file.
-pub fn sha256_file(path: &Path) -> Result<String, String> {
+use crate::text::InputError;
+
+/// The SHA-256 of a file's bytes, in hex.
+///
+/// # Errors
+///
+/// [`InputError::Io`] naming the file when it cannot be read.
+pub fn sha256_file(path: &Path) -> Result<String, InputError> {
     use sha2::{Digest, Sha256};
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let bytes = std::fs::read(path).map_err(|source| InputError::Io { path: path.to_owned(), source })?;
     Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
 }
 
@@ -24,27 +30,39 @@ pub struct Provenance {
 
 impl Provenance {
     /// For a run of `config` whose heat follows `energetics`.
-    pub fn of(config: Option<&Path>, energetics: Option<&impl serde::Serialize>) -> Result<Self, String> {
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::Io`] when the config cannot be read.
+    pub fn of(config: Option<&Path>, energetics: Option<&impl serde::Serialize>) -> Result<Self, InputError> {
         Ok(Provenance {
             hillfit_version: env!("CARGO_PKG_VERSION"),
             config_sha256: config.map(sha256_file).transpose()?,
-            energetics: energetics.map(serde_json::to_value).transpose().map_err(|e| e.to_string())?,
+            energetics: energetics
+                .map(serde_json::to_value)
+                .transpose()
+                .map_err(|source| InputError::Json { what: "the energetics contract", source })?,
         })
     }
 
     /// `run.json` beside CSV-only outputs: the provenance, the command and its inputs
     /// (the files among them) with their SHA-256.
-    pub fn run_json(&self, command: &str, inputs: &[&Path]) -> Result<String, String> {
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::Io`] when an input file cannot be read.
+    pub fn run_json(&self, command: &str, inputs: &[&Path]) -> Result<String, InputError> {
         let files: Vec<serde_json::Value> = inputs
             .iter()
             .filter(|p| p.is_file())
             .map(|p| Ok(serde_json::json!({ "path": p.display().to_string(), "sha256": sha256_file(p)? })))
-            .collect::<Result<_, String>>()?;
-        let mut v = serde_json::to_value(self).map_err(|e| e.to_string())?;
+            .collect::<Result<_, InputError>>()?;
+        let json = |source| InputError::Json { what: "run.json", source };
+        let mut v = serde_json::to_value(self).map_err(json)?;
         if let Some(m) = v.as_object_mut() {
             m.insert("command".into(), command.into());
             m.insert("inputs".into(), files.into());
         }
-        serde_json::to_string_pretty(&v).map(|s| s + "\n").map_err(|e| e.to_string())
+        serde_json::to_string_pretty(&v).map(|s| s + "\n").map_err(json)
     }
 }
