@@ -300,7 +300,8 @@ pub fn analyze<'py>(py: Python<'py>, mut tr: Trace, o: &AnalyzeOptions) -> PyRes
         return Err(bad(format!("{src}: too few samples ({}) for a work-loop analysis", tr.time_s.len())));
     }
     tr.sample_interval().map_err(|e| bad(e.to_string()))?;
-    let an = workloop::analyze_trace(&tr, o.frequency, "frequency =", o.gear_ratio, o.def).map_err(bad)?;
+    let an =
+        workloop::analyze_trace(&tr, o.frequency, o.gear_ratio, o.def).map_err(|e| bad(e.message("frequency =")))?;
     let (freq, rate, cycles) = (an.frequency, an.sample_rate, &an.cycles);
     let d = PyDict::new(py);
     d.set_item("cycle", cycles.iter().map(|c| c.cycle as i64).collect::<Vec<_>>().into_pyarray(py))?;

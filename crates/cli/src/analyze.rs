@@ -106,7 +106,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     // A unit the file states (a .ddf, a CSV header) wins over the flags' defaults.
     tr.length_unit.get_or_insert(length_unit);
     tr.force_unit.get_or_insert(force_unit);
-    let an = workloop::analyze_trace(&tr, args.frequency, "--frequency", args.gear_ratio, def).map_err(bad_input)?;
+    let an = workloop::analyze_trace(&tr, args.frequency, args.gear_ratio, def)
+        .map_err(|e| bad_input(e.message("--frequency")))?;
     let (freq, cycles) = (an.frequency, &an.cycles);
     let stage = Staging::new(&global.out_dir("analyze"), global.force, std::slice::from_ref(&args.data))?;
     fs::write(stage.path("cycles.csv"), folder::cycles_csv(cycles, None)).context("writing cycles.csv")?;

@@ -278,50 +278,93 @@ pub struct Analysis {
     pub cycles: Vec<CycleResult>,
 }
 
+/// A trace that cannot give a meaningful work-loop analysis; messages name the trace's
+/// source. The front end names its own frequency argument ([`AnalysisError::message`]).
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    /// A given cycle frequency that is not positive.
+    #[error("the cycle frequency {value} must be > 0")]
+    BadFrequency { value: f64 },
+    /// No frequency given and none in the file.
+    #[error("{src}: no sine-wave protocol; give the cycle frequency")]
+    NoFrequency { src: String },
+    /// The trace's sampling or units.
+    #[error(transparent)]
+    Read(#[from] crate::ReadError),
+    /// Fewer than [`MIN_SAMPLES_PER_CYCLE`] samples per cycle.
+    #[error(
+        "{src}: a cycle frequency of {freq} Hz gives {:.3} samples per cycle at the file's {rate} Hz; at least \
+         {MIN_SAMPLES_PER_CYCLE} are needed (cycle frequency at most {} Hz)",
+        rate / freq,
+        rate / MIN_SAMPLES_PER_CYCLE
+    )]
+    TooFewSamples { src: String, freq: f64, rate: f64 },
+    /// A length or force out of any usable range.
+    #[error("{src}: a length or force of {value:e} (SI units) is out of any usable range")]
+    OutOfRange { src: String, value: f64 },
+    /// No complete cycle.
+    #[error("{src}: no length cycles found at {freq} Hz")]
+    NoCycles { src: String, freq: f64 },
+    /// A cycle's result that is not finite.
+    #[error(
+        "{src}: the result cycle {cycle} {what} is not finite ({value}); the input's values or units are out of a \
+         usable range"
+    )]
+    NotFinite { src: String, cycle: usize, what: &'static str, value: f64 },
+}
+
+impl AnalysisError {
+    /// The message, with `flag` the front end's name for the cycle frequency
+    /// (`--frequency`, `frequency =`).
+    pub fn message(&self, flag: &str) -> String {
+        match self {
+            AnalysisError::BadFrequency { value } => format!("{flag} {value} must be > 0"),
+            AnalysisError::NoFrequency { src } => {
+                format!("{src}: no sine-wave protocol; give the cycle frequency with {flag}")
+            }
+            e => e.to_string(),
+        }
+    }
+}
+
 /// Analyse every cycle of `tr` (units set) at `frequency` (else the protocol's) after
-/// `gear_ratio`, refusing what cannot give a meaningful loop: no or a non-positive
-/// frequency (`flag` names where it is given), fewer than [`MIN_SAMPLES_PER_CYCLE`]
-/// samples per cycle, values out of any usable range, no cycles, non-finite results.
-/// Messages name the trace's source.
+/// `gear_ratio`, refusing what cannot give a meaningful loop.
+///
+/// # Errors
+///
+/// An [`AnalysisError`]: no or a non-positive frequency, fewer than
+/// [`MIN_SAMPLES_PER_CYCLE`] samples per cycle, values out of any usable range, no
+/// cycles, non-finite results.
 pub fn analyze_trace(
     tr: &crate::Trace,
     frequency: Option<f64>,
-    flag: &str,
     gear_ratio: f64,
     def: CycleDef,
-) -> Result<Analysis, String> {
-    let src = &tr.source;
+) -> Result<Analysis, AnalysisError> {
+    let src = || tr.source.clone();
     let freq = match frequency.or(tr.cycle_frequency()) {
         Some(f) if f > 0.0 && f.is_finite() => f,
-        Some(f) => return Err(format!("{flag} {f} must be > 0")),
-        None => return Err(format!("{src}: no sine-wave protocol; give the cycle frequency with {flag}")),
+        Some(value) => return Err(AnalysisError::BadFrequency { value }),
+        None => return Err(AnalysisError::NoFrequency { src: src() }),
     };
-    let rate = 1.0 / tr.sample_interval().map_err(|e| e.to_string())?;
+    let rate = 1.0 / tr.sample_interval()?;
     if freq * MIN_SAMPLES_PER_CYCLE > rate {
-        return Err(format!(
-            "{src}: a cycle frequency of {freq} Hz gives {:.3} samples per cycle at the file's {rate} Hz; \
-             at least {MIN_SAMPLES_PER_CYCLE} are needed (cycle frequency at most {} Hz)",
-            rate / freq,
-            rate / MIN_SAMPLES_PER_CYCLE
-        ));
+        return Err(AnalysisError::TooFewSamples { src: src(), freq, rate });
     }
-    let (l, f) = tr.si(gear_ratio).map_err(|e| e.to_string())?;
+    let (l, f) = tr.si(gear_ratio)?;
     // Plotted in mm and mN: every value must stay finite there (and in the integrals).
     if let Some(v) = l.iter().chain(&f).find(|v| !(**v * 1e3).is_finite() || v.abs() > 1e100) {
-        return Err(format!("{src}: a length or force of {v:e} (SI units) is out of any usable range"));
+        return Err(AnalysisError::OutOfRange { src: src(), value: *v });
     }
     let cycles = analyze(&tr.time_s, &l, &f, rate, freq, def);
     if cycles.is_empty() {
-        return Err(format!("{src}: no length cycles found at {freq} Hz"));
+        return Err(AnalysisError::NoCycles { src: src(), freq });
     }
     for c in &cycles {
         for (what, v) in [("work_j", c.work_j), ("net_power_w", c.net_power_w), ("mean_fv_power_w", c.mean_fv_power_w)]
         {
             if !v.is_finite() {
-                return Err(format!(
-                    "{src}: the result cycle {} {what} is not finite ({v}); the input's values or units are out of a usable range",
-                    c.cycle
-                ));
+                return Err(AnalysisError::NotFinite { src: src(), cycle: c.cycle, what, value: v });
             }
         }
     }
