@@ -330,8 +330,8 @@ pub fn isometric<'py>(
     gear_ratio: f64,
     kind: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    isometric::check_set_points("rising", rising).map_err(bad)?;
-    isometric::check_set_points("relaxing", relaxing).map_err(bad)?;
+    isometric::check_set_points("rising", rising).map_err(|e| bad(e.to_string()))?;
+    isometric::check_set_points("relaxing", relaxing).map_err(|e| bad(e.to_string()))?;
     if !(gear_ratio > 0.0 && gear_ratio.is_finite()) {
         return Err(bad(format!("gear_ratio = {gear_ratio} must be > 0")));
     }

@@ -41,8 +41,8 @@ pub struct Args {
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
-    isometric::check_set_points("rising", &args.rising).map_err(bad_input)?;
-    isometric::check_set_points("relaxing", &args.relaxing).map_err(bad_input)?;
+    isometric::check_set_points("rising", &args.rising).map_err(|e| bad_input(e.to_string()))?;
+    isometric::check_set_points("relaxing", &args.relaxing).map_err(|e| bad_input(e.to_string()))?;
     if !(args.gear_ratio > 0.0 && args.gear_ratio.is_finite()) {
         return Err(bad_input(format!("--gear-ratio {} must be > 0", args.gear_ratio)));
     }

@@ -92,14 +92,38 @@ pub fn workloopr_times(tr: &Trace) -> Result<Vec<f64>, ReadError> {
     Ok((0..n).map(|k| (k + 1) as f64 / fs).collect())
 }
 
+/// Why isometric timing cannot be read from a trace, or from the set points asked for.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TimingError {
+    /// A set point outside (0, 100) percent; `what` is `rising` or `relaxing`.
+    #[error("{what} set point {value} must lie strictly between 0 and 100 (percent)")]
+    SetPointRange { what: &'static str, value: f64 },
+    /// A set point given twice.
+    #[error("{what} set point {value} is given twice")]
+    SetPointTwice { what: &'static str, value: f64 },
+    /// No samples, or times and forces of different lengths.
+    #[error("no samples, or times and forces of different lengths")]
+    Samples,
+    /// No stimulus channel.
+    #[error("no stimulus channel: the stimulus time is needed for the baseline")]
+    NoStimulus,
+    /// A stimulus channel that is never on.
+    #[error("the stimulus channel is never on")]
+    NeverOn,
+}
+
 /// Check set points (percent): each finite, strictly inside (0, 100), no repeats.
-pub fn check_set_points(what: &str, points: &[f64]) -> Result<(), String> {
+///
+/// # Errors
+///
+/// [`TimingError::SetPointRange`] or [`TimingError::SetPointTwice`], naming the point.
+pub fn check_set_points(what: &'static str, points: &[f64]) -> Result<(), TimingError> {
     for (i, &p) in points.iter().enumerate() {
         if !(p.is_finite() && p > 0.0 && p < 100.0) {
-            return Err(format!("{what} set point {p} must lie strictly between 0 and 100 (percent)"));
+            return Err(TimingError::SetPointRange { what, value: p });
         }
         if points[..i].contains(&p) {
-            return Err(format!("{what} set point {p} is given twice"));
+            return Err(TimingError::SetPointTwice { what, value: p });
         }
     }
     Ok(())
@@ -176,6 +200,10 @@ fn which_max(x: &[f64]) -> usize {
 /// [`workloopr_times`]), `force` (after the gear ratio) and the stimulus channel.
 /// Set points are in percent and must have passed [`check_set_points`]. For a tetanus
 /// the relaxing set points are ignored, as in workloopR.
+///
+/// # Errors
+///
+/// [`TimingError::Samples`], [`TimingError::NoStimulus`] or [`TimingError::NeverOn`].
 pub fn isometric_timing(
     time: &[f64],
     force: &[f64],
@@ -183,16 +211,16 @@ pub fn isometric_timing(
     kind: Kind,
     rising: &[f64],
     relaxing: &[f64],
-) -> Result<Timing, String> {
+) -> Result<Timing, TimingError> {
     if force.is_empty() || time.len() != force.len() {
-        return Err("no samples, or times and forces of different lengths".into());
+        return Err(TimingError::Samples);
     }
     if stim.len() != force.len() {
-        return Err("no stimulus channel: the stimulus time is needed for the baseline".into());
+        return Err(TimingError::NoStimulus);
     }
     // which.max(Stim) for a 0/1 channel: the first sample that is on. workloopR returns
     // the first sample when the channel is never on; that is refused here.
-    let stim_index = stim.iter().position(|&s| s).ok_or("the stimulus channel is never on")?;
+    let stim_index = stim.iter().position(|&s| s).ok_or(TimingError::NeverOn)?;
     let peak_index = which_max(force);
     let (fs, fp) = (force[stim_index], force[peak_index]);
     let n = force.len();
@@ -251,7 +279,8 @@ pub fn analyze_trace(
     };
     let time = workloopr_times(tr)?;
     let force: Vec<f64> = tr.force.iter().map(|f| f * gear_ratio).collect();
-    isometric_timing(&time, &force, &tr.stim, kind, rising, relaxing).map_err(|e| ReadError::file(&tr.source, e))
+    isometric_timing(&time, &force, &tr.stim, kind, rising, relaxing)
+        .map_err(|e| ReadError::file(&tr.source, e.to_string()))
 }
 
 /// One file of `hillfit isometric`: its name, force unit, workloopR's times, the force

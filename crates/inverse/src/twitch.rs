@@ -34,22 +34,44 @@ pub struct TwitchStart {
     pub model: Kinetics,
 }
 
+/// Why a twitch's kinetics, or a start from them, cannot be had.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TwitchError {
+    /// A trial that is not one pulse.
+    #[error("trial {trial} has {pulses} pulses: a twitch has one")]
+    Pulses { trial: String, pulses: usize },
+    /// The timing of the samples (no stimulus, no samples).
+    #[error(transparent)]
+    Timing(#[from] hillfit_data::isometric::TimingError),
+    /// A force that does not relax to half its developed force within the trial.
+    #[error("trial {trial}: the force does not relax to half its developed force")]
+    NoRelaxation { trial: String },
+    /// The model's twitch at the starting values could not be solved.
+    #[error("trial {trial}: the model's twitch could not be solved")]
+    Unsolved { trial: String },
+}
+
 /// The kinetics of `force` on trial `t`'s samples: the points of `isometric_timing`,
 /// refined so that they vary smoothly with the parameters and stand up to noise — the
 /// baseline is the mean force before the pulse, the peak the vertex of a least-squares
 /// parabola through the samples above 90 % of the developed force around it, and the
 /// 50 % point on the relaxation a least-squares line through the samples between 30 %
 /// and 70 % on that stretch.
-pub fn kinetics(t: &Trial, force: &[f64]) -> Result<Kinetics, String> {
+///
+/// # Errors
+///
+/// A [`TwitchError`]: a trial that is not one pulse, timing that cannot be read, a
+/// force that does not relax to half its developed force.
+pub fn kinetics(t: &Trial, force: &[f64]) -> Result<Kinetics, TwitchError> {
     let pulses: Vec<f64> = t.trains.iter().flat_map(|tr| tr.pulses.iter().copied()).collect();
     if pulses.len() != 1 {
-        return Err(format!("trial {} has {} pulses: a twitch has one", t.name, pulses.len()));
+        return Err(TwitchError::Pulses { trial: t.name.clone(), pulses: pulses.len() });
     }
     let stim: Vec<bool> = t.time_s.iter().map(|&s| s >= pulses[0]).collect();
     let tm = isometric_timing(&t.time_s, force, &stim, Kind::Twitch, &[], &[])?;
     let half = tm.half_relaxation.as_ref().and_then(|h| h.index).filter(|&h| h + 1 < force.len());
     let Some(h) = half.filter(|_| !tm.last_row_used) else {
-        return Err(format!("trial {}: the force does not relax to half its developed force", t.name));
+        return Err(TwitchError::NoRelaxation { trial: t.name.clone() });
     };
     let (p, time, n) = (tm.peak_index, &t.time_s, force.len());
     let base = if tm.stim_index > 0 {
@@ -121,7 +143,12 @@ fn line_crossing(x: &[f64], y: &[f64], level: f64) -> Option<f64> {
 
 /// `τ1, τ2` at which the model's twitch on trial `t` has the trial's measured kinetics,
 /// the other parameters as in `p` (start the search at `p`'s `τ1, τ2`).
-pub fn start_from_twitch(p: &ModelParams, t: &Trial) -> Result<TwitchStart, String> {
+///
+/// # Errors
+///
+/// A [`TwitchError`]: the measured twitch's kinetics cannot be read, or no `τ1, τ2` in
+/// their ranges gives them.
+pub fn start_from_twitch(p: &ModelParams, t: &Trial) -> Result<TwitchStart, TwitchError> {
     let target = kinetics(t, &t.force_p0)?;
     let goal = [target.time_to_peak.ln(), target.half_relaxation.ln()];
     let (b1, b2) = (Param::Tau1.bounds(), Param::Tau2.bounds());
@@ -134,7 +161,7 @@ pub fn start_from_twitch(p: &ModelParams, t: &Trial) -> Result<TwitchStart, Stri
     };
     let norm = |r: [f64; 2]| r[0] * r[0] + r[1] * r[1];
     let mut x = clamp([p.activation.tau1.ln(), p.activation.tau2.ln()]);
-    let (mut kin, mut r) = at(x).ok_or_else(|| format!("trial {}: the model's twitch could not be solved", t.name))?;
+    let (mut kin, mut r) = at(x).ok_or_else(|| TwitchError::Unsolved { trial: t.name.clone() })?;
     let h = 1e-3;
     for _ in 0..40 {
         if norm(r) < 1e-10 {

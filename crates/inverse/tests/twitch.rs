@@ -47,7 +47,9 @@ fn a_train_is_not_a_twitch() {
     c.protocol.duty = 0.3;
     let trial = synth_trial(&c, 0.0, 0, "train");
     let e = start_from_twitch(&params(&c), &trial).unwrap_err();
-    assert!(e.contains("pulses"), "{e}");
+    let pulses =
+        matches!(&e, hillfit_inverse::twitch::TwitchError::Pulses { trial, pulses } if trial == "train" && *pulses > 1);
+    assert!(pulses && e.to_string().contains("a twitch has one"), "{e}");
 }
 
 #[test]

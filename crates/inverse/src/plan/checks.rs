@@ -201,7 +201,7 @@ pub(crate) fn twitch_starts(
         let t = trials.iter().find(|t| t.name == name).ok_or_else(|| at(format!("no such trial ({})", names())))?;
         for g in groups {
             let Some(p) = starts.get_mut(g) else { continue };
-            let s = crate::twitch::start_from_twitch(p, t).map_err(at)?;
+            let s = crate::twitch::start_from_twitch(p, t).map_err(|e| at(e.to_string()))?;
             (p.activation.tau1, p.activation.tau2) = (s.tau1, s.tau2);
             twitch_starts.push((g.clone(), s));
         }
