@@ -94,19 +94,19 @@ pub fn phase(tr: &Trace, sample_hz: f64, train_hz: f64, from_peak: bool) -> Opti
     Some(wrap_phase(ph))
 }
 
-/// Whether the trace's protocol is a work loop. `Err` with the reason when the first
-/// stimulus action is a twitch or tetanus (workloopR's `read_analyze_wl` refuses those);
-/// a trace without a protocol passes.
-pub fn check_workloop(tr: &Trace) -> Result<(), String> {
+/// What the trace's protocol is when it is not a work loop: `"twitch"` or `"tetanus"`
+/// when its first stimulus action is one (workloopR's `read_analyze_wl` refuses those);
+/// `None` for a work loop and for a trace without a protocol.
+pub fn not_a_work_loop(tr: &Trace) -> Option<&'static str> {
     for s in &tr.protocol {
         match s.action {
-            Action::StimulusTrain { .. } => return Ok(()),
-            Action::StimulusTwitch { .. } => return Err("not a work loop: the protocol is a twitch".into()),
-            Action::StimulusTetanus { .. } => return Err("not a work loop: the protocol is a tetanus".into()),
+            Action::StimulusTrain { .. } => return None,
+            Action::StimulusTwitch { .. } => return Some("twitch"),
+            Action::StimulusTetanus { .. } => return Some("tetanus"),
             _ => {}
         }
     }
-    Ok(())
+    None
 }
 
 /// The trial's metadata from its protocol (see the module notes).

@@ -57,8 +57,49 @@ pub struct FolderTrial {
     pub note: Option<String>,
 }
 
-fn file_mtime(p: &Path) -> Result<f64, String> {
-    let m = std::fs::metadata(p).and_then(|m| m.modified()).map_err(|e| format!("modification time: {e}"))?;
+/// Why a file of the folder, or the folder as a whole, cannot be analysed (the messages
+/// name the options of `hillfit analyze DIR` they concern).
+#[derive(Debug, thiserror::Error)]
+pub enum FolderError {
+    /// The file cannot be read.
+    #[error(transparent)]
+    Read(#[from] crate::ReadError),
+    /// The file's protocol is a twitch or a tetanus.
+    #[error("not a work loop: the protocol is a {0}")]
+    NotWorkLoop(&'static str),
+    /// No cycle frequency given and none in the file.
+    #[error("no sine-wave protocol; give the cycle frequency with --frequency")]
+    NoFrequency,
+    /// None of the kept cycles is in the file.
+    #[error("no cycle in {keep}: the file has {found} {def} cycle(s)")]
+    NoKeptCycle { keep: Keep, found: usize, def: &'static str },
+    /// The file is not in the `--mtimes` file.
+    #[error("not listed in the --mtimes file")]
+    NoMtime,
+    /// The file's modification time cannot be read.
+    #[error("modification time: {0}")]
+    Mtime(std::io::Error),
+    /// No file of the folder could be analysed: each file's reason.
+    #[error("no file could be analysed:\n  {}", failed.iter().map(|(f, e)| format!("{f}: {e}")).collect::<Vec<_>>().join("\n  "))]
+    NoneAnalysed { failed: Vec<(String, FolderError)> },
+    /// `--time-correct` with fewer than two trials.
+    #[error("--time-correct needs at least two trials")]
+    TooFewToCorrect,
+    /// `--time-correct` with the first and last trials at one time.
+    #[error(
+        "--time-correct: the first and last trials ({first}, {last}) have the same mtime; give run times with --mtimes"
+    )]
+    SameMtime { first: String, last: String },
+    /// `--time-correct` with the first and last trials of different protocols.
+    #[error(
+        "--time-correct: the first and last trials in run order ({first}, {last}) have different protocols; \
+         workloopR's correction assumes they repeat the same trial"
+    )]
+    OtherProtocols { first: String, last: String },
+}
+
+fn file_mtime(p: &Path) -> Result<f64, FolderError> {
+    let m = std::fs::metadata(p).and_then(|m| m.modified()).map_err(FolderError::Mtime)?;
     Ok(match m.duration_since(UNIX_EPOCH) {
         Ok(d) => d.as_secs_f64(),
         Err(e) => -e.duration().as_secs_f64(),
@@ -66,30 +107,39 @@ fn file_mtime(p: &Path) -> Result<f64, String> {
 }
 
 /// Read and analyse one work-loop file of the folder; the message says why it failed.
-pub fn trial(path: &Path, o: &FolderOptions) -> Result<FolderTrial, String> {
+///
+/// # Errors
+///
+/// A [`FolderError`] saying why the file cannot be analysed.
+pub fn trial(path: &Path, o: &FolderOptions) -> Result<FolderTrial, FolderError> {
     let file_id = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let mut tr = read_trace(path).map_err(|e| e.to_string())?;
-    batch::check_workloop(&tr)?;
+    let mut tr = read_trace(path)?;
+    if let Some(kind) = batch::not_a_work_loop(&tr) {
+        return Err(FolderError::NotWorkLoop(kind));
+    }
     tr.length_unit.get_or_insert(o.length_unit);
     tr.force_unit.get_or_insert(o.force_unit);
-    let dt = tr.sample_interval().map_err(|e| e.to_string())?;
+    let dt = tr.sample_interval()?;
     let meta = batch::trial_meta(&tr, 1.0 / dt, o.gear_ratio, o.phase_from_peak);
     if o.invert_position {
         tr.invert_position();
     }
     let freq = match o.frequency.or(meta.cycle_frequency) {
         Some(f) if f > 0.0 && f.is_finite() => f,
-        _ => return Err("no sine-wave protocol; give the cycle frequency with --frequency".into()),
+        _ => return Err(FolderError::NoFrequency),
     };
-    let (l, f) = tr.si(o.gear_ratio).map_err(|e| e.to_string())?;
+    let (l, f) = tr.si(o.gear_ratio)?;
     let cycles = workloop::analyze(&tr.time_s, &l, &f, 1.0 / dt, freq, o.def);
     let keep = o.keep;
-    let (mean_work, mean_power, kept) = batch::summarize(&cycles, keep)
-        .ok_or_else(|| format!("no cycle in {keep}: the file has {} {} cycle(s)", cycles.len(), o.def.name()))?;
+    let (mean_work, mean_power, kept) = batch::summarize(&cycles, keep).ok_or_else(|| FolderError::NoKeptCycle {
+        keep,
+        found: cycles.len(),
+        def: o.def.name(),
+    })?;
     let want = keep.last - keep.first + 1;
     let note = (kept < want).then(|| format!("only {kept} of cycles {keep} exist ({} in the file)", cycles.len()));
     let mtime = match &o.mtimes {
-        Some(m) => *m.get(&file_id).ok_or("not listed in the --mtimes file")?,
+        Some(m) => *m.get(&file_id).ok_or(FolderError::NoMtime)?,
         None => file_mtime(path)?,
     };
     let meta = TrialMeta { cycle_frequency: Some(freq), ..meta };
@@ -100,7 +150,7 @@ pub fn trial(path: &Path, o: &FolderOptions) -> Result<FolderTrial, String> {
 pub struct Folder {
     pub trials: Vec<FolderTrial>,
     /// `(file name, why)` of each file that could not be analysed.
-    pub failed: Vec<(String, String)>,
+    pub failed: Vec<(String, FolderError)>,
     /// Time-corrected mean work and power per trial (`--time-correct`).
     pub corrected: Option<(Vec<f64>, Vec<f64>)>,
 }
@@ -109,11 +159,16 @@ impl Folder {
     /// Put the files' results in run order (a stable sort: equal mtimes keep the name
     /// order, as R's `order()`), and apply workloopR's time correction when asked; the
     /// message says why the folder cannot be summarised.
+    ///
+    /// # Errors
+    ///
+    /// [`FolderError::NoneAnalysed`] when no file could be, and the time correction's
+    /// refusals.
     pub fn assemble(
-        results: Vec<(String, Result<FolderTrial, String>)>,
+        results: Vec<(String, Result<FolderTrial, FolderError>)>,
         sort_by: SortBy,
         time_correct: bool,
-    ) -> Result<Folder, String> {
+    ) -> Result<Folder, FolderError> {
         let (mut trials, mut failed) = (Vec::new(), Vec::new());
         for (name, r) in results {
             match r {
@@ -122,8 +177,7 @@ impl Folder {
             }
         }
         if trials.is_empty() {
-            let list: Vec<String> = failed.iter().map(|(f, e)| format!("{f}: {e}")).collect();
-            return Err(format!("no file could be analysed:\n  {}", list.join("\n  ")));
+            return Err(FolderError::NoneAnalysed { failed });
         }
         match sort_by {
             SortBy::FileId => trials.sort_by(|a, b| a.file_id.cmp(&b.file_id)),
@@ -226,23 +280,19 @@ impl Folder {
 
 /// workloopR's `time_correct` of mean work and power, after checking that the first
 /// and last trials repeat one protocol at different times.
-fn corrections(trials: &[FolderTrial]) -> Result<(Vec<f64>, Vec<f64>), String> {
+fn corrections(trials: &[FolderTrial]) -> Result<(Vec<f64>, Vec<f64>), FolderError> {
     let (first, last) = (&trials[0], &trials[trials.len() - 1]);
     if trials.len() < 2 {
-        return Err("--time-correct needs at least two trials".into());
+        return Err(FolderError::TooFewToCorrect);
     }
+    let names = || (first.file_id.clone(), last.file_id.clone());
     if first.mtime == last.mtime {
-        return Err(format!(
-            "--time-correct: the first and last trials ({}, {}) have the same mtime; give run times with --mtimes",
-            first.file_id, last.file_id
-        ));
+        let (first, last) = names();
+        return Err(FolderError::SameMtime { first, last });
     }
     if first.protocol != last.protocol {
-        return Err(format!(
-            "--time-correct: the first and last trials in run order ({}, {}) have different protocols; \
-             workloopR's correction assumes they repeat the same trial",
-            first.file_id, last.file_id
-        ));
+        let (first, last) = names();
+        return Err(FolderError::OtherProtocols { first, last });
     }
     let mt: Vec<f64> = trials.iter().map(|t| t.mtime).collect();
     let w: Vec<f64> = trials.iter().map(|t| t.mean_work).collect();
