@@ -124,7 +124,7 @@ impl Config {
 /// (the message starts with the line and column), [`ConfigError::Invalid`] for a value
 /// outside its range (naming the key, the value and the rule).
 pub fn parse(text: &str) -> Result<Config, ConfigError> {
-    let file: File = hillfit_data::toml_file::parse(text).map_err(ConfigError::Parse)?;
+    let file: File = hillfit_data::toml_file::parse(text).map_err(|e| ConfigError::Parse(e.message))?;
     let cfg = Config::from(file);
     cfg.validate()?;
     Ok(cfg)

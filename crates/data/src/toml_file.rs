@@ -13,10 +13,29 @@ use toml::de::{DeTable, DeValue};
 /// The most characters of the input a message quotes.
 pub const QUOTE: usize = 60;
 
-/// Parse `text` as `T`; the error is a plain message starting with the line and column
-/// (the caller adds the file's name).
-pub fn parse<T: DeserializeOwned>(text: &str) -> Result<T, String> {
-    toml::from_str(text).map_err(|e| plain::<T>(text, &e))
+/// A TOML text that does not parse as the schema asks: where (1-based line and column,
+/// when the reader knows) and what, in plain words. The message starts with the line
+/// and column; the caller adds the file's name.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub struct TomlError {
+    /// Line and column of the fault, if the reader located it.
+    pub at: Option<(usize, usize)>,
+    /// The plain message ([`plain`]).
+    pub message: String,
+}
+
+/// Parse `text` as `T`.
+///
+/// # Errors
+///
+/// A [`TomlError`]: TOML syntax, an unknown key, a wrong type or a refused value, in the
+/// words of [`plain`].
+pub fn parse<T: DeserializeOwned>(text: &str) -> Result<T, TomlError> {
+    toml::from_str(text).map_err(|e| {
+        let at = e.span().filter(|s| s.start <= text.len()).map(|s| line_col(text, s.start));
+        TomlError { at, message: plain::<T>(text, &e) }
+    })
 }
 
 /// `e`, an error of parsing `text` as `T`, in plain words.
@@ -278,7 +297,14 @@ mod tests {
     }
 
     fn msg(text: &str) -> String {
-        parse::<File>(text).unwrap_err()
+        parse::<File>(text).unwrap_err().message
+    }
+
+    #[test]
+    fn the_error_carries_the_line_and_column_its_message_starts_with() {
+        let e = parse::<File>("[solver]\nrtol = \"fast\"").unwrap_err();
+        assert_eq!(e.at, Some((2, 8)));
+        assert!(e.message.starts_with("line 2, column 8: "), "{e}");
     }
 
     #[test]

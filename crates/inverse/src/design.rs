@@ -517,7 +517,7 @@ impl DesignPlan {
     /// count or grid out of range, a candidate with too few samples for its free
     /// parameters.
     pub fn parse(text: &str) -> Result<DesignPlan, DesignError> {
-        let f: DesignFile = hillfit_data::toml_file::parse(text).map_err(bad)?;
+        let f: DesignFile = hillfit_data::toml_file::parse(text).map_err(|e| bad(e.message))?;
         let cfg = |e: hillfit_model::ConfigError| bad(e.to_string());
         f.muscle.validate().map_err(cfg)?;
         f.activation.validate().map_err(cfg)?;

@@ -307,7 +307,7 @@ fn set_activation(c: &mut Config, key: &str, v: f64) -> Result<(), StudyError> {
 /// `max_conditions` (before anything is allocated or run), and every grid value against
 /// the config ranges. Messages name the key or the condition (the caller adds the file).
 pub fn load_str(text: &str, max_conditions: u64) -> Result<Grid, StudyError> {
-    let f: SweepFile = hillfit_data::toml_file::parse(text).map_err(StudyError::Parse)?;
+    let f: SweepFile = hillfit_data::toml_file::parse(text).map_err(|e| StudyError::Parse(e.message))?;
     f.sweep.frequency.check("frequency")?;
     f.sweep.duty.check("duty")?;
     f.sweep.phase.check("phase")?;

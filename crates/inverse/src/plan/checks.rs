@@ -398,7 +398,8 @@ pub(crate) fn extras_of(
 }
 
 pub(crate) fn parse_file(path: &Path, text: &str) -> Result<FitFile> {
-    let file: FitFile = hillfit_data::toml_file::parse(text).map_err(|msg| {
+    let file: FitFile = hillfit_data::toml_file::parse(text).map_err(|e| {
+        let msg = e.message;
         let hint = if msg.contains("given twice") && msg.contains("data") {
             "\n(a trial's data is either data = \"file.csv\" or a [trial.data] table with path = \"file.csv\" \
                  and its units, not both)"
