@@ -143,12 +143,21 @@ impl Default for Keep {
     }
 }
 
+/// A `--keep-cycles` value that is not `A:B` (or `A`) with 1 ≤ A ≤ B.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum KeepError {
+    /// A part that is not a whole number.
+    #[error("{0:?}: cycles are whole numbers from 1, as A:B or A")]
+    NotWhole(String),
+    /// `A` is 0 or larger than `B`.
+    #[error("{0:?}: need 1 ≤ A ≤ B in A:B")]
+    Order(String),
+}
+
 impl std::str::FromStr for Keep {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let num = |t: &str| {
-            t.trim().parse::<usize>().map_err(|_| format!("{s:?}: cycles are whole numbers from 1, as A:B or A"))
-        };
+    type Err = KeepError;
+    fn from_str(s: &str) -> Result<Self, KeepError> {
+        let num = |t: &str| t.trim().parse::<usize>().map_err(|_| KeepError::NotWhole(s.to_owned()));
         let (a, b) = match s.split_once(':') {
             Some((a, b)) => (num(a)?, num(b)?),
             None => {
@@ -157,7 +166,7 @@ impl std::str::FromStr for Keep {
             }
         };
         if a == 0 || b < a {
-            return Err(format!("{s:?}: need 1 ≤ A ≤ B in A:B"));
+            return Err(KeepError::Order(s.to_owned()));
         }
         Ok(Keep { first: a, last: b })
     }

@@ -342,18 +342,34 @@ impl Kind {
 
     /// A `design.isometric` entry: `"twitch"`, `"tetanus"` or `"train:N"` with N in
     /// 1..=[`MAX_TRAIN`].
-    pub fn parse_isometric(s: &str) -> Result<Kind, String> {
-        let rule = format!("must be \"twitch\", \"tetanus\" or \"train:N\" with N in 1..={MAX_TRAIN}");
+    ///
+    /// # Errors
+    ///
+    /// An [`IsometricEntry`] naming the entry (and whether its pulse count is at fault).
+    pub fn parse_isometric(s: &str) -> Result<Kind, IsometricEntry> {
         match s {
             "twitch" => Ok(Kind::Twitch),
             "tetanus" => Ok(Kind::Tetanus),
             _ => match s.strip_prefix("train:").map(|n| n.trim().parse::<u32>()) {
                 Some(Ok(n)) if (1..=MAX_TRAIN).contains(&n) => Ok(Kind::Train(n)),
-                Some(_) => Err(format!("{s:?}: the pulse count {rule}")),
-                None => Err(format!("{s:?}: {rule}")),
+                Some(_) => Err(IsometricEntry { entry: s.to_owned(), pulse_count: true }),
+                None => Err(IsometricEntry { entry: s.to_owned(), pulse_count: false }),
             },
         }
     }
+}
+
+/// A `design.isometric` entry that is not `"twitch"`, `"tetanus"` or `"train:N"`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "{entry:?}: {}must be \"twitch\", \"tetanus\" or \"train:N\" with N in 1..={MAX_TRAIN}",
+    if *pulse_count { "the pulse count " } else { "" }
+)]
+pub struct IsometricEntry {
+    /// The entry as written.
+    pub entry: String,
+    /// Whether it is a `train:` entry whose count is not a whole number in range.
+    pub pulse_count: bool,
 }
 
 /// One candidate trial. Isometric trials carry the base frequency (for tables) and

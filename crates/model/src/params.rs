@@ -226,9 +226,27 @@ pub const GATE_KEYS: [&str; 3] = ["tau1", "tau2", "gate_width"];
 /// The keys only the calcium model (§11.1–11.2) uses.
 pub const CALCIUM_KEYS: [&str; 7] = ["tau_r", "tau_d", "rho", "tau_on", "tau_off", "release_use", "release_recovery"];
 
+/// `[activation]` keys written that the chosen model does not use (MODEL.md §11.1).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "activation.{} {} with activation.model = \"{model}\" ({keys}; MODEL.md §11.1): that model uses {uses}",
+    written.join(", activation."),
+    if written.len() == 1 { "does not apply" } else { "do not apply" }
+)]
+pub struct KeysOfOtherModel {
+    /// The keys written, in the section's order.
+    pub written: Vec<&'static str>,
+    /// The chosen model's name.
+    pub model: &'static str,
+    /// Whose keys they are.
+    pub keys: &'static str,
+    /// The keys the chosen model uses.
+    pub uses: &'static str,
+}
+
 impl TryFrom<ActivationToml> for Activation {
-    type Error = String;
-    fn try_from(raw: ActivationToml) -> Result<Self, String> {
+    type Error = KeysOfOtherModel;
+    fn try_from(raw: ActivationToml) -> Result<Self, KeysOfOtherModel> {
         let d = Activation::default();
         let model = raw.model.unwrap_or(d.model);
         let gate = [raw.tau1, raw.tau2, raw.gate_width];
@@ -247,13 +265,7 @@ impl TryFrom<ActivationToml> for Activation {
             )
         };
         if !written.is_empty() {
-            return Err(format!(
-                "activation.{} {} with activation.model = \"{}\" ({keys}; MODEL.md §11.1): \
-                 that model uses {uses}",
-                written.join(", activation."),
-                if written.len() == 1 { "does not apply" } else { "do not apply" },
-                model.name(),
-            ));
+            return Err(KeysOfOtherModel { written, model: model.name(), keys, uses });
         }
         Ok(Activation {
             model,
