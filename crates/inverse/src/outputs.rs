@@ -310,43 +310,112 @@ pub fn verify_csv(rows: &[VerifyRow]) -> String {
     v.finish()
 }
 
+/// The tables of a FIT.toml skeleton, each written by serde (so every value is spelled
+/// as TOML spells it, a name with quotes or control characters included).
+mod skeleton {
+    use serde::Serialize;
+
+    #[derive(Serialize)]
+    pub struct Muscle<'a> {
+        pub name: &'a str,
+        pub p0: f64,
+        pub l0: f64,
+        pub vmax: f64,
+        pub g: f64,
+        pub s_l: f64,
+        pub s_h: f64,
+        pub x0: f64,
+    }
+
+    /// `[activation]` with only the chosen model's keys (MODEL.md §11.1's writer rule).
+    #[derive(Serialize)]
+    #[serde(untagged)]
+    pub enum Activation {
+        Gate {
+            model: &'static str,
+            tau1: f64,
+            tau2: f64,
+            k: f64,
+            n: f64,
+        },
+        Calcium {
+            model: &'static str,
+            tau_r: f64,
+            tau_d: f64,
+            rho: f64,
+            tau_on: f64,
+            tau_off: f64,
+            k: f64,
+            n: f64,
+            delay: f64,
+            release_use: f64,
+            release_recovery: f64,
+        },
+    }
+
+    #[derive(Serialize)]
+    pub struct Model<'a> {
+        pub muscle: Muscle<'a>,
+        pub activation: Activation,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub passive: Option<&'a hillfit_model::params::Passive>,
+    }
+
+    #[derive(Serialize)]
+    pub struct Fit<'a> {
+        pub free: Vec<&'a str>,
+        pub loss: &'static str,
+        pub mode: &'static str,
+        pub starts: u32,
+    }
+
+    #[derive(Serialize)]
+    pub struct Trial {
+        pub data: String,
+        pub frequency: f64,
+        pub group: &'static str,
+        pub name: String,
+    }
+
+    /// One table (or array-of-tables entry) as TOML text.
+    pub fn toml<T: Serialize>(value: &T) -> String {
+        // Plain structs of numbers and strings always serialise.
+        toml::to_string(value).unwrap_or_default()
+    }
+}
+
 /// A FIT.toml skeleton for the chosen trials: the prior as starting values, the free
 /// parameters, one `[[trial]]` per chosen condition with a placeholder data path.
 pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
-    let m = &plan.prior.muscle;
-    let a = &plan.prior.activation;
+    use hillfit_model::params::GateModel;
+    let (m, a) = (&plan.prior.muscle, &plan.prior.activation);
     let mut s = String::new();
     let _ = writeln!(s, "# FIT.toml skeleton from hillfit design: record these trials, put each file's path");
     let _ = writeln!(s, "# in `data`, then run `hillfit fit` on this file. Starting values: the design's prior.");
-    let _ = writeln!(
-        s,
-        "[muscle]\nname = {:?}\np0 = {}\nl0 = {}\nvmax = {}\ng = {}\ns_l = {}\ns_h = {}\nx0 = {}\n",
-        m.name, m.p0, m.l0, m.vmax, m.g, m.s_l, m.s_h, m.x0
-    );
-    if a.model == hillfit_model::params::GateModel::Calcium {
-        // Only the calcium model's keys (MODEL.md §11.1's writer rule), so it reads back.
-        let _ = writeln!(
-            s,
-            "[activation]\nmodel = \"calcium\"\ntau_r = {}\ntau_d = {}\nrho = {}\ntau_on = {}\ntau_off = {}\nk = {}\n\
-             n = {}\ndelay = {}\nrelease_use = {}\nrelease_recovery = {}\n",
-            a.tau_r, a.tau_d, a.rho, a.tau_on, a.tau_off, a.k, a.n, a.delay, a.release_use, a.release_recovery
-        );
+    let muscle =
+        skeleton::Muscle { name: &m.name, p0: m.p0, l0: m.l0, vmax: m.vmax, g: m.g, s_l: m.s_l, s_h: m.s_h, x0: m.x0 };
+    let activation = if a.model == GateModel::Calcium {
+        skeleton::Activation::Calcium {
+            model: "calcium",
+            tau_r: a.tau_r,
+            tau_d: a.tau_d,
+            rho: a.rho,
+            tau_on: a.tau_on,
+            tau_off: a.tau_off,
+            k: a.k,
+            n: a.n,
+            delay: a.delay,
+            release_use: a.release_use,
+            release_recovery: a.release_recovery,
+        }
     } else {
-        let _ = writeln!(
-            s,
-            "[activation]\nmodel = \"twitch\"\ntau1 = {}\ntau2 = {}\nk = {}\nn = {}\n",
-            a.tau1, a.tau2, a.k, a.n
-        );
-    }
-    if let Some(e) = &plan.prior.passive {
-        let _ = writeln!(
-            s,
-            "[passive]\nk_pe = {}\ns_pe = {}\nl_slack = {}\nc_pe = {}\n",
-            e.k_pe, e.s_pe, e.l_slack, e.c_pe
-        );
-    }
-    let free: Vec<String> = plan.free.iter().map(|q| format!("{:?}", q.name())).collect();
-    let _ = writeln!(s, "[fit]\nfree = [{}]\nloss = \"sse\"\nmode = \"joint\"\nstarts = 4\n", free.join(", "));
+        skeleton::Activation::Gate { model: "twitch", tau1: a.tau1, tau2: a.tau2, k: a.k, n: a.n }
+    };
+    let model = skeleton::Model { muscle, activation, passive: plan.prior.passive.as_ref() };
+    s.push_str(&skeleton::toml(&model));
+    let fit =
+        skeleton::Fit { free: plan.free.iter().map(|q| q.name()).collect(), loss: "sse", mode: "joint", starts: 4 };
+    let _ = writeln!(s, "\n{}", skeleton::toml(&std::collections::BTreeMap::from([("fit", fit)])));
     for (i, c) in chosen.iter().enumerate() {
         let what = match c.kind {
             Kind::WorkLoop => format!(
@@ -358,11 +427,14 @@ pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
             Kind::Train(p) => format!("isometric train: {p} pulse(s) at {} Hz", c.stim_frequency),
         };
         let (n, kind) = (i + 1, c.kind.file_name());
-        let _ = writeln!(
-            s,
-            "# {what}\n[[trial]]\ndata = \"trial{n}_{kind}.csv\"\nfrequency = {}\ngroup = \"design\"\nname = \"trial{n}_{kind}\"\n",
-            c.frequency
-        );
+        let trial = skeleton::Trial {
+            data: format!("trial{n}_{kind}.csv"),
+            frequency: c.frequency,
+            group: "design",
+            name: format!("trial{n}_{kind}"),
+        };
+        let table = skeleton::toml(&std::collections::BTreeMap::from([("trial", [trial])]));
+        let _ = writeln!(s, "# {what}\n{table}");
     }
     s
 }
@@ -425,4 +497,27 @@ pub fn estimate_non_finite(
     .into_iter()
     .find(|(_, v)| !v.is_finite())
     .map(|(n, v)| (n.to_owned(), v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The skeleton is TOML whatever the muscle's name holds (quotes, a tab, a control
+    /// character, non-ASCII letters), and its model sections read back as the prior.
+    #[test]
+    fn the_fit_skeleton_reads_back_for_any_muscle_name() {
+        let path = format!("{}/../../configs/design_dogfish.toml", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(path).unwrap();
+        let name = "Muskel \"A\"\té \u{7}";
+        let text = text.replace("name = \"dogfish 1.25 Hz\"", &format!("name = {}", toml::Value::from(name)));
+        let plan = DesignPlan::parse(&text).unwrap();
+        assert_eq!(plan.prior.muscle.name, name);
+        let skel = fit_skeleton(&plan, &[]);
+        let back: toml::Table = toml::from_str(&skel).unwrap_or_else(|e| panic!("{e}\n{skel}"));
+        assert_eq!(back["muscle"]["name"].as_str(), Some(name));
+        assert_eq!(back["muscle"]["p0"].as_float(), Some(plan.prior.muscle.p0));
+        assert_eq!(back["activation"]["k"].as_float(), Some(plan.prior.activation.k));
+        assert_eq!(back["fit"]["free"].as_array().map(Vec::len), Some(plan.free.len()));
+    }
 }
