@@ -321,15 +321,26 @@ fn check_replaceable(target: &Path, force: bool) -> Result<()> {
             "--out {shown} is a file, not a folder; hillfit replaces only folders it wrote, even with --force"
         )));
     }
-    let marked = target.join(MARKER).is_file();
-    let empty = fs::read_dir(target).map(|mut d| d.next().is_none()).unwrap_or(false);
-    if !marked && !empty {
-        return Err(OutError::Refused(format!(
-            "--out {shown} is a folder hillfit did not write (it has no {MARKER} file); \
-             --force replaces only hillfit's own output folders: choose another --out"
-        )));
+    // Another run writing the same --out may move its folder aside (or put its own in
+    // place) between these looks: the folder is judged as it is on a look that sees it
+    // whole, and one that is gone has nothing to replace.
+    for look in 0..3 {
+        if look > 0 {
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        if fs::symlink_metadata(target).is_err_and(|e| e.kind() == ErrorKind::NotFound) {
+            return Ok(());
+        }
+        let marked = target.join(MARKER).is_file();
+        let empty = fs::read_dir(target).map(|mut d| d.next().is_none()).unwrap_or(false);
+        if marked || empty {
+            return Ok(());
+        }
     }
-    Ok(())
+    Err(OutError::Refused(format!(
+        "--out {shown} is a folder hillfit did not write (it has no {MARKER} file); \
+         --force replaces only hillfit's own output folders: choose another --out"
+    )))
 }
 
 /// Remove the temporary folders in `parent` left by runs of this host that have ended
