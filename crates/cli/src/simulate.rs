@@ -108,7 +108,19 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         GateModel::Block => "Block",
         m => m.name(),
     };
-    say!("{name}: {} cycle(s) at {} Hz, {} pulse(s), {model} activation", p.cycles, p.frequency, summary.n_pulses)?;
+    if p.is_ramp() {
+        let r = &p.ramp;
+        say!(
+            "{name}: isovelocity ramp of {} L0/s for {} s from {} s, {} pulse(s) at {} Hz, {model} activation",
+            r.velocity,
+            r.duration,
+            r.start,
+            summary.n_pulses,
+            p.stim_frequency
+        )?;
+    } else {
+        say!("{name}: {} cycle(s) at {} Hz, {} pulse(s), {model} activation", p.cycles, p.frequency, summary.n_pulses)?;
+    }
     say!("  work        {:>12.6} P0·L0     {:>12.6} mJ", summary.work, summary.si.work_j * 1e3)?;
     say!("  heat        {:>12.6} P0·L0     {:>12.6} mJ", summary.heat, summary.si.heat_j * 1e3)?;
     say!("  energy      {:>12.6} P0·L0     {:>12.6} mJ", summary.energy, summary.si.energy_j * 1e3)?;
@@ -116,7 +128,14 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         Some(e) => say!("  efficiency  {e:>12.6}")?,
         None => say!("  efficiency     undefined (energy <= 0)")?,
     }
-    say!("  power       {:>12.6} P0·L0/s   {:>12.6} mW", summary.power, summary.si.power_w * 1e3)?;
+    if let (Some(pw), Some(w)) = (summary.power, summary.si.power_w) {
+        say!("  power       {pw:>12.6} P0·L0/s   {:>12.6} mW", w * 1e3)?;
+    }
+    if let (Some(f), Some(v)) = (summary.ramp_force, summary.ramp_ce_velocity) {
+        // MODEL.md §12: at the ramp's end t_r + T_r.
+        say!("  ramp force  {f:>12.6} P0        {:>12.6} N", f * cfg.muscle.p0)?;
+        say!("  ramp V_CE   {v:>12.6} L0/s")?;
+    }
     say!("  peak force  {:>12.6} P0        {:>12.6} N", summary.peak_force, summary.peak_force * cfg.muscle.p0)?;
     if !cfg.activation.model.is_gate() {
         // The calcium model's activation is not capped at 1/(1 + Kⁿ) (MODEL.md §11.1).

@@ -166,3 +166,18 @@ fn sweep_runs_a_calcium_base_with_per_frequency_calcium_keys() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("rho does not apply with activation.model = \"twitch\""), "{}", stderr(&o));
 }
+
+/// The calcium model's pulse limit (10^6, its activator keeps a few Taylor steps per
+/// release) holds for a config file as for the library: refused before anything runs.
+#[test]
+fn a_calcium_config_of_too_many_pulses_is_refused_before_it_runs() {
+    let dir = scratch("calcium-too-many");
+    let text = "[activation]\nmodel = \"calcium\"\n[protocol]\ncycles = 100000\nstim_frequency = 100.0\nduty = 0.5\n\
+                [output]\ndt = 0.01\n";
+    fs::write(dir.join("many.toml"), text).unwrap();
+    let o = hillfit(&dir, &["simulate", "many.toml", "--out", "many"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("many.toml") && e.contains("protocol.stim_frequency") && e.contains("10^6 pulses"), "{e}");
+    assert!(!dir.join("many").exists());
+}

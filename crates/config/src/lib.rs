@@ -75,16 +75,14 @@ impl From<&Config> for File {
 }
 
 impl Config {
-    /// Check every value against its documented range, section by section.
+    /// Check every value against its documented range: the model's sections (with the
+    /// limits that couple them, such as the calcium model's pulses), then `[data]` and
+    /// `[estimate]`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let m = &self.model;
-        m.muscle.validate()?;
-        m.activation.validate()?;
-        m.protocol.validate()?;
-        m.solver.validate()?;
+        m.validate()?;
         self.data.validate()?;
-        if let Some(p) = &m.passive {
-            p.validate()?;
+        if m.passive.is_some() {
             if self.data.force_offset == hillfit_data::Offset::Keyword("baseline".into()) {
                 return Err(ConfigError::Invalid {
                     key: "data.force_offset".into(),
@@ -95,8 +93,7 @@ impl Config {
                 });
             }
         }
-        self.estimate.validate()?;
-        m.output.validate(&m.protocol)
+        self.estimate.validate()
     }
 
     /// The config as TOML text (the sections in the order of a config file).

@@ -360,7 +360,7 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
             Some(base) if act0.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
             _ => T::cst(0.0),
         };
-        let v_mtu = self.base.length.velocity(t);
+        let v_mtu = self.base.v_mtu(t);
         let tv = t.value();
         // L_MTU(t) with its time derivative −V_MTU.
         let l_c = (t - tv) * -v_mtu + (1.0 + m.muscle.lce_offset + self.base.length.length(tv));

@@ -13,6 +13,7 @@
 //! | [`force_velocity`] | §3 contractile element |
 //! | [`activation`] | §4 activation |
 //! | [`protocol`] | §5 protocol and length inputs |
+//! | [`ramp`] | §12 isovelocity ramps |
 //! | [`ode`], [`solver`] | §6 the ODE and its stiff solver |
 //! | `extended` (private) | §9.1 force–length, §9.3 velocity-dependent `K` in the ODE |
 //! | [`energetics`] | §7 heat, work, efficiency |
@@ -39,6 +40,7 @@ pub mod passive;
 mod piece;
 pub mod protocol;
 pub mod quad;
+pub mod ramp;
 pub mod real;
 pub mod registry;
 pub mod see;

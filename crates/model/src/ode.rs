@@ -85,6 +85,9 @@ pub struct Outcome {
     pub intervals: Vec<Interval>,
     /// Work and heat of the passive element over the run (MODEL.md §9.2), if there is one.
     pub passive: Option<PassiveTotals>,
+    /// The state at each corner of the length input inside the run (an isovelocity
+    /// ramp's start and end, MODEL.md §12), as trace rows of the piece that ends there.
+    pub corners: Vec<TraceRow>,
     pub stats: Stats,
 }
 
@@ -222,7 +225,7 @@ impl<L: LengthInput> Piece<'_, L> {
         if force_only {
             let force = self.act_parts(t).1 * y[P];
             let total_force = match &self.base.model.passive {
-                Some(pe) => force + pe.force(self.base.length.length(t), self.base.length.velocity(t)),
+                Some(pe) => force + pe.force(self.base.length.length(t), self.base.v_mtu(t)),
                 None => force,
             };
             TraceRow { t, force, total_force, ..Default::default() }
@@ -291,7 +294,7 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
             act_e,
             inv_act_e: T::cst(1.0) / act_e,
             dact_e,
-            v_mtu: self.base.length.velocity(t),
+            v_mtu: self.base.v_mtu(t),
             labile_factor,
         }
     }
@@ -524,7 +527,10 @@ pub fn run_with<L: LengthInput>(
         |from: f64, to: f64| pulse_times.partition_point(|&t| t < to) - pulse_times.partition_point(|&t| t < from);
 
     let releases = track.as_ref().map_or(&[][..], |tr| &tr.releases[..]);
-    let cuts = cut_points((t_start, t_end), &windows, &onsets, &drive.boundaries, releases);
+    let corners: Vec<f64> = drive.length.corners().into_iter().filter(|&c| c > t_start && c <= t_end).collect();
+    let mut bounds = drive.boundaries.clone();
+    bounds.extend(&corners);
+    let cuts = cut_points((t_start, t_end), &windows, &onsets, &bounds, releases);
     let pieces = match &track {
         Some(tr) => plan_calcium(model, &cuts, tr, &onsets),
         None => plan_pieces(model, &cuts, &windows, &onsets),
@@ -546,6 +552,8 @@ pub fn run_with<L: LengthInput>(
         sampler: &mut sampler,
         intervals: &mut intervals,
         pulses_in: &pulses_in,
+        corners: &corners,
+        corner_rows: Vec::with_capacity(corners.len()),
     };
     // Each piece type has its own instantiation of the integrators: L&W's model runs
     // the code it had before the extensions existed (the solver driver inlines its
@@ -557,6 +565,7 @@ pub fn run_with<L: LengthInput>(
         run.pieces::<L, Piece<'_, L>>(model, drive, tr, integrator, &pieces, force_only, sink)?;
     }
     let (y, peak, final_force, mark) = (run.y, run.peak, run.final_force, run.mark);
+    let corner_rows = std::mem::take(&mut run.corner_rows);
     let peak_act = run.peak_act.unwrap_or_else(|| peak_activation(model, tr, &pieces));
     intervals.push(Interval {
         t_start: mark.0,
@@ -583,6 +592,7 @@ pub fn run_with<L: LengthInput>(
         n_pulses,
         intervals,
         passive,
+        corners: corner_rows,
         stats: integrator.stats(),
     })
 }
@@ -614,6 +624,9 @@ struct March<'r, 's, F: Fn(f64, f64) -> usize> {
     sampler: &'r mut Sampler<'s>,
     intervals: &'r mut Vec<Interval>,
     pulses_in: &'r F,
+    /// The length input's corners inside the run, ascending, and the rows taken there.
+    corners: &'r [f64],
+    corner_rows: Vec<TraceRow>,
 }
 
 impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
@@ -662,6 +675,9 @@ impl<F: Fn(f64, f64) -> usize> March<'_, '_, F> {
             let y = &mut self.y;
             integrator.integrate(&piece, pc.s, pc.e, y, obs)?;
             self.final_force = piece.force_of(pc.e, y[P]);
+            if self.corners.get(self.corner_rows.len()) == Some(&pc.e) {
+                self.corner_rows.push(piece.row_of(pc.e, y, false));
+            }
             let mark = self.mark;
             if boundaries.peek() == Some(&pc.e) {
                 boundaries.next();

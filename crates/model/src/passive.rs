@@ -48,9 +48,20 @@ impl Passive {
     /// Passive work and heat over `[t0, t1]` of a length input. `V_MTU = −dL/dt`, so
     /// the elastic work `∫P_el·V dt = −(U(L(t1)) − U(L(t0)))`; the viscous work is
     /// `−∫c_pe·V² dt`, the heat `+∫c_pe·V² dt`.
+    /// The viscous quadrature is taken between the input's corners (MODEL.md §12), where
+    /// the velocity is smooth.
     pub fn totals<L: LengthInput>(&self, length: &L, t0: f64, t1: f64) -> PassiveTotals {
         let elastic = -(self.elastic_energy(length.length(t1)) - self.elastic_energy(length.length(t0)));
-        let heat = if self.c_pe > 0.0 && t1 > t0 {
+        let mut edges = vec![t0];
+        edges.extend(length.corners().into_iter().filter(|&c| c > t0 && c < t1));
+        edges.push(t1);
+        let heat = edges.windows(2).map(|w| self.viscous_heat(length, w[0], w[1])).sum::<f64>();
+        PassiveTotals { work: elastic - heat, heat }
+    }
+
+    /// `∫c_pe·V_MTU² dt` over `[t0, t1]`, a smooth part of the input.
+    fn viscous_heat<L: LengthInput>(&self, length: &L, t0: f64, t1: f64) -> f64 {
+        if self.c_pe > 0.0 && t1 > t0 {
             // 8-point Gauss–Legendre on parts of at most 5 ms: exact to rounding for the
             // sinusoid up to tens of Hz, and for a sampled input's spline velocity as
             // accurate as the data.
@@ -73,8 +84,7 @@ impl Passive {
             self.c_pe * sum
         } else {
             0.0
-        };
-        PassiveTotals { work: elastic - heat, heat }
+        }
     }
 }
 

@@ -131,9 +131,11 @@ pub(crate) struct PieceBase<'a, L> {
     pub(crate) ln_k: f64,
     /// The labile heat's two exponentials at `t0` (see [`HeatModel::labile_base`]).
     pub(crate) labile0: Option<(f64, f64)>,
+    /// `V_MTU` where it is constant on the piece (an isovelocity ramp, MODEL.md §12).
+    pub(crate) v_piece: Option<f64>,
 }
 
-impl<'a, L> PieceBase<'a, L> {
+impl<'a, L: LengthInput> PieceBase<'a, L> {
     pub(crate) fn new(model: &'a Model, length: &'a L, pc: &PieceSpec, track: Option<&'a Track>) -> Self {
         PieceBase {
             model,
@@ -148,6 +150,17 @@ impl<'a, L> PieceBase<'a, L> {
             ln_a0: pc.a0.ln(),
             ln_k: model.activation.k.ln(),
             labile0: pc.onset.map(|on| HeatModel::labile_base(pc.s - on)),
+            v_piece: length.piece_velocity(pc.s, pc.e),
+        }
+    }
+
+    /// `V_MTU` at `t` on this piece: the piece's constant where the input has one (so a
+    /// stage at a corner sees the piece's own velocity), else the input's.
+    #[inline(always)]
+    pub(crate) fn v_mtu<T: Real>(&self, t: T) -> T {
+        match self.v_piece {
+            Some(v) => T::cst(v),
+            None => self.length.velocity(t),
         }
     }
 

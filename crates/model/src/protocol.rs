@@ -13,6 +13,17 @@ pub trait LengthInput {
     fn length(&self, t_s: f64) -> f64;
     /// `V_MTU(t) = −dL_MTU/dt`, `L0/s`; generic so the solver can differentiate it.
     fn velocity<T: Real>(&self, t_s: T) -> T;
+    /// Times at which the velocity jumps (an isovelocity ramp's ends, MODEL.md §12): the
+    /// run cuts its pieces there. None for a smooth input.
+    fn corners(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    /// The velocity on a piece `[s, e]` between corners where it is constant (then the
+    /// piece uses it at every stage, its ends included); `None` for an input whose
+    /// velocity varies (it is evaluated at each time).
+    fn piece_velocity(&self, _s: f64, _e: f64) -> Option<f64> {
+        None
+    }
 }
 
 /// `L_MTU(t) = −(A/2)·cos(2πft)` about the mean length: time zero is the length
@@ -141,7 +152,7 @@ impl LengthInput for SampledLength {
     }
 }
 
-/// Cycle period `T = 1/f`, s.
+/// Cycle period `T = 1/f`, s (of the sinusoidal protocol).
 pub fn period(p: &Protocol) -> f64 {
     1.0 / p.frequency
 }

@@ -1,13 +1,14 @@
-//! The sinusoidal work-loop run of a [`Config`] and its summary (INTERFACE.md
-//! `summary.json`; MODEL.md §5, §7).
+//! A config's run and its summary (INTERFACE.md `summary.json`): the sinusoidal work
+//! loop (MODEL.md §5, §7) or the isovelocity ramp (§12).
 
 use serde::Serialize;
 
 use crate::energetics::interval_efficiency;
 use crate::error::SimError;
 use crate::ode::{self, Drive, Model, Outcome, Sampling, TraceRow};
-use crate::params::Config;
+use crate::params::{Config, ProtocolKind};
 use crate::protocol::{self, Sinusoid};
+use crate::ramp::Ramp;
 
 /// Work, heat, energy and efficiency of one cycle, `P0·L0`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -35,7 +36,8 @@ pub struct SiSummary {
     pub work_j: f64,
     pub heat_j: f64,
     pub energy_j: f64,
-    pub power_w: f64,
+    /// `null` for an isovelocity ramp (MODEL.md §12).
+    pub power_w: Option<f64>,
     /// Peak force, N (`peak_force · P0`).
     pub peak_force_n: f64,
 }
@@ -63,8 +65,8 @@ pub struct Summary {
     pub energy: f64,
     /// `W/E`, `null` when `E ≤ 0` or when no pulse is delivered in the run (MODEL.md §7).
     pub efficiency: Option<f64>,
-    /// `W/(stimulated cycles · T)`, `P0·L0/s`.
-    pub power: f64,
+    /// `W/(stimulated cycles · T)`, `P0·L0/s`; `null` for an isovelocity ramp (MODEL.md §12).
+    pub power: Option<f64>,
     /// Largest force, `P0`.
     pub peak_force: f64,
     /// Largest crossbridge activation `Act` over the run (MODEL.md §11.3).
@@ -81,9 +83,17 @@ pub struct Summary {
     /// With `[passive]`: `work + passive_work`, `P0·L0`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub total_work: Option<f64>,
-    /// With `[passive]`: `total_work/(stimulated cycles · T)`, `P0·L0/s`.
+    /// With `[passive]`: `total_work/(stimulated cycles · T)`, `P0·L0/s` (not for a ramp).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub total_power: Option<f64>,
+    /// For an isovelocity ramp (MODEL.md §12): `P`, the SEE force, at the ramp's end
+    /// `t_r + T_r`, `P0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ramp_force: Option<f64>,
+    /// For an isovelocity ramp: `V_CE` at `t_r + T_r`, `L0/s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ramp_ce_velocity: Option<f64>,
+    /// Per cycle (empty for a ramp, which has no cycles).
     pub cycles: Vec<CycleSummary>,
     pub si: SiSummary,
     pub solver: SolverSummary,
@@ -95,23 +105,27 @@ impl Summary {
     pub fn first_non_finite(&self) -> Option<(&'static str, f64)> {
         let si = &self.si;
         [
-            ("work", self.work),
-            ("heat", self.heat),
+            ("work", Some(self.work)),
+            ("heat", Some(self.heat)),
             ("power", self.power),
-            ("peak_force", self.peak_force),
-            ("peak_act", self.peak_act),
-            ("si.work_j", si.work_j),
-            ("si.heat_j", si.heat_j),
-            ("si.energy_j", si.energy_j),
+            ("peak_force", Some(self.peak_force)),
+            ("peak_act", Some(self.peak_act)),
+            ("ramp_force", self.ramp_force),
+            ("ramp_ce_velocity", self.ramp_ce_velocity),
+            ("si.work_j", Some(si.work_j)),
+            ("si.heat_j", Some(si.heat_j)),
+            ("si.energy_j", Some(si.energy_j)),
             ("si.power_w", si.power_w),
-            ("si.peak_force_n", si.peak_force_n),
+            ("si.peak_force_n", Some(si.peak_force_n)),
         ]
         .into_iter()
+        .filter_map(|(k, v)| v.map(|v| (k, v)))
         .find(|(_, v)| !v.is_finite())
     }
 }
 
-/// The drive of the sinusoidal protocol: `cycles` whole cycles from `t = 0`.
+/// The drive of the sinusoidal protocol: `cycles` whole cycles from `t = 0` (for a
+/// config of `kind = "sine"`; [`ramp_drive`] is the isovelocity one).
 pub fn protocol_drive(cfg: &Config) -> Drive<Sinusoid> {
     let p = &cfg.protocol;
     let t = protocol::period(p);
@@ -121,6 +135,19 @@ pub fn protocol_drive(cfg: &Config) -> Drive<Sinusoid> {
         t_start: 0.0,
         t_end: p.cycles as f64 * t,
         boundaries: (1..p.cycles).map(|c| c as f64 * t).collect(),
+    }
+}
+
+/// The drive of an isovelocity ramp (MODEL.md §12): the tetanus from `t = 0` and the
+/// ramp's length over `[0, duration]`, one reporting interval.
+pub fn ramp_drive(cfg: &Config) -> Drive<Ramp> {
+    let p = &cfg.protocol;
+    Drive {
+        length: p.ramp.length(),
+        trains: vec![p.ramp.train(p.stim_frequency)],
+        t_start: 0.0,
+        t_end: p.ramp.run_duration,
+        boundaries: vec![],
     }
 }
 
@@ -147,9 +174,11 @@ pub fn protocol_drive(cfg: &Config) -> Drive<Sinusoid> {
 /// here.
 pub fn simulate(cfg: &Config, trace: bool, sink: &mut dyn FnMut(&TraceRow)) -> Result<Summary, SimError> {
     let model = Model::from_config(cfg);
-    let drive = protocol_drive(cfg);
     let sampling = if trace { Sampling::Every(cfg.output.dt) } else { Sampling::None };
-    let out = ode::run(&model, &drive, &cfg.solver, sampling, sink)?;
+    let out = match cfg.protocol.kind {
+        ProtocolKind::Sine => ode::run(&model, &protocol_drive(cfg), &cfg.solver, sampling, sink)?,
+        ProtocolKind::Isovelocity => ode::run(&model, &ramp_drive(cfg), &cfg.solver, sampling, sink)?,
+    };
     Ok(summarise(cfg, &out))
 }
 
@@ -177,12 +206,16 @@ pub fn simulate_summary(cfg: &Config) -> Result<Summary, SimError> {
 /// Turn a protocol run's [`Outcome`] into its [`Summary`].
 pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
     let p = &cfg.protocol;
-    let p_cfg = p;
+    let ramp = p.is_ramp();
     let energy = out.work + out.heat;
     let n_stim = p.stimulated_cycles.indices(p.cycles).len().max(1);
-    let power = out.work / (n_stim as f64 * protocol::period(p));
+    // Power is per stimulated cycle; a ramp has none (MODEL.md §12).
+    let stimulated_time = (!ramp).then(|| n_stim as f64 * protocol::period(p));
+    let power = stimulated_time.map(|t| out.work / t);
     let scale = cfg.muscle.p0 * cfg.muscle.l0 * 1e-3; // P0·L0 in J
-    let cycles = out
+    // The ramp's end is the input's second corner.
+    let ramp_end = if ramp { out.corners.last() } else { None };
+    let cycles = if ramp { Vec::new() } else { out
         .intervals
         .iter()
         .enumerate()
@@ -196,7 +229,7 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
             passive_heat: iv.passive.map(|p| p.heat),
             total_work: iv.passive.map(|p| iv.work + p.work),
         })
-        .collect();
+        .collect() };
     Summary {
         work: out.work,
         heat: out.heat,
@@ -209,13 +242,15 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
         passive_work: out.passive.map(|p| p.work),
         passive_heat: out.passive.map(|p| p.heat),
         total_work: out.passive.map(|p| out.work + p.work),
-        total_power: out.passive.map(|p| (out.work + p.work) / (n_stim as f64 * protocol::period(p_cfg))),
+        total_power: out.passive.and_then(|p| stimulated_time.map(|t| (out.work + p.work) / t)),
+        ramp_force: ramp_end.map(|r| r.force),
+        ramp_ce_velocity: ramp_end.map(|r| r.v_ce),
         cycles,
         si: SiSummary {
             work_j: out.work * scale,
             heat_j: out.heat * scale,
             energy_j: energy * scale,
-            power_w: power * scale,
+            power_w: power.map(|w| w * scale),
             peak_force_n: out.peak_force * cfg.muscle.p0,
         },
         solver: SolverSummary {

@@ -64,6 +64,16 @@ pub fn cycles<'de, D: Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
     whole_u32(d, "protocol.cycles", "must be in 1..=100000")
 }
 
+/// `protocol.cycles`, when given (a key of the sinusoidal protocol only).
+pub fn cycles_some<'de, D: Deserializer<'de>>(d: D) -> Result<Option<u32>, D::Error> {
+    cycles(d).map(Some)
+}
+
+/// `protocol.stimulated_cycles`, when given.
+pub fn stimulated_some<'de, D: Deserializer<'de>>(d: D) -> Result<Option<crate::params::StimulatedCycles>, D::Error> {
+    stimulated(d).map(Some)
+}
+
 /// `estimate.window`.
 pub fn window<'de, D: Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
     whole_u32(d, "estimate.window", "must be odd, >= 3 and > poly_order")

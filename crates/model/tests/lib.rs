@@ -7,6 +7,7 @@ mod extensions;
 mod golden;
 pub mod physics;
 mod properties;
+mod ramps;
 mod reference;
 mod validation;
 

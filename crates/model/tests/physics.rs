@@ -303,7 +303,7 @@ fn steady_state_loops_repeat() {
     let s = simulate_summary(&cfg).unwrap();
     let w: Vec<f64> = s.cycles.iter().map(|c| c.work).collect();
     assert!(rel(w[7], w[6]) < 1e-3, "cycle work {w:?}");
-    assert!(rel(s.power, s.work * cfg.protocol.frequency / 8.0) < 1e-12);
+    assert!(rel(s.power.unwrap(), s.work * cfg.protocol.frequency / 8.0) < 1e-12);
 }
 
 /// After an isometric twitch `V_CE → 0⁻` while `Act` falls through `act_min` (a cut):

@@ -81,7 +81,7 @@ proptest! {
         prop_assert!(cfg.validate().is_ok());
         let mut rows: Vec<TraceRow> = Vec::new();
         let s = simulate(&cfg, true, &mut |r| rows.push(*r)).expect("a solve within the documented ranges");
-        for v in [s.work, s.heat, s.energy, s.power, s.peak_force] {
+        for v in [s.work, s.heat, s.energy, s.power.unwrap(), s.peak_force] {
             prop_assert!(v.is_finite());
         }
         prop_assert_eq!(s.energy, s.work + s.heat);

@@ -168,16 +168,18 @@ pub fn fig8b(dir: &Path, base: &Config, md: &mut String) -> Result<()> {
         c.validate().map_err(|e| model(e.to_string()))?;
         let s = simulate_summary(&c).map_err(|e| model(e.to_string()))?;
         let hr = s.heat * f / c.protocol.cycles as f64;
+        // A work loop's power is always defined (MODEL.md §7).
+        let pw = s.power.unwrap_or(f64::NAN);
         let e = s.efficiency.map_or(String::new(), |e| e.to_string());
         csv.push([
             f.to_string(),
-            s.power.to_string(),
+            pw.to_string(),
             hr.to_string(),
             e,
-            (s.power * scale).to_string(),
+            (pw * scale).to_string(),
             (hr * scale).to_string(),
         ]);
-        power.push((f, s.power));
+        power.push((f, pw));
         heat.push((f, hr));
     }
     put(dir, "fig8b.csv", &csv.finish())?;

@@ -33,8 +33,10 @@ fn row(out: &mut CsvWriter<Vec<u8>>, g: &Grid, i: u64, s: &Summary) -> std::io::
         None => &"",
     };
     let (fr, du, ph) = (g.freqs.get(f), g.duties.get(d), g.phases.get(p));
+    // A work loop's power is always defined (only a ramp's is not, MODEL.md §12).
+    let power = s.power.unwrap_or(f64::NAN);
     let plain: [&dyn Display; 10] =
-        [&fr, &du, &ph, &s.work, &s.heat, &s.energy, eff, &s.power, &s.peak_force, &s.n_pulses];
+        [&fr, &du, &ph, &s.work, &s.heat, &s.energy, eff, &power, &s.peak_force, &s.n_pulses];
     // With `[passive]`, its two columns follow (MODEL.md §9.2).
     let passive = s.passive_work.as_ref().zip(s.total_work.as_ref());
     let extra = passive.map(|(pw, tw)| [pw as &dyn Display, tw as &dyn Display]);
@@ -68,7 +70,8 @@ pub fn condition(g: &Grid, i: u64) -> Result<Summary, StudyError> {
         || format!("frequency {}, duty {}, phase {}", c.protocol.frequency, c.protocol.duty, c.protocol.phase);
     let s = simulate_summary(&c).map_err(|source| StudyError::Solve { condition: condition(), source })?;
     let passive = [("passive_work", s.passive_work), ("total_work", s.total_work)];
-    for (what, value) in [("work", s.work), ("heat", s.heat), ("power", s.power), ("peak_force", s.peak_force)]
+    let power = s.power.unwrap_or(f64::NAN);
+    for (what, value) in [("work", s.work), ("heat", s.heat), ("power", power), ("peak_force", s.peak_force)]
         .into_iter()
         .chain(passive.into_iter().filter_map(|(w, v)| Some((w, v?))))
     {
