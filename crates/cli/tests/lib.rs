@@ -13,6 +13,7 @@ mod layering;
 mod measured;
 mod messages;
 mod paths;
+mod ramps;
 mod safety;
 mod simulate;
 mod sweep;

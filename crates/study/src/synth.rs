@@ -3,8 +3,10 @@
 //! channel whose rising edges are exactly the pulses that made the trace.
 
 use hillfit_model::Config;
-use hillfit_model::ode::{self, Model, Sampling};
-use hillfit_model::simulate::protocol_drive;
+use hillfit_model::ode::{self, Drive, Model, Sampling};
+use hillfit_model::params::ProtocolKind;
+use hillfit_model::protocol::LengthInput;
+use hillfit_model::simulate::{protocol_drive, ramp_drive};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -31,18 +33,29 @@ pub struct SynthRow {
     pub stim: bool,
 }
 
-/// A synthetic trace of `cfg`'s protocol and its number of pulses. The stimulus channel
-/// can only mark samples, so pulses move to the next sample time before the run, and the
-/// run uses those times. Noise SDs must be finite and ≥ 0; a non-finite sample (noise too
-/// large) is an error.
+/// A synthetic trace of `cfg`'s protocol (a work loop, or an isovelocity ramp, MODEL.md
+/// §12) and its number of pulses. The stimulus channel can only mark samples, so pulses
+/// move to the next sample time before the run, and the run uses those times. Noise SDs
+/// must be finite and ≥ 0; a non-finite sample (noise too large) is an error.
 pub fn synth(cfg: &Config, opts: &SynthOptions) -> Result<(Vec<SynthRow>, usize), StudyError> {
     for (flag, v) in [("--noise", opts.noise), ("--length-noise", opts.length_noise)] {
         if !(v >= 0.0 && v.is_finite()) {
             return Err(StudyError::Noise { flag, value: v });
         }
     }
+    match cfg.protocol.kind {
+        ProtocolKind::Sine => synth_on(cfg, protocol_drive(cfg), opts),
+        ProtocolKind::Isovelocity => synth_on(cfg, ramp_drive(cfg), opts),
+    }
+}
+
+/// [`synth`] on a drive.
+fn synth_on<L: LengthInput>(
+    cfg: &Config,
+    mut drive: Drive<L>,
+    opts: &SynthOptions,
+) -> Result<(Vec<SynthRow>, usize), StudyError> {
     let dt = cfg.output.dt;
-    let mut drive = protocol_drive(cfg);
     for tr in &mut drive.trains {
         for p in &mut tr.pulses {
             *p = (*p / dt - 1e-9).ceil() * dt;

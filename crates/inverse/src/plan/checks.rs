@@ -493,8 +493,15 @@ pub(crate) fn read_trial(
     base: &ModelParams,
 ) -> Result<(Trial, Vec<String>)> {
     let at = |message: String| PlanError::Table { path: path.to_owned(), kind: kind.to_owned(), index: i + 1, message };
-    if !(t.frequency > 0.0 && t.frequency.is_finite()) {
+    if let Some(f) = t.frequency
+        && !(f > 0.0 && f.is_finite())
+    {
         return Err(at("frequency must be > 0".into()));
+    }
+    if t.frequency.is_none() && t.group.is_none() {
+        return Err(at("a trial without `frequency` (an isometric or isovelocity record, MODEL.md §12) needs \
+                       an explicit `group`"
+            .into()));
     }
     let (rel, opts) = t.data.split();
     let p = path.parent().unwrap_or(Path::new(".")).join(rel);
@@ -518,8 +525,10 @@ pub(crate) fn read_trial(
         .name
         .clone()
         .unwrap_or_else(|| p.file_stem().map_or(format!("{kind}{}", i + 1), |s| s.to_string_lossy().into_owned()));
-    let group = t.group.clone().unwrap_or_else(|| format!("{}", t.frequency));
-    let mut trial = Trial::new(&name, &group, t.frequency, &m)?;
+    // Without a frequency the trial has no cycles (NaN: `is_work_loop` is false).
+    let frequency = t.frequency.unwrap_or(f64::NAN);
+    let group = t.group.clone().unwrap_or_else(|| format!("{frequency}"));
+    let mut trial = Trial::new(&name, &group, frequency, &m)?;
     trial.p0_ref = physical.then_some(base.muscle.p0);
     Ok((trial, tr.notes))
 }

@@ -110,7 +110,9 @@ pub struct StageTable {
 pub struct TrialTable {
     /// A path, or a `[trial.data]` table with `path` and the units of INTERFACE.md.
     pub data: DataSpec,
-    pub frequency: f64,
+    /// Cycle frequency of a work loop, Hz. Absent for a record without cycles (an
+    /// isometric or isovelocity trial, MODEL.md §12), which then names its `group`.
+    pub frequency: Option<f64>,
     /// The group it belongs to (`[[trial]]`) or whose parameters predict it
     /// (`[[predict]]`); default: the frequency.
     pub group: Option<String>,

@@ -124,6 +124,7 @@ pub(crate) fn sample_hz(t: &Trial) -> f64 {
 /// analyze`'s cycle rule), so it has work loops; an isometric trial has none.
 pub fn is_work_loop(t: &Trial) -> bool {
     t.time_s.len() >= 2
+        && t.frequency.is_finite()
         && !workloop::cycle_bounds(&trial_length(t), sample_hz(t), t.frequency, workloop::CycleDef::Lo).is_empty()
 }
 
@@ -167,7 +168,9 @@ pub(crate) fn fit_group(
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<GroupOut> {
     let trials: Vec<String> = members.iter().map(|t| t.name.clone()).collect();
-    let frequency = members.first().map_or(f64::NAN, |t| t.frequency);
+    // The group's cycle frequency: its first work loop's (NaN, written as null or an empty
+    // cell, for a group of isometric and isovelocity records only).
+    let frequency = members.iter().map(|t| t.frequency).find(|f| f.is_finite()).unwrap_or(f64::NAN);
     let (r, per_trial) = match mode {
         Mode::Joint => {
             let r = fit::fit_ending(start, opts, members, extras, extra_start, end, progress)

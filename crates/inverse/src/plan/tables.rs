@@ -143,7 +143,7 @@ pub fn table_columns(free: &[Param]) -> Vec<TableColumn> {
     type Of = fn(&GroupOut) -> Cell;
     let fixed: [(&str, CellKind, Of); 18] = [
         ("group", CellKind::Text, |o| Cell::Text(o.group.clone())),
-        ("frequency", CellKind::Number, |o| Cell::Number(o.frequency)),
+        ("frequency", CellKind::Number, |o| Cell::Maybe(o.frequency.is_finite().then_some(o.frequency))),
         ("p0", CellKind::Number, |o| Cell::Number(o.params.muscle.p0)),
         ("l0", CellKind::Number, |o| Cell::Number(o.params.muscle.l0)),
         ("vmax", CellKind::Number, |o| Cell::Number(o.params.muscle.vmax)),
@@ -210,7 +210,7 @@ pub(crate) fn md_table(outputs: &[GroupOut], free: &[Param]) -> String {
             md,
             "| {} | {} | {} | {} | {} | {} |",
             o.group,
-            o.frequency,
+            if o.frequency.is_finite() { o.frequency.to_string() } else { "—".into() },
             cell(Param::Tau1, a.tau1),
             cell(Param::Tau2, a.tau2),
             cell(Param::K, a.k),
