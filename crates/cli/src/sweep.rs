@@ -9,8 +9,9 @@ use anyhow::{Context, Result};
 use hillfit_data::outdir::Staging;
 use hillfit_plot::figures;
 use hillfit_study::files::{self, Finished};
+use hillfit_study::ramps::RampSweep;
 use hillfit_study::run::{parse_shard, shard_range};
-use hillfit_study::{Grid, MAX_CONDITIONS};
+use hillfit_study::{Grid, MAX_CONDITIONS, Sweep};
 
 use crate::{Global, bad_input, study_error};
 
@@ -53,8 +54,12 @@ pub fn finish(dir: &Path) -> Result<Finished> {
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
-    let g = load(&args.config, args.max_conditions)?;
+    let text = crate::input::read_text(&args.config)?;
     let src = args.config.display().to_string();
+    let g = match hillfit_study::load_sweep(&text, args.max_conditions).map_err(|e| study_error(&src, e))? {
+        Sweep::Grid(g) => g,
+        Sweep::Ramps(r) => return ramps(args, global, &r),
+    };
     let (start, end) = match &args.shard {
         Some(s) => {
             let (i, n) = parse_shard(s).map_err(|e| study_error(&src, e))?;
@@ -107,6 +112,45 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         )?;
     }
     say!("wrote {}/sweep.csv, optima.csv and plots", dir.display())?;
+    Ok(())
+}
+
+/// A sweep of isovelocity ramps (MODEL.md §12): `sweep.csv`, the force–velocity figure
+/// and `run.json`. It runs whole (a few ramps; no shards, no resume).
+fn ramps(args: &Args, global: &Global, r: &RampSweep) -> Result<()> {
+    let src = args.config.display().to_string();
+    if args.shard.is_some() || args.resume {
+        return Err(bad_input(format!(
+            "{src}: --shard and --resume take a work-loop grid; a sweep of {} isovelocity ramps runs whole",
+            r.len()
+        )));
+    }
+    let inputs = std::slice::from_ref(&args.config);
+    let stage = Staging::new(&global.out_dir("sweep"), global.force, inputs)?;
+    let pb = crate::term::bar(global.quiet, r.len(), "{bar:40} {pos}/{len} ramps [{elapsed} < {eta}]");
+    let points = r.run(&|n| pb.inc(n)).map_err(|e| study_error(&src, e))?;
+    pb.finish_and_clear();
+    fs::write(stage.path("sweep.csv"), r.csv(&points).context("writing sweep.csv")?).context("writing sweep.csv")?;
+    let rows: Vec<(f64, f64, f64)> = points.iter().map(|p| (p.stim_frequency, p.ramp_velocity, p.ramp_force)).collect();
+    figures::sweep::force_velocity(stage.dir(), &rows, &r.steady_curves(&points))?;
+    let run = crate::input::provenance(Some(&args.config), Some(&r.base().energetics))?;
+    fs::write(stage.path("run.json"), run.run_json("sweep", &[&args.config])?).context("writing run.json")?;
+    let dir = stage.commit()?;
+    if global.nested {
+        return Ok(());
+    }
+    say!("{} isovelocity ramp(s) (MODEL.md §12)", points.len())?;
+    say!("  {:>10}  {:>10}  {:>12}  {:>12}", "v_r (L0/s)", "stim (Hz)", "force (P0)", "V_CE (L0/s)")?;
+    for p in &points {
+        say!(
+            "  {:>10}  {:>10}  {:>12.6}  {:>12.6}",
+            p.ramp_velocity,
+            p.stim_frequency,
+            p.ramp_force,
+            p.ramp_ce_velocity
+        )?;
+    }
+    say!("wrote {}/sweep.csv, force_velocity.svg/png and run.json", dir.display())?;
     Ok(())
 }
 

@@ -26,7 +26,10 @@ fn simulate_reports_the_ramp() {
     let o = hillfit(&dir, &["simulate", &cfg, "--out", "out"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(out.contains("isovelocity ramp of 2 L0/s") && out.contains("ramp force") && !out.contains("power"), "{out}");
+    assert!(
+        out.contains("isovelocity ramp of 2 L0/s") && out.contains("ramp force") && !out.contains("power"),
+        "{out}"
+    );
     let s = json(&dir.join("out/summary.json"));
     assert!(s["power"].is_null() && s["si"]["power_w"].is_null());
     assert_eq!(s["cycles"].as_array().unwrap().len(), 0);
@@ -58,7 +61,8 @@ fn three_ramps_pin_vmax_and_g() {
     );
     for (i, v) in [0.5, 2.0, 4.0].into_iter().enumerate() {
         let cfg = ramp_config(&dir, &format!("ramp{i}"), v);
-        let o = hillfit(&dir, &["synth", &cfg, "--noise", "0.005", "--seed", &i.to_string(), "--out", &format!("s{i}")]);
+        let o =
+            hillfit(&dir, &["synth", &cfg, "--noise", "0.005", "--seed", &i.to_string(), "--out", &format!("s{i}")]);
         assert!(o.status.success(), "{}", stderr(&o));
         fit += &format!("[[trial]]\ndata = \"s{i}/synth.csv\"\nname = \"ramp {v}\"\ngroup = \"ramps\"\n");
     }
@@ -80,4 +84,46 @@ fn three_ramps_pin_vmax_and_g() {
     let o = hillfit(&dir, &["fit", "nogroup.toml", "--out", "nogroup"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("needs an explicit `group`"), "{}", stderr(&o));
+}
+
+/// `sweep` over `ramp_velocity`: MODEL.md §12's columns, each row the `simulate` of its
+/// ramp to the last digit, the force–velocity figure; shards and the other kind's axes
+/// refused.
+#[test]
+fn a_sweep_over_ramp_velocity_is_simulate_per_ramp() {
+    let dir = scratch("ramps-sweep");
+    let base = "[protocol]\nkind = \"isovelocity\"\nramp_duration = 0.04\n";
+    fs::write(dir.join("s.toml"), format!("{base}[sweep]\nramp_velocity = [-1.0, 0.5, 3.0]\n")).unwrap();
+    let o = hillfit(&dir, &["sweep", "s.toml", "--out", "sw"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = csv_records(&dir.join("sw/sweep.csv"));
+    assert_eq!(rec[0].join(","), "ramp_velocity,ramp_force,ramp_ce_velocity,work,heat,energy");
+    assert_eq!(rec.len(), 4);
+    for (row, v) in rec[1..].iter().zip(["-1.0", "0.5", "3.0"]) {
+        fs::write(dir.join("one.toml"), format!("{base}ramp_velocity = {v}\n")).unwrap();
+        let o = hillfit(&dir, &["simulate", "one.toml", "--out", "one", "--force"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let s = json(&dir.join("one/summary.json"));
+        for (k, key) in [(1, "ramp_force"), (2, "ramp_ce_velocity"), (3, "work"), (4, "heat"), (5, "energy")] {
+            assert_eq!(row[k].parse::<f64>().unwrap(), s[key].as_f64().unwrap(), "{v} {key}");
+        }
+    }
+    for f in ["force_velocity.png", "force_velocity.svg", "run.json"] {
+        assert!(dir.join("sw").join(f).is_file(), "{f}");
+    }
+    let o = hillfit(&dir, &["sweep", "s.toml", "--out", "sh", "--shard", "0/2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("runs whole"), "{}", stderr(&o));
+    fs::write(dir.join("mixed.toml"), format!("{base}[sweep]\nramp_velocity = [1.0]\nduty = [0.1]\n")).unwrap();
+    let o = hillfit(&dir, &["sweep", "mixed.toml", "--out", "mx"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("sweep.duty is an axis of the other protocol kind"), "{}", stderr(&o));
+    fs::write(
+        dir.join("sine.toml"),
+        "[sweep]\nfrequency = [1.0]\nduty = [0.1]\nphase = [0.0]\nramp_velocity = [1.0]\n",
+    )
+    .unwrap();
+    let o = hillfit(&dir, &["sweep", "sine.toml", "--out", "si"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("sweep.ramp_velocity"), "{}", stderr(&o));
 }

@@ -289,14 +289,7 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
             Some(base) if act.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
             _ => T::cst(0.0),
         };
-        PieceAt {
-            act,
-            act_e,
-            inv_act_e: T::cst(1.0) / act_e,
-            dact_e,
-            v_mtu: self.base.v_mtu(t),
-            labile_factor,
-        }
+        PieceAt { act, act_e, inv_act_e: T::cst(1.0) / act_e, dact_e, v_mtu: self.base.v_mtu(t), labile_factor }
     }
 
     fn lift(at: &PieceAt<f64>) -> PieceAt<Dual1> {

@@ -477,10 +477,7 @@ impl TryFrom<ProtocolToml> for Protocol {
             ProtocolKind::Isovelocity => (sine_keys, "the sinusoidal protocol (kind = \"sine\", MODEL.md §5)"),
         };
         if let Some((key, _)) = foreign.iter().find(|(_, given)| *given) {
-            return Err(format!(
-                "protocol.{key} is a key of {other}, refused with kind = \"{}\"",
-                kind.name()
-            ));
+            return Err(format!("protocol.{key} is a key of {other}, refused with kind = \"{}\"", kind.name()));
         }
         let d = Protocol::default();
         let r = RampKeys::default();

@@ -86,8 +86,18 @@ impl RampKeys {
     /// of `stim_frequency` against the run's limit.
     pub fn validate(&self, stim_frequency: f64) -> Result<(), ConfigError> {
         let v = self.velocity;
-        check("protocol.ramp_velocity", v, (-20.0..=20.0).contains(&v) && v != 0.0, "must be in [-20, 20] L0/s and not 0")?;
-        check("protocol.duration", self.run_duration, self.run_duration > 0.0 && self.run_duration <= 1e5, "must be in (0, 100000] s")?;
+        check(
+            "protocol.ramp_velocity",
+            v,
+            (-20.0..=20.0).contains(&v) && v != 0.0,
+            "must be in [-20, 20] L0/s and not 0",
+        )?;
+        check(
+            "protocol.duration",
+            self.run_duration,
+            self.run_duration > 0.0 && self.run_duration <= 1e5,
+            "must be in (0, 100000] s",
+        )?;
         check("protocol.ramp_start", self.start, self.start > 0.0, "must be > 0 s")?;
         check("protocol.ramp_duration", self.duration, self.duration > 0.0, "must be > 0 s")?;
         check(

@@ -215,21 +215,24 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
     let scale = cfg.muscle.p0 * cfg.muscle.l0 * 1e-3; // P0·L0 in J
     // The ramp's end is the input's second corner.
     let ramp_end = if ramp { out.corners.last() } else { None };
-    let cycles = if ramp { Vec::new() } else { out
-        .intervals
-        .iter()
-        .enumerate()
-        .map(|(i, iv)| CycleSummary {
-            index: i as u32,
-            work: iv.work,
-            heat: iv.heat,
-            energy: iv.work + iv.heat,
-            efficiency: interval_efficiency(iv.work, iv.work + iv.heat, iv.n_pulses),
-            passive_work: iv.passive.map(|p| p.work),
-            passive_heat: iv.passive.map(|p| p.heat),
-            total_work: iv.passive.map(|p| iv.work + p.work),
-        })
-        .collect() };
+    let cycles = if ramp {
+        Vec::new()
+    } else {
+        out.intervals
+            .iter()
+            .enumerate()
+            .map(|(i, iv)| CycleSummary {
+                index: i as u32,
+                work: iv.work,
+                heat: iv.heat,
+                energy: iv.work + iv.heat,
+                efficiency: interval_efficiency(iv.work, iv.work + iv.heat, iv.n_pulses),
+                passive_work: iv.passive.map(|p| p.work),
+                passive_heat: iv.passive.map(|p| p.heat),
+                total_work: iv.passive.map(|p| iv.work + p.work),
+            })
+            .collect()
+    };
     Summary {
         work: out.work,
         heat: out.heat,

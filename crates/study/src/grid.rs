@@ -143,12 +143,18 @@ impl Axis {
     }
 }
 
+/// `[sweep]`: the axes frequency × duty × phase of a work-loop sweep, or, for a base
+/// config of `kind = "isovelocity"`, `ramp_velocity` (and `stim_frequency`, MODEL.md §12).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SweepTable {
-    pub frequency: Axis,
-    pub duty: Axis,
-    pub phase: Axis,
+    pub frequency: Option<Axis>,
+    pub duty: Option<Axis>,
+    pub phase: Option<Axis>,
+    /// A ramp sweep's speeds, `L0/s` (MODEL.md §12).
+    pub ramp_velocity: Option<Axis>,
+    /// A ramp sweep's pulse frequencies, Hz.
+    pub stim_frequency: Option<Axis>,
     /// Activation per frequency (L&W fit K, n per frequency): `[sweep.activation."1.25"]`.
     #[serde(default)]
     pub activation: BTreeMap<String, BTreeMap<String, f64>>,
@@ -307,38 +313,73 @@ fn set_activation(c: &mut Config, key: &str, v: f64) -> Result<(), StudyError> {
 /// `max_conditions` (before anything is allocated or run), and every grid value against
 /// the config ranges. Messages name the key or the condition (the caller adds the file).
 pub fn load_str(text: &str, max_conditions: u64) -> Result<Grid, StudyError> {
+    match load_sweep(text, max_conditions)? {
+        Sweep::Grid(g) => Ok(g),
+        Sweep::Ramps(_) => Err(StudyError::RampSweep),
+    }
+}
+
+/// A checked sweep: a work-loop grid, or a sweep of isovelocity ramps (MODEL.md §12).
+pub enum Sweep {
+    Grid(Grid),
+    Ramps(crate::ramps::RampSweep),
+}
+
+/// [`load_str`] for either kind of sweep, by the base config's `protocol.kind`.
+pub fn load_sweep(text: &str, max_conditions: u64) -> Result<Sweep, StudyError> {
     let f: SweepFile = hillfit_data::toml_file::parse(text).map_err(|e| StudyError::Parse(e.message))?;
-    f.sweep.frequency.check("frequency")?;
-    f.sweep.duty.check("duty")?;
-    f.sweep.phase.check("phase")?;
-    let count = f.sweep.frequency.len() as u128 * f.sweep.duty.len() as u128 * f.sweep.phase.len() as u128;
+    let s = &f.sweep;
+    let ramp = f.protocol.is_ramp();
+    let (theirs, kind) = if ramp {
+        let given = [("frequency", s.frequency.is_some()), ("duty", s.duty.is_some()), ("phase", s.phase.is_some())];
+        let over = ("activation", !s.activation.is_empty());
+        (given.into_iter().chain([over]).find(|k| k.1).map(|k| k.0), "isovelocity")
+    } else {
+        let given = [("ramp_velocity", s.ramp_velocity.is_some()), ("stim_frequency", s.stim_frequency.is_some())];
+        (given.into_iter().find(|k| k.1).map(|k| k.0), "sine")
+    };
+    if let Some(key) = theirs {
+        return Err(StudyError::AxisOfOtherKind { key: key.to_owned(), kind });
+    }
+    let need = |a: &Option<Axis>, key: &str| -> Result<Axis, StudyError> {
+        let a = a.clone().ok_or_else(|| StudyError::MissingAxis { key: key.to_owned(), kind })?;
+        a.check(key)?;
+        Ok(a)
+    };
+    let base = Config {
+        muscle: f.muscle.clone(),
+        activation: f.activation.clone(),
+        protocol: f.protocol.clone(),
+        energetics: f.energetics.clone(),
+        passive: f.passive.clone(),
+        solver: f.solver.clone(),
+        output: f.output.clone(),
+    };
+    if ramp {
+        let velocities = need(&s.ramp_velocity, "ramp_velocity")?;
+        let stim = s.stim_frequency.clone().map(|a| a.check("stim_frequency").map(|()| a)).transpose()?;
+        return crate::ramps::RampSweep::new(base, velocities, stim, max_conditions).map(Sweep::Ramps);
+    }
+    let (frequency, duty, phase) = (need(&s.frequency, "frequency")?, need(&s.duty, "duty")?, need(&s.phase, "phase")?);
+    let count = frequency.len() as u128 * duty.len() as u128 * phase.len() as u128;
     if count > max_conditions as u128 {
         return Err(StudyError::TooManyConditions {
             count,
-            frequencies: f.sweep.frequency.len(),
-            duties: f.sweep.duty.len(),
-            phases: f.sweep.phase.len(),
+            frequencies: frequency.len(),
+            duties: duty.len(),
+            phases: phase.len(),
             max: max_conditions,
         });
     }
     let mut overrides = Vec::new();
     for (key, over) in &f.sweep.activation {
         let fr: f64 = key.trim().parse().map_err(|_| StudyError::OverrideKey { key: key.clone() })?;
-        if !f.sweep.frequency.values().any(|x| same_frequency(x, fr)) {
+        if !frequency.values().any(|x| same_frequency(x, fr)) {
             return Err(StudyError::NoSuchFrequency { key: key.clone() });
         }
         overrides.push((fr, over.clone()));
     }
-    let base = Config {
-        muscle: f.muscle,
-        activation: f.activation,
-        protocol: f.protocol,
-        energetics: f.energetics,
-        passive: f.passive,
-        solver: f.solver,
-        output: f.output,
-    };
-    let g = Grid { freqs: f.sweep.frequency, duties: f.sweep.duty, phases: f.sweep.phase, base, overrides };
+    let g = Grid { freqs: frequency, duties: duty, phases: phase, base, overrides };
     g.validate()?;
-    Ok(g)
+    Ok(Sweep::Grid(g))
 }

@@ -9,11 +9,13 @@
 //! | [`run`] | running a range of conditions in parallel into `sweep.csv` rows; shards |
 //! | [`files`] | a sweep's `sweep.csv` (at once or in resumable chunks), `optima.csv`, merged shards |
 //! | [`optima`] | the best phase per (frequency, duty), streamed from `sweep.csv` rows |
+//! | [`ramps`] | a sweep of isovelocity ramps over `ramp_velocity` (MODEL.md §12) |
 //! | [`synth`] | synthetic measured traces with seeded noise |
 
 pub mod files;
 pub mod grid;
 pub mod optima;
+pub mod ramps;
 pub mod run;
 pub mod synth;
 
@@ -22,7 +24,7 @@ use std::path::PathBuf;
 use hillfit_model::{ConfigError, SimError};
 use thiserror::Error;
 
-pub use grid::{Axis, Grid, MAX_CONDITIONS, load_str};
+pub use grid::{Axis, Grid, MAX_CONDITIONS, Sweep, load_str, load_sweep};
 
 /// A study that cannot be run. Every message is built here, from the variant's fields.
 #[derive(Debug, Error)]
@@ -56,6 +58,27 @@ pub enum StudyError {
     /// A `[sweep.activation."F"]` table for a frequency that is not swept.
     #[error("sweep.activation.{key:?} names no swept frequency")]
     NoSuchFrequency { key: String },
+    /// A sweep axis of the other protocol kind than the base config's.
+    #[error(
+        "sweep.{key} is an axis of the other protocol kind; with protocol.kind = \"{kind}\" a sweep's axes are {}",
+        if *kind == "isovelocity" { "ramp_velocity (and stim_frequency), MODEL.md §12" } else { "frequency, duty and phase" }
+    )]
+    AxisOfOtherKind { key: String, kind: &'static str },
+    /// A sweep without an axis its protocol kind needs.
+    #[error("sweep.{key} is missing (protocol.kind = \"{kind}\")")]
+    MissingAxis { key: String, kind: &'static str },
+    /// A ramp sweep (MODEL.md §12) where only a work-loop grid is taken.
+    #[error(
+        "a sweep of isovelocity ramps (MODEL.md §12) is run by `hillfit sweep` whole; here (shards, optima, \
+         this front end) only a work-loop grid of frequency × duty × phase is taken"
+    )]
+    RampSweep,
+    /// A ramp sweep with more conditions than the limit.
+    #[error("the sweep has {count} ramps, more than the limit of {max}; raise it with --max-conditions if you mean it")]
+    TooManyRamps { count: u128, max: u64 },
+    /// A ramp of the sweep whose config is out of the config ranges.
+    #[error("{condition}: {source}")]
+    Ramp { condition: String, source: ConfigError },
     /// A condition of the grid whose config is out of the config ranges.
     #[error("frequency {frequency}, duty {duty}, phase {phase}: {source}")]
     Condition { frequency: f64, duty: f64, phase: f64, source: ConfigError },

@@ -107,3 +107,48 @@ fn fig7(dir: &Path, blocks: &[Block], freqs: &[f64]) -> Result<()> {
         },
     )
 }
+
+/// A ramp sweep's force–velocity figure (MODEL.md §12), into `dir/force_velocity`:
+/// `ramp_force` against the imposed `ramp_velocity` (per pulse frequency when several),
+/// from `(stim_frequency, ramp_velocity, ramp_force)` rows, with the steady
+/// `Act·f(v/Vmax)` at the plateau `Act` beside it, `(stim_frequency, curve)`.
+pub fn force_velocity(dir: &Path, rows: &[(f64, f64, f64)], steady: &[(f64, Vec<(f64, f64)>)]) -> Result<()> {
+    let mut stims: Vec<f64> = rows.iter().map(|r| r.0).collect();
+    stims.sort_by(f64::total_cmp);
+    stims.dedup();
+    let several = stims.len() > 1;
+    let mut series = Vec::new();
+    for (k, &s) in stims.iter().enumerate() {
+        let mut here: Vec<&(f64, f64, f64)> = rows.iter().filter(|r| r.0 == s).collect();
+        here.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let at = if several { format!(" at {s} Hz") } else { String::new() };
+        let color = PALETTE[(2 * k) % (PALETTE.len() - 1)];
+        series.push(Series {
+            name: format!("force at the ramp's end{at}"),
+            points: here.iter().map(|r| (r.1, r.2)).collect(),
+            style: Style::Points,
+            color,
+        });
+        series.push(Series {
+            name: String::new(),
+            points: here.iter().map(|r| (r.1, r.2)).collect(),
+            style: Style::Line,
+            color,
+        });
+        series.push(Series {
+            name: format!("Act·f(v/Vmax){at}"),
+            points: steady.iter().find(|c| c.0 == s).map(|c| c.1.clone()).unwrap_or_default(),
+            style: Style::Line,
+            color: PALETTE[(2 * k + 1) % (PALETTE.len() - 1)],
+        });
+    }
+    write(
+        &dir.join("force_velocity"),
+        &Chart {
+            title: "Isovelocity ramps: force against imposed velocity".into(),
+            x_label: "Ramp velocity v_r (L0/s, shortening positive)".into(),
+            y_label: "Force (P0)".into(),
+            series,
+        },
+    )
+}
