@@ -648,7 +648,7 @@ pub fn run_sweep(g: &Grid, source: &str, ctl: &Ctl) -> PyResult<SweepCols> {
             c.heat.push(s.heat);
             c.energy.push(s.energy);
             c.efficiency.push(nan_if_none(s.efficiency));
-            c.power.push(s.power);
+            c.power.push(nan_if_none(s.power));
             c.peak_force.push(s.peak_force);
             c.n_pulses.push(s.n_pulses as i64);
             if let (Some((pw, tw)), Some(p), Some(t)) = (&mut c.passive, s.passive_work, s.total_work) {

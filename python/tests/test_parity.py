@@ -283,3 +283,20 @@ def test_keys_of_the_other_model_are_refused_as_the_command_refuses_them(cli, tm
     with pytest.raises(hillfit.HillfitError) as e:
         hillfit.simulate(str(path))
     assert str(e.value) == message
+
+
+@pytest.mark.parametrize("velocity", [2.0, -1.5])
+def test_simulate_an_isovelocity_ramp_field_for_field(cli, tmp_path, velocity):
+    """MODEL.md §12: a ramp config as a file and as a dict gives the command's
+    summary.json (ramp_force, ramp_ce_velocity, power None) and trace.csv."""
+    d = {"protocol": {"kind": "isovelocity", "ramp_velocity": velocity, "ramp_duration": 0.04}}
+    path = tmp_path / "ramp.toml"
+    path.write_text(_toml(d))
+    _, _, _, out = cli("simulate", path)
+    want = without_provenance(read_json(out / "summary.json"))
+    assert want["power"] is None and want["cycles"] == []
+    for got in (hillfit.simulate(str(path)), hillfit.simulate(d)):
+        assert list(got) == list(want) + ["trace"]
+        for k, v in want.items():
+            same_json(got[k], v, k)
+        check_trace(got["trace"], out / "trace.csv")

@@ -127,3 +127,33 @@ fn a_sweep_over_ramp_velocity_is_simulate_per_ramp() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("sweep.ramp_velocity"), "{}", stderr(&o));
 }
+
+/// `design` with `[design.isovelocity]` candidates: ramps are ranked with the work
+/// loops, the chosen ramp pins vmax and g to 1 % (configs/design_ramps.toml), its FIT
+/// skeleton trial has no frequency, and a speed out of the ramp's range is refused.
+#[test]
+fn design_offers_ramps_and_chooses_one_for_the_force_velocity_constants() {
+    let dir = scratch("ramps-design");
+    let o = hillfit(&dir, &["design", &crate::workspace("configs/design_ramps.toml"), "--out", "d"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = csv_records(&dir.join("d/design.csv"));
+    let kind = rec[0].iter().position(|h| h == "kind").unwrap();
+    assert!(rec[1..].iter().any(|r| r[kind] == "ramp:3"), "{rec:?}");
+    let cmp = csv_records(&dir.join("d/compare.csv"));
+    for (p, prior) in [("vmax", 3.8), ("g", 4.0)] {
+        let row = cmp.iter().find(|r| r[0] == p).unwrap();
+        let (chosen, base) = (row[1].parse::<f64>().unwrap(), row[2].parse::<f64>().unwrap());
+        assert!(chosen < 0.01 * prior && chosen < 0.2 * base, "{p}: {chosen} vs baseline {base}");
+    }
+    let skeleton = fs::read_to_string(dir.join("d/design.toml")).unwrap();
+    let ramp = skeleton.split("[[trial]]").find(|t| t.contains("ramp3")).unwrap();
+    let table = ramp.split("\n#").next().unwrap();
+    assert!(!table.contains("frequency") && table.contains("group = \"design\""), "{table}");
+
+    let text = fs::read_to_string(crate::workspace("configs/design_ramps.toml")).unwrap();
+    fs::write(dir.join("bad.toml"), text.replace("speeds = [-2.0,", "speeds = [10.0, -2.0,")).unwrap();
+    let o = hillfit(&dir, &["design", "bad.toml", "--out", "bad"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("design.isovelocity") && e.contains("ramp:10") && e.contains("0.3 L0"), "{e}");
+}

@@ -82,16 +82,14 @@ impl Config {
         let m = &self.model;
         m.validate()?;
         self.data.validate()?;
-        if m.passive.is_some() {
-            if self.data.force_offset == hillfit_data::Offset::Keyword("baseline".into()) {
-                return Err(ConfigError::Invalid {
-                    key: "data.force_offset".into(),
-                    value: "\"baseline\"".into(),
-                    rule: "is refused with a [passive] element: the baseline is passive force, which the element \
+        if m.passive.is_some() && self.data.force_offset == hillfit_data::Offset::Keyword("baseline".into()) {
+            return Err(ConfigError::Invalid {
+                key: "data.force_offset".into(),
+                value: "\"baseline\"".into(),
+                rule: "is refused with a [passive] element: the baseline is passive force, which the element \
                            carries (MODEL.md §9.2); give a value instead"
-                        .into(),
-                });
-            }
+                    .into(),
+            });
         }
         self.estimate.validate()
     }

@@ -372,7 +372,8 @@ mod skeleton {
     #[derive(Serialize)]
     pub struct Trial {
         pub data: String,
-        pub frequency: f64,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub frequency: Option<f64>,
         pub group: &'static str,
         pub name: String,
     }
@@ -425,11 +426,19 @@ pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
             Kind::Twitch => "isometric twitch: one pulse".to_owned(),
             Kind::Tetanus => format!("isometric tetanus: {} s at {} Hz", plan.tetanus_duration, c.stim_frequency),
             Kind::Train(p) => format!("isometric train: {p} pulse(s) at {} Hz", c.stim_frequency),
+            Kind::Ramp(v) => {
+                let r = &plan.ramp;
+                format!(
+                    "isovelocity ramp (MODEL.md §12): {} L0/s for {} s from {} s, a {} s tetanus at {} Hz, {} s record",
+                    v.0, r.duration, r.start, r.stim_duration, c.stim_frequency, r.run_duration
+                )
+            }
         };
         let (n, kind) = (i + 1, c.kind.file_name());
         let trial = skeleton::Trial {
             data: format!("trial{n}_{kind}.csv"),
-            frequency: c.frequency,
+            // A ramp has no cycles: its trial names its group alone (MODEL.md §12).
+            frequency: (!matches!(c.kind, Kind::Ramp(_))).then_some(c.frequency),
             group: "design",
             name: format!("trial{n}_{kind}"),
         };

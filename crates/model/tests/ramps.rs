@@ -53,7 +53,7 @@ fn a_100_hz_tetanus_fuses_near_the_plateau() {
             (p.ramp.start, p.ramp.stim_duration, p.ramp.run_duration) = (2.0, 2.1, 2.1);
             p.stim_frequency = f;
         });
-        (corners(&c)[0].clone(), plateau(&c))
+        (corners(&c)[0], plateau(&c))
     };
     let (row, want) = at(100.0);
     assert!(rel(row.act, want) < 5e-3 && row.act < want, "Act {} vs {want}", row.act);

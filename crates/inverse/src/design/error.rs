@@ -51,6 +51,9 @@ pub const MAX_SAMPLES: f64 = 1e7;
 /// Most baseline trials.
 pub const MAX_BASELINE: usize = 1000;
 
+/// Most ramp candidates in `[design.isovelocity] speeds`.
+pub const MAX_RAMPS: usize = 1000;
+
 /// The selection criterion.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Criterion {

@@ -1,7 +1,7 @@
 //! DESIGN.toml's schema, its candidates (work loops of the grid and isometric trials)
 //! and the checked plan.
 
-use hillfit_model::params::Protocol;
+use hillfit_model::params::{Protocol, RAMP_STIM_FREQUENCY, RampKeys};
 use hillfit_study::Axis;
 use serde::{Deserialize, Serialize};
 
@@ -48,6 +48,40 @@ pub struct DesignTable {
     pub grid: GridTable,
     #[serde(default)]
     pub baseline: Vec<BaselineTable>,
+    /// Isovelocity ramp candidates (MODEL.md §12), ranked after the grid and the
+    /// isometric candidates.
+    pub isovelocity: Option<IsovelocityTable>,
+}
+
+/// `[design.isovelocity]`: a ramp candidate per speed, the other ramp keys shared (their
+/// defaults as MODEL.md §12's).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IsovelocityTable {
+    /// `ramp_velocity` of each candidate, `L0/s` (shortening positive).
+    pub speeds: Vec<f64>,
+    pub ramp_start: Option<f64>,
+    pub ramp_duration: Option<f64>,
+    pub stim_duration: Option<f64>,
+    pub duration: Option<f64>,
+    pub length_start: Option<f64>,
+    pub stim_frequency: Option<f64>,
+}
+
+impl IsovelocityTable {
+    /// The shared ramp keys (the speed is each candidate's) and the pulse frequency.
+    pub(crate) fn keys(&self) -> (RampKeys, f64) {
+        let d = RampKeys::default();
+        let keys = RampKeys {
+            velocity: d.velocity,
+            start: self.ramp_start.unwrap_or(d.start),
+            duration: self.ramp_duration.unwrap_or(d.duration),
+            stim_duration: self.stim_duration.unwrap_or(d.stim_duration),
+            run_duration: self.duration.unwrap_or(d.run_duration),
+            length_start: self.length_start,
+        };
+        (keys, self.stim_frequency.unwrap_or(RAMP_STIM_FREQUENCY))
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -82,6 +116,26 @@ pub enum Kind {
     /// An isometric train of this many pulses at the base stimulus frequency
     /// (`"train:N"` in `design.isometric`).
     Train(u32),
+    /// An isovelocity ramp at this speed (`[design.isovelocity]`, MODEL.md §12).
+    Ramp(Speed),
+}
+
+/// A ramp's speed, `L0/s`, compared by its bits (so that [`Kind`] is `Eq`).
+#[derive(Clone, Copy, Debug)]
+pub struct Speed(pub f64);
+
+impl PartialEq for Speed {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.to_bits() == other.0.to_bits()
+    }
+}
+
+impl Eq for Speed {}
+
+impl Serialize for Speed {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(self.0)
+    }
 }
 
 /// Most pulses of a `"train:N"` candidate.
@@ -96,6 +150,7 @@ impl Kind {
             Kind::Twitch => "twitch".into(),
             Kind::Tetanus => "tetanus".into(),
             Kind::Train(n) => format!("train:{n}"),
+            Kind::Ramp(v) => format!("ramp:{}", short(v.0)),
         }
     }
 
@@ -106,7 +161,7 @@ impl Kind {
 
     /// Whether the trial is isometric.
     pub fn is_isometric(self) -> bool {
-        self != Kind::WorkLoop
+        matches!(self, Kind::Twitch | Kind::Tetanus | Kind::Train(_))
     }
 
     /// A `design.isometric` entry: `"twitch"`, `"tetanus"` or `"train:N"` with N in
@@ -193,6 +248,11 @@ pub struct DesignPlan {
     pub phase: Axis,
     pub stim_frequency: Axis,
     pub baseline: Vec<Candidate>,
+    /// The ramp candidates' speeds in listed order, `L0/s`, and their shared keys and
+    /// pulse frequency (MODEL.md §12).
+    pub speeds: Vec<f64>,
+    pub ramp: RampKeys,
+    pub ramp_stim_frequency: f64,
 }
 
 /// `design.free` as parameters, each once, with the prior inside its bounds.
@@ -228,6 +288,7 @@ pub(crate) fn free_of(d: &DesignTable, prior: &ModelParams) -> Result<Vec<Param>
 /// Candidates of the grid (work loops × stimulus frequencies, plus the isometric
 /// trials), at most [`MAX_CANDIDATES`].
 pub(crate) fn candidate_count(g: &GridTable, stim: &Axis, isometric: usize) -> Result<u128, DesignError> {
+    // `isometric` counts every candidate beyond the grid (isometric trials and ramps).
     let count = g.frequency.len() as u128 * g.duty.len() as u128 * g.phase.len() as u128 * stim.len() as u128
         + isometric as u128;
     if count > MAX_CANDIDATES as u128 {

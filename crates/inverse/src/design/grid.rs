@@ -2,8 +2,10 @@
 
 use hillfit_model::activation::Train;
 use hillfit_model::ode::Drive;
-use hillfit_model::params::Protocol;
+use hillfit_model::params::{Protocol, RampKeys};
 use hillfit_model::protocol::{self, LengthInput, SampledLength, Sinusoid};
+use hillfit_model::ramp::Ramp;
+use hillfit_model::real::Real;
 use hillfit_study::Axis;
 use nalgebra::DMatrix;
 
@@ -64,7 +66,24 @@ impl DesignPlan {
         axis(&g.phase, "phase")?;
         let stim = g.stim_frequency.clone().unwrap_or(Axis::List(vec![f.protocol.stim_frequency]));
         axis(&stim, "stim_frequency")?;
-        let count = candidate_count(g, &stim, isometric.len())?;
+        let (speeds, (ramp, ramp_stim_frequency)) = match &d.isovelocity {
+            Some(t) => {
+                if t.speeds.is_empty() || t.speeds.len() > MAX_RAMPS {
+                    return Err(bad(format!(
+                        "design.isovelocity.speeds: {} speeds; give 1..={MAX_RAMPS}",
+                        t.speeds.len()
+                    )));
+                }
+                let mut seen = t.speeds.clone();
+                seen.sort_by(f64::total_cmp);
+                if let Some(w) = seen.windows(2).find(|w| w[0] == w[1]) {
+                    return Err(bad(format!("design.isovelocity.speeds: {} appears twice", w[0])));
+                }
+                (t.speeds.clone(), t.keys())
+            }
+            None => (Vec::new(), (hillfit_model::params::RampKeys::default(), 0.0)),
+        };
+        let count = candidate_count(g, &stim, isometric.len() + speeds.len())?;
         if !(1..=MAX_TRIALS as i64).contains(&d.n_trials) || d.n_trials as u128 > count {
             return Err(bad(format!(
                 "design.n_trials = {}: must be in 1..={} (at most the {count} candidates and {MAX_TRIALS})",
@@ -90,6 +109,9 @@ impl DesignPlan {
             phase: g.phase.clone(),
             stim_frequency: stim,
             baseline: Vec::new(),
+            speeds,
+            ramp,
+            ramp_stim_frequency,
         };
         plan.baseline = d
             .baseline
@@ -161,6 +183,9 @@ impl DesignPlan {
         for &k in &plan.isometric {
             plan.check(&plan.isometric_candidate(k))?;
         }
+        for &v in &plan.speeds {
+            plan.check(&plan.ramp_candidate(v))?;
+        }
         Ok(())
     }
 
@@ -168,6 +193,9 @@ impl DesignPlan {
         let at = |e: String| bad(format!("{}: {e}", c.label()));
         if c.kind == Kind::WorkLoop {
             self.protocol_of(c).validate().map_err(|e| at(e.to_string()))?;
+        } else if let Kind::Ramp(v) = c.kind {
+            let p = self.ramp_protocol(v.0);
+            p.validate().map_err(|e| bad(format!("design.isovelocity ({}): {e}", c.label())))?;
         } else if !(c.stim_frequency > 0.0 && c.stim_frequency * self.tetanus_duration <= 1e7) {
             return Err(at("stim_frequency × tetanus_duration must be in (0, 1e7] pulses".into()));
         } else if let Kind::Train(n) = c.kind {
@@ -207,9 +235,9 @@ impl DesignPlan {
         Ok(())
     }
 
-    /// Number of candidates: grid conditions, then the isometric trials.
+    /// Number of candidates: grid conditions, then the isometric trials, then the ramps.
     pub fn n_candidates(&self) -> u64 {
-        self.n_grid() + self.isometric.len() as u64
+        self.n_grid() + self.isometric.len() as u64 + self.speeds.len() as u64
     }
 
     fn n_grid(&self) -> u64 {
@@ -217,9 +245,14 @@ impl DesignPlan {
     }
 
     /// Candidate `i` in grid order (frequency-major, then duty, phase, stimulus
-    /// frequency), then the isometric trials in `design.isometric`'s order.
+    /// frequency), then the isometric trials in `design.isometric`'s order, then the
+    /// ramps in `design.isovelocity.speeds`' order.
     pub fn candidate(&self, i: u64) -> Candidate {
         let n = self.n_grid();
+        let iso = self.isometric.len() as u64;
+        if i >= n + iso {
+            return self.ramp_candidate(self.speeds[(i - n - iso) as usize]);
+        }
         if i >= n {
             return self.isometric_candidate(self.isometric[(i - n) as usize]);
         }
@@ -243,6 +276,26 @@ impl DesignPlan {
         }
     }
 
+    /// A ramp candidate: the base frequency for tables, `NaN` duty and phase.
+    fn ramp_candidate(&self, v: f64) -> Candidate {
+        Candidate {
+            kind: Kind::Ramp(Speed(v)),
+            frequency: self.protocol.frequency,
+            duty: f64::NAN,
+            phase: f64::NAN,
+            stim_frequency: self.ramp_stim_frequency,
+        }
+    }
+
+    /// The isovelocity protocol of a ramp at speed `v` (MODEL.md §12).
+    pub fn ramp_protocol(&self, v: f64) -> Protocol {
+        Protocol {
+            stim_frequency: self.ramp_stim_frequency,
+            ramp: RampKeys { velocity: v, ..self.ramp.clone() },
+            ..Protocol::isovelocity()
+        }
+    }
+
     fn protocol_of(&self, c: &Candidate) -> Protocol {
         Protocol {
             frequency: c.frequency,
@@ -260,19 +313,30 @@ impl DesignPlan {
     pub fn span(&self, c: &Candidate) -> f64 {
         match c.kind {
             Kind::WorkLoop => self.protocol.cycles as f64 / c.frequency,
+            Kind::Ramp(_) => self.ramp.run_duration,
             _ => (self.protocol.cycles as f64 / self.protocol.frequency).max(ISO_ONSET + self.tetanus_duration + 0.5),
         }
     }
 
     /// The drive and sample times of a candidate.
-    pub fn drive(&self, c: &Candidate) -> (Drive<Sinusoid>, Vec<f64>) {
+    pub fn drive(&self, c: &Candidate) -> (Drive<CandidateLength>, Vec<f64>) {
         let span = self.span(c);
         let drive = match c.kind {
+            Kind::Ramp(v) => {
+                let p = self.ramp_protocol(v.0);
+                Drive {
+                    length: CandidateLength::Ramp(p.ramp.length()),
+                    trains: vec![p.ramp.train(p.stim_frequency)],
+                    t_start: 0.0,
+                    t_end: span,
+                    boundaries: vec![],
+                }
+            }
             Kind::WorkLoop => {
                 let p = self.protocol_of(c);
                 let t = protocol::period(&p);
                 Drive {
-                    length: Sinusoid { amplitude_pp: p.amplitude_pp, frequency: p.frequency },
+                    length: CandidateLength::Sine(Sinusoid { amplitude_pp: p.amplitude_pp, frequency: p.frequency }),
                     trains: protocol::protocol_trains(&p),
                     t_start: 0.0,
                     t_end: span,
@@ -298,7 +362,7 @@ impl DesignPlan {
                     _ => {}
                 }
                 Drive {
-                    length: Sinusoid { amplitude_pp: 0.0, frequency: c.frequency },
+                    length: CandidateLength::Sine(Sinusoid { amplitude_pp: 0.0, frequency: c.frequency }),
                     trains: vec![Train { onset: ISO_ONSET, duration: dur, pulses }],
                     t_start: 0.0,
                     t_end: span,
@@ -366,7 +430,8 @@ impl DesignPlan {
         Ok(Trial {
             name: name.to_owned(),
             group: "design".into(),
-            frequency: c.frequency,
+            // A ramp has no cycles (MODEL.md §12).
+            frequency: if matches!(c.kind, Kind::Ramp(_)) { f64::NAN } else { c.frequency },
             time_s: times,
             force_p0,
             length,
@@ -453,4 +518,40 @@ pub fn check_informed(plan: &DesignPlan, infos: &[DMatrix<f64>]) -> Result<(), D
          parameters the candidates can pin",
         blind.join(", ")
     )))
+}
+
+/// A candidate's MTU length: a work loop's (or an isometric trial's) sinusoid, or a
+/// ramp (MODEL.md §12).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CandidateLength {
+    Sine(Sinusoid),
+    Ramp(Ramp),
+}
+
+impl LengthInput for CandidateLength {
+    fn length(&self, t_s: f64) -> f64 {
+        match self {
+            CandidateLength::Sine(s) => s.length(t_s),
+            CandidateLength::Ramp(r) => r.length(t_s),
+        }
+    }
+    #[inline]
+    fn velocity<T: Real>(&self, t_s: T) -> T {
+        match self {
+            CandidateLength::Sine(s) => s.velocity(t_s),
+            CandidateLength::Ramp(r) => r.velocity(t_s),
+        }
+    }
+    fn corners(&self) -> Vec<f64> {
+        match self {
+            CandidateLength::Sine(s) => s.corners(),
+            CandidateLength::Ramp(r) => r.corners(),
+        }
+    }
+    fn piece_velocity(&self, s: f64, e: f64) -> Option<f64> {
+        match self {
+            CandidateLength::Sine(x) => x.piece_velocity(s, e),
+            CandidateLength::Ramp(r) => r.piece_velocity(s, e),
+        }
+    }
 }
