@@ -115,15 +115,17 @@ def analyze(
     cycles: str = "lo",
     gear_ratio: float = 1.0,
     frequency: Optional[float] = None,
-    length_unit: str = "mm",
-    force_unit: str = "mN",
+    length_unit: Optional[str] = None,
+    force_unit: Optional[str] = None,
 ) -> Dict[str, Any]:
     """Work-loop analysis of a measured trace as workloopR does it (``hillfit analyze
     DATA``, one file): cycles by ``cycles`` = "lo" (L0 to L0) | "p2p" | "t2t".
 
     ``gear_ratio``: position ÷ ratio, force × ratio. ``frequency`` (Hz): the cycle
-    frequency, default the ``.ddf`` protocol's sine wave. ``length_unit`` ("mm" | "m")
-    and ``force_unit`` ("mN" | "N"): units of a CSV (a ``.ddf`` states its own).
+    frequency, default the ``.ddf`` protocol's sine wave. ``length_unit`` ("mm" | "m" |
+    "um") and ``force_unit`` ("mN" | "N" | "g"): units of CSV columns that state none (a
+    ``.ddf``, a header such as "force (mN)" and hillfit's own synth files state theirs);
+    no unit is assumed, so a column with neither is refused, as by ``hillfit analyze``.
 
     Returns per cycle (arrays): ``cycle`` (1-based), ``t_start``, ``t_end`` (s),
     ``work_j`` (J), ``net_power_w`` (W, work × frequency), ``mean_fv_power_w`` (W,

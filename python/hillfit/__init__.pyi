@@ -37,10 +37,12 @@ def analyze(
     cycles: str = "lo",
     gear_ratio: float = 1.0,
     frequency: Optional[float] = None,
-    length_unit: str = "mm",
-    force_unit: str = "mN",
+    length_unit: Optional[str] = None,
+    force_unit: Optional[str] = None,
 ) -> Dict[str, Any]:
-    """Per cycle: t_start/t_end s, work_j J, net_power_w W, mean_fv_power_w W."""
+    """Per cycle: t_start/t_end s, work_j J, net_power_w W, mean_fv_power_w W.
+    length_unit ("mm", "m", "um") and force_unit ("mN", "N", "g") are for columns that
+    state no unit; none is assumed."""
 def isometric(
     path: Union[PathLike, Sequence[PathLike]],
     rising: Sequence[float] = (10, 90),

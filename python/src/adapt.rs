@@ -11,7 +11,7 @@ use hillfit_data::Trace;
 use hillfit_data::ddf::{Action, ProtocolStep};
 use hillfit_data::isometric::{self, Kind};
 use hillfit_data::workloop::{self, CycleDef};
-use hillfit_data::{ForceUnit, LengthUnit};
+use hillfit_data::{ForceFlag, ForceUnit, LengthFlag, LengthUnit};
 use hillfit_inverse::fit::{Param, Trial};
 use hillfit_inverse::outputs;
 use hillfit_inverse::plan::{Cell, CellKind, FitJson, FitPlan, GroupOut, Mode, table_columns_of};
@@ -153,6 +153,9 @@ pub fn trace_dict<'py>(py: Python<'py>, tr: &Trace) -> PyResult<Bound<'py, PyDic
     d.set_item("stim", tr.stim.clone().into_pyarray(py))?;
     d.set_item("length_unit", tr.length_unit.map(length_unit_name))?;
     d.set_item("force_unit", tr.force_unit.map(force_unit_name))?;
+    // The muscle's L0 (mm) and P0 (N) a file in L0 and P0 states (hillfit synth's).
+    d.set_item("l0_mm", tr.l0_mm)?;
+    d.set_item("p0_n", tr.p0_n)?;
     d.set_item("cycle_frequency", tr.cycle_frequency())?;
     d.set_item("train_frequency", tr.train_frequency())?;
     d.set_item("sample_rate", tr.uniform_dt().map(|dt| 1.0 / dt))?;
@@ -198,6 +201,17 @@ pub fn trace_of(obj: &Bound<'_, PyAny>) -> PyResult<Trace> {
     if let Some(u) = get("length_unit")? {
         let s = text("length_unit", u)?;
         tr.length_unit = Some(length_unit_of(&s).ok_or_else(|| bad(format!("length_unit {s:?}: mm, m or L0")))?);
+    }
+    for (key, slot) in [("l0_mm", &mut tr.l0_mm), ("p0_n", &mut tr.p0_n)] {
+        if let Some(v) = get(key)?
+            && !v.is_none()
+        {
+            let x = number(key, v)?;
+            if !(x > 0.0 && x.is_finite()) {
+                return Err(bad(format!("trace[{key:?}] = {x}: must be > 0")));
+            }
+            *slot = Some(x);
+        }
     }
     if let Some(u) = get("force_unit")? {
         let s = text("force_unit", u)?;
@@ -261,12 +275,18 @@ pub struct AnalyzeOptions {
     def: CycleDef,
     gear_ratio: f64,
     frequency: Option<f64>,
-    length_unit: LengthUnit,
-    force_unit: ForceUnit,
+    length_unit: Option<LengthFlag>,
+    force_unit: Option<ForceFlag>,
 }
 
 impl AnalyzeOptions {
-    pub fn parse(cycles: &str, gear_ratio: f64, frequency: Option<f64>, lu: &str, fu: &str) -> PyResult<Self> {
+    pub fn parse(
+        cycles: &str,
+        gear_ratio: f64,
+        frequency: Option<f64>,
+        lu: Option<&str>,
+        fu: Option<&str>,
+    ) -> PyResult<Self> {
         let def = match cycles {
             "lo" => CycleDef::Lo,
             "p2p" => CycleDef::P2p,
@@ -276,15 +296,19 @@ impl AnalyzeOptions {
         if !(gear_ratio > 0.0 && gear_ratio.is_finite()) {
             return Err(bad(format!("gear_ratio = {gear_ratio} must be > 0")));
         }
-        let length_unit = match lu.to_ascii_lowercase().as_str() {
-            "mm" => LengthUnit::Mm,
-            "m" => LengthUnit::M,
-            _ => return Err(bad(format!("length_unit = {lu:?}: must be \"mm\" or \"m\""))),
+        let length_unit = match lu.map(str::to_ascii_lowercase).as_deref() {
+            None => None,
+            Some("mm") => Some(LengthFlag::Mm),
+            Some("m") => Some(LengthFlag::M),
+            Some("um" | "µm") => Some(LengthFlag::Um),
+            Some(_) => return Err(bad(format!("length_unit = {lu:?}: must be \"mm\", \"m\" or \"um\""))),
         };
         let force_unit = match fu {
-            "mN" | "mn" => ForceUnit::MN,
-            "N" | "n" => ForceUnit::N,
-            _ => return Err(bad(format!("force_unit = {fu:?}: must be \"mN\" or \"N\""))),
+            None => None,
+            Some("mN" | "mn") => Some(ForceFlag::MN),
+            Some("N" | "n") => Some(ForceFlag::N),
+            Some("g" | "gf") => Some(ForceFlag::Gf),
+            Some(_) => return Err(bad(format!("force_unit = {fu:?}: must be \"mN\", \"N\" or \"g\""))),
         };
         Ok(Self { def, gear_ratio, frequency, length_unit, force_unit })
     }
@@ -292,10 +316,7 @@ impl AnalyzeOptions {
 
 pub fn analyze<'py>(py: Python<'py>, mut tr: Trace, o: &AnalyzeOptions) -> PyResult<Bound<'py, PyDict>> {
     let src = tr.source.clone();
-    if tr.length_unit.is_none() {
-        tr.length_unit = Some(o.length_unit);
-        tr.force_unit = Some(o.force_unit);
-    }
+    tr.resolve_units(o.length_unit, o.force_unit, ("length_unit", "force_unit")).map_err(|e| bad(e.to_string()))?;
     if tr.time_s.len() < 3 {
         return Err(bad(format!("{src}: too few samples ({}) for a work-loop analysis", tr.time_s.len())));
     }

@@ -485,17 +485,20 @@ fn read_trace<'py>(
     })
 }
 
-/// analyze(trace_or_path, cycles="lo", gear_ratio=1, frequency=None, length_unit="mm", force_unit="mN") -> dict
+/// analyze(trace_or_path, cycles="lo", gear_ratio=1, frequency=None, length_unit=None, force_unit=None) -> dict
+///
+/// `length_unit` ("mm", "m", "um") and `force_unit` ("mN", "N", "g") give the units of
+/// columns that state none; no unit is assumed (as `hillfit analyze`).
 #[pyfunction]
-#[pyo3(signature = (trace_or_path, cycles = "lo", gear_ratio = 1.0, frequency = None, length_unit = "mm", force_unit = "mN"))]
+#[pyo3(signature = (trace_or_path, cycles = "lo", gear_ratio = 1.0, frequency = None, length_unit = None, force_unit = None))]
 fn analyze<'py>(
     py: Python<'py>,
     trace_or_path: &Bound<'py, PyAny>,
     cycles: &str,
     gear_ratio: f64,
     frequency: Option<f64>,
-    length_unit: &str,
-    force_unit: &str,
+    length_unit: Option<&str>,
+    force_unit: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     guarded(|| {
         let opts = adapt::AnalyzeOptions::parse(cycles, gear_ratio, frequency, length_unit, force_unit)?;

@@ -62,7 +62,8 @@ def cli(cli_bin, tmp_path):
 def read_csv(path):
     """Columns of a CSV as float arrays (NaN for empty cells), strings where not numbers."""
     with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+        # `#` lines are comments (synth.csv's units line).
+        rows = [r for r in csv.reader(f) if not (r and r[0].startswith("#"))]
     head, body = rows[0], rows[1:]
     out = {}
     for j, name in enumerate(head):

@@ -105,7 +105,10 @@ def test_read_trace_csv_and_ddf():
     csv = hillfit.read_trace(path)
     want = read_csv(path)
     assert same(csv["time"], want["time"]) and same(csv["force"], want["force"])
-    assert csv["length_unit"] is None
+    # hillfit synth's units line: L0 and P0, with the muscle's L0 and P0.
+    assert (csv["length_unit"], csv["force_unit"], csv["l0_mm"], csv["p0_n"]) == ("L0", "P0", 7.3, 60.0)
+    # A trace dict carries them back into analyze: work in joules, as the file gives.
+    assert hillfit.analyze(csv, frequency=1.25)["work_j"][0] == hillfit.analyze(path, frequency=1.25)["work_j"][0]
     # Data options: the [data] table, normalised with the config's muscle.
     n = hillfit.read_trace(path, CONFIGS / "dogfish_1.25.toml", force_unit="N", gear_ratio=2.0)
     assert np.allclose(n["force_p0"], want["force"] / 60.0 * 2.0, rtol=0, atol=1e-15)

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use hillfit_data::read_trace;
 use hillfit_data::workloop::{self, CycleDef};
-use hillfit_data::{ForceUnit, LengthUnit};
+use hillfit_data::{ForceFlag, LengthFlag};
 
 use crate::{Global, bad_input};
 use hillfit_data::folder::{self, FolderOptions};
@@ -26,6 +26,8 @@ pub enum Cycles {
 pub enum LengthArg {
     Mm,
     M,
+    /// µm (converted to mm).
+    Um,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -34,6 +36,29 @@ pub enum ForceArg {
     MN,
     #[value(name = "N")]
     N,
+    /// Grams-force (converted to mN, × 9.80665).
+    #[value(name = "g")]
+    G,
+}
+
+impl LengthArg {
+    pub fn flag(self) -> LengthFlag {
+        match self {
+            LengthArg::Mm => LengthFlag::Mm,
+            LengthArg::M => LengthFlag::M,
+            LengthArg::Um => LengthFlag::Um,
+        }
+    }
+}
+
+impl ForceArg {
+    pub fn flag(self) -> ForceFlag {
+        match self {
+            ForceArg::MN => ForceFlag::MN,
+            ForceArg::N => ForceFlag::N,
+            ForceArg::G => ForceFlag::Gf,
+        }
+    }
 }
 
 #[derive(Debug, clap::Args)]
@@ -51,15 +76,17 @@ pub struct Args {
     /// `invert_position`; a `.ddf`'s phase and amplitude are read before it, as there).
     #[arg(long)]
     invert_position: bool,
-    /// Cycle frequency, Hz (default: the `.ddf` protocol's sine wave).
+    /// Cycle frequency of the length change, Hz: needed for a CSV (a `.ddf` gives its
+    /// protocol's sine wave, which this overrides); cycles are cut at this period.
     #[arg(long)]
     frequency: Option<f64>,
-    /// Length units of a CSV (a `.ddf` states its own).
-    #[arg(long, value_enum, default_value = "mm", ignore_case = true)]
-    length_unit: LengthArg,
-    /// Force units of a CSV.
-    #[arg(long, value_enum, default_value = "mN", ignore_case = true)]
-    force_unit: ForceArg,
+    /// Length unit of a CSV whose length column states none (a header like
+    /// "length (mm)", a `.ddf` and hillfit's own files state theirs): no unit is assumed.
+    #[arg(long, value_enum, ignore_case = true)]
+    length_unit: Option<LengthArg>,
+    /// Force unit of a CSV whose force column states none (no unit is assumed).
+    #[arg(long, value_enum, ignore_case = true)]
+    force_unit: Option<ForceArg>,
     #[command(flatten)]
     dir: crate::batch::DirArgs,
 }
@@ -74,14 +101,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         Cycles::P2p => CycleDef::P2p,
         Cycles::T2t => CycleDef::T2t,
     };
-    let length_unit = match args.length_unit {
-        LengthArg::Mm => LengthUnit::Mm,
-        LengthArg::M => LengthUnit::M,
-    };
-    let force_unit = match args.force_unit {
-        ForceArg::MN => ForceUnit::MN,
-        ForceArg::N => ForceUnit::N,
-    };
+    let length_unit = args.length_unit.map(LengthArg::flag);
+    let force_unit = args.force_unit.map(ForceArg::flag);
     if args.data.is_dir() {
         let base = FolderOptions {
             def,
@@ -103,9 +124,10 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     if args.invert_position {
         tr.invert_position();
     }
-    // A unit the file states (a .ddf, a CSV header) wins over the flags' defaults.
-    tr.length_unit.get_or_insert(length_unit);
-    tr.force_unit.get_or_insert(force_unit);
+    // The file's own units (a .ddf, a CSV header, a `# hillfit synth:` line), else the
+    // flags'; a column with neither is refused.
+    tr.resolve_units(length_unit, force_unit, ("--length-unit", "--force-unit"))
+        .map_err(|e| bad_input(e.to_string()))?;
     let an = workloop::analyze_trace(&tr, args.frequency, args.gear_ratio, def)
         .map_err(|e| bad_input(e.message("--frequency")))?;
     let (freq, cycles) = (an.frequency, &an.cycles);

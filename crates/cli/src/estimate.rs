@@ -24,6 +24,10 @@ pub struct Args {
     /// Muscle properties, `[data]` units and `[estimate]` options (TOML).
     #[arg(long)]
     config: PathBuf,
+    /// Lever gear ratio: position ÷ ratio, force × ratio (as `analyze`); overrides the
+    /// config's `[data] gear_ratio`.
+    #[arg(long)]
+    gear_ratio: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -35,7 +39,13 @@ struct Json<'a> {
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
-    let cfg = load_config(&args.config)?;
+    let mut cfg = load_config(&args.config)?;
+    if let Some(g) = args.gear_ratio {
+        if !(g > 0.0 && g.is_finite()) {
+            return Err(bad_input(format!("--gear-ratio {g} must be > 0")));
+        }
+        cfg.data.gear_ratio = Some(g);
+    }
     let mut tr = read_trace(&args.data).map_err(|e| bad_input(e.to_string()))?;
     tr.drop_artefact();
     let m = tr.normalise(&cfg.data, &cfg.muscle, cfg.activation.gate_width).map_err(|e| bad_input(e.to_string()))?;
@@ -73,6 +83,13 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     say!("  energy  {:>12.6} P0·L0  {:>12.6} mJ", summary.energy, si.energy_j * 1e3)?;
     match summary.efficiency {
         Some(e) => say!("  efficiency {e:.4}")?,
+        // The true reason: no pulse (MODEL.md §7), or no energy spent.
+        None if m.pulses.is_empty() && tr.stim.is_empty() => say!(
+            "  efficiency undefined: the file has no stimulus column, so no pulse (head it stim, stimulus or ttl)"
+        )?,
+        None if m.pulses.is_empty() => {
+            say!("  efficiency undefined: the stimulus column has no rising edge (no pulse)")?
+        }
         None => say!("  efficiency undefined (energy <= 0)")?,
     }
     say!("wrote {}/estimate.csv, estimate.json and activation.svg/png", dir.display())?;

@@ -28,13 +28,28 @@ pub struct Args {
     seed: u64,
 }
 
+/// The first line of `synth.csv`: `# hillfit synth: …` with the units of its columns and
+/// the muscle's `L0` and `P0` (read back by `hillfit_data`'s CSV reader).
+fn synth_line(cfg: &hillfit_config::Config) -> String {
+    format!(
+        "{} time in s, length in L0 (L0 = {} mm) from the mean length, force in P0 (P0 = {} N), stim 1 at each \
+         pulse",
+        hillfit_data::table::SYNTH_LINE,
+        cfg.muscle.l0,
+        cfg.muscle.p0
+    )
+}
+
 pub fn run(args: &Args, global: &Global) -> Result<()> {
     let cfg = load_config(&args.config)?;
     let src = args.config.display().to_string();
     let opts = SynthOptions { noise: args.noise, length_noise: args.length_noise, seed: args.seed };
     let (rows, pulses) = synth(&cfg, &opts).map_err(|e| study_error(&src, e))?;
     let stage = Staging::new(&global.out_dir("synth"), global.force, std::slice::from_ref(&args.config))?;
-    let file = BufWriter::new(fs::File::create(stage.path("synth.csv")).context("creating synth.csv")?);
+    let mut file = BufWriter::new(fs::File::create(stage.path("synth.csv")).context("creating synth.csv")?);
+    // The header stays `time,length,force,stim`; the line before it says the units, so
+    // that a command without a config reads them (and converts to SI with L0 and P0).
+    writeln!(file, "{}", synth_line(&cfg)).context("writing synth.csv")?;
     let mut w = CsvWriter::with_header(file, ["time", "length", "force", "stim"]).context("writing synth.csv")?;
     for r in &rows {
         w.row_of([r.t, r.length, r.force, f64::from(u8::from(r.stim))]).context("writing synth.csv")?;
@@ -51,6 +66,9 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         args.noise,
         args.seed
     )?;
-    say!("wrote {}/synth.csv (time s, length L0, force P0, stim) and config.toml", dir.display())?;
+    say!(
+        "wrote {}/synth.csv (time s, length L0, force P0, stim; its first line says so) and config.toml",
+        dir.display()
+    )?;
     Ok(())
 }

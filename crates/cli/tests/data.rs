@@ -33,7 +33,10 @@ fn synth_is_reproducible_and_estimate_reads_it_back() {
     let (a, b, c) = (run("a", "3"), run("b", "3"), run("c", "4"));
     assert_eq!(a, b, "same seed, same file");
     assert_ne!(a, c, "another seed, other noise");
-    assert_eq!(a.lines().next().unwrap(), "time,length,force,stim");
+    // The units line, then the header INTERFACE.md gives.
+    let first = a.lines().next().unwrap();
+    assert!(first.starts_with("# hillfit synth:") && first.contains("L0 = 7.3 mm") && first.contains("P0 = 60 N"));
+    assert_eq!(a.lines().nth(1).unwrap(), "time,length,force,stim");
     assert_eq!(a.lines().filter(|l| l.ends_with(",1")).count(), 3, "three pulses, one sample each");
     // Noise-free synth → estimate recovers the forward model's energy.
     let o = hillfit(&dir, &["synth", &cfg, "--out", "clean"]);

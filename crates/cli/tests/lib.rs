@@ -9,6 +9,7 @@ mod guide;
 mod inform;
 mod isometric;
 mod keys;
+mod labfiles;
 mod layering;
 mod measured;
 mod messages;
@@ -71,9 +72,10 @@ pub fn stderr(o: &Output) -> String {
 }
 
 /// The records of a CSV output read by the `csv` crate (an independent reader): every
-/// row must have the header's number of fields.
+/// row must have the header's number of fields. Lines starting with `#` (the units line
+/// of `synth.csv`) are comments.
 pub fn csv_records(path: &Path) -> Vec<Vec<String>> {
-    let mut r = csv::ReaderBuilder::new().has_headers(false).from_path(path).unwrap();
+    let mut r = csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).from_path(path).unwrap();
     r.records()
         .map(|rec| rec.unwrap_or_else(|e| panic!("{}: {e}", path.display())).iter().map(String::from).collect())
         .collect()

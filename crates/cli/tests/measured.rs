@@ -152,7 +152,7 @@ fn a_negative_r2_is_a_warning_in_the_terminal_and_marked_in_table_md() {
     let dir = scratch("negative-r2");
     let text = fs::read_to_string(workspace("fixtures/synth/fit_dogfish_clean/dogfish_5_c2.csv")).unwrap();
     let mut csv = String::from("time,length,force,stim\n");
-    for (i, l) in text.lines().skip(1).enumerate() {
+    for (i, l) in text.lines().filter(|l| !l.starts_with('#')).skip(1).enumerate() {
         let f: Vec<&str> = l.split(',').collect();
         csv.push_str(&format!("{},{},{},{}\n", f[0], f[1], if i % 2 == 0 { 0.299 } else { 0.301 }, f[3]));
     }
@@ -179,7 +179,7 @@ fn a_time_jump_is_named_where_the_times_jump() {
     let dir = scratch("time-jump");
     let text = fs::read_to_string(workspace("fixtures/synth/dogfish_1.25_noise0.01_seed1.csv")).unwrap();
     let mut csv = String::from("time,length,force,stim\n");
-    for (i, l) in text.lines().skip(1).enumerate() {
+    for (i, l) in text.lines().filter(|l| !l.starts_with('#')).skip(1).enumerate() {
         let (t, rest) = l.split_once(',').unwrap();
         let t: f64 = t.parse::<f64>().unwrap() + if i >= 1600 { 1e6 } else { 0.0 };
         csv.push_str(&format!("{t},{rest}\n"));

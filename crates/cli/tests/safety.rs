@@ -410,7 +410,11 @@ fn bad_values_that_used_to_pass_are_refused() {
     let ddf = workspace("fixtures/workloopR/workloop.ddf");
     refused(&run_limited(&dir, &["analyze", &ddf, "--frequency", "1e6"], 30), "samples per cycle");
     fs::write(dir.join("one.csv"), "time,length,force\n0,1,2\n").unwrap();
-    refused(&run_limited(&dir, &["analyze", "one.csv", "--frequency", "1"], 20), "too few samples");
+    let units = ["--length-unit", "mm", "--force-unit", "mN"];
+    refused(
+        &run_limited(&dir, &[&["analyze", "one.csv", "--frequency", "1"][..], &units].concat(), 20),
+        "too few samples",
+    );
     // Units are case-insensitive on the command line, as in configs.
     fs::write(dir.join("n.csv"), "time,length,force\n0,1,2\n0.001,1,2\n").unwrap();
     let o = run_limited(&dir, &["analyze", "n.csv", "--frequency", "1", "--force-unit", "N"], 20);

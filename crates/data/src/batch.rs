@@ -129,6 +129,42 @@ pub fn trial_meta(tr: &Trace, sample_hz: f64, gear_ratio: f64, phase_from_peak: 
     m
 }
 
+/// `meta` completed from a file's stimulus channel, for a file without a protocol (a
+/// CSV): the pulses of the first train (those within one cycle of the first pulse, one
+/// train per cycle; without a cycle frequency, pulses more than 2.5 intervals apart
+/// start a new train, MODEL.md §8), their frequency, and workloopR's phase with the
+/// cycle frequency as the train's repetition frequency.
+pub fn meta_from_stim(
+    tr: &Trace,
+    sample_hz: f64,
+    cycle_hz: Option<f64>,
+    from_peak: bool,
+    mut meta: TrialMeta,
+) -> TrialMeta {
+    let pulses = tr.pulse_times();
+    let Some(&first) = pulses.first() else { return meta };
+    let cycle_hz = cycle_hz.filter(|f| *f > 0.0 && f.is_finite());
+    let in_train = match cycle_hz {
+        // Within one period of the first pulse (less a sample, so that the next
+        // cycle's first pulse is not counted).
+        Some(f) => pulses.iter().take_while(|&&t| t < first + 1.0 / f - 0.5 / sample_hz).count(),
+        None => {
+            let gaps: Vec<f64> = pulses.windows(2).map(|w| w[1] - w[0]).collect();
+            let shortest = gaps.iter().copied().fold(f64::INFINITY, f64::min);
+            1 + gaps.iter().take_while(|&&g| g <= 2.5 * shortest).count()
+        }
+    };
+    meta.stimulus_pulses = Some(in_train as u32);
+    if in_train > 1 {
+        let last = pulses[in_train - 1];
+        meta.stimulus_frequency = Some((in_train - 1) as f64 / (last - first));
+    }
+    if let Some(f) = cycle_hz {
+        meta.phase = phase(tr, sample_hz, f, from_peak);
+    }
+    meta
+}
+
 /// Kept cycles, 1-based and inclusive (`--keep-cycles A:B`, workloopR's `keep_cycles`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Keep {

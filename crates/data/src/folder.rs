@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::UNIX_EPOCH;
 
-use crate::options::{ForceUnit, LengthUnit};
+use crate::trace::{ForceFlag, LengthFlag};
 
 use crate::batch::{self, Keep, TrialMeta};
 use crate::csvout::Table;
@@ -34,9 +34,10 @@ pub struct FolderOptions {
     pub invert_position: bool,
     /// Cycle frequency, Hz, for files without a sine-wave protocol.
     pub frequency: Option<f64>,
-    /// Units of CSV files (a `.ddf` states its own).
-    pub length_unit: LengthUnit,
-    pub force_unit: ForceUnit,
+    /// Units of CSV files whose columns state none (a `.ddf` states its own; so may a
+    /// CSV header or a `# hillfit synth:` line); `None` refuses such a file.
+    pub length_unit: Option<LengthFlag>,
+    pub force_unit: Option<ForceFlag>,
     pub keep: Keep,
     pub phase_from_peak: bool,
     /// Modification times by file name (`--mtimes`), instead of the files'.
@@ -98,6 +99,28 @@ pub enum FolderError {
     OtherProtocols { first: String, last: String },
 }
 
+/// Seconds since 1970 as an ISO 8601 UTC time, `2014-08-26T00:56:36Z` (milliseconds
+/// when the time has a fraction). Days to a civil date by H. Hinnant's algorithm.
+pub fn iso_utc(secs: f64) -> String {
+    if !secs.is_finite() || secs.abs() > 1e13 {
+        return secs.to_string();
+    }
+    let ms = (secs * 1000.0).round() as i64;
+    let (days, rem) = (ms.div_euclid(86_400_000), ms.rem_euclid(86_400_000));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    let (h, mi, s, frac) = (rem / 3_600_000, rem / 60_000 % 60, rem / 1000 % 60, rem % 1000);
+    let frac = if frac == 0 { String::new() } else { format!(".{frac:03}") };
+    format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}{frac}Z")
+}
+
 fn file_mtime(p: &Path) -> Result<f64, FolderError> {
     let m = std::fs::metadata(p).and_then(|m| m.modified()).map_err(FolderError::Mtime)?;
     Ok(match m.duration_since(UNIX_EPOCH) {
@@ -117,10 +140,14 @@ pub fn trial(path: &Path, o: &FolderOptions) -> Result<FolderTrial, FolderError>
     if let Some(kind) = batch::not_a_work_loop(&tr) {
         return Err(FolderError::NotWorkLoop(kind));
     }
-    tr.length_unit.get_or_insert(o.length_unit);
-    tr.force_unit.get_or_insert(o.force_unit);
+    tr.resolve_units(o.length_unit, o.force_unit, ("--length-unit", "--force-unit"))?;
     let dt = tr.sample_interval()?;
-    let meta = batch::trial_meta(&tr, 1.0 / dt, o.gear_ratio, o.phase_from_peak);
+    let mut meta = batch::trial_meta(&tr, 1.0 / dt, o.gear_ratio, o.phase_from_peak);
+    if meta.stimulus_pulses.is_none() {
+        // A file without a protocol (a CSV): pulses, pulse frequency and phase from its
+        // stimulus channel, one train per cycle of the given frequency.
+        meta = batch::meta_from_stim(&tr, 1.0 / dt, o.frequency.or(meta.cycle_frequency), o.phase_from_peak, meta);
+    }
     if o.invert_position {
         tr.invert_position();
     }
@@ -210,6 +237,8 @@ impl Folder {
                 header.push("time_corrected_power_w_per_kg");
             }
         }
+        // The run time as a reader sees it (the `mtime` column keeps workloopR's seconds).
+        header.push("mtime_utc");
         let mut csv = Table::header(header);
         for (i, t) in self.trials.iter().enumerate() {
             let m = &t.meta;
@@ -235,6 +264,7 @@ impl Folder {
                     row.push((p[i] * k).to_string());
                 }
             }
+            row.push(iso_utc(t.mtime));
             csv.push(row);
         }
         csv.finish()
@@ -242,8 +272,9 @@ impl Folder {
 
     /// The trials as a table for the terminal (with a line per note and per failed file).
     pub fn table_text(&self, per_kg: Option<f64>) -> String {
-        let mut out =
-            String::from("  file_id               pulses  phase %   mtime (s)      mean work (J)   mean power (W)");
+        let mut out = String::from(
+            "  file_id               pulses  phase %   run time (UTC)        mean work (J)   mean power (W)",
+        );
         if self.corrected.is_some() {
             out.push_str("  corr. work (J)   corr. power (W)");
         }
@@ -254,9 +285,9 @@ impl Folder {
         for (i, t) in self.trials.iter().enumerate() {
             let pulses = t.meta.stimulus_pulses.map_or(String::new(), |p| p.to_string());
             let phase = t.meta.phase.map_or(String::new(), |p| format!("{p:.2}"));
-            let mtime = if t.mtime.fract() == 0.0 { format!("{:.0}", t.mtime) } else { format!("{:.3}", t.mtime) };
+            let mtime = iso_utc(t.mtime);
             let mut line = format!(
-                "  {:<20}  {pulses:>6}  {phase:>7}  {mtime:<13}  {:<14.7e}  {:<14.7e}",
+                "  {:<20}  {pulses:>6}  {phase:>7}  {mtime:<20}  {:<14.7e}  {:<14.7e}",
                 t.file_id, t.mean_work, t.mean_power
             );
             if let Some((w, p)) = &self.corrected {
@@ -316,4 +347,18 @@ pub fn cycles_csv(cycles: &[CycleResult], keep: Option<Keep>) -> String {
         cc.push(row);
     }
     cc.finish()
+}
+
+#[cfg(test)]
+mod iso_tests {
+    use super::iso_utc;
+
+    #[test]
+    fn unix_seconds_read_as_utc_dates() {
+        assert_eq!(iso_utc(0.0), "1970-01-01T00:00:00Z");
+        assert_eq!(iso_utc(1_409_014_596.0), "2014-08-26T00:56:36Z");
+        assert_eq!(iso_utc(951_782_400.0), "2000-02-29T00:00:00Z");
+        assert_eq!(iso_utc(1_735_689_599.5), "2024-12-31T23:59:59.500Z");
+        assert_eq!(iso_utc(-1.0), "1969-12-31T23:59:59Z");
+    }
 }

@@ -136,7 +136,7 @@ impl Kind {
             "time" | "t" => Kind::Time,
             "length" | "position" => Kind::Length,
             "force" => Kind::Force,
-            "stim" => Kind::Stim,
+            "stim" | "stimulus" | "stimulation" | "ttl" | "trigger" => Kind::Stim,
             _ => return None,
         })
     }
@@ -152,7 +152,7 @@ impl Kind {
         match self {
             Kind::Time => "s, ms",
             Kind::Length => "mm, m, µm, L0",
-            Kind::Force => "N, mN, P0",
+            Kind::Force => "N, mN, g (grams-force), P0",
             Kind::Stim => "any",
         }
     }
@@ -164,9 +164,13 @@ impl Kind {
 enum Unit {
     Time(f64),
     Length(LengthUnit, f64),
-    Force(ForceUnit),
+    /// The unit stored and the factor that brings a value to it (gf → mN: 9.80665).
+    Force(ForceUnit, f64),
     Any,
 }
+
+/// mN per gram-force (standard gravity).
+pub const MN_PER_GRAM_FORCE: f64 = 9.806_65;
 
 fn unit_of(kind: Kind, unit: &str) -> Option<Unit> {
     let u = unit.trim().to_lowercase();
@@ -177,9 +181,10 @@ fn unit_of(kind: Kind, unit: &str) -> Option<Unit> {
         (Kind::Length, "m") => Unit::Length(LengthUnit::M, 1.0),
         (Kind::Length, "l0") => Unit::Length(LengthUnit::L0, 1.0),
         (Kind::Length, "um" | "\u{b5}m" | "\u{3bc}m") => Unit::Length(LengthUnit::Mm, 1000.0),
-        (Kind::Force, "n") => Unit::Force(ForceUnit::N),
-        (Kind::Force, "mn") => Unit::Force(ForceUnit::MN),
-        (Kind::Force, "p0") => Unit::Force(ForceUnit::P0),
+        (Kind::Force, "n") => Unit::Force(ForceUnit::N, 1.0),
+        (Kind::Force, "mn") => Unit::Force(ForceUnit::MN, 1.0),
+        (Kind::Force, "g" | "gf" | "g-force" | "grams" | "gram-force") => Unit::Force(ForceUnit::MN, MN_PER_GRAM_FORCE),
+        (Kind::Force, "p0") => Unit::Force(ForceUnit::P0, 1.0),
         (Kind::Stim, _) => Unit::Any,
         _ => return None,
     })
@@ -220,8 +225,15 @@ fn classify(cell: &str) -> Result<Option<(Kind, Option<Unit>)>, String> {
     Ok(None)
 }
 
-const ACCEPTED: &str = "accepted (any case): time or t, length or position, force, stim; \
-a unit may follow as in \"Time (s)\", \"Length [mm]\", \"force_N\" (time s, ms; length mm, m, µm, L0; force N, mN, P0)";
+const ACCEPTED: &str = "accepted (any case): time or t, length or position, force, stim (stimulus, ttl); \
+units as in \"Time (s)\", \"Length [mm]\", \"force_N\" (time s, ms; length mm, m, µm, L0; force N, mN, g, P0)";
+
+/// Whether an unread heading looks like a stimulus channel (so that leaving it out
+/// would silently drop the pulses).
+fn looks_like_stim(cell: &str) -> bool {
+    let c = cell.to_ascii_lowercase();
+    ["stim", "ttl", "trigger", "pulse"].iter().any(|w| c.contains(w))
+}
 
 /// The header as understood, for one delimiter.
 #[derive(Clone, Debug)]
@@ -235,6 +247,8 @@ struct Header {
     /// The first role given by two columns: `(role, first column, second column)`,
     /// column indices from 0.
     twice: Option<(Kind, usize, usize)>,
+    /// The first unread column whose heading looks like a stimulus channel.
+    stim_like: Option<usize>,
 }
 
 impl Header {
@@ -244,7 +258,11 @@ impl Header {
         let mut found: [Option<(usize, Option<Unit>)>; 4] = [None; 4];
         let mut bad_unit = None;
         let mut twice = None;
+        let mut stim_like = None;
         for (i, c) in columns.iter().enumerate() {
+            if matches!(classify(c), Ok(None)) && looks_like_stim(c) {
+                stim_like.get_or_insert(i);
+            }
             match classify(c) {
                 Ok(Some((k, u))) => match found[k as usize] {
                     None => found[k as usize] = Some((i, u)),
@@ -258,7 +276,7 @@ impl Header {
                 }
             }
         }
-        Ok(Header { delim, columns, found, bad_unit, twice })
+        Ok(Header { delim, columns, found, bad_unit, twice, stim_like })
     }
     fn complete(&self) -> bool {
         self.found[..3].iter().all(Option::is_some)
@@ -304,6 +322,21 @@ fn sniff(path: &str, line_no: u64, line: &str) -> Result<Header, ReadError> {
         ));
     }
     if h.complete() {
+        if let Some(i) = h.stim_like
+            && h.found[Kind::Stim as usize].is_none()
+        {
+            return Err(ReadError::line(
+                path,
+                line_no,
+                format!(
+                    "column {} (column {}) looks like the stimulus channel but is not read as one, so no pulse \
+                     would be found; head it \"stim\" (or \"stim (V)\", \"stimulus\", \"ttl\"), or rename it \
+                     if it is not the stimulus",
+                    quote_text(&h.columns[i]),
+                    i + 1
+                ),
+            ));
+        }
         return Ok(h);
     }
     if let Some(m) = &h.bad_unit {
@@ -644,9 +677,13 @@ pub struct CsvLayout {
     pub columns: Vec<String>,
     /// `b','`, `b';'` or `b'\t'`.
     pub delimiter: u8,
-    /// Units named in the header (`None`: not named; `[data]` or the default applies).
+    /// Units named in the header, or by a `# hillfit synth:` line before it (`None`:
+    /// not named; `[data]` or the command's flags say).
     pub length_unit: Option<LengthUnit>,
     pub force_unit: Option<ForceUnit>,
+    /// The muscle's `L0` (mm) and `P0` (N) a `# hillfit synth:` line states.
+    pub l0_mm: Option<f64>,
+    pub p0_n: Option<f64>,
     /// Whether the file has a `stim` column.
     pub has_stim: bool,
     /// Whether numbers were read with decimal commas.
@@ -746,6 +783,8 @@ struct RowParser<'a> {
     stim: Option<usize>,
     time_div: f64,
     length_div: f64,
+    /// Factor bringing force to its stored unit (grams-force → mN).
+    force_mul: f64,
     nums: Numbers<'a>,
     ranges: Vec<(usize, usize)>,
     last_t: f64,
@@ -762,38 +801,39 @@ impl RowParser<'_> {
             Decimal::Comma(_) => b',',
             Decimal::Unknown => 0,
         };
-        let (mut time, mut length, force, stim) = match fast_row(l, self.delim, &self.slots, dec).filter(|_| dec != 0) {
-            Some(v) => (v[0], v[1], v[2], self.stim.map(|_| v[3] != 0.0)),
-            None => {
-                // The general path: quotes, blanks, exponents, text, errors.
-                if is_blank(l) {
-                    return Ok(None);
+        let (mut time, mut length, mut force, stim) =
+            match fast_row(l, self.delim, &self.slots, dec).filter(|_| dec != 0) {
+                Some(v) => (v[0], v[1], v[2], self.stim.map(|_| v[3] != 0.0)),
+                None => {
+                    // The general path: quotes, blanks, exponents, text, errors.
+                    if is_blank(l) {
+                        return Ok(None);
+                    }
+                    split_fields(l, self.delim, &mut self.ranges).map_err(|m| ReadError::line(self.name, line, m))?;
+                    if self.ranges.len() != self.slots.len() {
+                        return Err(ReadError::line(
+                            self.name,
+                            line,
+                            format!("row has {} fields, the header has {}", self.ranges.len(), self.slots.len()),
+                        ));
+                    }
+                    let ranges = &self.ranges;
+                    let cell = |i: usize| &l[ranges[i].0..ranges[i].1];
+                    let [ti, li, fi] = self.cols;
+                    let time = self.nums.parse(line, "time", cell(ti))?;
+                    let length = self.nums.parse(line, "length", cell(li))?;
+                    let force = self.nums.parse(line, "force", cell(fi))?;
+                    let stim = match self.stim {
+                        Some(i) => Some(match cell(i).trim_ascii() {
+                            b"0" => false,
+                            b"1" => true,
+                            c => self.nums.parse(line, "stim", c)? != 0.0,
+                        }),
+                        None => None,
+                    };
+                    (time, length, force, stim)
                 }
-                split_fields(l, self.delim, &mut self.ranges).map_err(|m| ReadError::line(self.name, line, m))?;
-                if self.ranges.len() != self.slots.len() {
-                    return Err(ReadError::line(
-                        self.name,
-                        line,
-                        format!("row has {} fields, the header has {}", self.ranges.len(), self.slots.len()),
-                    ));
-                }
-                let ranges = &self.ranges;
-                let cell = |i: usize| &l[ranges[i].0..ranges[i].1];
-                let [ti, li, fi] = self.cols;
-                let time = self.nums.parse(line, "time", cell(ti))?;
-                let length = self.nums.parse(line, "length", cell(li))?;
-                let force = self.nums.parse(line, "force", cell(fi))?;
-                let stim = match self.stim {
-                    Some(i) => Some(match cell(i).trim_ascii() {
-                        b"0" => false,
-                        b"1" => true,
-                        c => self.nums.parse(line, "stim", c)? != 0.0,
-                    }),
-                    None => None,
-                };
-                (time, length, force, stim)
-            }
-        };
+            };
         if self.time_div != 1.0 {
             time /= self.time_div;
         }
@@ -807,6 +847,9 @@ impl RowParser<'_> {
         self.last_t = time;
         if self.length_div != 1.0 {
             length /= self.length_div;
+        }
+        if self.force_mul != 1.0 {
+            force *= self.force_mul;
         }
         Ok(Some(Row { time, length, force, stim }))
     }
@@ -871,7 +914,7 @@ impl RowParser<'_> {
             let length = if self.length_div != 1.0 { v[1] / self.length_div } else { v[1] };
             batch.time[k % BATCH] = time;
             batch.length[k % BATCH] = length;
-            batch.force[k % BATCH] = v[2];
+            batch.force[k % BATCH] = if self.force_mul != 1.0 { v[2] * self.force_mul } else { v[2] };
             batch.stim[k % BATCH] = v[3] != 0.0;
             k += 1;
             if k == BATCH {
@@ -1105,7 +1148,31 @@ const PAR: Par = Par { min_bytes: 1 << 20, block: None, chunk: 1 << 17, plain: t
 
 /// The header: the first line that is neither blank nor a `#` comment (a UTF-8 byte
 /// order mark dropped), sniffed.
-fn read_header<R: std::io::Read>(rd: &mut LineReader<'_, R>, name: &str) -> Result<(u64, Header), ReadError> {
+/// The first line of a `hillfit synth` file: the units of its unit-less header.
+pub const SYNTH_LINE: &str = "# hillfit synth:";
+
+/// The units a `# hillfit synth:` comment states: `length in L0 (L0 = 7.3 mm)`,
+/// `force in P0 (P0 = 60 N)`, as `(L0 mm, P0 N)`.
+fn synth_units(line: &str) -> Option<(f64, f64)> {
+    let rest = line.trim().strip_prefix(SYNTH_LINE)?;
+    let number_after = |key: &str, unit: &str| -> Option<f64> {
+        let i = rest.find(key)? + key.len();
+        let tail = rest[i..].trim_start();
+        let end = tail.find(unit)?;
+        tail[..end].trim().parse::<f64>().ok().filter(|v| *v > 0.0 && v.is_finite())
+    };
+    Some((number_after("L0 =", "mm")?, number_after("P0 =", "N")?))
+}
+
+/// `L0` (mm) and `P0` (N) of a `# hillfit synth:` line.
+type SynthScale = Option<(f64, f64)>;
+
+/// The header line and what a `# hillfit synth:` comment before it said.
+fn read_header<R: std::io::Read>(
+    rd: &mut LineReader<'_, R>,
+    name: &str,
+) -> Result<(u64, Header, SynthScale), ReadError> {
+    let mut synth = None;
     loop {
         match rd.next_line()? {
             None => {
@@ -1118,13 +1185,16 @@ fn read_header<R: std::io::Read>(rd: &mut LineReader<'_, R>, name: &str) -> Resu
             Some((n, l)) => {
                 let l = if n == 1 { l.strip_prefix(b"\xef\xbb\xbf").unwrap_or(l) } else { l };
                 if is_blank(l) || l.trim_ascii_start().starts_with(b"#") {
+                    if let Ok(text) = std::str::from_utf8(l) {
+                        synth = synth.or_else(|| synth_units(text));
+                    }
                     continue;
                 }
                 let text = match std::str::from_utf8(l) {
                     Ok(t) => t.to_owned(),
                     Err(_) => l.iter().map(|&b| b as char).collect(),
                 };
-                return Ok((n, sniff(name, n, &text)?));
+                return Ok((n, sniff(name, n, &text)?, synth));
             }
         }
     }
@@ -1136,7 +1206,8 @@ struct HeaderColumns {
     time: (usize, f64),
     /// Index, unit named in the header, and divisor to that unit.
     length: (usize, Option<LengthUnit>, f64),
-    force: (usize, Option<ForceUnit>),
+    /// Index, unit named in the header, and factor to that unit.
+    force: (usize, Option<ForceUnit>, f64),
     stim: Option<usize>,
 }
 
@@ -1154,20 +1225,25 @@ fn columns_of(header: &Header, name: &str, hl: u64) -> Result<HeaderColumns, Rea
         Some(Unit::Length(u, d)) => (Some(u), d),
         _ => (None, 1.0),
     };
-    let force_unit = match fu {
-        Some(Unit::Force(u)) => Some(u),
-        _ => None,
+    let (force_unit, force_mul) = match fu {
+        Some(Unit::Force(u, m)) => (Some(u), m),
+        _ => (None, 1.0),
     };
     Ok(HeaderColumns {
         time: (ti, time_div),
         length: (li, length_unit, length_div),
-        force: (fi, force_unit),
+        force: (fi, force_unit, force_mul),
         stim: col(Kind::Stim).map(|(i, _)| i),
     })
 }
 
 /// What the reader did that the user should know: decimal commas, converted units.
-fn notes_of(name: &str, delim: u8, decimal: Decimal, time_div: f64, length_div: f64) -> Vec<String> {
+fn notes_of(
+    name: &str,
+    delim: u8,
+    decimal: Decimal,
+    (time_div, length_div, force_mul): (f64, f64, f64),
+) -> Vec<String> {
     let mut notes = Vec::new();
     let delim_name = match delim {
         b';' => "semicolon",
@@ -1185,7 +1261,33 @@ fn notes_of(name: &str, delim: u8, decimal: Decimal, time_div: f64, length_div: 
     if length_div != 1.0 {
         notes.push(format!("{name}: length read in µm and converted to mm"));
     }
+    if force_mul != 1.0 {
+        notes.push(format!("{name}: force read in grams-force and converted to mN (× {MN_PER_GRAM_FORCE})"));
+    }
     notes
+}
+
+/// A note naming the column taken for each role, when a heading is not the role's own
+/// name (`Stimulus` for stim, `Position (mm)` for length): the user sees what was read.
+fn roles_note(name: &str, header: &Header) -> Option<String> {
+    let roles = [Kind::Time, Kind::Length, Kind::Force, Kind::Stim];
+    let taken: Vec<(Kind, usize)> =
+        roles.iter().filter_map(|&k| header.found[k as usize].map(|(i, _)| (k, i))).collect();
+    // The heading's name before any unit: `Time (s)` is `time`, `Position (mm)` is not
+    // `length`.
+    let base = |c: &str| c.split(['(', '[', '_', '/', ' ']).next().unwrap_or("").trim().to_ascii_lowercase();
+    let own = |k: Kind, name: &str| {
+        name == k.name() || (k, name) == (Kind::Length, "position") || (k, name) == (Kind::Time, "t")
+    };
+    if taken.iter().all(|&(k, i)| own(k, &base(&header.columns[i]))) {
+        return None;
+    }
+    let parts: Vec<String> = taken
+        .iter()
+        .map(|&(k, i)| format!("{} = {} (column {})", k.name(), quote_text(&header.columns[i]), i + 1))
+        .collect();
+    let stim = if header.found[Kind::Stim as usize].is_none() { "; no stimulus column" } else { "" };
+    Some(format!("{name}: columns read as {}{stim}", parts.join(", ")))
 }
 
 fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<CsvLayout, ReadError> {
@@ -1193,11 +1295,11 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
     let file = lines::open(path, &name)?;
     let size = file.metadata().ok().filter(|m| m.is_file()).map_or(0, |m| m.len());
     let mut rd = LineReader::new(&name, file, par.chunk);
-    let (hl, header) = read_header(&mut rd, &name)?;
+    let (hl, header, synth) = read_header(&mut rd, &name)?;
     let HeaderColumns {
         time: (ti, time_div),
         length: (li, length_unit, length_div),
-        force: (fi, force_unit),
+        force: (fi, force_unit, force_mul),
         stim: si,
     } = columns_of(&header, &name, hl)?;
     let delim = header.delim;
@@ -1211,6 +1313,7 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
         stim: si,
         time_div,
         length_div,
+        force_mul,
         nums: Numbers { path: &name, decimal: if delim == b',' { Decimal::Point(hl) } else { Decimal::Unknown } },
         ranges: Vec::with_capacity(width),
         last_t: f64::NEG_INFINITY,
@@ -1253,13 +1356,26 @@ fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<
     if n == 0 {
         return Err(ReadError::file(&name, "no data rows"));
     }
-    let notes = notes_of(&name, delim, p.nums.decimal, time_div, length_div);
+    let mut notes = notes_of(&name, delim, p.nums.decimal, (time_div, length_div, force_mul));
+    notes.extend(roles_note(&name, &header));
+    // A hillfit synth file's unit-less columns are in L0 and P0, with the muscle's
+    // L0 and P0 on its first line.
+    let (length_unit, l0_mm) = match (length_unit, synth) {
+        (None, Some((l0, _))) => (Some(LengthUnit::L0), Some(l0)),
+        (u, _) => (u, None),
+    };
+    let (force_unit, p0_n) = match (force_unit, synth) {
+        (None, Some((_, p0))) => (Some(ForceUnit::P0), Some(p0)),
+        (u, _) => (u, None),
+    };
     Ok(CsvLayout {
         header_line: hl,
         columns: header.columns,
         delimiter: delim,
         length_unit,
         force_unit,
+        l0_mm,
+        p0_n,
         has_stim: si.is_some(),
         decimal_comma: matches!(p.nums.decimal, Decimal::Comma(_)),
         rows: n,
@@ -1284,6 +1400,7 @@ pub fn read_csv_threads(path: &Path, threads: usize) -> Result<Trace, ReadError>
     let layout = scan(path, &mut Columns(&mut tr), threads.min(64), PAR)?;
     tr.length_unit = layout.length_unit;
     tr.force_unit = layout.force_unit;
+    (tr.l0_mm, tr.p0_n) = (layout.l0_mm, layout.p0_n);
     tr.notes = layout.notes;
     Ok(tr)
 }

@@ -27,6 +27,10 @@ pub struct Trace {
     /// if any.
     pub length_unit: Option<LengthUnit>,
     pub force_unit: Option<ForceUnit>,
+    /// The muscle's `L0` (mm) and `P0` (N) a file in normalised units states (hillfit's
+    /// own `# hillfit synth` line), so that it can be converted to SI without a config.
+    pub l0_mm: Option<f64>,
+    pub p0_n: Option<f64>,
     /// The `.ddf` protocol array, if any.
     pub protocol: Vec<ProtocolStep>,
     /// How the file was read, for the caller to tell the user (e.g. "decimal commas
@@ -54,7 +58,149 @@ pub struct Measured {
     pub trains: Vec<Train>,
 }
 
+/// A length unit a front end's option may give a CSV column that states none.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LengthFlag {
+    Mm,
+    M,
+    /// µm, stored as mm.
+    Um,
+}
+
+/// A force unit a front end's option may give a CSV column that states none.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ForceFlag {
+    MN,
+    N,
+    /// Grams-force, stored as mN (× 9.80665).
+    Gf,
+}
+
+impl LengthFlag {
+    fn name(self) -> &'static str {
+        match self {
+            LengthFlag::Mm => "mm",
+            LengthFlag::M => "m",
+            LengthFlag::Um => "um",
+        }
+    }
+}
+
+impl ForceFlag {
+    fn name(self) -> &'static str {
+        match self {
+            ForceFlag::MN => "mN",
+            ForceFlag::N => "N",
+            ForceFlag::Gf => "g",
+        }
+    }
+}
+
+fn length_unit_name(u: LengthUnit) -> &'static str {
+    match u {
+        LengthUnit::L0 => "L0",
+        LengthUnit::Mm => "mm",
+        LengthUnit::M => "m",
+    }
+}
+
+fn force_unit_name(u: ForceUnit) -> &'static str {
+    match u {
+        ForceUnit::P0 => "P0",
+        ForceUnit::N => "N",
+        ForceUnit::MN => "mN",
+    }
+}
+
 impl Trace {
+    /// Give the length and force columns their units for a command without a muscle
+    /// config (`analyze`, a folder's analysis): the file's own (a `.ddf`'s channels, a
+    /// CSV header's `Force (mN)`, a `# hillfit synth:` line), else the option's (`length`,
+    /// `force`; µm and grams-force are converted to mm and mN). A column with neither is
+    /// refused, as is an option that contradicts the file: a unit is never assumed.
+    /// `options` names the two options in the front end's spelling for the message.
+    ///
+    /// # Errors
+    ///
+    /// A [`ReadError`] naming the file, the column and the option to give.
+    pub fn resolve_units(
+        &mut self,
+        length: Option<LengthFlag>,
+        force: Option<ForceFlag>,
+        options: (&str, &str),
+    ) -> Result<(), ReadError> {
+        let (lo, fo) = options;
+        match (self.length_unit, length) {
+            (Some(u), Some(f))
+                if !matches!((u, f), (LengthUnit::Mm, LengthFlag::Mm) | (LengthUnit::M, LengthFlag::M)) =>
+            {
+                return Err(ReadError::file(
+                    &self.source,
+                    format!(
+                        "the file states its length in {}, {lo} says {}: leave the option out (it is for a column \
+                         that states no unit)",
+                        length_unit_name(u),
+                        f.name()
+                    ),
+                ));
+            }
+            (Some(_), _) => {}
+            (None, Some(f)) => {
+                let (u, k) = match f {
+                    LengthFlag::Mm => (LengthUnit::Mm, 1.0),
+                    LengthFlag::M => (LengthUnit::M, 1.0),
+                    LengthFlag::Um => (LengthUnit::Mm, 1e-3),
+                };
+                if k != 1.0 {
+                    self.length.iter_mut().for_each(|x| *x *= k);
+                }
+                self.length_unit = Some(u);
+            }
+            (None, None) => {
+                return Err(ReadError::file(
+                    &self.source,
+                    format!(
+                        "the length column states no unit, and work in joules needs one: give it in the header \
+                         (\"length (mm)\", \"length (um)\", \"length (m)\") or pass {lo} mm|m|um"
+                    ),
+                ));
+            }
+        }
+        match (self.force_unit, force) {
+            (Some(u), Some(f)) if !matches!((u, f), (ForceUnit::MN, ForceFlag::MN) | (ForceUnit::N, ForceFlag::N)) => {
+                Err(ReadError::file(
+                    &self.source,
+                    format!(
+                        "the file states its force in {}, {fo} says {}: leave the option out (it is for a column \
+                         that states no unit)",
+                        force_unit_name(u),
+                        f.name()
+                    ),
+                ))
+            }
+            (Some(_), _) => Ok(()),
+            (None, Some(f)) => {
+                let (u, k) = match f {
+                    ForceFlag::MN => (ForceUnit::MN, 1.0),
+                    ForceFlag::N => (ForceUnit::N, 1.0),
+                    ForceFlag::Gf => (ForceUnit::MN, crate::table::MN_PER_GRAM_FORCE),
+                };
+                if k != 1.0 {
+                    self.force.iter_mut().for_each(|x| *x *= k);
+                }
+                self.force_unit = Some(u);
+                Ok(())
+            }
+            (None, None) => Err(ReadError::file(
+                &self.source,
+                format!(
+                    "the force column states no unit, and work in joules needs one: give it in the header \
+                     (\"force (mN)\", \"force (N)\", \"force (g)\") or pass {fo} mN|N|g"
+                ),
+            )),
+        }
+    }
+
     /// workloopR's `invert_position`: every position sample × −1, for a rig whose length
     /// axis runs the other way. Nothing else changes (units, protocol, stimulus, and so
     /// the `.ddf` metadata taken before it, as workloopR keeps its attributes); inverting
@@ -179,15 +325,29 @@ impl Trace {
     /// Length in metres and force in newtons after the gear ratio (position ÷ ratio,
     /// force × ratio), for the work-loop analysis. Needs physical units.
     pub fn si(&self, gear_ratio: f64) -> Result<(Vec<f64>, Vec<f64>), ReadError> {
-        let lu = match self.length_unit {
-            Some(LengthUnit::Mm) => 1e-3,
-            Some(LengthUnit::M) => 1.0,
-            _ => return Err(ReadError::file(&self.source, "length units must be mm or m for work in joules")),
+        let lu = match (self.length_unit, self.l0_mm) {
+            (Some(LengthUnit::Mm), _) => 1e-3,
+            (Some(LengthUnit::M), _) => 1.0,
+            (Some(LengthUnit::L0), Some(l0)) => l0 * 1e-3,
+            _ => {
+                return Err(ReadError::file(
+                    &self.source,
+                    "length in L0 without the muscle's L0: work in joules needs length in mm or m (or a file \
+                     that states L0 in mm, as hillfit synth's do)",
+                ));
+            }
         };
-        let fu = match self.force_unit {
-            Some(ForceUnit::MN) => 1e-3,
-            Some(ForceUnit::N) => 1.0,
-            _ => return Err(ReadError::file(&self.source, "force units must be mN or N for work in joules")),
+        let fu = match (self.force_unit, self.p0_n) {
+            (Some(ForceUnit::MN), _) => 1e-3,
+            (Some(ForceUnit::N), _) => 1.0,
+            (Some(ForceUnit::P0), Some(p0)) => p0,
+            _ => {
+                return Err(ReadError::file(
+                    &self.source,
+                    "force in P0 without the muscle's P0: work in joules needs force in mN or N (or a file \
+                     that states P0 in N, as hillfit synth's do)",
+                ));
+            }
         };
         let length: Vec<f64> = self.length.iter().map(|x| x * lu / gear_ratio).collect();
         let force: Vec<f64> = self.force.iter().map(|f| f * fu * gear_ratio).collect();
