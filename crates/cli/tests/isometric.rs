@@ -185,7 +185,8 @@ fn isometric_suite_analyze_dir_matches_per_file_analysis_and_workloopr_time_corr
     let (head, rows) = table(&dir.join("plain/trials.csv"));
     assert_eq!(
         head.join(","),
-        "file_id,cycle_frequency,amplitude,phase,stimulus_pulses,stimulus_frequency,mtime,mean_work,mean_power"
+        "file_id,cycle_frequency,amplitude,phase,stimulus_pulses,stimulus_frequency,mtime,mean_work,mean_power,\
+         mtime_utc"
     );
     let rows = rows_by(&head, &rows);
     assert_eq!(rows.len(), 4);
@@ -216,7 +217,8 @@ fn isometric_suite_analyze_dir_matches_per_file_analysis_and_workloopr_time_corr
     assert!(o.status.success(), "{}", stderr(&o));
     let (head, rows) = table(&dir.join("tc/trials.csv"));
     assert!(head.join(",").ends_with(
-        "mean_work,mean_power,time_corrected_work,time_corrected_power,mean_power_w_per_kg,time_corrected_power_w_per_kg"
+        "mean_work,mean_power,time_corrected_work,time_corrected_power,mean_power_w_per_kg,time_corrected_power_w_per_kg,\
+         mtime_utc"
     ));
     let rows = rows_by(&head, &rows);
     let t: Vec<f64> = rows.iter().map(|r| num(r, "mtime")).collect();
