@@ -7,7 +7,8 @@
 #                                      message, where Python 3.9+, pip or venv is missing
 #   REQUIRE_PYTHON=1 scripts/test.sh   a missing Python fails instead (CI)
 #   PYTHON=python3.12 scripts/test.sh  another interpreter
-#   scripts/test.sh --python-only      the Python part only (target/debug/hillfit must exist)
+#   scripts/test.sh --python-only      the Python part only (the debug `hillfit` of cargo's
+#                                      target directory, CARGO_TARGET_DIR included, must exist)
 #   scripts/readme-scripts.sh          the README scripts only (after cargo test)
 # Other arguments go to pytest (e.g. `-k sweep`).
 set -euo pipefail
@@ -48,7 +49,10 @@ pip=("$venv/bin/python" -m pip --disable-pip-version-check --quiet)
 built=$(date +%s)
 # pytest from the repository root, so that python/hillfit (without the compiled
 # extension) does not shadow the installed package.
-HILLFIT_BIN="$PWD/target/debug/hillfit" HILLFIT_REQUIRE_CLI=1 \
+# The binary `cargo test` built, wherever the target directory is (CARGO_TARGET_DIR,
+# a build.target-dir setting): cargo says.
+target=$(cargo metadata --format-version 1 --no-deps 2>/dev/null | "$py" -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])' || echo "$PWD/target")
+HILLFIT_BIN="$target/debug/hillfit" HILLFIT_REQUIRE_CLI=1 \
   "$venv/bin/pytest" -q -p no:cacheprovider python/tests "$@"
 end=$(date +%s)
 echo "python part: $((end - start)) s (venv and wheel $((built - start)) s, pytest $((end - built)) s)"

@@ -1,10 +1,17 @@
 """The README example: simulate L&W's dogfish 1.25 Hz row, plot force and the work
 loop, fit tau1, tau2, K and n back from a synthetic trace, show the Table 1 row.
-Run from the repository root: python python/examples/dogfish.py"""
+Run from the repository root: python python/examples/dogfish.py
+It writes its files (the plot, the synthetic trace) into a new temporary folder, whose
+path it prints: nothing lands in the repository."""
+
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
 import hillfit
+
+out = Path(tempfile.mkdtemp(prefix="hillfit-example-"))
 
 # 1. Simulate the dogfish 1.25 Hz row (L&W Table 1; Fig. 3's duty 0.121, phase 5 %).
 r = hillfit.simulate("configs/dogfish_1.25.toml")
@@ -31,12 +38,12 @@ else:
     b.set(xlabel="MTU length change (L0)", ylabel="force (P0)", title="work loop")
     b.legend()
     fig.tight_layout()
-    fig.savefig("dogfish_1.25.png", dpi=120)
-    print("wrote dogfish_1.25.png")
+    fig.savefig(out / "dogfish_1.25.png", dpi=120)
+    print(f"wrote {out / 'dogfish_1.25.png'}")
 
 # 3. A synthetic measured trace (force noise SD 0.01 P0), written as hillfit's CSV ...
 s = hillfit.synth("configs/dogfish_1.25.toml", noise=0.01, seed=1)
-np.savetxt("synth_1.25.csv", np.column_stack([s["time"], s["length"], s["force"], s["stim"]]),
+np.savetxt(out / "synth_1.25.csv", np.column_stack([s["time"], s["length"], s["force"], s["stim"]]),
            delimiter=",", header="time,length,force,stim", comments="", fmt="%.17g")
 
 # ... and tau1, tau2, K, n fitted back to it, started 30 % off (a FIT.toml as a dict).
@@ -46,7 +53,7 @@ fitted = hillfit.fit({
     "activation": {"tau1": 0.0455, "tau2": 0.07, "k": 0.247, "n": 1.96},
     "fit": {"free": ["tau1", "tau2", "k", "n"], "starts": 2, "seed": 1},
     "trial": [{"data": "synth_1.25.csv", "frequency": 1.25}],
-})
+}, base_dir=out)
 
 # 4. The Table 1 row (truth: tau1 0.035 s, tau2 0.1 s, K 0.19, n 2.8).
 print(fitted["table_md"], end="")
