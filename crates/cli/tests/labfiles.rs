@@ -164,3 +164,34 @@ fn estimate_takes_the_gear_ratio_as_analyze_does() {
     let o = hillfit(&dir, &["estimate", &data, "--config", &cfg, "--gear-ratio", "0", "--out", "zero"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// A length rounded to 1e-5 mm (a rig's resolution) makes the spline's velocity swing at
+/// every step, and a fit 15× slower: `fit` says so with the remedy, and is quiet once
+/// the trial smooths its length.
+#[test]
+fn a_quantised_length_is_named_with_its_remedy() {
+    let dir = scratch("lab-quantised");
+    let text = fs::read_to_string(workspace("fixtures/synth/fit_dogfish/dogfish_1.25_c1.csv")).unwrap();
+    let mut csv = String::from("time,length (mm),force,stim\n");
+    for r in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let f: Vec<&str> = r.split(',').collect();
+        let mm = (f[1].parse::<f64>().unwrap() * 7.3 / 1e-5).round() * 1e-5;
+        csv += &format!("{},{mm:.5},{},{}\n", f[0], f[2], f[3]);
+    }
+    fs::write(dir.join("q.csv"), csv).unwrap();
+    let fit = "[muscle]\np0 = 60.0\nl0 = 7.3\n[fit]\nfree = [\"k\"]\nstarts = 1\nmax_iters = 5\npolish = false\n\
+               [[trial]]\ndata = \"q.csv\"\nfrequency = 1.25\n";
+    fs::write(dir.join("fit.toml"), fit).unwrap();
+    let o = hillfit(&dir, &["fit", "fit.toml", "--out", "a"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("the length is quantised (steps of 1.000e-5") && out.contains("smooth_length = 0.05"),
+        "{out}"
+    );
+    fs::write(dir.join("smooth.toml"), fit.replace("frequency = 1.25\n", "frequency = 1.25\nsmooth_length = 0.05\n"))
+        .unwrap();
+    let o = hillfit(&dir, &["fit", "smooth.toml", "--out", "b"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("quantised"));
+}

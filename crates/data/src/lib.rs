@@ -26,7 +26,7 @@ pub use ddf::read_ddf;
 pub use error::ReadError;
 pub use options::{DataOptions, ForceUnit, LengthUnit, Offset};
 pub use table::{CsvLayout, Row, read_csv, read_csv_threads, scan_csv, scan_csv_layout};
-pub use trace::{ForceFlag, LengthFlag, Measured, Trace};
+pub use trace::{ForceFlag, LengthFlag, Measured, Trace, quantisation};
 
 /// Read a measured trace by its extension: `.ddf` ([`read_ddf`]) or CSV ([`read_csv`],
 /// anything else).

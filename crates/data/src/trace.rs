@@ -112,6 +112,49 @@ fn force_unit_name(u: ForceUnit) -> &'static str {
     }
 }
 
+/// The step of a quantised signal: `Some(q)` when every value lies on a grid of step
+/// `q` (the smallest nonzero difference between neighbours, to 0.1 % of a step), the
+/// signal spans at least 20 and at most 10⁷ steps, and neighbours differ by at least
+/// three different numbers of steps (so that a straight ramp with holds is not taken for
+/// one). A rig's or a spreadsheet's rounding; `None` for a smooth or a constant signal.
+pub fn quantisation(values: &[f64]) -> Option<f64> {
+    if values.len() < 100 {
+        return None;
+    }
+    let diffs = values.windows(2).map(|w| (w[1] - w[0]).abs());
+    let q = diffs.clone().filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min);
+    let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let span = (hi - lo) / q;
+    if !(q.is_finite() && (20.0..=1e7).contains(&span)) {
+        return None;
+    }
+    let on_grid = |x: f64| (x / q - (x / q).round()).abs() < 1e-3;
+    if !values.iter().all(|&v| on_grid(v - lo)) {
+        return None;
+    }
+    let mut steps: Vec<u64> = diffs.map(|d| (d / q).round() as u64).collect();
+    steps.sort_unstable();
+    steps.dedup();
+    (steps.len() >= 3).then_some(q)
+}
+
+#[cfg(test)]
+mod quantisation_tests {
+    use super::quantisation;
+
+    #[test]
+    fn a_rounded_sinusoid_is_quantised_and_smooth_or_linear_signals_are_not() {
+        let sine: Vec<f64> = (0..2000).map(|i| 0.438 * (i as f64 * 0.004).sin()).collect();
+        let rounded: Vec<f64> = sine.iter().map(|x| (x / 1e-5).round() * 1e-5).collect();
+        let q = quantisation(&rounded).unwrap();
+        assert!((q - 1e-5).abs() < 1e-12, "{q}");
+        assert_eq!(quantisation(&sine), None);
+        let ramp: Vec<f64> = (0..2000).map(|i| if i < 500 { 0.0 } else { (i - 500) as f64 * 0.001 }).collect();
+        assert_eq!(quantisation(&ramp), None);
+        assert_eq!(quantisation(&[1.0; 500]), None);
+    }
+}
+
 impl Trace {
     /// Give the length and force columns their units for a command without a muscle
     /// config (`analyze`, a folder's analysis): the file's own (a `.ddf`'s channels, a

@@ -513,6 +513,18 @@ pub(crate) fn read_trial(
     }
     let mut tr = read_trace(&p)?;
     tr.drop_artefact();
+    if t.smooth_length.is_none()
+        && let Some(q) = hillfit_data::quantisation(&tr.length)
+    {
+        // The spline of a staircase has a velocity that swings at every step, and the
+        // model follows V_MTU: a fit took 15× as long on a length rounded to 1e-5 mm.
+        tr.notes.push(format!(
+            "{}: the length is quantised (steps of {q:.3e} in the file's units): its spline's velocity swings at \
+             every step, which the solver must follow (slow fits); set smooth_length = 0.05 in this trial's table \
+             (or record length at a finer resolution)",
+            p.display()
+        ));
+    }
     let physical = opts.force_unit.or(tr.force_unit).is_some_and(|u| u != hillfit_data::ForceUnit::P0);
     let mut m = tr.normalise(&opts, &base.muscle, base.activation.gate_width)?;
     if let Some(w) = t.smooth_length {
