@@ -168,6 +168,6 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     for c in cycles {
         say!("  {:>5}   {:<13.6e}  {:<13.6e}  {:<13.6e}", c.cycle, c.work_j, c.net_power_w, c.mean_fv_power_w)?;
     }
-    say!("wrote {}/cycles.csv and workloop.svg/png", dir.display())?;
+    say!("wrote {}/cycles.csv and workloop.{}", dir.display(), hillfit_plot::formats().names())?;
     Ok(())
 }

@@ -137,7 +137,11 @@ pub fn run(dir: &Path, base: FolderOptions, d: &DirArgs, global: &Global) -> Res
         let (n, keep, def, gr) = (f.trials.len(), o.keep, o.def.name(), o.gear_ratio);
         say!("{}: {n} trial(s), cycles {keep} ({def} definition), gear ratio {gr}, sorted by {order}", dir.display())?;
         say!("{}", f.table_text(per_kg).trim_end())?;
-        say!("wrote {}/trials.csv, trials.svg/png and files/<file_id>/cycles.csv", out.display())?;
+        say!(
+            "wrote {}/trials.csv, trials.{} and files/<file_id>/cycles.csv",
+            out.display(),
+            hillfit_plot::formats().names()
+        )?;
     }
     if !f.failed.is_empty() {
         let names: Vec<&str> = f.failed.iter().map(|(f, _)| f.as_str()).collect();

@@ -92,6 +92,6 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         }
         None => say!("  efficiency undefined (energy <= 0)")?,
     }
-    say!("wrote {}/estimate.csv, estimate.json and activation.svg/png", dir.display())?;
+    say!("wrote {}/estimate.csv, estimate.json and activation.{}", dir.display(), hillfit_plot::formats().names())?;
     Ok(())
 }

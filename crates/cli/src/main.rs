@@ -46,12 +46,33 @@ pub struct Global {
     /// Overwrite an existing output folder.
     #[arg(long, global = true)]
     force: bool,
+    /// Figure files, comma-separated: png (antialiased), svg, pdf (for papers). Default
+    /// png,svg.
+    #[arg(long, global = true, value_enum, value_delimiter = ',')]
+    format: Vec<FigureFormat>,
     /// Set when a command runs inside `reproduce`: it then prints nothing.
     #[arg(skip)]
     nested: bool,
 }
 
+/// A figure file format (`--format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FigureFormat {
+    Png,
+    Svg,
+    Pdf,
+}
+
 impl Global {
+    /// The figure formats `--format` asks for (png and svg when it is not given).
+    pub fn formats(&self) -> hillfit_plot::Formats {
+        if self.format.is_empty() {
+            return hillfit_plot::Formats::default();
+        }
+        let has = |f| self.format.contains(&f);
+        hillfit_plot::Formats { png: has(FigureFormat::Png), svg: has(FigureFormat::Svg), pdf: has(FigureFormat::Pdf) }
+    }
+
     /// The output folder of `command`.
     pub fn out_dir(&self, command: &str) -> PathBuf {
         self.out.clone().unwrap_or_else(|| PathBuf::from("hillfit-out").join(command))
@@ -133,6 +154,7 @@ fn main() -> ExitCode {
         }
     };
     interrupt::install();
+    hillfit_plot::set_formats(cli.global.formats());
     // `--out` must normalise (`X/.` is `X`; no `..` above the root) before anything
     // reads or runs; the output folder then uses the normalised path.
     if let Some(Err(e)) = cli.global.out.as_deref().map(hillfit_data::outdir::normalise) {

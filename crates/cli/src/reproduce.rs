@@ -84,6 +84,8 @@ fn table1(stage: &Staging, dir: &Path, md: &mut String) -> Result<()> {
 }
 
 pub fn run(args: &Args, global: &Global) -> Result<()> {
+    // report.html embeds the PNGs: they are written whatever --format says.
+    hillfit_plot::set_formats(hillfit_plot::Formats { png: true, ..global.formats() });
     let dir = &configs_dir(args.configs.as_deref())?;
     let stage = Staging::new(&global.out_dir("reproduce"), global.force, std::slice::from_ref(dir))?;
     let started = std::time::Instant::now();
@@ -127,7 +129,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         let path = dir.join(format!("{name}.toml"));
         summary.push(format!("`configs/{name}.toml`: SHA-256 `{}`", crate::input::sha256_file(&path)?));
     }
-    let html = hillfit_plot::report::html("hillfit: Lichtwark & Wilson (2005) analogues", &summary, &md);
+    let html = hillfit_plot::report::html("hillfit: Lichtwark & Wilson (2005) analogues", &summary, &md, stage.dir());
     fs::write(stage.path("report.html"), html).context("writing report.html")?;
     let out = stage.commit()?;
     say!("wrote {}/report.md and report.html with Fig. 2, 5, 7, 8B and Table 1", out.display())?;

@@ -144,7 +144,12 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     say!(
         "wrote {}/summary.json and trace.csv{}",
         dir.display(),
-        if args.plot { ", time.svg/png, workloop.svg/png" } else { "" }
+        if args.plot {
+            let ext = hillfit_plot::formats().names();
+            format!(", time.{ext}, workloop.{ext}")
+        } else {
+            String::new()
+        }
     )?;
     Ok(())
 }

@@ -150,7 +150,7 @@ fn ramps(args: &Args, global: &Global, r: &RampSweep) -> Result<()> {
             p.ramp_ce_velocity
         )?;
     }
-    say!("wrote {}/sweep.csv, force_velocity.svg/png and run.json", dir.display())?;
+    say!("wrote {}/sweep.csv, force_velocity.{} and run.json", dir.display(), hillfit_plot::formats().names())?;
     Ok(())
 }
 

@@ -120,3 +120,24 @@ fn every_bundled_config_runs_as_is() {
         assert!(dir.join(name).join("summary.json").exists());
     }
 }
+
+/// `--format pdf` writes each figure as a PDF alone (svg2pdf, the embedded fonts);
+/// `--format png,svg,pdf` all three.
+#[test]
+fn figures_come_as_pdf_for_papers() {
+    let dir = scratch("format-pdf");
+    let cfg = workspace("configs/dogfish_1.25.toml");
+    let o = hillfit(&dir, &["simulate", &cfg, "--plot", "--format", "pdf", "--out", "pdf"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("time.pdf, workloop.pdf"));
+    let pdf = fs::read(dir.join("pdf/time.pdf")).unwrap();
+    assert!(pdf.starts_with(b"%PDF-") && pdf.len() > 5_000, "{} bytes", pdf.len());
+    assert!(!dir.join("pdf/time.png").exists() && !dir.join("pdf/time.svg").exists());
+    let o = hillfit(&dir, &["simulate", &cfg, "--plot", "--format", "png,svg,pdf", "--out", "all"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["time.png", "time.svg", "time.pdf", "workloop.pdf"] {
+        assert!(dir.join("all").join(f).is_file(), "{f}");
+    }
+    let o = hillfit(&dir, &["simulate", &cfg, "--plot", "--format", "gif", "--out", "gif"]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -204,9 +204,15 @@ fn reproduce_writes_every_figure_and_the_report() {
         assert!(fs::metadata(out.join(f)).map(|m| m.len() > 100).unwrap_or(false), "{f} missing or empty");
     }
     let html = fs::read_to_string(out.join("report.html")).unwrap();
-    for img in ["fig2.png", "fig5.png", "fig7_power.png", "fig8b.png"] {
-        assert!(html.contains(&format!("src=\"{img}\"")), "report.html lacks {img}");
+    // Every figure embedded (the page alone shows them), linked to its file; the fit's
+    // work loops among them; none missing.
+    for img in ["fig2.png", "fig5.png", "fig7_power.png", "fig8b.png", "table1/trial_dogfish_1.25_c1_loops.png"] {
+        assert!(
+            html.contains(&format!("<a href=\"{img}\"><img src=\"data:image/png;base64,")),
+            "report.html lacks {img}"
+        );
     }
+    assert!(!html.contains("is missing)"), "a figure of the report is missing");
     assert!(html.contains("<table") && html.contains("Table 1"));
     let o = hillfit(&dir, &["reproduce", "--configs", ".", "--quiet", "--out", "elsewhere"]);
     assert_eq!(o.status.code(), Some(2));

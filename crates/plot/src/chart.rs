@@ -5,7 +5,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::{AXIS, LEGEND, LINE, Result, SIZE, TICKS, TITLE, at, drawable, drawing, files, fonts, tick};
+use crate::{AXIS, DRAWN, LEGEND, LINE, Result, TICKS, TITLE, drawable, drawing, px, pxi, tick};
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -73,23 +73,66 @@ fn bounds(chart: &Chart) -> ((f64, f64), (f64, f64)) {
 }
 
 /// The corner of the plot with the fewest data points, for the legend (ties in the
-/// order upper right, upper left, lower right, lower left).
-fn emptiest_corner(chart: &Chart, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> SeriesLabelPosition {
+/// order upper right, upper left, lower right, lower left), and whether it holds none
+/// (else the legend goes beside the plot, where it covers nothing).
+/// `(bw, bh)` is the legend box's size as a fraction of the plot's width and height.
+fn emptiest_corner(
+    chart: &Chart,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (bw, bh): (f64, f64),
+) -> (SeriesLabelPosition, bool) {
     let mut count = [0usize; 4];
     for &(x, y) in chart.series.iter().flat_map(|s| s.points.iter()) {
         let (u, v) = ((x - x0) / (x1 - x0), (y - y0) / (y1 - y0));
-        let (left, right, low, high) = (u < 0.45, u > 0.55, v < 0.4, v > 0.6);
+        let (left, right, low, high) = (u < bw + 0.02, u > 0.98 - bw, v < bh + 0.03, v > 0.97 - bh);
         for (k, hit) in [high && right, high && left, low && right, low && left].into_iter().enumerate() {
             count[k] += hit as usize;
         }
     }
     let best = (0..4).min_by_key(|&k| (count[k], k)).unwrap_or(0);
-    match best {
+    let at = match best {
         0 => SeriesLabelPosition::UpperRight,
         1 => SeriesLabelPosition::UpperLeft,
         2 => SeriesLabelPosition::LowerRight,
         _ => SeriesLabelPosition::LowerLeft,
+    };
+    (at, count[best] == 0)
+}
+
+/// A legend entry drawn beside the plot: its name, colour and how its series is drawn.
+type Entry = (String, RGBColor, Option<Style>);
+
+/// The legend entries of a chart (spans first), named series only.
+fn entries(chart: &Chart, spans: &[Span]) -> Vec<Entry> {
+    let mut v: Vec<Entry> =
+        spans.iter().filter(|s| !s.name.is_empty()).map(|s| (s.name.clone(), s.color, None)).collect();
+    v.extend(chart.series.iter().filter(|s| !s.name.is_empty()).map(|s| (s.name.clone(), s.color, Some(s.style))));
+    v
+}
+
+/// Width of a legend column beside the plot for `entries` (DejaVu's average advance is
+/// about 0.55 em), in drawing units.
+fn legend_width(entries: &[Entry]) -> u32 {
+    let longest = entries.iter().map(|e| e.0.chars().count()).max().unwrap_or(0) as f64;
+    (longest * 0.52 * LEGEND as f64) as u32 + px(48)
+}
+
+/// The legend in its own column `area`, from the top.
+fn side_legend<DB: DrawingBackend<ErrorType: 'static>>(area: &DrawingArea<DB, Shift>, entries: &[Entry]) -> Result<()> {
+    let style = ("sans-serif", LEGEND).into_font();
+    for (k, (name, color, how)) in entries.iter().enumerate() {
+        let y = pxi(70) + k as i32 * pxi(28);
+        let (x, c) = (pxi(6), *color);
+        match how {
+            None => area.draw(&Rectangle::new([(x, y - pxi(6)), (x + pxi(18), y + pxi(6))], c.mix(0.3).filled())),
+            Some(Style::Points) => area.draw(&Circle::new((x + pxi(10), y), px(4), c.filled())),
+            Some(_) => area.draw(&PathElement::new(vec![(x, y), (x + pxi(20), y)], c.stroke_width(LINE + px(1)))),
+        }
+        .map_err(drawing)?;
+        area.draw(&Text::new(name.clone(), (x + pxi(28), y - pxi(9)), style.clone())).map_err(drawing)?;
     }
+    Ok(())
 }
 
 /// Arrowheads along a path, about every twelfth of its length, pointing the way it runs.
@@ -122,14 +165,30 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
     spans: &[crate::chart::Span],
 ) -> Result<()> {
     root.fill(&WHITE).map_err(drawing)?;
+    // The title over the whole figure (a legend beside the plot does not push it off).
+    let root = root.titled(&chart.title, ("sans-serif", TITLE)).map_err(drawing)?;
     let ((x0, x1), (y0, y1)) = bounds(chart);
     drawable(&chart.x_label, x0, x1)?;
     drawable(&chart.y_label, y0, y1)?;
-    let mut c = ChartBuilder::on(&root)
-        .caption(&chart.title, ("sans-serif", TITLE))
-        .margin(14)
-        .x_label_area_size(60)
-        .y_label_area_size(90)
+    let legend = entries(chart, spans);
+    // The legend box in the plot, as fractions of the plot area (about the drawing less
+    // its label areas and margins).
+    let box_frac =
+        (legend_width(&legend) as f64 / (DRAWN.0 - px(130)) as f64, (legend.len() as f64 * 28.0 + 24.0) / 560.0);
+    let (corner, empty) = emptiest_corner(chart, (x0, x1), (y0, y1), box_frac);
+    // Where every corner holds data, the legend stands beside the plot.
+    let beside = !legend.is_empty() && !empty;
+    let (w, _) = root.dim_in_pixel();
+    let (plot_area, side) = if beside {
+        let lw = legend_width(&legend).min(w / 3);
+        root.split_horizontally((w - lw) as i32)
+    } else {
+        root.split_horizontally(w as i32)
+    };
+    let mut c = ChartBuilder::on(&plot_area)
+        .margin(px(14))
+        .x_label_area_size(px(60))
+        .y_label_area_size(px(90))
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(drawing)?;
     let (xs, ys) = (x1 - x0, y1 - y0);
@@ -140,8 +199,10 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
         .y_label_formatter(&|v| tick(*v, ys))
         .label_style(("sans-serif", TICKS))
         .axis_desc_style(("sans-serif", AXIS))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(235, 235, 235).stroke_width(px(1)))
+        .bold_line_style(RGBColor(215, 215, 215).stroke_width(px(1)))
+        .axis_style(BLACK.stroke_width(px(1)))
+        .set_all_tick_mark_size(px(5))
         .draw()
         .map_err(drawing)?;
     for s in spans {
@@ -149,9 +210,10 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
         let a = c
             .draw_series(std::iter::once(Rectangle::new([(s.from, y0), (s.to, y1)], color.mix(0.18).filled())))
             .map_err(drawing)?;
-        if !s.name.is_empty() {
-            a.label(s.name.clone())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], color.mix(0.3).filled()));
+        if !s.name.is_empty() && !beside {
+            a.label(s.name.clone()).legend(move |(x, y)| {
+                Rectangle::new([(x, y - pxi(6)), (x + pxi(18), y + pxi(6))], color.mix(0.3).filled())
+            });
         }
     }
     for s in &chart.series {
@@ -167,18 +229,30 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
                 }
                 c.draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(LINE))).map_err(drawing)?
             }
-            Style::Points => c.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled()))).map_err(drawing)?,
+            Style::Points => {
+                c.draw_series(pts.iter().map(|&p| Circle::new(p, px(3), color.filled()))).map_err(drawing)?
+            }
         };
-        if !s.name.is_empty() {
-            anno.label(s.name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(LINE + 1)));
+        if !s.name.is_empty() && !beside {
+            let points = s.style == Style::Points;
+            anno.label(s.name.clone()).legend(move |(x, y)| -> DynElement<'static, DB, (i32, i32)> {
+                if points {
+                    Circle::new((x + pxi(10), y), px(4), color.filled()).into_dyn()
+                } else {
+                    PathElement::new(vec![(x, y), (x + pxi(20), y)], color.stroke_width(LINE + px(1))).into_dyn()
+                }
+            });
         }
     }
-    if chart.series.iter().any(|s| !s.name.is_empty()) || spans.iter().any(|s| !s.name.is_empty()) {
+    if beside {
+        side_legend(&side, &legend)?;
+    } else if !legend.is_empty() {
         c.configure_series_labels()
-            .position(emptiest_corner(chart, (x0, x1), (y0, y1)))
+            .position(corner)
             .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(160, 160, 160))
+            .border_style(RGBColor(160, 160, 160).stroke_width(px(1)))
+            .margin(px(10))
+            .legend_area_size(px(30))
             .label_font(("sans-serif", LEGEND))
             .draw()
             .map_err(drawing)?;
@@ -187,7 +261,7 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
     Ok(())
 }
 
-/// Write `stem.svg` and `stem.png`.
+/// Write the chart as `stem.svg`, `.png`, `.pdf` ([`crate::formats`]).
 pub fn write(stem: &Path, chart: &Chart) -> Result<()> {
     write_spanned(stem, chart, &[])
 }
@@ -200,9 +274,5 @@ impl SpannedChart {
 }
 
 fn write_spanned(stem: &Path, chart: &Chart, spans: &[Span]) -> Result<()> {
-    fonts();
-    let (svg, png) = files(stem);
-    draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), chart, spans).map_err(at(&svg))?;
-    draw(BitMapBackend::new(&png, SIZE).into_drawing_area(), chart, spans).map_err(at(&png))?;
-    Ok(())
+    crate::output::emit(stem, |area| draw(area, chart, spans))
 }

@@ -6,16 +6,18 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::{AXIS, LEGEND, Result, SIZE, TICKS, TITLE, at, drawable, drawing, files, fonts, tick};
+use crate::{AXIS, DRAWN, LEGEND, Result, TICKS, TITLE, drawable, drawing, px, pxi, tick};
 
 /// How values map to colours.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Scale {
     /// A perceptual ramp (dark blue → teal → yellow) over `[lo, hi]`.
     Sequential { lo: f64, hi: f64 },
-    /// A diverging ramp (blue → white → red) over `[−limit, limit]`, white at zero, for
-    /// a signed quantity; the zero contour is drawn.
-    Diverging { limit: f64 },
+    /// A diverging ramp for a signed quantity: blue from `lo` (its most negative value)
+    /// to white at zero, white to red at `hi` (its largest), each side scaled to its own
+    /// extreme so that a small positive region is not washed out by a large negative
+    /// one; the zero contour is drawn.
+    Diverging { lo: f64, hi: f64 },
 }
 
 /// A heat map of `(x, y, value)` cells on a grid. `None` cells are masked (grey) and
@@ -68,19 +70,25 @@ impl Scale {
     fn range(&self) -> (f64, f64) {
         match *self {
             Scale::Sequential { lo, hi } => (lo, if hi > lo { hi } else { lo + 1.0 }),
-            Scale::Diverging { limit } => {
-                let l = if limit > 0.0 { limit } else { 1.0 };
-                (-l, l)
+            Scale::Diverging { lo, hi } => {
+                let (lo, hi) = (lo.min(0.0), hi.max(0.0));
+                if hi > lo { (lo, hi) } else { (-1.0, 1.0) }
             }
         }
     }
 
     fn color(&self, v: f64) -> RGBColor {
         let (lo, hi) = self.range();
-        let t = (v - lo) / (hi - lo);
         match self {
-            Scale::Sequential { .. } => ramp(t),
-            Scale::Diverging { .. } => diverging(t),
+            Scale::Sequential { .. } => ramp((v - lo) / (hi - lo)),
+            // Each side of zero to its own extreme: [lo, 0] → [0, ½], [0, hi] → [½, 1].
+            Scale::Diverging { .. } => diverging(if v < 0.0 {
+                if lo < 0.0 { 0.5 - 0.5 * v / lo } else { 0.5 }
+            } else if hi > 0.0 {
+                0.5 + 0.5 * v / hi
+            } else {
+                0.5
+            }),
         }
     }
 }
@@ -142,12 +150,12 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(root: DrawingArea<DB, Shift>, m:
             grid[j][i] = v.filter(|v| v.is_finite());
         }
     }
-    let (plot_area, bar) = root.split_horizontally(SIZE.0 as i32 - 170);
+    let (plot_area, bar) = root.split_horizontally(DRAWN.0 as i32 - pxi(170));
     let mut c = ChartBuilder::on(&plot_area)
         .caption(m.title, ("sans-serif", TITLE))
-        .margin(14)
-        .x_label_area_size(60)
-        .y_label_area_size(90)
+        .margin(px(14))
+        .x_label_area_size(px(60))
+        .y_label_area_size(px(90))
         .build_cartesian_2d(xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1])
         .map_err(drawing)?;
     let (xspan, yspan) = (xe[xe.len() - 1] - xe[0], ye[ye.len() - 1] - ye[0]);
@@ -159,6 +167,8 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(root: DrawingArea<DB, Shift>, m:
         .y_label_formatter(&|v| tick(*v, yspan))
         .label_style(("sans-serif", TICKS))
         .axis_desc_style(("sans-serif", AXIS))
+        .axis_style(BLACK.stroke_width(px(1)))
+        .set_all_tick_mark_size(px(5))
         .draw()
         .map_err(drawing)?;
     let cell = |i: usize, j: usize| {
@@ -169,15 +179,18 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(root: DrawingArea<DB, Shift>, m:
         .map_err(drawing)?;
     if matches!(m.scale, Scale::Diverging { .. }) {
         c.draw_series(
-            zero_contour(&grid, &xe, &ye).into_iter().map(|s| PathElement::new(s.to_vec(), BLACK.stroke_width(2))),
+            zero_contour(&grid, &xe, &ye).into_iter().map(|s| PathElement::new(s.to_vec(), BLACK.stroke_width(px(2)))),
         )
         .map_err(drawing)?;
     }
-    c.draw_series(m.marks.iter().map(|&p| Circle::new(p, 4, WHITE.filled()))).map_err(drawing)?;
-    c.draw_series(m.marks.iter().map(|&p| Circle::new(p, 4, BLACK.stroke_width(1)))).map_err(drawing)?;
+    c.draw_series(m.marks.iter().map(|&p| Circle::new(p, px(4), WHITE.filled()))).map_err(drawing)?;
+    c.draw_series(m.marks.iter().map(|&p| Circle::new(p, px(4), BLACK.stroke_width(px(1))))).map_err(drawing)?;
     if let Some(p) = m.star {
-        c.draw_series([Cross::new(p, 9, BLACK.stroke_width(4)), Cross::new(p, 8, WHITE.stroke_width(2))])
-            .map_err(drawing)?;
+        c.draw_series([
+            Cross::new(p, px(9), BLACK.stroke_width(px(4))),
+            Cross::new(p, px(8), WHITE.stroke_width(px(2))),
+        ])
+        .map_err(drawing)?;
     }
     colour_bar(&bar, m, lo, hi)?;
     root.present().map_err(drawing)?;
@@ -190,48 +203,63 @@ fn colour_bar<DB: DrawingBackend<ErrorType: 'static>>(
     lo: f64,
     hi: f64,
 ) -> Result<()> {
+    // A diverging bar runs in colour position t ∈ [0, 1], zero at its middle, each half
+    // labelled in its side's values; a sequential one in value.
+    let diverging = matches!(m.scale, Scale::Diverging { .. });
+    let (b0, b1) = if diverging { (0.0, 1.0) } else { (lo, hi) };
+    let value = |t: f64| {
+        if !diverging {
+            t
+        } else if t < 0.5 {
+            (0.5 - t) * 2.0 * lo
+        } else {
+            (t - 0.5) * 2.0 * hi
+        }
+    };
     let mut b = ChartBuilder::on(bar)
-        .margin_top(60)
-        .margin_bottom(150)
-        .margin_right(10)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..1.0, lo..hi)
+        .margin_top(px(60))
+        .margin_bottom(px(150))
+        .margin_right(px(10))
+        .y_label_area_size(px(80))
+        .build_cartesian_2d(0.0..1.0, b0..b1)
         .map_err(drawing)?;
     let span = hi - lo;
     b.configure_mesh()
         .disable_mesh()
         .disable_x_axis()
         .y_desc(m.value_label)
-        .y_label_formatter(&|v| tick(*v, span))
-        .label_style(("sans-serif", TICKS - 2))
-        .axis_desc_style(("sans-serif", TICKS - 2))
+        .y_label_formatter(&|t| tick(value(*t), if diverging { lo.abs().max(hi) } else { span }))
+        .label_style(("sans-serif", TICKS - px(2)))
+        .axis_desc_style(("sans-serif", TICKS - px(2)))
+        .axis_style(BLACK.stroke_width(px(1)))
+        .set_all_tick_mark_size(px(5))
         .draw()
         .map_err(drawing)?;
     b.draw_series((0..100).map(|k| {
-        let (v0, v1) = (lo + span * k as f64 / 100.0, lo + span * (k + 1) as f64 / 100.0);
-        Rectangle::new([(0.0, v0), (1.0, v1)], m.scale.color(0.5 * (v0 + v1)).filled())
+        let (t0, t1) = (b0 + (b1 - b0) * k as f64 / 100.0, b0 + (b1 - b0) * (k + 1) as f64 / 100.0);
+        Rectangle::new([(0.0, t0), (1.0, t1)], m.scale.color(value(0.5 * (t0 + t1))).filled())
     }))
     .map_err(drawing)?;
     // What grey, dots and the cross mean, under the bar.
     let (w, h) = bar.dim_in_pixel();
-    let style = ("sans-serif", LEGEND - 3).into_font();
-    let y0 = h as i32 - 135;
-    bar.draw(&Rectangle::new([(10, y0), (26, y0 + 16)], MASKED.filled())).map_err(drawing)?;
+    let style = ("sans-serif", LEGEND - px(3)).into_font();
+    let y0 = h as i32 - pxi(135);
+    bar.draw(&Rectangle::new([(pxi(10), y0), (pxi(26), y0 + pxi(16))], MASKED.filled())).map_err(drawing)?;
     let mut line = 0;
     for chunk in wrap(m.mask_label, 16) {
-        bar.draw(&Text::new(chunk, (32, y0 + 1 + 18 * line), style.clone())).map_err(drawing)?;
+        bar.draw(&Text::new(chunk, (pxi(32), y0 + pxi(1 + 18 * line)), style.clone())).map_err(drawing)?;
         line += 1;
     }
     if !m.marks.is_empty() {
-        let y = y0 + 18 * line + 10;
-        bar.draw(&Circle::new((18, y + 7), 4, BLACK.stroke_width(1))).map_err(drawing)?;
-        bar.draw(&Text::new("best phase", (32, y), style.clone())).map_err(drawing)?;
+        let y = y0 + pxi(18 * line + 10);
+        bar.draw(&Circle::new((pxi(18), y + pxi(7)), px(4), BLACK.stroke_width(px(1)))).map_err(drawing)?;
+        bar.draw(&Text::new("best phase", (pxi(32), y), style.clone())).map_err(drawing)?;
         line += 1;
     }
     if m.star.is_some() {
-        let y = y0 + 18 * line + 14;
-        bar.draw(&Cross::new((18, y + 7), 6, BLACK.stroke_width(3))).map_err(drawing)?;
-        bar.draw(&Text::new("maximum", (32, y), style)).map_err(drawing)?;
+        let y = y0 + pxi(18 * line + 14);
+        bar.draw(&Cross::new((pxi(18), y + pxi(7)), px(6), BLACK.stroke_width(px(3)))).map_err(drawing)?;
+        bar.draw(&Text::new("maximum", (pxi(32), y), style)).map_err(drawing)?;
     }
     let _ = w;
     Ok(())
@@ -254,9 +282,6 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
 
 /// Write `stem.svg` and `stem.png` of a heat map.
 pub fn heatmap(stem: &Path, m: &HeatMap) -> Result<()> {
-    fonts();
-    let (svg, png) = files(stem);
-    draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), m).map_err(at(&svg))?;
-    draw(BitMapBackend::new(&png, SIZE).into_drawing_area(), m).map_err(at(&png))?;
-    Ok(())
+    // Cells meet edge to edge: drawn without antialiasing, no hairline shows between them.
+    crate::output::emit_crisp(stem, |area| draw(area, m))
 }

@@ -219,7 +219,8 @@ pub fn table1(md: &mut String, table: &str, outputs: &[GroupOut], trials: &[(Str
         let safe = crate::figures::safe_name(name);
         let _ = writeln!(
             md,
-            "![Measured (synthetic, noise SD 0.01 P0) and fitted force of {name} (group {group} Hz).](table1/trial_{safe}.png)\n"
+            "![Measured (synthetic, noise SD 0.01 P0) and fitted force of {name} (group {group} Hz).](table1/trial_{safe}.png)\n\n\
+             ![Work loops of {name}: measured and fitted force against MTU length (group {group} Hz).](table1/trial_{safe}_loops.png)\n"
         );
     }
     md.push_str("Regenerate: `hillfit fit configs/fit_dogfish.toml`.\n\n");

@@ -1,7 +1,7 @@
 //! A self-contained HTML page from a report in plain Markdown (headings, paragraphs,
-//! images with captions, tables, `code`): inline CSS, images linked relatively (the
-//! folder can be zipped and mailed), tables sortable by a click on a column head (a few
-//! lines of inline script; no external file).
+//! images with captions, tables, `code`): inline CSS, figures embedded as data URIs (the
+//! page alone shows them; each links to its file beside it), tables sortable by a click
+//! on a column head (a few lines of inline script; no external file).
 
 use std::fmt::Write as _;
 
@@ -45,8 +45,28 @@ var n=function(x){var v=parseFloat(x.replace(/[^0-9eE+.\\-−]/g,'').replace('�
 r.sort(function(p,q){var a=n(p.cells[i].textContent),c=n(q.cells[i].textContent);var s=a<c?-1:a>c?1:0;return d==='a'?s:-s});\
 r.forEach(function(x){b.appendChild(x)})})})";
 
+/// Standard base64 (RFC 4648, with padding).
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let n =
+            (u32::from(c[0]) << 16) | (u32::from(*c.get(1).unwrap_or(&0)) << 8) | u32::from(*c.get(2).unwrap_or(&0));
+        for k in 0..4 {
+            if k <= c.len() {
+                out.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
 /// The page for `md`; `summary` is shown in a box at the top (one item per entry).
-pub fn html(title: &str, summary: &[String], md: &str) -> String {
+/// Images are read from `dir` (the report's folder) and embedded; an image that is not
+/// there is listed as missing.
+pub fn html(title: &str, summary: &[String], md: &str, dir: &std::path::Path) -> String {
     let mut body = String::new();
     let mut table: Vec<Vec<String>> = Vec::new();
     let flush = |table: &mut Vec<Vec<String>>, body: &mut String| {
@@ -82,13 +102,23 @@ pub fn html(title: &str, summary: &[String], md: &str) -> String {
         } else if l.starts_with("# ") {
             // The page title is written once, above the summary.
         } else if let Some((alt, src)) = image(l) {
-            let _ = writeln!(
-                body,
-                "<figure><a href=\"{0}\"><img src=\"{0}\" alt=\"{1}\"></a><figcaption>{2}</figcaption></figure>",
-                esc(src),
-                esc(alt),
-                inline(alt)
-            );
+            let mime = if src.ends_with(".svg") { "image/svg+xml" } else { "image/png" };
+            let data = std::fs::read(dir.join(src)).map(|b| format!("data:{mime};base64,{}", base64(&b)));
+            match data {
+                Ok(uri) => {
+                    let _ = writeln!(
+                        body,
+                        "<figure><a href=\"{0}\"><img src=\"{3}\" alt=\"{1}\"></a><figcaption>{2}</figcaption></figure>",
+                        esc(src),
+                        esc(alt),
+                        inline(alt),
+                        uri
+                    );
+                }
+                Err(_) => {
+                    let _ = writeln!(body, "<p>(figure {} is missing)</p>", inline(src));
+                }
+            }
         } else if !l.trim().is_empty() {
             let _ = writeln!(body, "<p>{}</p>", inline(l));
         }
@@ -110,13 +140,27 @@ mod tests {
     #[test]
     fn markdown_becomes_a_page_with_figures_and_sortable_tables() {
         let md = "# T\n\n## Fig. 2 — a & b\n\n![Fig. 2: Act (L&W Fig. 2)](fig2.png)\n\n| a | b |\n|---|---|\n| 1 | `x<y` |\n\ntext";
-        let h = html("Report", &["version 1".into()], md);
-        assert!(h.contains("<figure><a href=\"fig2.png\"><img src=\"fig2.png\""));
+        let dir = std::env::temp_dir().join(format!("hillfit-report-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("fig2.png"), b"\x89PNG-bytes").unwrap();
+        let h = html("Report", &["version 1".into()], &format!("{md}\n\n![gone](gone.png)\n"), &dir);
+        // The figure is in the page itself (copied alone it still shows), linked to its file.
+        let uri = format!("data:image/png;base64,{}", base64(b"\x89PNG-bytes"));
+        assert!(h.contains(&format!("<figure><a href=\"fig2.png\"><img src=\"{uri}\"")), "{h}");
+        assert!(h.contains("(figure <code>gone.png</code> is missing)") || h.contains("(figure gone.png is missing)"));
         assert!(h.contains("<figcaption>Fig. 2: Act (L&amp;W Fig. 2)</figcaption>"));
         assert!(
             h.contains("<table class=\"sortable\">") && h.contains("<th>a</th>") && h.contains("<code>x&lt;y</code>")
         );
         assert!(h.contains("<li>version 1</li>") && h.contains("<h2>Fig. 2 — a &amp; b</h2>"));
         assert!(!h.contains("src=\"http"), "self-contained: no external resources");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn base64_is_rfc_4648() {
+        for (raw, enc) in [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foobar", "Zm9vYmFy")] {
+            assert_eq!(base64(raw.as_bytes()), enc);
+        }
     }
 }

@@ -98,20 +98,37 @@ pub fn activation(stem: &Path, name: &str, rows: &[EstimateRow], (clamped, sampl
         }
     }
     let at = |f: fn(&EstimateRow) -> (f64, f64)| rows.iter().map(f).collect::<Vec<_>>();
+    // Which bound each clamp hit (MODEL.md §8): P/P′ > 1 at 1; P/P′ < 0 (a negative
+    // force, P′ > 0) at 0.
+    let high: Vec<(f64, f64)> = rows.iter().filter(|r| r.act >= 1.0).map(|r| (r.t, r.act)).collect();
+    let low: Vec<(f64, f64)> = rows.iter().filter(|r| r.force < 0.0).map(|r| (r.t, r.act)).collect();
+    let mut series = vec![
+        Series { name: "force P/P0".into(), points: at(|r| (r.t, r.force)), style: Style::Line, color: PALETTE[0] },
+        Series { name: "Act = P/P′".into(), points: at(|r| (r.t, r.act)), style: Style::Line, color: PALETTE[1] },
+    ];
+    if !high.is_empty() {
+        let n = high.len();
+        series.push(Series {
+            name: format!("Act clamped at 1 ({n})"),
+            points: high,
+            style: Style::Points,
+            color: MARK,
+        });
+    }
+    if !low.is_empty() {
+        let n = low.len();
+        series.push(Series {
+            name: format!("Act clamped at 0, P < 0 ({n})"),
+            points: low,
+            style: Style::Points,
+            color: PALETTE[4],
+        });
+    }
     Chart {
-        title: format!("Estimated activation: {name}"),
+        title: format!("Estimated activation: {name} ({clamped} of {samples} samples clamped)"),
         x_label: "Time (s)".into(),
         y_label: "Force (P0), activation (0–1)".into(),
-        series: vec![
-            Series { name: "force P/P0".into(), points: at(|r| (r.t, r.force)), style: Style::Line, color: PALETTE[0] },
-            Series { name: "Act = P/P′".into(), points: at(|r| (r.t, r.act)), style: Style::Line, color: PALETTE[1] },
-            Series {
-                name: format!("Act clamped at 1 ({clamped} of {samples} clamped)"),
-                points: rows.iter().filter(|r| r.act >= 1.0).map(|r| (r.t, r.act)).collect(),
-                style: Style::Points,
-                color: MARK,
-            },
-        ],
+        series,
     }
     .with_spans(spans)
     .write(stem)

@@ -21,6 +21,21 @@ pub fn plots(dir: &Path, points: &[Point], blocks: &[Block], freqs: &[f64]) -> R
     fig7(dir, blocks, freqs)
 }
 
+/// A title's note when the optimum `star` lies on the grid's edge (the lowest or highest
+/// phase or duty swept): the true optimum may lie beyond it.
+fn on_edge(star: Option<(f64, f64)>, pts: &[&Point]) -> &'static str {
+    let Some((phase, duty)) = star else { return "" };
+    let ext = |v: &dyn Fn(&Point) -> f64| {
+        pts.iter().map(|p| v(p)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)))
+    };
+    let ((p0, p1), (d0, d1)) = (ext(&|p| p.phase), ext(&|p| p.duty));
+    if phase == p0 || phase == p1 || duty == d0 || duty == d1 {
+        " (optimum on the grid's edge: widen the grid)"
+    } else {
+        ""
+    }
+}
+
 fn heatmaps(dir: &Path, f: f64, points: &[Point], blocks: &[Block]) -> Result<()> {
     let pts: Vec<&Point> = points.iter().filter(|p| p.frequency == f).collect();
     let here: Vec<&Block> = blocks.iter().filter(|b| b.frequency == f).collect();
@@ -30,30 +45,33 @@ fn heatmaps(dir: &Path, f: f64, points: &[Point], blocks: &[Block]) -> Result<()
     let best = |v: &dyn Fn(&Point) -> Option<f64>| {
         pts.iter().filter_map(|p| v(p).map(|x| (x, (p.phase, p.duty)))).max_by(|a, b| a.0.total_cmp(&b.0))
     };
-    let limit = pts.iter().map(|p| p.power.abs()).fold(0.0, f64::max);
+    let lo = pts.iter().map(|p| p.power).fold(0.0, f64::min);
+    let hi = pts.iter().map(|p| p.power).fold(0.0, f64::max);
     let cells: Vec<(f64, f64, Option<f64>)> = pts.iter().map(|p| (p.phase, p.duty, Some(p.power))).collect();
+    let star = best(&|p| Some(p.power)).map(|b| b.1);
     heatmap(
         &dir.join(format!("heatmap_power_{f}Hz")),
         &HeatMap {
-            title: &format!("Power at {f} Hz"),
+            title: &format!("Power at {f} Hz{}", on_edge(star, &pts)),
             x_label: "Phase (% of cycle)",
             y_label: "Duty (fraction of cycle)",
             value_label: "Power (P0·L0/s)",
             cells: &cells,
-            scale: Scale::Diverging { limit },
+            scale: Scale::Diverging { lo, hi },
             mask_label: "no result",
             marks: &marks(|o| o.best_power.map(|b| b.0)),
-            star: best(&|p| Some(p.power)).map(|b| b.1),
+            star,
         },
     )?;
     let e_max = pts.iter().map(|p| p.energy).fold(0.0, f64::max);
     let shown = |p: &Point| p.efficiency.filter(|_| p.work > 0.0 && p.energy > NEGLIGIBLE_ENERGY * e_max);
     let cells: Vec<(f64, f64, Option<f64>)> = pts.iter().map(|p| (p.phase, p.duty, shown(p))).collect();
     let hi = pts.iter().filter_map(|p| shown(p)).fold(0.0, f64::max);
+    let star = best(&|p| shown(p)).map(|b| b.1);
     heatmap(
         &dir.join(format!("heatmap_efficiency_{f}Hz")),
         &HeatMap {
-            title: &format!("Efficiency at {f} Hz"),
+            title: &format!("Efficiency at {f} Hz{}", on_edge(star, &pts)),
             x_label: "Phase (% of cycle)",
             y_label: "Duty (fraction of cycle)",
             value_label: "Efficiency (W/E)",
@@ -61,7 +79,7 @@ fn heatmaps(dir: &Path, f: f64, points: &[Point], blocks: &[Block]) -> Result<()
             scale: Scale::Sequential { lo: 0.0, hi },
             mask_label: "undefined: work <= 0 or energy < 1 % of max",
             marks: &marks(|o| o.best_eff.map(|b| b.0)),
-            star: best(&|p| shown(p)).map(|b| b.1),
+            star,
         },
     )
 }
