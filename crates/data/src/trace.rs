@@ -138,23 +138,6 @@ pub fn quantisation(values: &[f64]) -> Option<f64> {
     (steps.len() >= 3).then_some(q)
 }
 
-#[cfg(test)]
-mod quantisation_tests {
-    use super::quantisation;
-
-    #[test]
-    fn a_rounded_sinusoid_is_quantised_and_smooth_or_linear_signals_are_not() {
-        let sine: Vec<f64> = (0..2000).map(|i| 0.438 * (i as f64 * 0.004).sin()).collect();
-        let rounded: Vec<f64> = sine.iter().map(|x| (x / 1e-5).round() * 1e-5).collect();
-        let q = quantisation(&rounded).unwrap();
-        assert!((q - 1e-5).abs() < 1e-12, "{q}");
-        assert_eq!(quantisation(&sine), None);
-        let ramp: Vec<f64> = (0..2000).map(|i| if i < 500 { 0.0 } else { (i - 500) as f64 * 0.001 }).collect();
-        assert_eq!(quantisation(&ramp), None);
-        assert_eq!(quantisation(&[1.0; 500]), None);
-    }
-}
-
 impl Trace {
     /// Give the length and force columns their units for a command without a muscle
     /// config (`analyze`, a folder's analysis): the file's own (a `.ddf`'s channels, a
@@ -473,5 +456,22 @@ impl Trace {
             return Err(ReadError::file(&self.source, format!("time of sample {} is not a finite number", i + 1)));
         }
         Ok(Measured { time_s: self.time_s.clone(), length_l0, force_p0, pulses, trains })
+    }
+}
+
+#[cfg(test)]
+mod quantisation_tests {
+    use super::quantisation;
+
+    #[test]
+    fn a_rounded_sinusoid_is_quantised_and_smooth_or_linear_signals_are_not() {
+        let sine: Vec<f64> = (0..2000).map(|i| 0.438 * (i as f64 * 0.004).sin()).collect();
+        let rounded: Vec<f64> = sine.iter().map(|x| (x / 1e-5).round() * 1e-5).collect();
+        let q = quantisation(&rounded).unwrap();
+        assert!((q - 1e-5).abs() < 1e-12, "{q}");
+        assert_eq!(quantisation(&sine), None);
+        let ramp: Vec<f64> = (0..2000).map(|i| if i < 500 { 0.0 } else { (i - 500) as f64 * 0.001 }).collect();
+        assert_eq!(quantisation(&ramp), None);
+        assert_eq!(quantisation(&[1.0; 500]), None);
     }
 }
