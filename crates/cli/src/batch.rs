@@ -126,11 +126,12 @@ pub fn run(dir: &Path, base: FolderOptions, d: &DirArgs, global: &Global) -> Res
         let cc = folder::cycles_csv(&t.cycles, Some(o.keep));
         fs::write(stage.path(&format!("{sub}/cycles.csv")), cc).with_context(|| format!("writing {sub}/cycles.csv"))?;
     }
-    let times: Vec<f64> = f.trials.iter().map(|t| t.mtime).collect();
+    // By file, in the table's order (run order unless --sort-by file_id).
+    let names: Vec<String> = f.trials.iter().map(|t| t.file_id.clone()).collect();
     let power: Vec<f64> = f.trials.iter().map(|t| t.mean_power).collect();
     let title = format!("Trials in {} (cycles {}, {})", dir.display(), o.keep, o.def.name());
     let corrected = f.corrected.as_ref().map(|c| c.1.as_slice());
-    hillfit_plot::figures::runs::trials(&stage.path("trials"), &title, &times, &power, corrected)?;
+    hillfit_plot::figures::runs::trials(&stage.path("trials"), &title, &names, &power, corrected)?;
     let out = stage.commit()?;
     if !global.nested {
         let order = if sort_by == SortBy::Mtime { "mtime" } else { "file_id" };

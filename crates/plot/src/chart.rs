@@ -100,14 +100,27 @@ fn emptiest_corner(
     (at, count[best] == 0)
 }
 
-/// A legend entry drawn beside the plot: its name, colour and how its series is drawn.
-type Entry = (String, RGBColor, Option<Style>);
+/// How a legend entry's swatch looks.
+#[derive(Clone, Copy)]
+enum Swatch {
+    /// A pale box (a shaded span).
+    Span,
+    /// A solid box (a bar).
+    Bar,
+    /// The series' line or marker.
+    Series(Style),
+}
+
+/// A legend entry drawn beside the plot: its name, colour and swatch.
+type Entry = (String, RGBColor, Swatch);
 
 /// The legend entries of a chart (spans first), named series only.
 fn entries(chart: &Chart, spans: &[Span]) -> Vec<Entry> {
     let mut v: Vec<Entry> =
-        spans.iter().filter(|s| !s.name.is_empty()).map(|s| (s.name.clone(), s.color, None)).collect();
-    v.extend(chart.series.iter().filter(|s| !s.name.is_empty()).map(|s| (s.name.clone(), s.color, Some(s.style))));
+        spans.iter().filter(|s| !s.name.is_empty()).map(|s| (s.name.clone(), s.color, Swatch::Span)).collect();
+    v.extend(
+        chart.series.iter().filter(|s| !s.name.is_empty()).map(|s| (s.name.clone(), s.color, Swatch::Series(s.style))),
+    );
     v
 }
 
@@ -125,9 +138,14 @@ fn side_legend<DB: DrawingBackend<ErrorType: 'static>>(area: &DrawingArea<DB, Sh
         let y = pxi(70) + k as i32 * pxi(28);
         let (x, c) = (pxi(6), *color);
         match how {
-            None => area.draw(&Rectangle::new([(x, y - pxi(6)), (x + pxi(18), y + pxi(6))], c.mix(0.3).filled())),
-            Some(Style::Points) => area.draw(&Circle::new((x + pxi(10), y), px(4), c.filled())),
-            Some(_) => area.draw(&PathElement::new(vec![(x, y), (x + pxi(20), y)], c.stroke_width(LINE + px(1)))),
+            Swatch::Span => {
+                area.draw(&Rectangle::new([(x, y - pxi(6)), (x + pxi(18), y + pxi(6))], c.mix(0.3).filled()))
+            }
+            Swatch::Bar => area.draw(&Rectangle::new([(x, y - pxi(7)), (x + pxi(18), y + pxi(7))], c.filled())),
+            Swatch::Series(Style::Points) => area.draw(&Circle::new((x + pxi(10), y), px(4), c.filled())),
+            Swatch::Series(_) => {
+                area.draw(&PathElement::new(vec![(x, y), (x + pxi(20), y)], c.stroke_width(LINE + px(1))))
+            }
         }
         .map_err(drawing)?;
         area.draw(&Text::new(name.clone(), (x + pxi(28), y - pxi(9)), style.clone())).map_err(drawing)?;
@@ -166,7 +184,11 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
 ) -> Result<()> {
     root.fill(&WHITE).map_err(drawing)?;
     // The title over the whole figure (a legend beside the plot does not push it off).
-    let root = root.titled(&chart.title, ("sans-serif", TITLE)).map_err(drawing)?;
+    let root = if chart.title.is_empty() {
+        root
+    } else {
+        root.titled(&chart.title, ("sans-serif", TITLE)).map_err(drawing)?
+    };
     let ((x0, x1), (y0, y1)) = bounds(chart);
     drawable(&chart.x_label, x0, x1)?;
     drawable(&chart.y_label, y0, y1)?;
@@ -192,10 +214,13 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(drawing)?;
     let (xs, ys) = (x1 - x0, y1 - y0);
+    // An axis of whole numbers (trials, cycles) is labelled at whole numbers only.
+    let whole = chart.series.iter().flat_map(|s| &s.points).all(|p| p.0.fract() == 0.0) && xs <= 60.0;
+    let x_tick = |v: &f64| if whole && v.fract() != 0.0 { String::new() } else { tick(*v, xs) };
     c.configure_mesh()
         .x_desc(&chart.x_label)
         .y_desc(&chart.y_label)
-        .x_label_formatter(&|v| tick(*v, xs))
+        .x_label_formatter(&x_tick)
         .y_label_formatter(&|v| tick(*v, ys))
         .label_style(("sans-serif", TICKS))
         .axis_desc_style(("sans-serif", AXIS))
@@ -257,8 +282,109 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
             .draw()
             .map_err(drawing)?;
     }
-    root.present().map_err(drawing)?;
+    // The backend closes the drawing when it is dropped (after every panel is drawn).
     Ok(())
+}
+
+/// A bar chart over named categories (parameters, trials in run order): in each
+/// category one bar per group, side by side; a missing value draws no bar.
+pub struct Bars {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub categories: Vec<String>,
+    /// `(name, colour, one value per category)`; names go to the legend (beside the
+    /// plot) when there are several groups.
+    pub groups: Vec<(String, RGBColor, Vec<Option<f64>>)>,
+}
+
+fn draw_bars<DB: DrawingBackend<ErrorType: 'static>>(root: DrawingArea<DB, Shift>, b: &Bars) -> Result<()> {
+    root.fill(&WHITE).map_err(drawing)?;
+    let root = root.titled(&b.title, ("sans-serif", TITLE)).map_err(drawing)?;
+    let vals = b.groups.iter().flat_map(|g| g.2.iter().flatten().copied()).filter(|v| v.is_finite());
+    let (lo, hi) = vals.fold((0.0f64, 0.0f64), |(a, c), v| (a.min(v), c.max(v)));
+    let (lo, hi) = if hi > lo {
+        (lo - 0.05 * (hi - lo) * f64::from(u8::from(lo < 0.0)), hi + 0.08 * (hi - lo))
+    } else {
+        (0.0, 1.0)
+    };
+    drawable(&b.y_label, lo, hi)?;
+    let n = b.categories.len().max(1) as f64;
+    let legend: Vec<Entry> = if b.groups.len() > 1 {
+        b.groups.iter().map(|g| (g.0.clone(), g.1, Swatch::Bar)).collect()
+    } else {
+        Vec::new()
+    };
+    let (w, _) = root.dim_in_pixel();
+    let lw = if legend.is_empty() { 0 } else { legend_width(&legend).min(w / 3) };
+    let (plot_area, side) = root.split_horizontally((w - lw) as i32);
+    // Long category names lie in a taller label area.
+    let longest = b.categories.iter().map(|c| c.chars().count()).max().unwrap_or(0);
+    let every = (b.categories.len() / 24).max(1);
+    let mut c = ChartBuilder::on(&plot_area)
+        .margin(px(14))
+        .x_label_area_size(px(84))
+        .y_label_area_size(px(90))
+        .build_cartesian_2d(0.0..n, lo..hi)
+        .map_err(drawing)?;
+    let ys = hi - lo;
+    c.configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
+        .x_desc(&b.x_label)
+        .y_desc(&b.y_label)
+        .y_label_formatter(&|v| tick(*v, ys))
+        .label_style(("sans-serif", TICKS))
+        .axis_desc_style(("sans-serif", AXIS))
+        .light_line_style(RGBColor(235, 235, 235).stroke_width(px(1)))
+        .bold_line_style(RGBColor(215, 215, 215).stroke_width(px(1)))
+        .axis_style(BLACK.stroke_width(px(1)))
+        .set_all_tick_mark_size(px(5))
+        .draw()
+        .map_err(drawing)?;
+    let g = b.groups.len().max(1) as f64;
+    for (k, (_, colour, values)) in b.groups.iter().enumerate() {
+        let colour = *colour;
+        c.draw_series(values.iter().enumerate().filter_map(|(i, v)| {
+            let v = (*v).filter(|v| v.is_finite())?;
+            let left = i as f64 + 0.1 + 0.8 * k as f64 / g;
+            Some(Rectangle::new([(left, 0.0), (left + 0.8 / g, v)], colour.filled()))
+        }))
+        .map_err(drawing)?;
+    }
+    // Category names under their bars (every few when there are many).
+    let size = if longest > 14 || b.categories.len() > 8 { TICKS - px(4) } else { TICKS };
+    let style =
+        ("sans-serif", size).into_font().into_text_style(&plot_area).pos(plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Top,
+        ));
+    for (i, name) in b.categories.iter().enumerate().filter(|(i, _)| i % every == 0) {
+        let (x, y) = c.backend_coord(&(i as f64 + 0.5, lo));
+        plot_area.draw(&Text::new(name.clone(), (x, y + pxi(8)), style.clone())).map_err(drawing)?;
+    }
+    if !legend.is_empty() {
+        side_legend(&side, &legend)?;
+    }
+    // The backend closes the drawing when it is dropped (after every panel is drawn).
+    Ok(())
+}
+
+/// Write a bar chart as `stem.svg`, `.png`, `.pdf` ([`crate::formats`]).
+pub fn bars(stem: &Path, b: &Bars) -> Result<()> {
+    crate::output::emit(stem, |area| draw_bars(area, b))
+}
+
+/// Write `top` over a smaller `bottom` panel sharing its width (e.g. a trace and its
+/// residuals), as `stem.svg`, `.png`, `.pdf`.
+pub fn write_stacked(stem: &Path, top: &Chart, bottom: &Chart) -> Result<()> {
+    crate::output::emit(stem, |area| {
+        area.fill(&WHITE).map_err(drawing)?;
+        let (_, h) = area.dim_in_pixel();
+        let (a, b) = area.split_vertically((h as f64 * 0.68) as i32);
+        draw(a, top, &[])?;
+        draw(b, bottom, &[])
+    })
 }
 
 /// Write the chart as `stem.svg`, `.png`, `.pdf` ([`crate::formats`]).

@@ -193,7 +193,7 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(root: DrawingArea<DB, Shift>, m:
         .map_err(drawing)?;
     }
     colour_bar(&bar, m, lo, hi)?;
-    root.present().map_err(drawing)?;
+    // The backend closes the drawing when it is dropped (after every panel is drawn).
     Ok(())
 }
 

@@ -27,7 +27,7 @@ use plotters::prelude::*;
 pub use plotters::style::RGBColor;
 use thiserror::Error;
 
-pub use chart::{Chart, Series, Span, Style, write};
+pub use chart::{Bars, Chart, Series, Span, Style, bars, write, write_stacked};
 pub use heatmap::{HeatMap, Scale, heatmap};
 
 /// A figure that could not be drawn.

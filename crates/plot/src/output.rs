@@ -1,4 +1,4 @@
-//! A figure's files: the drawing as SVG text, shown at [`SIZE`] (drawn at [`K`] times
+//! A figure's files: the drawing as SVG text, shown at [`crate::SIZE`] (drawn at [`crate::K`] times
 //! it), rasterised to PNG by resvg (antialiased, the embedded DejaVu fonts loaded into its
 //! font database) and converted to PDF by svg2pdf, in the [`Formats`] the run asked for.
 

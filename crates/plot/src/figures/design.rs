@@ -6,7 +6,7 @@ use std::path::Path;
 use hillfit_inverse::design::{Candidate, DesignPlan, Step};
 use hillfit_inverse::plan::GroupOut;
 
-use crate::{Chart, PALETTE, Result, Series, Style, write};
+use crate::{Bars, Chart, PALETTE, Result, Series, Style, bars, write};
 
 /// `se` (predicted SE per parameter, % of the prior, chosen against baseline), `traces`
 /// (force of the chosen trials at the prior) and `information` (log det after each
@@ -18,24 +18,22 @@ pub fn design(
     steps: &[Step],
     (chosen_se, base_se): (&[Option<f64>], &[Option<f64>]),
 ) -> Result<()> {
-    let rel = |se: &[Option<f64>]| -> Vec<(f64, f64)> {
-        se.iter()
-            .enumerate()
-            .filter_map(|(i, s)| s.map(|v| ((i + 1) as f64, 100.0 * v / plan.free[i].get(&plan.prior))))
-            .collect()
+    let rel = |se: &[Option<f64>]| -> Vec<Option<f64>> {
+        se.iter().enumerate().map(|(i, s)| s.map(|v| 100.0 * v / plan.free[i].get(&plan.prior))).collect()
     };
-    let names: Vec<&str> = plan.free.iter().map(|q| q.name()).collect();
-    let numbered: Vec<String> = names.iter().enumerate().map(|(i, n)| format!("{} = {n}", i + 1)).collect();
-    write(
+    let names: Vec<String> = plan.free.iter().map(|q| q.name().to_owned()).collect();
+    let mut groups = vec![("chosen design".to_owned(), PALETTE[0], rel(chosen_se))];
+    if base_se.iter().any(Option::is_some) {
+        groups.push(("baseline".to_owned(), PALETTE[1], rel(base_se)));
+    }
+    bars(
         &dir.join("se"),
-        &Chart {
-            title: format!("Predicted SE per parameter ({})", names.join(", ")),
-            x_label: format!("Parameter ({})", numbered.join(", ")),
-            y_label: "SE (% of prior)".into(),
-            series: vec![
-                Series { name: "chosen".into(), points: rel(chosen_se), style: Style::Points, color: PALETTE[0] },
-                Series { name: "baseline".into(), points: rel(base_se), style: Style::Points, color: PALETTE[1] },
-            ],
+        &Bars {
+            title: "Predicted SE per parameter".into(),
+            x_label: "Parameter".into(),
+            y_label: "SE (% of the prior value)".into(),
+            categories: names,
+            groups,
         },
     )?;
     let mut traces = Vec::new();

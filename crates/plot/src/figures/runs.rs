@@ -8,7 +8,7 @@ use hillfit_inverse::EstimateRow;
 use hillfit_inverse::fit::Trial;
 
 use super::safe_name;
-use crate::{Chart, MARK, PALETTE, Result, Series, Span, Style, write};
+use crate::{Chart, MARK, PALETTE, Result, Series, Span, Style, write, write_stacked};
 
 /// A simulation sample for the plots: `(t, l_mtu, force, gate)`.
 pub type SimSample = (f64, f64, f64, u8);
@@ -140,10 +140,11 @@ pub fn trial(dir: &Path, t: &Trial, model: &[f64], kind: &str, label: &str, leng
     let safe = safe_name(&t.name);
     let pair = |x: &[f64], y: &[f64]| x.iter().copied().zip(y.iter().copied()).collect::<Vec<_>>();
     if let Some(length) = length {
+        // Arrowheads show the way round each loop.
         let series = |name: &str, f: &[f64], color| Series {
             name: name.into(),
             points: pair(length, f),
-            style: Style::Line,
+            style: Style::Arrows,
             color,
         };
         let chart = Chart {
@@ -154,7 +155,11 @@ pub fn trial(dir: &Path, t: &Trial, model: &[f64], kind: &str, label: &str, leng
         };
         write(&dir.join(format!("{kind}_{safe}_loops")), &chart)?;
     }
-    write(
+    // The stimulus pulses as marks on the zero line, and the residual under the trace.
+    let pulses: Vec<(f64, f64)> = t.trains.iter().flat_map(|tr| &tr.pulses).map(|&p| (p, 0.0)).collect();
+    let residual: Vec<(f64, f64)> =
+        t.time_s.iter().zip(t.force_p0.iter().zip(model)).map(|(&s, (m, f))| (s, m - f)).collect();
+    write_stacked(
         &dir.join(format!("{kind}_{safe}")),
         &Chart {
             title: format!("{} (group {}): measured and fitted force", t.name, t.group),
@@ -168,28 +173,33 @@ pub fn trial(dir: &Path, t: &Trial, model: &[f64], kind: &str, label: &str, leng
                     color: PALETTE[0],
                 },
                 Series { name: label.into(), points: pair(&t.time_s, model), style: Style::Line, color: PALETTE[1] },
+                Series { name: "stimulus pulse".into(), points: pulses, style: Style::Points, color: MARK },
             ],
+        },
+        &Chart {
+            title: String::new(),
+            x_label: "Time (s)".into(),
+            y_label: "Residual (P0)".into(),
+            series: vec![Series { name: String::new(), points: residual, style: Style::Line, color: PALETTE[7] }],
         },
     )
 }
 
 /// `analyze DIR`: mean power of each trial against time since the first, and the
 /// time-corrected power when given.
-pub fn trials(stem: &Path, title: &str, times: &[f64], power: &[f64], corrected: Option<&[f64]>) -> Result<()> {
-    let t0 = times.first().copied().unwrap_or(0.0);
-    let pts = |p: &[f64]| times.iter().zip(p).map(|(t, p)| (t - t0, *p)).collect::<Vec<_>>();
-    let mut series =
-        vec![Series { name: "mean power".into(), points: pts(power), style: Style::Points, color: PALETTE[0] }];
+pub fn trials(stem: &Path, title: &str, files: &[String], power: &[f64], corrected: Option<&[f64]>) -> Result<()> {
+    let mut groups = vec![("mean power".to_owned(), PALETTE[0], power.iter().map(|p| Some(*p)).collect())];
     if let Some(p) = corrected {
-        series.push(Series { name: "time-corrected".into(), points: pts(p), style: Style::Points, color: PALETTE[1] });
+        groups.push(("time-corrected".to_owned(), PALETTE[1], p.iter().map(|p| Some(*p)).collect()));
     }
-    write(
+    crate::bars(
         stem,
-        &Chart {
+        &crate::Bars {
             title: title.into(),
-            x_label: "Time since the first trial (s)".into(),
+            x_label: "Trial, in run order".into(),
             y_label: "Mean power (W)".into(),
-            series,
+            categories: files.to_vec(),
+            groups,
         },
     )
 }
