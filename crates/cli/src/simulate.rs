@@ -96,7 +96,15 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     fs::write(stage.path("summary.json"), json + "\n").context("writing summary.json")?;
     if args.plot {
         let name = if cfg.muscle.name.is_empty() { "simulation" } else { &cfg.muscle.name };
-        hillfit_plot::figures::runs::simulation(stage.dir(), name, &kept)?;
+        // The pulses as the protocol delivers them (MODEL.md §5, §12), marked on the time plot.
+        let p = &cfg.protocol;
+        let trains = if p.is_ramp() {
+            vec![p.ramp.train(p.stim_frequency)]
+        } else {
+            hillfit_model::protocol::protocol_trains(p)
+        };
+        let pulses: Vec<f64> = trains.iter().flat_map(|t| t.pulses.iter().copied()).collect();
+        hillfit_plot::figures::runs::simulation(stage.dir(), name, &kept, &pulses)?;
     }
     let dir = stage.commit()?;
 

@@ -37,8 +37,9 @@ fn documented() -> BTreeMap<String, Vec<String>> {
         let (files, keys) = text.split_once(':').unwrap_or_else(|| panic!("a bullet without `FILE: keys`: {bullet}"));
         let (files, keys) = (words(files), words(keys));
         assert!(!files.is_empty() && !keys.is_empty(), "a bullet without files or keys: {bullet}");
+        // A file may have several bullets (e.g. a ramp's summary.json): their keys add up.
         for f in files {
-            out.insert(f, keys.clone());
+            out.entry(f).or_insert_with(Vec::new).extend(keys.iter().cloned());
         }
     }
     out
@@ -140,6 +141,12 @@ fn write_outputs(dir: &Path) -> BTreeMap<&'static str, Vec<String>> {
     fs::write(dir.join("sweep-passive.toml"), sweep).unwrap();
     run_ok(dir, &["sweep", "sweep-passive.toml", "--quiet", "--out", "sweep-passive"]);
     run_ok(dir, &["synth", &cfg("dogfish_5.toml"), "--quiet", "--out", "synth"]);
+    // An isovelocity ramp (MODEL.md §12) and a sweep of ramps.
+    fs::write(dir.join("ramp.toml"), "[protocol]\nkind = \"isovelocity\"\n").unwrap();
+    run_ok(dir, &["simulate", "ramp.toml", "--quiet", "--out", "simulate-ramp"]);
+    fs::write(dir.join("ramps.toml"), "[protocol]\nkind = \"isovelocity\"\n[sweep]\nramp_velocity = [0.5, 2.0]\n")
+        .unwrap();
+    run_ok(dir, &["sweep", "ramps.toml", "--quiet", "--out", "sweep-ramps"]);
     run_ok(dir, &["analyze", &ddf, "--quiet", "--out", "analyze"]);
     run_ok(dir, &["isometric", &fix("workloopR/twitch.ddf"), "--quiet", "--out", "isometric"]);
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
@@ -173,7 +180,9 @@ fn every_output_key_that_the_interface_documents_is_written() {
                 if file.ends_with(".json") {
                     resolves(&serde_json::from_str(&text).unwrap(), key, free)
                 } else {
-                    has_column(&text.lines().next().unwrap_or("").split(',').collect::<Vec<_>>(), key, free)
+                    // The header is the first line that is not a `#` comment (synth.csv's units).
+                    let head = text.lines().find(|l| !l.starts_with('#')).unwrap_or("");
+                    has_column(&head.split(',').collect::<Vec<_>>(), key, free)
                 }
             });
             if !ok {

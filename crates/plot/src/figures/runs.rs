@@ -16,8 +16,10 @@ pub type SimSample = (f64, f64, f64, u8);
 /// `simulate --plot`: `time` (force and length against time) and `workloop` (force
 /// against length with the gate-open samples marked) in `dir`, from `(t, l_mtu, force,
 /// gate)` samples.
-pub fn simulation(dir: &Path, name: &str, rows: &[SimSample]) -> Result<()> {
+pub fn simulation(dir: &Path, name: &str, rows: &[SimSample], pulses: &[f64]) -> Result<()> {
     let at = |f: fn(&SimSample) -> (f64, f64)| rows.iter().map(f).collect::<Vec<_>>();
+    let (t0, t1) = (rows.first().map_or(0.0, |r| r.0), rows.last().map_or(0.0, |r| r.0));
+    let marks: Vec<(f64, f64)> = pulses.iter().filter(|&&p| p >= t0 && p <= t1).map(|&p| (p, 0.0)).collect();
     write(
         &dir.join("time"),
         &Chart {
@@ -27,6 +29,7 @@ pub fn simulation(dir: &Path, name: &str, rows: &[SimSample]) -> Result<()> {
             series: vec![
                 Series { name: "force (P0)".into(), points: at(|r| (r.0, r.2)), style: Style::Line, color: PALETTE[1] },
                 Series { name: "L_MTU (L0)".into(), points: at(|r| (r.0, r.1)), style: Style::Line, color: PALETTE[0] },
+                Series { name: "stimulus pulse".into(), points: marks, style: Style::Points, color: MARK },
             ],
         },
     )?;
