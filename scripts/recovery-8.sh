@@ -33,8 +33,9 @@ for t in $trials; do
   "$bin" synth configs/recovery8/$t.toml --noise 0.005 --seed $s --out "$out/synth/noisy_$t" --force --quiet > /dev/null
   cp "$out/synth/clean_$t/synth.csv" "$out/clean/$t.csv"
   for kind in noisy truth; do cp "$out/synth/noisy_$t/synth.csv" "$out/$kind/$t.csv"; done
-  # The same noisy trial in N (p0 = 60 N, the truth's default).
-  awk -F, 'NR == 1 {print; next} {printf "%s,%s,%.12g,%s\n", $1, $2, 60 * $3, $4}' \
+  # The same noisy trial in N (p0 = 60 N, the truth's default); synth's units line is
+  # dropped (the force is no longer in P0) and the header kept.
+  awk -F, '/^#/ {next} !head {print; head = 1; next} {printf "%s,%s,%.12g,%s\n", $1, $2, 60 * $3, $4}' \
     "$out/synth/noisy_$t/synth.csv" > "$out/p0/$t.csv"
   s=$((s + 1))
 done

@@ -39,6 +39,7 @@ pub mod params;
 pub mod passive;
 mod piece;
 pub mod protocol;
+mod protocol_keys;
 pub mod quad;
 pub mod ramp;
 pub mod real;
