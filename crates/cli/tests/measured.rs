@@ -118,7 +118,7 @@ fn smoothing_an_absolute_length_fits_as_the_offset_removed_length_does() {
     let dir = scratch("smooth-absolute");
     let text = fs::read_to_string(workspace("fixtures/synth/fit_dogfish_clean/dogfish_5_c2.csv")).unwrap();
     let mut csv = String::from("time,length,force,stim\n");
-    for l in text.lines().skip(1) {
+    for l in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
         let f: Vec<&str> = l.split(',').collect();
         let mm = (f[1].parse::<f64>().unwrap() + 1.0) * 7.3;
         csv.push_str(&format!("{},{mm},{},{}\n", f[0], f[2], f[3]));
