@@ -128,10 +128,13 @@ pub fn run(dir: &Path, base: FolderOptions, d: &DirArgs, global: &Global) -> Res
     }
     // By file, in the table's order (run order unless --sort-by file_id).
     let names: Vec<String> = f.trials.iter().map(|t| t.file_id.clone()).collect();
-    let power: Vec<f64> = f.trials.iter().map(|t| t.mean_power).collect();
+    // In W/kg of muscle with --mass-mg, else W.
+    let k = per_kg.unwrap_or(1.0);
+    let power: Vec<f64> = f.trials.iter().map(|t| t.mean_power * k).collect();
     let title = format!("Trials in {} (cycles {}, {})", dir.display(), o.keep, o.def.name());
-    let corrected = f.corrected.as_ref().map(|c| c.1.as_slice());
-    hillfit_plot::figures::runs::trials(&stage.path("trials"), &title, &names, &power, corrected)?;
+    let corrected: Option<Vec<f64>> = f.corrected.as_ref().map(|c| c.1.iter().map(|p| p * k).collect());
+    let unit = if per_kg.is_some() { "W/kg" } else { "W" };
+    hillfit_plot::figures::runs::trials(&stage.path("trials"), &title, &names, (&power, corrected.as_deref()), unit)?;
     let out = stage.commit()?;
     if !global.nested {
         let order = if sort_by == SortBy::Mtime { "mtime" } else { "file_id" };

@@ -143,5 +143,7 @@ fn write_trial(dir: &Path, t: &Trial, p: &ModelParams, kind: &str, label: &str) 
     let csv = hillfit_inverse::outputs::trial_samples(t, &length, &model);
     fs::write(dir.join(&name), csv).with_context(|| format!("writing {name}"))?;
     let loops = hillfit_inverse::plan::is_work_loop(t).then_some(length.as_slice());
-    figures::runs::trial(dir, t, &model, kind, label, loops).map_err(Into::into)
+    // In SI with the P0 that normalised the trial and the muscle's L0.
+    let si = figures::runs::Si { p0_n: t.p0_ref.unwrap_or(p.muscle.p0), l0_mm: p.muscle.l0 };
+    figures::runs::trial(dir, t, &model, (kind, label), loops, si).map_err(Into::into)
 }

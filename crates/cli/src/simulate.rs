@@ -104,7 +104,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             hillfit_model::protocol::protocol_trains(p)
         };
         let pulses: Vec<f64> = trains.iter().flat_map(|t| t.pulses.iter().copied()).collect();
-        hillfit_plot::figures::runs::simulation(stage.dir(), name, &kept, &pulses)?;
+        let si = hillfit_plot::figures::runs::Si { p0_n: cfg.muscle.p0, l0_mm: cfg.muscle.l0 };
+        hillfit_plot::figures::runs::simulation(stage.dir(), name, &kept, &pulses, si)?;
     }
     let dir = stage.commit()?;
 

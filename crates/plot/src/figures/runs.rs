@@ -13,37 +13,76 @@ use crate::{Chart, MARK, PALETTE, Result, Series, Span, Style, write, write_stac
 /// A simulation sample for the plots: `(t, l_mtu, force, gate)`.
 pub type SimSample = (f64, f64, f64, u8);
 
+/// The muscle's scales for figures in SI: `P0` in N, `L0` in mm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Si {
+    pub p0_n: f64,
+    pub l0_mm: f64,
+}
+
+impl Si {
+    /// The factor from P0 and the unit for forces up to `peak` P0: mN below 1 N, else N.
+    fn force(&self, peak: f64) -> (f64, &'static str) {
+        if (peak * self.p0_n).abs() >= 1.0 { (self.p0_n, "N") } else { (self.p0_n * 1e3, "mN") }
+    }
+}
+
 /// `simulate --plot`: `time` (force and length against time) and `workloop` (force
 /// against length with the gate-open samples marked) in `dir`, from `(t, l_mtu, force,
 /// gate)` samples.
-pub fn simulation(dir: &Path, name: &str, rows: &[SimSample], pulses: &[f64]) -> Result<()> {
-    let at = |f: fn(&SimSample) -> (f64, f64)| rows.iter().map(f).collect::<Vec<_>>();
+/// Forces in mN or N and lengths in mm from the muscle's `si` scales.
+pub fn simulation(dir: &Path, name: &str, rows: &[SimSample], pulses: &[f64], si: Si) -> Result<()> {
+    let peak = rows.iter().map(|r| r.2.abs()).fold(0.0, f64::max);
+    let (fk, fu) = si.force(peak);
+    let lk = si.l0_mm;
+    let at = |f: &dyn Fn(&SimSample) -> (f64, f64)| rows.iter().map(f).collect::<Vec<_>>();
     let (t0, t1) = (rows.first().map_or(0.0, |r| r.0), rows.last().map_or(0.0, |r| r.0));
     let marks: Vec<(f64, f64)> = pulses.iter().filter(|&&p| p >= t0 && p <= t1).map(|&p| (p, 0.0)).collect();
-    write(
+    // Force over length, each on its own axis and unit.
+    write_stacked(
         &dir.join("time"),
         &Chart {
             title: format!("{name}: force and MTU length"),
             x_label: "Time (s)".into(),
-            y_label: "Force (P0); length change (L0)".into(),
+            y_label: format!("Force ({fu})"),
             series: vec![
-                Series { name: "force (P0)".into(), points: at(|r| (r.0, r.2)), style: Style::Line, color: PALETTE[1] },
-                Series { name: "L_MTU (L0)".into(), points: at(|r| (r.0, r.1)), style: Style::Line, color: PALETTE[0] },
+                Series {
+                    name: "force".into(),
+                    points: at(&|r| (r.0, r.2 * fk)),
+                    style: Style::Line,
+                    color: PALETTE[1],
+                },
                 Series { name: "stimulus pulse".into(), points: marks, style: Style::Points, color: MARK },
             ],
+        },
+        &Chart {
+            title: String::new(),
+            x_label: "Time (s)".into(),
+            y_label: "Length change (mm)".into(),
+            series: vec![Series {
+                name: String::new(),
+                points: at(&|r| (r.0, r.1 * lk)),
+                style: Style::Line,
+                color: PALETTE[0],
+            }],
         },
     )?;
     write(
         &dir.join("workloop"),
         &Chart {
             title: format!("{name}: work loop"),
-            x_label: "MTU length change (L0)".into(),
-            y_label: "Force (P0)".into(),
+            x_label: "MTU length change (mm)".into(),
+            y_label: format!("Force ({fu})"),
             series: vec![
-                Series { name: "force".into(), points: at(|r| (r.1, r.2)), style: Style::Arrows, color: PALETTE[0] },
+                Series {
+                    name: "force".into(),
+                    points: at(&|r| (r.1 * lk, r.2 * fk)),
+                    style: Style::Arrows,
+                    color: PALETTE[0],
+                },
                 Series {
                     name: "Ca²⁺ gate open".into(),
-                    points: rows.iter().filter(|r| r.3 == 1).map(|r| (r.1, r.2)).collect(),
+                    points: rows.iter().filter(|r| r.3 == 1).map(|r| (r.1 * lk, r.2 * fk)).collect(),
                     style: Style::Points,
                     color: MARK,
                 },
@@ -139,21 +178,32 @@ pub fn activation(stem: &Path, name: &str, rows: &[EstimateRow], (clamped, sampl
 
 /// `fit`: a trial's measured force and the `model`'s, into `dir/<kind>_<name>`; with
 /// the trial's `length` (a work loop), also force against length, `<kind>_<name>_loops`.
-pub fn trial(dir: &Path, t: &Trial, model: &[f64], kind: &str, label: &str, length: Option<&[f64]>) -> Result<()> {
+/// Forces in mN or N and lengths in mm from the muscle's `si` scales.
+pub fn trial(
+    dir: &Path,
+    t: &Trial,
+    model: &[f64],
+    (kind, label): (&str, &str),
+    length: Option<&[f64]>,
+    si: Si,
+) -> Result<()> {
     let safe = safe_name(&t.name);
-    let pair = |x: &[f64], y: &[f64]| x.iter().copied().zip(y.iter().copied()).collect::<Vec<_>>();
+    let peak = t.force_p0.iter().chain(model).map(|f| f.abs()).filter(|f| f.is_finite()).fold(0.0, f64::max);
+    let (fk, fu) = si.force(peak);
+    let lk = si.l0_mm;
+    let pair = |x: &[f64], xk: f64, y: &[f64]| x.iter().zip(y).map(|(a, b)| (a * xk, b * fk)).collect::<Vec<_>>();
     if let Some(length) = length {
         // Arrowheads show the way round each loop.
         let series = |name: &str, f: &[f64], color| Series {
             name: name.into(),
-            points: pair(length, f),
+            points: pair(length, lk, f),
             style: Style::Arrows,
             color,
         };
         let chart = Chart {
             title: format!("{} (group {}): work loops", t.name, t.group),
-            x_label: "Length (L0, from the mean)".into(),
-            y_label: "Force (P0)".into(),
+            x_label: "Length change (mm, from the mean)".into(),
+            y_label: format!("Force ({fu})"),
             series: vec![series("measured", &t.force_p0, PALETTE[0]), series(label, model, PALETTE[1])],
         };
         write(&dir.join(format!("{kind}_{safe}_loops")), &chart)?;
@@ -161,28 +211,33 @@ pub fn trial(dir: &Path, t: &Trial, model: &[f64], kind: &str, label: &str, leng
     // The stimulus pulses as marks on the zero line, and the residual under the trace.
     let pulses: Vec<(f64, f64)> = t.trains.iter().flat_map(|tr| &tr.pulses).map(|&p| (p, 0.0)).collect();
     let residual: Vec<(f64, f64)> =
-        t.time_s.iter().zip(t.force_p0.iter().zip(model)).map(|(&s, (m, f))| (s, m - f)).collect();
+        t.time_s.iter().zip(t.force_p0.iter().zip(model)).map(|(&s, (m, f))| (s, (m - f) * fk)).collect();
     write_stacked(
         &dir.join(format!("{kind}_{safe}")),
         &Chart {
             title: format!("{} (group {}): measured and fitted force", t.name, t.group),
             x_label: "Time (s)".into(),
-            y_label: "Force (P0)".into(),
+            y_label: format!("Force ({fu})"),
             series: vec![
                 Series {
                     name: "measured".into(),
-                    points: pair(&t.time_s, &t.force_p0),
+                    points: pair(&t.time_s, 1.0, &t.force_p0),
                     style: Style::Line,
                     color: PALETTE[0],
                 },
-                Series { name: label.into(), points: pair(&t.time_s, model), style: Style::Line, color: PALETTE[1] },
+                Series {
+                    name: label.into(),
+                    points: pair(&t.time_s, 1.0, model),
+                    style: Style::Line,
+                    color: PALETTE[1],
+                },
                 Series { name: "stimulus pulse".into(), points: pulses, style: Style::Points, color: MARK },
             ],
         },
         &Chart {
             title: String::new(),
             x_label: "Time (s)".into(),
-            y_label: "Residual (P0)".into(),
+            y_label: format!("Residual ({fu})"),
             series: vec![Series { name: String::new(), points: residual, style: Style::Line, color: PALETTE[7] }],
         },
     )
@@ -190,7 +245,13 @@ pub fn trial(dir: &Path, t: &Trial, model: &[f64], kind: &str, label: &str, leng
 
 /// `analyze DIR`: mean power of each trial against time since the first, and the
 /// time-corrected power when given.
-pub fn trials(stem: &Path, title: &str, files: &[String], power: &[f64], corrected: Option<&[f64]>) -> Result<()> {
+pub fn trials(
+    stem: &Path,
+    title: &str,
+    files: &[String],
+    (power, corrected): (&[f64], Option<&[f64]>),
+    unit: &str,
+) -> Result<()> {
     let mut groups = vec![("mean power".to_owned(), PALETTE[0], power.iter().map(|p| Some(*p)).collect())];
     if let Some(p) = corrected {
         groups.push(("time-corrected".to_owned(), PALETTE[1], p.iter().map(|p| Some(*p)).collect()));
@@ -200,7 +261,7 @@ pub fn trials(stem: &Path, title: &str, files: &[String], power: &[f64], correct
         &crate::Bars {
             title: title.into(),
             x_label: "Trial, in run order".into(),
-            y_label: "Mean power (W)".into(),
+            y_label: format!("Mean power ({unit})"),
             categories: files.to_vec(),
             groups,
         },
