@@ -99,3 +99,24 @@ fn the_readme_is_a_short_page_whose_links_resolve() {
         assert!(root.join(&t).exists(), "README: link {t} does not resolve");
     }
 }
+
+/// `scripts/test.sh` runs the Python tests against the `hillfit` of cargo's own target
+/// directory (it hard-coded `target/`, so with `CARGO_TARGET_DIR` set 21 tests failed):
+/// it asks `cargo metadata`, which follows `CARGO_TARGET_DIR`.
+#[test]
+fn the_test_script_finds_the_binary_where_cargo_builds_it() {
+    let script = fs::read_to_string(workspace("scripts/test.sh")).unwrap();
+    assert!(!script.contains("$PWD/target/debug/hillfit"), "scripts/test.sh hard-codes the target directory");
+    assert!(script.contains("cargo metadata") && script.contains("target_directory"));
+    assert!(script.contains("HILLFIT_BIN=\"$target/debug/hillfit\""));
+    let elsewhere = scratch("target-dir").join("elsewhere");
+    let o = std::process::Command::new(env!("CARGO"))
+        .args(["metadata", "--format-version", "1", "--no-deps", "--offline"])
+        .current_dir(workspace(""))
+        .env("CARGO_TARGET_DIR", &elsewhere)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let meta: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(meta["target_directory"].as_str().map(PathBuf::from), Some(elsewhere));
+}
