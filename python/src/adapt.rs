@@ -109,21 +109,6 @@ pub fn simulate<'py>(py: Python<'py>, cfg: &Config, source: &str, trace: bool) -
 
 // --- traces ----------------------------------------------------------------------------
 
-fn length_unit_name(u: LengthUnit) -> &'static str {
-    match u {
-        LengthUnit::L0 => "L0",
-        LengthUnit::Mm => "mm",
-        LengthUnit::M => "m",
-    }
-}
-
-fn force_unit_name(u: ForceUnit) -> &'static str {
-    match u {
-        ForceUnit::P0 => "P0",
-        ForceUnit::N => "N",
-        ForceUnit::MN => "mN",
-    }
-}
 
 fn length_unit_of(s: &str) -> Option<LengthUnit> {
     match s.to_ascii_lowercase().as_str() {
@@ -151,8 +136,8 @@ pub fn trace_dict<'py>(py: Python<'py>, tr: &Trace) -> PyResult<Bound<'py, PyDic
     d.set_item("length", arr(py, tr.length.clone()))?;
     d.set_item("force", arr(py, tr.force.clone()))?;
     d.set_item("stim", tr.stim.clone().into_pyarray(py))?;
-    d.set_item("length_unit", tr.length_unit.map(length_unit_name))?;
-    d.set_item("force_unit", tr.force_unit.map(force_unit_name))?;
+    d.set_item("length_unit", tr.length_unit.map(LengthUnit::name))?;
+    d.set_item("force_unit", tr.force_unit.map(ForceUnit::name))?;
     // The muscle's L0 (mm) and P0 (N) a file in L0 and P0 states (hillfit synth's).
     d.set_item("l0_mm", tr.l0_mm)?;
     d.set_item("p0_n", tr.p0_n)?;

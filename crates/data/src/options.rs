@@ -25,6 +25,28 @@ pub enum ForceUnit {
     MN,
 }
 
+impl LengthUnit {
+    /// The unit as configs and messages spell it: `L0`, `mm`, `m`.
+    pub fn name(self) -> &'static str {
+        match self {
+            LengthUnit::L0 => "L0",
+            LengthUnit::Mm => "mm",
+            LengthUnit::M => "m",
+        }
+    }
+}
+
+impl ForceUnit {
+    /// The unit as configs and messages spell it: `P0`, `N`, `mN`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ForceUnit::P0 => "P0",
+            ForceUnit::N => "N",
+            ForceUnit::MN => "mN",
+        }
+    }
+}
+
 /// An offset: a value in the column's units, or a keyword (`"baseline"` for force: the
 /// mean before the first pulse; `"mean"` for length: the mean length).
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -96,22 +96,6 @@ impl ForceFlag {
     }
 }
 
-fn length_unit_name(u: LengthUnit) -> &'static str {
-    match u {
-        LengthUnit::L0 => "L0",
-        LengthUnit::Mm => "mm",
-        LengthUnit::M => "m",
-    }
-}
-
-fn force_unit_name(u: ForceUnit) -> &'static str {
-    match u {
-        ForceUnit::P0 => "P0",
-        ForceUnit::N => "N",
-        ForceUnit::MN => "mN",
-    }
-}
-
 /// The step of a quantised signal: `Some(q)` when every value lies on a grid of step
 /// `q` (the smallest nonzero difference between neighbours, to 0.1 % of a step), the
 /// signal spans at least 20 and at most 10⁷ steps, and neighbours differ by at least
@@ -165,7 +149,7 @@ impl Trace {
                     format!(
                         "the file states its length in {}, {lo} says {}: leave the option out (it is for a column \
                          that states no unit)",
-                        length_unit_name(u),
+                        u.name(),
                         f.name()
                     ),
                 ));
@@ -199,7 +183,7 @@ impl Trace {
                     format!(
                         "the file states its force in {}, {fo} says {}: leave the option out (it is for a column \
                          that states no unit)",
-                        force_unit_name(u),
+                        u.name(),
                         f.name()
                     ),
                 ))
