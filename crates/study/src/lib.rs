@@ -74,7 +74,10 @@ pub enum StudyError {
     )]
     RampSweep,
     /// A ramp sweep with more conditions than the limit.
-    #[error("the sweep has {count} ramps, more than the limit of {max}; raise it with --max-conditions if you mean it")]
+    #[error(
+        "the sweep has {count} ramps, more than the limit of {max} (--max-conditions, and at most 10^6 ramps, \
+         whose results are held in memory)"
+    )]
     TooManyRamps { count: u128, max: u64 },
     /// A ramp of the sweep whose config is out of the config ranges.
     #[error("{condition}: {source}")]

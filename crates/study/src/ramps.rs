@@ -14,6 +14,10 @@ use crate::{Axis, StudyError};
 /// that axis is swept.
 pub const RAMP_HEADER: &str = "ramp_velocity,ramp_force,ramp_ce_velocity,work,heat,energy";
 
+/// Most ramps in one sweep, whatever `--max-conditions` says: a ramp sweep's results are
+/// held in memory for its figure (about 80 bytes each).
+pub const MAX_RAMPS: u64 = 1_000_000;
+
 /// A checked sweep of ramps; conditions are made on demand.
 pub struct RampSweep {
     /// `L0/s`.
@@ -52,8 +56,9 @@ impl RampSweep {
     ) -> Result<Self, StudyError> {
         let n_stim = stim_frequencies.as_ref().map_or(1, Axis::len);
         let count = velocities.len() as u128 * n_stim as u128;
-        if count > max_conditions as u128 {
-            return Err(StudyError::TooManyRamps { count, max: max_conditions });
+        let max = max_conditions.min(MAX_RAMPS);
+        if count > max as u128 {
+            return Err(StudyError::TooManyRamps { count, max });
         }
         let s = RampSweep { velocities, stim_frequencies, base };
         // Each axis against the config ranges with the other at its first value: a
