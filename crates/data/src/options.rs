@@ -15,6 +15,9 @@ pub enum LengthUnit {
     M,
 }
 
+/// mN per gram-force (standard gravity).
+pub const MN_PER_GRAM_FORCE: f64 = 9.806_65;
+
 /// Units of a measured force column.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ForceUnit {

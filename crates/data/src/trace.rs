@@ -193,7 +193,7 @@ impl Trace {
                 let (u, k) = match f {
                     ForceFlag::MN => (ForceUnit::MN, 1.0),
                     ForceFlag::N => (ForceUnit::N, 1.0),
-                    ForceFlag::Gf => (ForceUnit::MN, crate::table::MN_PER_GRAM_FORCE),
+                    ForceFlag::Gf => (ForceUnit::MN, crate::options::MN_PER_GRAM_FORCE),
                 };
                 if k != 1.0 {
                     self.force.iter_mut().for_each(|x| *x *= k);
