@@ -8,9 +8,9 @@ use hillfit_data::read_trace;
 use hillfit_data::workloop::{self, CycleDef};
 use hillfit_data::{ForceFlag, LengthFlag};
 
+use crate::outdir::Staging;
 use crate::{Global, bad_input};
 use hillfit_data::folder::{self, FolderOptions};
-use hillfit_data::outdir::Staging;
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum Cycles {
@@ -145,7 +145,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         .map(|c| workloop::CycleResult { last: c.last.min(n - 1), ..c.clone() })
         .collect();
     let stim = &tr.stim[..tr.stim.len().min(n)];
-    hillfit_plot::figures::runs::workloops(
+    crate::figures::runs::workloops(
         &stage.path("workloop"),
         &title,
         &shown,

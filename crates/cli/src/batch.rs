@@ -7,10 +7,10 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use crate::outdir::Staging;
 use anyhow::{Context, Result};
 use hillfit_data::batch::{self, Keep};
 use hillfit_data::folder::{self, Folder, FolderOptions, SortBy};
-use hillfit_data::outdir::Staging;
 use rayon::prelude::*;
 
 use crate::{Global, bad_input};
@@ -134,7 +134,7 @@ pub fn run(dir: &Path, base: FolderOptions, d: &DirArgs, global: &Global) -> Res
     let title = format!("Trials in {} (cycles {}, {})", dir.display(), o.keep, o.def.name());
     let corrected: Option<Vec<f64>> = f.corrected.as_ref().map(|c| c.1.iter().map(|p| p * k).collect());
     let unit = if per_kg.is_some() { "W/kg" } else { "W" };
-    hillfit_plot::figures::runs::trials(&stage.path("trials"), &title, &names, (&power, corrected.as_deref()), unit)?;
+    crate::figures::runs::trials(&stage.path("trials"), &title, &names, (&power, corrected.as_deref()), unit)?;
     let out = stage.commit()?;
     if !global.nested {
         let order = if sort_by == SortBy::Mtime { "mtime" } else { "file_id" };

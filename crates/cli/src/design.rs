@@ -8,12 +8,12 @@ use std::fs;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use crate::figures;
+use crate::outdir::Staging;
 use anyhow::{Context, Result};
-use hillfit_data::outdir::Staging;
 use hillfit_inverse::design::{self, DesignError, DesignPlan, VerifyOptions, VerifyRow};
 use hillfit_inverse::outputs::{self, DesignOutcome};
 use hillfit_inverse::sensitivity::SensOptions;
-use hillfit_plot::figures;
 
 use crate::{Global, bad_input};
 

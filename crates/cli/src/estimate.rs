@@ -12,9 +12,9 @@ use hillfit_inverse::estimate;
 use hillfit_model::Model;
 use serde::Serialize;
 
+use crate::outdir::Staging;
 use crate::simulate::load_config;
 use crate::{Global, bad_input};
-use hillfit_data::outdir::Staging;
 use hillfit_inverse::outputs::{self, ESTIMATE_HEADER, EstimateJson, EstimateSi};
 
 #[derive(Debug, clap::Args)]
@@ -72,7 +72,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
         .context("writing estimate.json")?;
     let name = args.data.file_name().map_or(args.data.display().to_string(), |n| n.to_string_lossy().into_owned());
     let counts = (summary.clamped_samples, summary.samples);
-    hillfit_plot::figures::runs::activation(&stage.path("activation"), &name, &rows, counts)?;
+    crate::figures::runs::activation(&stage.path("activation"), &name, &rows, counts)?;
     let dir = stage.commit()?;
     say!("{}: {} samples, {} clamped", args.data.display(), summary.samples, summary.clamped_samples)?;
     for n in &tr.notes {

@@ -7,11 +7,11 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+use crate::figures;
+use crate::outdir::Staging;
 use anyhow::{Context, Result};
-use hillfit_data::outdir::Staging;
 use hillfit_inverse::fit::{ModelParams, Trial};
 use hillfit_inverse::plan::{FitJson, FitPlan, GroupOut, Prediction};
-use hillfit_plot::figures;
 
 use crate::Global;
 

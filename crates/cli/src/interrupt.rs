@@ -35,7 +35,7 @@ pub fn exit() -> ! {
             std::thread::park();
         }
     }
-    hillfit_data::outdir::remove_active();
+    crate::outdir::remove_active();
     warn!("interrupted: no output written");
     std::process::exit(130);
 }
@@ -47,6 +47,6 @@ pub fn exit() -> ! {
 pub fn test_point(point: &str) {
     if std::env::var_os("HILLFIT_TEST_INTERRUPT").is_some_and(|v| v == point) {
         INTERRUPTED.store(true, Ordering::SeqCst);
-        hillfit_data::outdir::remove_active();
+        crate::outdir::remove_active();
     }
 }

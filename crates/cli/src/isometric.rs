@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use hillfit_data::isometric::{self, Kind};
 
+use crate::outdir::Staging;
 use crate::{Global, bad_input};
-use hillfit_data::outdir::Staging;
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum KindArg {
@@ -76,7 +76,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     }
     let stems = isometric::plot_stems(&files);
     for (f, stem) in files.iter().zip(&stems) {
-        hillfit_plot::figures::isometric::kinetics(&stage.path(stem), &f.id, f.unit, &f.time, &f.force, &f.timing)?;
+        crate::figures::isometric::kinetics(&stage.path(stem), &f.id, f.unit, &f.time, &f.force, &f.timing)?;
     }
     let dir = stage.commit()?;
     if global.nested {

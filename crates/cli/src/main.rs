@@ -7,10 +7,12 @@ mod analyze;
 mod batch;
 mod design;
 mod estimate;
+mod figures;
 mod fit;
 mod input;
 mod interrupt;
 mod isometric;
+mod outdir;
 mod reproduce;
 mod simulate;
 mod sweep;
@@ -157,7 +159,7 @@ fn main() -> ExitCode {
     hillfit_plot::set_formats(cli.global.formats());
     // `--out` must normalise (`X/.` is `X`; no `..` above the root) before anything
     // reads or runs; the output folder then uses the normalised path.
-    if let Some(Err(e)) = cli.global.out.as_deref().map(hillfit_data::outdir::normalise) {
+    if let Some(Err(e)) = cli.global.out.as_deref().map(crate::outdir::normalise) {
         warn!("error: {e}");
         return ExitCode::from(2);
     }
@@ -207,7 +209,7 @@ fn main() -> ExitCode {
                     || c.downcast_ref::<hillfit_inverse::plan::PlanError>().is_some_and(|p| p.is_input())
                     || c.downcast_ref::<hillfit_data::text::InputError>().is_some_and(|p| p.is_input())
                     || c.downcast_ref::<hillfit_plot::PlotError>().is_some_and(|p| p.is_input())
-                    || matches!(c.downcast_ref(), Some(hillfit_data::outdir::OutError::Refused(_)))
+                    || matches!(c.downcast_ref(), Some(crate::outdir::OutError::Refused(_)))
             };
             if e.chain().any(input) { ExitCode::from(2) } else { ExitCode::from(1) }
         }

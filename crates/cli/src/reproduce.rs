@@ -7,13 +7,13 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use crate::figures::lw::{self, LwError};
 use anyhow::{Context, Result};
 use hillfit_model::params::Config;
-use hillfit_plot::lw::{self, LwError};
 
+use crate::outdir::Staging;
 use crate::simulate::load_config;
 use crate::{Global, bad_input, fit, sweep};
-use hillfit_data::outdir::Staging;
 use hillfit_inverse::plan::FitPlan;
 
 #[derive(Debug, clap::Args)]

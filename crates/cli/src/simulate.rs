@@ -9,9 +9,9 @@ use hillfit_model::columns::{self, TraceColumns};
 use hillfit_model::params::GateModel;
 use hillfit_model::simulate;
 
+use crate::outdir::Staging;
 use crate::{Global, bad_input};
 use hillfit_data::csvout::CsvWriter;
-use hillfit_data::outdir::Staging;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -104,8 +104,8 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
             hillfit_model::protocol::protocol_trains(p)
         };
         let pulses: Vec<f64> = trains.iter().flat_map(|t| t.pulses.iter().copied()).collect();
-        let si = hillfit_plot::figures::runs::Si { p0_n: cfg.muscle.p0, l0_mm: cfg.muscle.l0 };
-        hillfit_plot::figures::runs::simulation(stage.dir(), name, &kept, &pulses, si)?;
+        let si = crate::figures::runs::Si { p0_n: cfg.muscle.p0, l0_mm: cfg.muscle.l0 };
+        crate::figures::runs::simulation(stage.dir(), name, &kept, &pulses, si)?;
     }
     let dir = stage.commit()?;
 

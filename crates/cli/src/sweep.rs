@@ -5,9 +5,9 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use crate::figures;
+use crate::outdir::Staging;
 use anyhow::{Context, Result};
-use hillfit_data::outdir::Staging;
-use hillfit_plot::figures;
 use hillfit_study::files::{self, Finished};
 use hillfit_study::ramps::RampSweep;
 use hillfit_study::run::{parse_shard, shard_range};

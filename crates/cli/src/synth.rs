@@ -5,9 +5,9 @@ use std::fs;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
+use crate::outdir::Staging;
 use anyhow::{Context, Result};
 use hillfit_data::csvout::CsvWriter;
-use hillfit_data::outdir::Staging;
 use hillfit_study::synth::{SynthOptions, synth};
 
 use crate::simulate::load_config;

@@ -1,16 +1,23 @@
 //! # hillfit-config
 //!
-//! The TOML side of hillfit's configs (INTERFACE.md "Config"): text in, a validated
-//! [`Config`] out. A config file holds the forward model's sections (the `serde` structs
+//! Every file's schema, declared once. A config file (INTERFACE.md "Config"): text in, a
+//! validated [`Config`] out; it holds the forward model's sections (the `serde` structs
 //! of `hillfit_model::params`, which therefore need no TOML parser), `[data]`, how
 //! measured traces are read (`hillfit_data::DataOptions`), and `[estimate]`, the
-//! estimator's options (`hillfit_inverse::EstimateOptions`). The fit, sweep and design
-//! files embed the model's sections.
+//! estimator's options ([`estimate`]). FIT.toml ([`fit`]), SWEEP.toml ([`sweep`]) and
+//! DESIGN.toml ([`design`]) are built from the same model sections by
+//! `config_sections!`, so a new section reaches every file kind; the crates that run
+//! them (`hillfit-inverse`, `hillfit-study`) check what needs their work.
 
 use std::ops::{Deref, DerefMut};
 
 pub use hillfit_data::DataOptions;
-pub use hillfit_inverse::EstimateOptions;
+pub mod design;
+pub mod estimate;
+pub mod fit;
+pub mod sweep;
+
+pub use estimate::{EstimateOptions, SeeExtension};
 pub use hillfit_model::ConfigError;
 
 hillfit_model::config_sections! {

@@ -12,7 +12,6 @@ pub mod folder;
 pub mod isometric;
 pub mod lines;
 pub mod options;
-pub mod outdir;
 pub mod protocol;
 pub mod provenance;
 pub mod pulses;

@@ -8,7 +8,6 @@ pub mod covariance;
 pub mod design;
 pub mod estimate;
 pub mod fit;
-pub mod options;
 pub mod outputs;
 pub mod param;
 pub mod plan;
@@ -19,4 +18,6 @@ pub mod trial;
 pub mod twitch;
 
 pub use estimate::{EstimateError, EstimateRow, EstimateSummary, estimate};
-pub use options::{EstimateOptions, SeeExtension};
+/// `[estimate]`'s schema lives with the other file schemas (`hillfit-config`).
+pub use hillfit_config::estimate as options;
+pub use hillfit_config::estimate::{EstimateOptions, SeeExtension};

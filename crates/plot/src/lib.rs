@@ -9,12 +9,11 @@
 //! 1050 × 700 px), the same fonts, line widths and colour set; axis labels carry their
 //! units; legends sit in the emptiest corner, or beside the plot where every corner
 //! holds data; series are clipped to their frame; tick labels never read `-0`. The
-//! callers assemble the data.
+//! callers assemble the data: this crate takes plain series, bars and grids and depends
+//! on no other hillfit crate.
 
 mod chart;
-pub mod figures;
 mod heatmap;
-pub mod lw;
 pub mod output;
 pub mod report;
 
@@ -49,7 +48,8 @@ impl PlotError {
     }
 }
 
-type Result<T> = std::result::Result<T, PlotError>;
+/// What drawing a figure returns.
+pub type Result<T> = std::result::Result<T, PlotError>;
 
 /// Figure size in pixels: 3.5 × 2.33 in at 300 dpi (a journal column).
 pub const SIZE: (u32, u32) = (1050, 700);

@@ -4,169 +4,15 @@
 
 use std::collections::BTreeMap;
 
+pub use hillfit_config::sweep::{Axis, SweepFile, SweepTable};
 use hillfit_model::params::{CALCIUM_KEYS, Config, GATE_KEYS};
 use hillfit_model::registry::{ModelParams, Param};
-use serde::Deserialize;
 
-use crate::{AxisError, StudyError};
+use crate::StudyError;
 
 /// Default limit on the conditions of one sweep (`--max-conditions` raises it): at
 /// ~0.2 ms per condition and core, 10⁸ conditions take days.
 pub const MAX_CONDITIONS: u64 = 100_000_000;
-
-/// A list of values, or `{ from, to, steps }` (`steps` values, both ends included). A
-/// range is never expanded: its values are computed when needed, so a long axis costs
-/// no memory.
-#[derive(Debug, Clone, serde::Serialize)]
-#[serde(untagged)]
-pub enum Axis {
-    List(Vec<f64>),
-    Range { from: f64, to: f64, steps: u64 },
-}
-
-impl<'de> Deserialize<'de> for Axis {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> serde::de::Visitor<'de> for V {
-            type Value = Axis;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a list of numbers or a table { from = …, to = …, steps = … }")
-            }
-            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Axis, A::Error> {
-                let mut v = Vec::new();
-                while let Some(x) = seq.next_element::<f64>()? {
-                    v.push(x);
-                }
-                Ok(Axis::List(v))
-            }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Axis, A::Error> {
-                use serde::de::Error;
-                let (mut from, mut to, mut steps) = (None, None, None);
-                while let Some(key) = map.next_key::<String>()? {
-                    match key.as_str() {
-                        "from" => from = Some(map.next_value::<f64>()?),
-                        "to" => to = Some(map.next_value::<f64>()?),
-                        "steps" => {
-                            let n = map.next_value::<i64>().map_err(|_| {
-                                A::Error::custom(
-                                    "steps must be a whole number >= 1 (the count of values, both ends included)",
-                                )
-                            })?;
-                            if n < 1 {
-                                return Err(A::Error::custom(format!("steps = {n}: must be a whole number >= 1")));
-                            }
-                            steps = Some(n as u64);
-                        }
-                        other => {
-                            return Err(A::Error::custom(format!(
-                                "unknown key {other:?} in a range (expected from, to, steps)"
-                            )));
-                        }
-                    }
-                }
-                match (from, to, steps) {
-                    (Some(from), Some(to), Some(steps)) => Ok(Axis::Range { from, to, steps }),
-                    _ => Err(A::Error::custom("a range needs from, to and steps")),
-                }
-            }
-        }
-        d.deserialize_any(V)
-    }
-}
-
-impl Axis {
-    /// Whether the axis has no value (a checked axis never is).
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Number of values.
-    pub fn len(&self) -> u64 {
-        match self {
-            Axis::List(v) => v.len() as u64,
-            Axis::Range { steps, .. } => *steps,
-        }
-    }
-
-    /// Value `i` (`i < len`).
-    pub fn get(&self, i: u64) -> f64 {
-        match self {
-            Axis::List(v) => v[i as usize],
-            Axis::Range { from, steps: 1, .. } => *from,
-            Axis::Range { from, to, steps } => from + (to - from) * i as f64 / (*steps - 1) as f64,
-        }
-    }
-
-    /// Check the axis: at least one value, all finite, a range with `from == to` or at
-    /// least two steps, and no value twice (in a list).
-    pub fn check(&self, key: &str) -> Result<(), StudyError> {
-        let bad = |problem: AxisError| Err(StudyError::SweepKey { key: key.to_owned(), problem });
-        match self {
-            Axis::List(v) => {
-                if v.is_empty() {
-                    return bad(AxisError::Empty);
-                }
-                if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-                    return bad(AxisError::NotFinite(*x));
-                }
-                let mut sorted = v.clone();
-                sorted.sort_by(f64::total_cmp);
-                if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-                    return bad(AxisError::Twice(w[0]));
-                }
-            }
-            Axis::Range { from, to, steps } => {
-                if !(from.is_finite() && to.is_finite()) {
-                    return bad(AxisError::RangeNotFinite { from: *from, to: *to });
-                }
-                if *steps == 1 && from != to {
-                    return bad(AxisError::OneStep { from: *from, to: *to });
-                }
-                if *steps >= 2 && from == to {
-                    return bad(AxisError::Repeats { from: *from, steps: *steps });
-                }
-            }
-        }
-        Ok(())
-    }
-
-    pub fn values(&self) -> impl Iterator<Item = f64> + '_ {
-        (0..self.len()).map(|i| self.get(i))
-    }
-
-    fn min(&self) -> f64 {
-        self.values().fold(f64::INFINITY, f64::min)
-    }
-
-    fn max(&self) -> f64 {
-        self.values().fold(f64::NEG_INFINITY, f64::max)
-    }
-}
-
-/// `[sweep]`: the axes frequency × duty × phase of a work-loop sweep, or, for a base
-/// config of `kind = "isovelocity"`, `ramp_velocity` (and `stim_frequency`, MODEL.md §12).
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepTable {
-    pub frequency: Option<Axis>,
-    pub duty: Option<Axis>,
-    pub phase: Option<Axis>,
-    /// A ramp sweep's speeds, `L0/s` (MODEL.md §12).
-    pub ramp_velocity: Option<Axis>,
-    /// A ramp sweep's pulse frequencies, Hz.
-    pub stim_frequency: Option<Axis>,
-    /// Activation per frequency (L&W fit K, n per frequency): `[sweep.activation."1.25"]`.
-    #[serde(default)]
-    pub activation: BTreeMap<String, BTreeMap<String, f64>>,
-}
-
-hillfit_model::config_sections! {
-    /// A sweep file: the base config's sections (every one, `[passive]` included) and
-    /// `[sweep]`.
-    pub struct SweepFile {
-        pub sweep: SweepTable,
-    }
-}
 
 /// A whole grid: its axes, the base config and the per-frequency activation overrides.
 /// Conditions are made on demand, so the grid's size costs no memory.
@@ -343,7 +189,7 @@ pub fn load_sweep(text: &str, max_conditions: u64) -> Result<Sweep, StudyError> 
     }
     let need = |a: &Option<Axis>, key: &str| -> Result<Axis, StudyError> {
         let a = a.clone().ok_or_else(|| StudyError::MissingAxis { key: key.to_owned(), kind })?;
-        a.check(key)?;
+        a.check().map_err(|problem| StudyError::SweepKey { key: key.to_owned(), problem })?;
         Ok(a)
     };
     let base = Config {
@@ -357,7 +203,12 @@ pub fn load_sweep(text: &str, max_conditions: u64) -> Result<Sweep, StudyError> 
     };
     if ramp {
         let velocities = need(&s.ramp_velocity, "ramp_velocity")?;
-        let stim = s.stim_frequency.clone().map(|a| a.check("stim_frequency").map(|()| a)).transpose()?;
+        let stim = s
+            .stim_frequency
+            .clone()
+            .map(|a| a.check().map(|()| a))
+            .transpose()
+            .map_err(|problem| StudyError::SweepKey { key: "stim_frequency".into(), problem })?;
         return crate::ramps::RampSweep::new(base, velocities, stim, max_conditions).map(Sweep::Ramps);
     }
     let (frequency, duty, phase) = (need(&s.frequency, "frequency")?, need(&s.duty, "duty")?, need(&s.phase, "phase")?);

@@ -25,6 +25,7 @@ use hillfit_model::{ConfigError, SimError};
 use thiserror::Error;
 
 pub use grid::{Axis, Grid, MAX_CONDITIONS, Sweep, load_str, load_sweep};
+pub use hillfit_config::sweep::AxisError;
 
 /// A study that cannot be run. Every message is built here, from the variant's fields.
 #[derive(Debug, Error)]
@@ -137,29 +138,6 @@ pub enum StudyError {
     /// Reading or writing failed.
     #[error("{what}: {source}")]
     Io { what: String, source: std::io::Error },
-}
-
-/// What is wrong with a sweep axis (the message after `sweep.{key}: `).
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum AxisError {
-    /// A list of no values.
-    #[error("needs at least one value")]
-    Empty,
-    /// A list value that is not finite.
-    #[error("{0} is not a finite number")]
-    NotFinite(f64),
-    /// A list value given twice.
-    #[error("{0} appears twice")]
-    Twice(f64),
-    /// A range with an end that is not finite.
-    #[error("from = {from}, to = {to} must be finite")]
-    RangeNotFinite { from: f64, to: f64 },
-    /// A range of one step between two different ends.
-    #[error("steps = 1 with from = {from} != to = {to}: give steps >= 2, or from = to for one value")]
-    OneStep { from: f64, to: f64 },
-    /// A range of several steps between equal ends.
-    #[error("from = to = {from} with steps = {steps} repeats one value")]
-    Repeats { from: f64, steps: u64 },
 }
 
 /// What is wrong with a `sweep.csv` row (the message after `{file}, line {n}: `).

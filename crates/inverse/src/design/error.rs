@@ -38,14 +38,7 @@ pub(crate) fn bad(msg: impl Into<String>) -> DesignError {
 
 /// Most candidates (grid conditions plus isometric trials): each costs ~16 tight solves.
 pub const MAX_CANDIDATES: u64 = 100_000;
-/// Most trials in a design.
-pub const MAX_TRIALS: usize = 1000;
-
-/// `design.n_trials` as read: a whole number, its range checked against the candidates.
-pub(crate) fn whole_n_trials<'de, D: serde::Deserializer<'de>>(d: D) -> Result<i64, D::Error> {
-    let rule = "must be in 1..=1000 (at most the number of candidates)";
-    hillfit_model::whole::whole(d, "design.n_trials", rule, MAX_TRIALS as u64).map(|n| n as i64)
-}
+pub use hillfit_config::design::MAX_TRIALS;
 /// Most force samples of one trial (`sample_rate` × record length).
 pub const MAX_SAMPLES: f64 = 1e7;
 /// Most baseline trials.

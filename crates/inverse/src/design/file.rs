@@ -1,110 +1,13 @@
-//! DESIGN.toml's schema, its candidates (work loops of the grid and isometric trials)
+//! DESIGN.toml's candidates (its schema is `hillfit_config::design`) (work loops of the grid and isometric trials)
 //! and the checked plan.
 
-use hillfit_model::params::{Protocol, RAMP_STIM_FREQUENCY, RampKeys};
+pub use hillfit_config::design::*;
+use hillfit_model::params::{Protocol, RampKeys};
 use hillfit_study::Axis;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-use super::error::{Criterion, DesignError, MAX_CANDIDATES, bad, whole_n_trials};
+use super::error::{Criterion, DesignError, MAX_CANDIDATES, bad};
 use crate::fit::{ModelParams, Param};
-
-// ---------------------------------------------------------------------------------------
-// DESIGN.toml
-
-hillfit_model::config_sections! {
-    /// DESIGN.toml: the prior's config sections (with the passive element of MODEL.md
-    /// §9.2 when `[passive]` is present; no `[output]`: a design's traces are sampled at
-    /// `sample_rate`) and `[design]`.
-    pub struct DesignFile
-    sections [muscle, activation, protocol, energetics, passive, solver]
-    {
-        pub design: DesignTable,
-    }
-}
-
-pub(crate) fn default_criterion() -> String {
-    "D".into()
-}
-pub(crate) fn default_tetanus() -> f64 {
-    0.5
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DesignTable {
-    pub free: Vec<String>,
-    /// Force noise SD, `P0`.
-    pub sigma: f64,
-    /// Samples per second.
-    pub sample_rate: f64,
-    #[serde(deserialize_with = "whole_n_trials")]
-    pub n_trials: i64,
-    #[serde(default = "default_criterion")]
-    pub criterion: String,
-    #[serde(default)]
-    pub isometric: Vec<String>,
-    #[serde(default = "default_tetanus")]
-    pub tetanus_duration: f64,
-    pub grid: GridTable,
-    #[serde(default)]
-    pub baseline: Vec<BaselineTable>,
-    /// Isovelocity ramp candidates (MODEL.md §12), ranked after the grid and the
-    /// isometric candidates.
-    pub isovelocity: Option<IsovelocityTable>,
-}
-
-/// `[design.isovelocity]`: a ramp candidate per speed, the other ramp keys shared (their
-/// defaults as MODEL.md §12's).
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IsovelocityTable {
-    /// `ramp_velocity` of each candidate, `L0/s` (shortening positive).
-    pub speeds: Vec<f64>,
-    pub ramp_start: Option<f64>,
-    pub ramp_duration: Option<f64>,
-    pub stim_duration: Option<f64>,
-    pub duration: Option<f64>,
-    pub length_start: Option<f64>,
-    pub stim_frequency: Option<f64>,
-}
-
-impl IsovelocityTable {
-    /// The shared ramp keys (the speed is each candidate's) and the pulse frequency.
-    pub(crate) fn keys(&self) -> (RampKeys, f64) {
-        let d = RampKeys::default();
-        let keys = RampKeys {
-            velocity: d.velocity,
-            start: self.ramp_start.unwrap_or(d.start),
-            duration: self.ramp_duration.unwrap_or(d.duration),
-            stim_duration: self.stim_duration.unwrap_or(d.stim_duration),
-            run_duration: self.duration.unwrap_or(d.run_duration),
-            length_start: self.length_start,
-        };
-        (keys, self.stim_frequency.unwrap_or(RAMP_STIM_FREQUENCY))
-    }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GridTable {
-    pub frequency: Axis,
-    pub duty: Axis,
-    pub phase: Axis,
-    pub stim_frequency: Option<Axis>,
-}
-
-/// A baseline trial: a work loop (`frequency`, `duty`, `phase`, optional
-/// `stim_frequency`) or an isometric trial (`isometric = "twitch"`, `"tetanus"`,
-/// `"train:N"`, as the candidates).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BaselineTable {
-    pub frequency: Option<f64>,
-    pub duty: Option<f64>,
-    pub phase: Option<f64>,
-    pub stim_frequency: Option<f64>,
-    pub isometric: Option<String>,
-}
 
 /// What a candidate trial is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -317,27 +220,24 @@ pub(crate) fn isometric_of(d: &DesignTable) -> Result<Vec<Kind>, DesignError> {
     Ok(out)
 }
 
-impl DesignTable {
-    /// The noise, rate and duration ranges; the criterion.
-    pub(crate) fn check(&self) -> Result<Criterion, DesignError> {
-        let d = self;
-        if !(d.sigma > 0.0 && d.sigma.is_finite() && d.sigma <= 10.0) {
-            return Err(bad(format!("design.sigma = {}: must be in (0, 10] (force noise SD, P0)", d.sigma)));
-        }
-        if !(d.sample_rate > 0.0 && d.sample_rate <= 1e6) {
-            return Err(bad(format!("design.sample_rate = {}: must be in (0, 1e6] Hz", d.sample_rate)));
-        }
-        if !(d.tetanus_duration > 0.0 && d.tetanus_duration <= 10.0) {
-            return Err(bad(format!("design.tetanus_duration = {}: must be in (0, 10] s", d.tetanus_duration)));
-        }
-        match d.criterion.as_str() {
-            "D" | "d" => Ok(Criterion::D),
-            "A" | "a" => Ok(Criterion::A),
-            other => Err(bad(format!("design.criterion = {other:?}: must be \"D\" or \"A\""))),
-        }
+/// `[design]`'s noise, rate and duration ranges; the criterion.
+pub(crate) fn check_table(d: &DesignTable) -> Result<Criterion, DesignError> {
+    if !(d.sigma > 0.0 && d.sigma.is_finite() && d.sigma <= 10.0) {
+        return Err(bad(format!("design.sigma = {}: must be in (0, 10] (force noise SD, P0)", d.sigma)));
+    }
+    if !(d.sample_rate > 0.0 && d.sample_rate <= 1e6) {
+        return Err(bad(format!("design.sample_rate = {}: must be in (0, 1e6] Hz", d.sample_rate)));
+    }
+    if !(d.tetanus_duration > 0.0 && d.tetanus_duration <= 10.0) {
+        return Err(bad(format!("design.tetanus_duration = {}: must be in (0, 10] s", d.tetanus_duration)));
+    }
+    match d.criterion.as_str() {
+        "D" | "d" => Ok(Criterion::D),
+        "A" | "a" => Ok(Criterion::A),
+        other => Err(bad(format!("design.criterion = {other:?}: must be \"D\" or \"A\""))),
     }
 }
 
 pub(crate) fn axis(a: &Axis, key: &str) -> Result<(), DesignError> {
-    a.check(key).map_err(|e| bad(e.to_string().replacen("sweep.", "design.grid.", 1)))
+    a.check().map_err(|e| bad(format!("design.grid.{key}: {e}")))
 }

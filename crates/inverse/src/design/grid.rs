@@ -58,7 +58,7 @@ impl DesignPlan {
             passive: f.passive.clone(),
         };
         let free = free_of(d, &prior)?;
-        let criterion = d.check()?;
+        let criterion = check_table(d)?;
         let isometric = isometric_of(d)?;
         let g = &d.grid;
         axis(&g.frequency, "frequency")?;

@@ -8,8 +8,8 @@ use std::path::Path;
 use hillfit_data::{read_trace, workloop};
 
 use super::error::{PlanError, Result, rule};
-use super::file::*;
 use crate::fit::{Loss, ModelParams, Param, Trial, TrialExtra};
+use hillfit_config::fit::*;
 
 /// A stage: its free parameters, the groups it fits (`None`: all) and the mode.
 #[derive(Clone, Debug, PartialEq)]

@@ -9,8 +9,8 @@ use crate::fit::{self, FitOptions, Loss, ModelParams, Param, Trial, TrialExtra};
 
 use super::checks::*;
 use super::error::{PlanError, Result};
-use super::file::*;
 use super::run::*;
+use hillfit_config::fit::*;
 
 /// A checked fit file with its trials read: everything [`FitPlan::run`] needs.
 #[derive(Debug)]

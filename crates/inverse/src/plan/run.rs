@@ -7,10 +7,10 @@ use hillfit_data::workloop;
 use serde::Serialize;
 
 use super::error::{PlanError, Result};
-use super::file::Mode;
 use crate::fit::{self, Column, FitOptions, FitResult, Layout, Loss, ModelParams, Param, Trial, TrialExtra};
 use crate::polish::{self, Refinement};
 use crate::sensitivity::{self, SensError};
+use hillfit_config::fit::Mode;
 
 /// One stage's result for one group.
 #[derive(Serialize)]

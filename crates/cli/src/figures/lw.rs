@@ -15,7 +15,7 @@ use hillfit_study::optima::FrequencyBest;
 use thiserror::Error;
 
 use crate::figures::line;
-use crate::{Chart, PlotError, write};
+use hillfit_plot::{Chart, PlotError, write};
 
 /// A report section that could not be made.
 #[derive(Debug, Error)]

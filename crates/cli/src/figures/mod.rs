@@ -1,12 +1,14 @@
-//! The figures of each hillfit command, built from the libraries' results: the commands
-//! (and scripts) call one function per figure and the data stay the libraries'.
+//! The figures of each hillfit command: the libraries' results turned into the plain
+//! series, bars and grids that `hillfit-plot` draws. A command calls one function per
+//! figure; `lw` makes the L&W analogues of `reproduce`.
 
 pub mod design;
 pub mod isometric;
+pub mod lw;
 pub mod runs;
 pub mod sweep;
 
-use crate::{PALETTE, Series, Style};
+use hillfit_plot::{PALETTE, Series, Style};
 
 /// A line series in the `k`-th colour of the palette (markers' colour excluded).
 pub fn line(name: &str, points: Vec<(f64, f64)>, k: usize) -> Series {

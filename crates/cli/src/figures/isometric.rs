@@ -5,7 +5,7 @@ use std::path::Path;
 
 use hillfit_data::isometric::{Kind, Timing, label};
 
-use crate::{Chart, PALETTE, Result, Series, Style, write};
+use hillfit_plot::{Chart, PALETTE, Result, Series, Style, write};
 
 /// Force (in `unit`) against time around the contraction of file `id`, with the
 /// stimulus, the peak and each set point marked, into `stem`.svg/png.

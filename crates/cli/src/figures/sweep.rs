@@ -5,7 +5,7 @@ use std::path::Path;
 
 use hillfit_study::optima::{Block, Optimum, Point};
 
-use crate::{Chart, HeatMap, PALETTE, Result, Scale, Series, Style, heatmap, write};
+use hillfit_plot::{Chart, HeatMap, PALETTE, Result, Scale, Series, Style, heatmap, write};
 
 /// Share of the largest energy below which a condition's efficiency is not shown: `W/E`
 /// of a run that hardly spent energy is noise (−406 at 5 Hz with `E` = 1.2e-4).

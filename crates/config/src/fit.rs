@@ -203,16 +203,16 @@ pub const MAX_STARTS: usize = 1000;
 pub const MAX_ITERS: u64 = 10_000_000;
 
 /// `fit.starts` as read: a whole number, its range [`MAX_STARTS`] checked in the plan.
-pub(crate) fn whole_starts<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<usize, D::Error> {
+fn whole_starts<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<usize, D::Error> {
     hillfit_model::whole::whole(d, "fit.starts", "must be in 1..=1000", MAX_STARTS as u64).map(|n| n as usize)
 }
 
 /// `fit.seed`: any whole number that 64 bits hold.
-pub(crate) fn whole_seed<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<u64, D::Error> {
+fn whole_seed<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<u64, D::Error> {
     hillfit_model::whole::whole(d, "fit.seed", "must be in 0..=18446744073709551615", u64::MAX)
 }
 
 /// `fit.max_iters` as read: a whole number, its range [`MAX_ITERS`] checked in the plan.
-pub(crate) fn whole_max_iters<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<u64, D::Error> {
+fn whole_max_iters<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<u64, D::Error> {
     hillfit_model::whole::whole(d, "fit.max_iters", "must be in 1..=10000000", MAX_ITERS)
 }

@@ -6,7 +6,7 @@ use std::path::Path;
 use hillfit_inverse::design::{Candidate, DesignPlan, Step};
 use hillfit_inverse::plan::GroupOut;
 
-use crate::{Bars, Chart, PALETTE, Result, Series, Style, bars, write};
+use hillfit_plot::{Bars, Chart, PALETTE, Result, Series, Style, bars, write};
 
 /// `se` (predicted SE per parameter, % of the prior, chosen against baseline), `traces`
 /// (force of the chosen trials at the prior) and `information` (log det after each

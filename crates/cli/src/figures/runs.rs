@@ -8,7 +8,7 @@ use hillfit_inverse::EstimateRow;
 use hillfit_inverse::fit::Trial;
 
 use super::safe_name;
-use crate::{Chart, MARK, PALETTE, Result, Series, Span, Style, write, write_stacked};
+use hillfit_plot::{Chart, MARK, PALETTE, Result, Series, Span, Style, write, write_stacked};
 
 /// A simulation sample for the plots: `(t, l_mtu, force, gate)`.
 pub type SimSample = (f64, f64, f64, u8);
@@ -256,9 +256,9 @@ pub fn trials(
     if let Some(p) = corrected {
         groups.push(("time-corrected".to_owned(), PALETTE[1], p.iter().map(|p| Some(*p)).collect()));
     }
-    crate::bars(
+    hillfit_plot::bars(
         stem,
-        &crate::Bars {
+        &hillfit_plot::Bars {
             title: title.into(),
             x_label: "Trial, in run order".into(),
             y_label: format!("Mean power ({unit})"),
