@@ -657,9 +657,9 @@ pub fn run_sweep(g: &Grid, source: &str, ctl: &Ctl) -> PyResult<SweepCols> {
             c.power.push(nan_if_none(s.power));
             c.peak_force.push(s.peak_force);
             c.n_pulses.push(s.n_pulses as i64);
-            if let (Some((pw, tw)), Some(p), Some(t)) = (&mut c.passive, s.passive_work, s.total_work) {
-                pw.push(p);
-                tw.push(t);
+            if let (Some((pw, tw)), Some(p)) = (&mut c.passive, s.passive) {
+                pw.push(p.passive_work);
+                tw.push(p.total_work);
             }
         }
         at = stop;

@@ -85,12 +85,10 @@ pub struct EstimateSummary {
     pub energy: f64,
     /// `W/E`, `null` when `E ≤ 0` or when the trace has no pulse (MODEL.md §7).
     pub efficiency: Option<f64>,
-    /// With `[passive]`: the passive element's work `−∫P_PE dL_MTU`, `P0·L0`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub passive_work: Option<f64>,
-    /// With `[passive]`: `work + passive_work`, `P0·L0`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub total_work: Option<f64>,
+    /// With `[passive]`: the passive element's work `−∫P_PE dL_MTU` and the total work
+    /// (its heat is not estimated).
+    #[serde(flatten)]
+    pub passive: Option<hillfit_model::PassiveTotals>,
     /// Samples whose `P/P′` fell outside [0, 1] and were clamped.
     pub clamped_samples: usize,
     pub samples: usize,
@@ -294,8 +292,7 @@ pub fn estimate(
         heat,
         energy: work + heat,
         efficiency: interval_efficiency(work, work + heat, m.pulses.len()),
-        passive_work: model.passive.as_ref().map(|_| passive_work),
-        total_work: model.passive.as_ref().map(|_| work + passive_work),
+        passive: model.passive.as_ref().map(|_| hillfit_model::PassiveTotals::new(work, passive_work, None)),
         clamped_samples: clamped,
         samples: n,
     };

@@ -316,47 +316,9 @@ mod skeleton {
     use serde::Serialize;
 
     #[derive(Serialize)]
-    pub struct Muscle<'a> {
-        pub name: &'a str,
-        pub p0: f64,
-        pub l0: f64,
-        pub vmax: f64,
-        pub g: f64,
-        pub s_l: f64,
-        pub s_h: f64,
-        pub x0: f64,
-    }
-
-    /// `[activation]` with only the chosen model's keys (MODEL.md §11.1's writer rule).
-    #[derive(Serialize)]
-    #[serde(untagged)]
-    pub enum Activation {
-        Gate {
-            model: &'static str,
-            tau1: f64,
-            tau2: f64,
-            k: f64,
-            n: f64,
-        },
-        Calcium {
-            model: &'static str,
-            tau_r: f64,
-            tau_d: f64,
-            rho: f64,
-            tau_on: f64,
-            tau_off: f64,
-            k: f64,
-            n: f64,
-            delay: f64,
-            release_use: f64,
-            release_recovery: f64,
-        },
-    }
-
-    #[derive(Serialize)]
     pub struct Model<'a> {
-        pub muscle: Muscle<'a>,
-        pub activation: Activation,
+        pub muscle: &'a hillfit_model::params::Muscle,
+        pub activation: &'a hillfit_model::params::Activation,
         #[serde(skip_serializing_if = "Option::is_none")]
         pub passive: Option<&'a hillfit_model::params::Passive>,
     }
@@ -388,31 +350,11 @@ mod skeleton {
 /// A FIT.toml skeleton for the chosen trials: the prior as starting values, the free
 /// parameters, one `[[trial]]` per chosen condition with a placeholder data path.
 pub fn fit_skeleton(plan: &DesignPlan, chosen: &[Candidate]) -> String {
-    use hillfit_model::params::GateModel;
     let (m, a) = (&plan.prior.muscle, &plan.prior.activation);
     let mut s = String::new();
     let _ = writeln!(s, "# FIT.toml skeleton from hillfit design: record these trials, put each file's path");
     let _ = writeln!(s, "# in `data`, then run `hillfit fit` on this file. Starting values: the design's prior.");
-    let muscle =
-        skeleton::Muscle { name: &m.name, p0: m.p0, l0: m.l0, vmax: m.vmax, g: m.g, s_l: m.s_l, s_h: m.s_h, x0: m.x0 };
-    let activation = if a.model == GateModel::Calcium {
-        skeleton::Activation::Calcium {
-            model: "calcium",
-            tau_r: a.tau_r,
-            tau_d: a.tau_d,
-            rho: a.rho,
-            tau_on: a.tau_on,
-            tau_off: a.tau_off,
-            k: a.k,
-            n: a.n,
-            delay: a.delay,
-            release_use: a.release_use,
-            release_recovery: a.release_recovery,
-        }
-    } else {
-        skeleton::Activation::Gate { model: "twitch", tau1: a.tau1, tau2: a.tau2, k: a.k, n: a.n }
-    };
-    let model = skeleton::Model { muscle, activation, passive: plan.prior.passive.as_ref() };
+    let model = skeleton::Model { muscle: m, activation: a, passive: plan.prior.passive.as_ref() };
     s.push_str(&skeleton::toml(&model));
     let fit =
         skeleton::Fit { free: plan.free.iter().map(|q| q.name()).collect(), loss: "sse", mode: "joint", starts: 4 };

@@ -291,9 +291,35 @@ pub fn trial_search_jacobian(
     trial: &Trial,
     opts: &SensOptions,
 ) -> Result<Vec<Vec<f64>>, SensError> {
+    trial_columns(p, free, trial, opts, Coordinates::Search)
+}
+
+/// The coordinates of a Jacobian's columns.
+#[derive(Clone, Copy, PartialEq)]
+enum Coordinates {
+    /// The search coordinates of [`log_jacobian`].
+    Search,
+    /// The parameters' own units.
+    Own,
+}
+
+/// A measured trial's columns at its sample times in `coords`, scaled to a trial
+/// recorded in N ([`in_newtons`]).
+fn trial_columns(
+    p: &ModelParams,
+    free: &[Param],
+    trial: &Trial,
+    opts: &SensOptions,
+    coords: Coordinates,
+) -> Result<Vec<Vec<f64>>, SensError> {
     let drive = trial_drive(trial).ok_or_else(|| SensError::NoSamples { trial: trial.name.clone() })?;
-    let mut cols = log_jacobian(p, free, &drive, &trial.time_s, opts)?;
-    in_newtons(&mut cols, p, free, (&drive, trial), Param::P0.search_slope(p.muscle.p0))?;
+    let cols = log_jacobian(p, free, &drive, &trial.time_s, opts)?;
+    let (mut cols, p0_slope) = match coords {
+        Coordinates::Search => (cols, Param::P0.search_slope(p.muscle.p0)),
+        // `v / r · 1` is `v / r` exactly.
+        Coordinates::Own => (in_own_units(cols, p, free), 1.0),
+    };
+    in_newtons(&mut cols, p, free, (&drive, trial), p0_slope)?;
     Ok(cols)
 }
 
@@ -329,11 +355,7 @@ pub fn trial_jacobian(
     trial: &Trial,
     opts: &SensOptions,
 ) -> Result<Vec<Vec<f64>>, SensError> {
-    let drive = trial_drive(trial).ok_or_else(|| SensError::NoSamples { trial: trial.name.clone() })?;
-    let mut cols = in_own_units(log_jacobian(p, free, &drive, &trial.time_s, opts)?, p, free);
-    // `v / r · 1` is `v / r` exactly.
-    in_newtons(&mut cols, p, free, (&drive, trial), 1.0)?;
-    Ok(cols)
+    trial_columns(p, free, trial, opts, Coordinates::Own)
 }
 
 /// Largest per-column relative difference `‖a_j − b_j‖/‖b_j‖` of two Jacobians.

@@ -178,11 +178,17 @@ fn estimator_subtracts_the_passive_force() {
         let (_, m) = sampled(&cfg, 0.0005);
         let (rows, sum) = estimate(&Model::from_config(&cfg), &m, &EstimateOptions::default()).unwrap();
         let truth = simulate_summary(&cfg).unwrap();
-        let (pw, tw) = (sum.passive_work.unwrap(), sum.total_work.unwrap());
+        let (pw, tw) = (sum.passive.map(|p| p.passive_work).unwrap(), sum.passive.map(|p| p.total_work).unwrap());
         // Trapezoid rule at 2 kHz: ~(ω·dt)²/12 relative.
-        let e = (pw - truth.passive_work.unwrap()).abs() / truth.passive_work.unwrap().abs();
+        let e = (pw - truth.passive.map(|p| p.passive_work).unwrap()).abs()
+            / truth.passive.map(|p| p.passive_work).unwrap().abs();
         assert!(e < 1e-4, "{}: passive work {e:e}", c.name);
-        assert!((tw - truth.total_work.unwrap()).abs() < 5e-3 * truth.total_work.unwrap().abs(), "{}", c.name);
+        assert!(
+            (tw - truth.passive.map(|p| p.total_work).unwrap()).abs()
+                < 5e-3 * truth.passive.map(|p| p.total_work).unwrap().abs(),
+            "{}",
+            c.name
+        );
         assert!(rows.iter().any(|r| r.passive_force > 0.01));
     }
 }

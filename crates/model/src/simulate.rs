@@ -19,15 +19,30 @@ pub struct CycleSummary {
     pub energy: f64,
     /// `W/E`, `null` when `E ≤ 0` or when no pulse falls in the cycle (MODEL.md §7).
     pub efficiency: Option<f64>,
-    /// With a `[passive]` element (MODEL.md §9.2): `∫P_PE·V_MTU dt`, `P0·L0`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub passive_work: Option<f64>,
-    /// With `[passive]`: `∫c_pe·V_MTU² dt`, `P0·L0` (not part of `heat`).
+    /// With a `[passive]` element (MODEL.md §9.2): its totals over the cycle.
+    #[serde(flatten)]
+    pub passive: Option<PassiveTotals>,
+}
+
+/// A passive element's totals (MODEL.md §9.2), `P0·L0`: in `summary.json` (the run and
+/// each cycle) and `estimate.json` with a `[passive]` table, absent without one.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PassiveTotals {
+    /// `∫P_PE·V_MTU dt`, the element's work (`−∫P_PE dL_MTU`).
+    pub passive_work: f64,
+    /// `∫c_pe·V_MTU² dt`, dissipated by the element's viscosity (not added to the
+    /// muscle's `heat`); an estimate (MODEL.md §8) has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub passive_heat: Option<f64>,
-    /// With `[passive]`: `work + passive_work`, `P0·L0`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub total_work: Option<f64>,
+    /// `work + passive_work`.
+    pub total_work: f64,
+}
+
+impl PassiveTotals {
+    /// The totals beside the muscle's `work`.
+    pub fn new(work: f64, passive_work: f64, passive_heat: Option<f64>) -> Self {
+        PassiveTotals { passive_work, passive_heat, total_work: work + passive_work }
+    }
 }
 
 /// Whole-run figures in SI units (`P0` in N, `L0` in m).
@@ -73,16 +88,9 @@ pub struct Summary {
     pub peak_act: f64,
     /// Pulses delivered inside the run, `t_k < cycles·T` (MODEL.md §7).
     pub n_pulses: usize,
-    /// With a `[passive]` element (MODEL.md §9.2): `∫P_PE·V_MTU dt`, `P0·L0`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub passive_work: Option<f64>,
-    /// With `[passive]`: `∫c_pe·V_MTU² dt`, `P0·L0`, dissipated by the element's
-    /// viscosity (not added to the muscle's `heat`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub passive_heat: Option<f64>,
-    /// With `[passive]`: `work + passive_work`, `P0·L0`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub total_work: Option<f64>,
+    /// With a `[passive]` element (MODEL.md §9.2): its totals over the run.
+    #[serde(flatten)]
+    pub passive: Option<PassiveTotals>,
     /// With `[passive]`: `total_work/(stimulated cycles · T)`, `P0·L0/s` (not for a ramp).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub total_power: Option<f64>,
@@ -227,9 +235,7 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
                 heat: iv.heat,
                 energy: iv.work + iv.heat,
                 efficiency: interval_efficiency(iv.work, iv.work + iv.heat, iv.n_pulses),
-                passive_work: iv.passive.map(|p| p.work),
-                passive_heat: iv.passive.map(|p| p.heat),
-                total_work: iv.passive.map(|p| iv.work + p.work),
+                passive: iv.passive.map(|p| PassiveTotals::new(iv.work, p.work, Some(p.heat))),
             })
             .collect()
     };
@@ -242,9 +248,7 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
         peak_force: out.peak_force,
         peak_act: out.peak_act,
         n_pulses: out.n_pulses,
-        passive_work: out.passive.map(|p| p.work),
-        passive_heat: out.passive.map(|p| p.heat),
-        total_work: out.passive.map(|p| out.work + p.work),
+        passive: out.passive.map(|p| PassiveTotals::new(out.work, p.work, Some(p.heat))),
         total_power: out.passive.and_then(|p| stimulated_time.map(|t| (out.work + p.work) / t)),
         ramp_force: ramp_end.map(|r| r.force),
         ramp_ce_velocity: ramp_end.map(|r| r.v_ce),

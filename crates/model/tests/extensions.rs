@@ -24,8 +24,20 @@ fn a_passive_element_leaves_the_active_results_bit_for_bit() {
             (off.work, off.heat, off.peak_force, off.efficiency),
             (on.work, on.heat, on.peak_force, on.efficiency)
         );
-        assert_eq!((off.passive_work, off.total_work, off.passive_heat, off.total_power), (None, None, None, None));
-        assert!(on.passive_work.is_some() && on.total_work.is_some() && on.passive_heat.is_some());
+        assert_eq!(
+            (
+                off.passive.map(|p| p.passive_work),
+                off.passive.map(|p| p.total_work),
+                off.passive.and_then(|p| p.passive_heat),
+                off.total_power
+            ),
+            (None, None, None, None)
+        );
+        assert!(
+            on.passive.map(|p| p.passive_work).is_some()
+                && on.passive.map(|p| p.total_work).is_some()
+                && on.passive.and_then(|p| p.passive_heat).is_some()
+        );
     }
 }
 
@@ -43,7 +55,7 @@ fn passive_force_at_constant_length_is_the_closed_form() {
         assert!((r.passive_force - expect).abs() < 1e-15, "{} vs {expect}", r.passive_force);
         assert_eq!(r.total_force, r.force + r.passive_force);
     }
-    assert_eq!((s.passive_work, s.passive_heat), (Some(0.0), Some(0.0)));
+    assert_eq!((s.passive.map(|p| p.passive_work), s.passive.and_then(|p| p.passive_heat)), (Some(0.0), Some(0.0)));
     // Below slack: no elastic force.
     let mut slack = cfg.clone();
     slack.passive = Some(Passive { l_slack: 0.01, ..pe });
@@ -64,15 +76,19 @@ fn passive_bookkeeping_matches_the_sinusoid() {
         let p = &cfg.protocol;
         let w = std::f64::consts::TAU * p.frequency;
         let per_cycle = 0.02 * (0.5 * p.amplitude_pp * w).powi(2) / p.frequency / 2.0;
-        let (pw, ph, tw) = (s.passive_work.unwrap(), s.passive_heat.unwrap(), s.total_work.unwrap());
+        let (pw, ph, tw) = (
+            s.passive.map(|p| p.passive_work).unwrap(),
+            s.passive.and_then(|p| p.passive_heat).unwrap(),
+            s.passive.map(|p| p.total_work).unwrap(),
+        );
         assert_eq!(tw, s.work + pw);
         assert!(rel(ph, per_cycle * p.cycles as f64) < 1e-12, "{name}: heat {ph} vs {}", per_cycle * p.cycles as f64);
         assert!((pw + ph).abs() < 1e-12 * ph, "{name}: the elastic part returns its energy: {pw} vs {ph}");
         let n_stim = p.stimulated_cycles.indices(p.cycles).len() as f64;
         assert!(rel(s.total_power.unwrap(), tw * p.frequency / n_stim) < 1e-14);
         for c in &s.cycles {
-            assert_eq!(c.total_work.unwrap(), c.work + c.passive_work.unwrap());
-            assert!(rel(c.passive_heat.unwrap(), per_cycle) < 1e-12);
+            assert_eq!(c.passive.map(|p| p.total_work).unwrap(), c.work + c.passive.map(|p| p.passive_work).unwrap());
+            assert!(rel(c.passive.and_then(|p| p.passive_heat).unwrap(), per_cycle) < 1e-12);
         }
     }
 }

@@ -189,7 +189,7 @@ proptest! {
                 );
             }
             // The passive element's totals do not depend on the solve.
-            prop_assert_eq!(s.passive_work, r.passive_work);
+            prop_assert_eq!(s.passive.map(|p| p.passive_work), r.passive.map(|p| p.passive_work));
         }
     }
 }

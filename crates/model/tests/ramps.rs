@@ -100,9 +100,13 @@ fn the_passive_element_on_a_ramp_is_its_closed_form() {
     let heat = pe.c_pe * v * v * t;
     let l0 = c.protocol.ramp.length_start();
     let elastic = pe.elastic_energy(l0) - pe.elastic_energy(l0 - v * t);
-    assert!(rel(s.passive_heat.unwrap(), heat) < 1e-12, "{} vs {heat}", s.passive_heat.unwrap());
-    assert!(rel(s.passive_work.unwrap(), elastic - heat) < 1e-12);
-    assert_eq!(s.total_work, Some(s.work + s.passive_work.unwrap()));
+    assert!(
+        rel(s.passive.and_then(|p| p.passive_heat).unwrap(), heat) < 1e-12,
+        "{} vs {heat}",
+        s.passive.and_then(|p| p.passive_heat).unwrap()
+    );
+    assert!(rel(s.passive.map(|p| p.passive_work).unwrap(), elastic - heat) < 1e-12);
+    assert_eq!(s.passive.map(|p| p.total_work), Some(s.work + s.passive.map(|p| p.passive_work).unwrap()));
     assert_eq!((s.power, s.total_power), (None, None));
 }
 

@@ -217,19 +217,10 @@ fn draw<DB: DrawingBackend<ErrorType: 'static>>(
     // An axis of whole numbers (trials, cycles) is labelled at whole numbers only.
     let whole = chart.series.iter().flat_map(|s| &s.points).all(|p| p.0.fract() == 0.0) && xs <= 60.0;
     let x_tick = |v: &f64| if whole && v.fract() != 0.0 { String::new() } else { tick(*v, xs) };
-    c.configure_mesh()
-        .x_desc(&chart.x_label)
-        .y_desc(&chart.y_label)
-        .x_label_formatter(&x_tick)
-        .y_label_formatter(&|v| tick(*v, ys))
-        .label_style(("sans-serif", TICKS))
-        .axis_desc_style(("sans-serif", AXIS))
-        .light_line_style(RGBColor(235, 235, 235).stroke_width(px(1)))
-        .bold_line_style(RGBColor(215, 215, 215).stroke_width(px(1)))
-        .axis_style(BLACK.stroke_width(px(1)))
-        .set_all_tick_mark_size(px(5))
-        .draw()
-        .map_err(drawing)?;
+    let y_tick = |v: &f64| tick(*v, ys);
+    let mut mesh = c.configure_mesh();
+    mesh.x_desc(&chart.x_label).y_desc(&chart.y_label).x_label_formatter(&x_tick).y_label_formatter(&y_tick);
+    house_style(&mut mesh).draw().map_err(drawing)?;
     for s in spans {
         let color = s.color;
         let a = c
@@ -328,20 +319,10 @@ fn draw_bars<DB: DrawingBackend<ErrorType: 'static>>(root: DrawingArea<DB, Shift
         .build_cartesian_2d(0.0..n, lo..hi)
         .map_err(drawing)?;
     let ys = hi - lo;
-    c.configure_mesh()
-        .disable_x_mesh()
-        .x_labels(0)
-        .x_desc(&b.x_label)
-        .y_desc(&b.y_label)
-        .y_label_formatter(&|v| tick(*v, ys))
-        .label_style(("sans-serif", TICKS))
-        .axis_desc_style(("sans-serif", AXIS))
-        .light_line_style(RGBColor(235, 235, 235).stroke_width(px(1)))
-        .bold_line_style(RGBColor(215, 215, 215).stroke_width(px(1)))
-        .axis_style(BLACK.stroke_width(px(1)))
-        .set_all_tick_mark_size(px(5))
-        .draw()
-        .map_err(drawing)?;
+    let y_tick = |v: &f64| tick(*v, ys);
+    let mut mesh = c.configure_mesh();
+    mesh.disable_x_mesh().x_labels(0).x_desc(&b.x_label).y_desc(&b.y_label).y_label_formatter(&y_tick);
+    house_style(&mut mesh).draw().map_err(drawing)?;
     let g = b.groups.len().max(1) as f64;
     for (k, (_, colour, values)) in b.groups.iter().enumerate() {
         let colour = *colour;
@@ -401,4 +382,21 @@ impl SpannedChart {
 
 fn write_spanned(stem: &Path, chart: &Chart, spans: &[Span]) -> Result<()> {
     crate::output::emit(stem, |area| draw(area, chart, spans))
+}
+
+/// The look every chart's mesh shares: tick and axis fonts, grid lines, axes, tick marks.
+fn house_style<'m, 'a, 'b, X, Y, DB>(
+    mesh: &'m mut plotters::chart::MeshStyle<'a, 'b, X, Y, DB>,
+) -> &'m mut plotters::chart::MeshStyle<'a, 'b, X, Y, DB>
+where
+    X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    DB: DrawingBackend,
+{
+    mesh.label_style(("sans-serif", TICKS))
+        .axis_desc_style(("sans-serif", AXIS))
+        .light_line_style(RGBColor(235, 235, 235).stroke_width(px(1)))
+        .bold_line_style(RGBColor(215, 215, 215).stroke_width(px(1)))
+        .axis_style(BLACK.stroke_width(px(1)))
+        .set_all_tick_mark_size(px(5))
 }

@@ -38,8 +38,7 @@ fn row(out: &mut CsvWriter<Vec<u8>>, g: &Grid, i: u64, s: &Summary) -> std::io::
     let plain: [&dyn Display; 10] =
         [&fr, &du, &ph, &s.work, &s.heat, &s.energy, eff, &power, &s.peak_force, &s.n_pulses];
     // With `[passive]`, its two columns follow (MODEL.md §9.2).
-    let passive = s.passive_work.as_ref().zip(s.total_work.as_ref());
-    let extra = passive.map(|(pw, tw)| [pw as &dyn Display, tw as &dyn Display]);
+    let extra = s.passive.as_ref().map(|p| [&p.passive_work as &dyn Display, &p.total_work as &dyn Display]);
     out.row_of(plain.into_iter().chain(extra.into_iter().flatten()))
 }
 
@@ -69,7 +68,8 @@ pub fn condition(g: &Grid, i: u64) -> Result<Summary, StudyError> {
     let condition =
         || format!("frequency {}, duty {}, phase {}", c.protocol.frequency, c.protocol.duty, c.protocol.phase);
     let s = simulate_summary(&c).map_err(|source| StudyError::Solve { condition: condition(), source })?;
-    let passive = [("passive_work", s.passive_work), ("total_work", s.total_work)];
+    let passive =
+        [("passive_work", s.passive.map(|p| p.passive_work)), ("total_work", s.passive.map(|p| p.total_work))];
     let power = s.power.unwrap_or(f64::NAN);
     for (what, value) in [("work", s.work), ("heat", s.heat), ("power", power), ("peak_force", s.peak_force)]
         .into_iter()
