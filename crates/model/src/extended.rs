@@ -33,14 +33,12 @@
 //! the step control meets without landing on it (the random-protocol property test
 //! shows the 1e-6 contract holds).
 
-use crate::activation;
 use crate::calcium::Track;
-use crate::energetics::{HeatInputs, HeatModel};
 use crate::params::ForceLength;
-use crate::piece::{H, Model, N, P, PieceBase, PieceSpec, RunPiece, TraceRow, W, heat_branch};
+use crate::piece::{ActDrive, Model, N, P, PieceBase, PieceSpec, RunPiece, StatePart, TraceRow};
 use crate::protocol::LengthInput;
 use crate::real::{Dual1, Dual2, Real};
-use crate::solver::{LANDED, Step, System, find_root};
+use crate::solver::{Step, System, find_root};
 
 /// One smooth piece with the §9 extensions (compare [`crate::ode`]'s piece).
 pub(crate) struct ExtPiece<'a, L> {
@@ -213,16 +211,10 @@ impl<L: LengthInput> ExtPiece<'_, L> {
     #[inline(always)]
     fn rates_on<T: Real>(&self, at: &ExtAt<T>, q: T, lengthening: bool) -> ([T; N], Stiff<T>) {
         let st = self.stiff(at, q, lengthening);
-        let inputs = HeatInputs {
-            act: st.act * st.fl,
-            v_ce: st.v_ce,
-            force: st.force,
-            dforce: st.dforce,
-            labile_factor: at.labile_factor,
-        };
-        let branch = heat_branch(self.base.follows_act, at.v_mtu.value(), q.value(), lengthening);
-        let heat = self.base.model.heat.rate_on(&self.base.model.fv, inputs, branch);
-        ([st.dq, st.force * at.v_mtu, heat, st.force * st.v_ce], st)
+        // Heat terms that scale with Act take Act·f_L (§9.1).
+        let part =
+            StatePart { force: st.force, v_ce: st.v_ce, dforce: st.dforce, dstate: st.dq, heat_act: st.act * st.fl };
+        (self.base.rates(&part, at.v_mtu, at.labile_factor, q.value(), lengthening), st)
     }
 
     /// `P` at `t` for state `q`.
@@ -279,43 +271,14 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
     }
 
     fn row_of(&self, t: f64, y: &[f64; N], force_only: bool) -> TraceRow {
-        let m = self.base.model;
         let at = System::at(self, t);
-        // Decision (f) at the tie, as in the plain piece.
-        let lengthening = if (y[P] - 1.0).abs() <= 2.0 * LANDED {
-            !(self.base.rising(t) && self.base.follows_act)
-        } else {
-            y[P] > 1.0
-        };
-        let (rates, st) = self.rates_on(&at, y[P], lengthening);
-        let l_mtu = self.base.length.length(t);
-        let passive_force = m.passive_force(l_mtu, at.v_mtu);
+        let (rates, st) = self.rates_on(&at, y[P], self.base.lengthening_at(t, y[P]));
         if force_only {
+            let passive_force = self.base.model.passive_force(self.base.length.length(t), at.v_mtu);
             return TraceRow { t, force: st.force, total_force: st.force + passive_force, ..Default::default() };
         }
-        let x_see = m.see.extension(st.force);
-        let (buffer, release) = self.base.buffer_release(t);
-        TraceRow {
-            t,
-            l_mtu,
-            v_mtu: at.v_mtu,
-            gate: self.base.gate_open as u8,
-            a: self.base.activator(t),
-            act: st.act,
-            force: st.force,
-            x_see,
-            l_ce: 1.0 + m.muscle.lce_offset + l_mtu - x_see,
-            v_ce: st.v_ce,
-            work_rate: rates[W],
-            heat_rate: rates[H],
-            work: y[W],
-            heat: y[H],
-            energy: y[W] + y[H],
-            passive_force,
-            total_force: st.force + passive_force,
-            buffer,
-            release,
-        }
+        let part = StatePart { force: st.force, v_ce: st.v_ce, dforce: st.dforce, dstate: st.dq, heat_act: st.act };
+        self.base.row(t, y, st.act, at.v_mtu, &part, &rates)
     }
 
     /// Largest `Act` over an accepted step with §9.3 on (`Act` then depends on `V_CE`):
@@ -332,34 +295,8 @@ impl<L: LengthInput> System<N> for ExtPiece<'_, L> {
     #[inline(always)]
     fn at<T: Real>(&self, t: T) -> ExtAt<T> {
         let m = self.base.model;
-        let ap = &m.activation;
-        let dt = t - self.base.t0;
-        let (r0, n_rate) = if self.base.track.is_some() {
-            // §11.1: r₀ = (c/K)ⁿ with c from the run's Taylor track.
-            let (c, dc) = self.base.ca_at(t);
-            if c.value() > 0.0 {
-                (((c.ln() - self.base.ln_k) * ap.n).exp(), dc / c * ap.n)
-            } else {
-                (T::cst(0.0), T::cst(0.0))
-            }
-        } else if self.base.gate_open {
-            let a = activation::activator(ap, true, self.base.a0, dt);
-            if a.value() > 0.0 {
-                (((a.ln() - self.base.ln_k) * ap.n).exp(), (-a + 1.0) / (a * ap.tau1) * ap.n)
-            } else {
-                (T::cst(0.0), T::cst(0.0))
-            }
-        } else if self.base.a0 > 0.0 {
-            let ln_a = dt * (-1.0 / ap.tau2) + self.base.ln_a0;
-            (((ln_a - self.base.ln_k) * ap.n).exp(), T::cst(-ap.n / ap.tau2))
-        } else {
-            (T::cst(0.0), T::cst(0.0))
-        };
-        let act0 = if r0.value().is_finite() { r0 / (r0 + 1.0) } else { T::cst(1.0) };
-        let labile_factor = match self.base.labile0 {
-            Some(base) if act0.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
-            _ => T::cst(0.0),
-        };
+        let ActDrive { act: act0, r: r0, n_rate, .. } = self.base.act_drive(t);
+        let labile_factor = self.base.labile_factor(act0, t);
         let v_mtu = self.base.v_mtu(t);
         let tv = t.value();
         // L_MTU(t) with its time derivative −V_MTU.

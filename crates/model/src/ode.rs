@@ -7,14 +7,13 @@
 
 use crate::activation::{self, Train};
 use crate::calcium::Track;
-use crate::energetics::{HeatInputs, HeatModel};
 use crate::error::SimError;
 use crate::extended::ExtPiece;
 use crate::params::GateModel;
 use crate::params::Method;
 use crate::params::SolverOptions;
 use crate::passive::PassiveTotals;
-use crate::piece::{H, N, P, PieceBase, PieceSpec, RunPiece, W, WCE, heat_branch};
+use crate::piece::{ActDrive, H, N, P, PieceBase, PieceSpec, RunPiece, StatePart, W, WCE};
 pub use crate::piece::{Model, TraceRow};
 use crate::protocol::LengthInput;
 use crate::real::{Dual1, Dual2, Real};
@@ -111,13 +110,6 @@ pub struct PieceAt<T> {
     labile_factor: T,
 }
 
-/// Everything the rates depend on at one instant, for the trace.
-struct Instant<T> {
-    force: T,
-    v_ce: T,
-    rates: [T; N],
-}
-
 impl<L: LengthInput> Piece<'_, L> {
     /// The state variable is the normalised force `p = P/Act_e` (so `V_CE = Vmax·f⁻¹(p)`,
     /// §3): at low activation `P` follows `Act` steeply while `p` stays smooth, which
@@ -126,17 +118,14 @@ impl<L: LengthInput> Piece<'_, L> {
     /// `lengthening` picks the branch of `f⁻¹` and of the heat rate (`p > 1`, i.e.
     /// `V_CE < 0`); the solver holds it over a step.
     #[inline(always)]
-    fn instant<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> Instant<T> {
-        let (force, v_ce, dforce, dp) = self.stiff(at, p, lengthening);
-        let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat_branch = heat_branch(self.base.follows_act, at.v_mtu.value(), p.value(), lengthening);
-        let heat = self.base.model.heat.rate_on(&self.base.model.fv, inputs, heat_branch);
-        Instant { force, v_ce, rates: [dp, force * at.v_mtu, heat, force * v_ce] }
+    fn instant<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> (StatePart<T>, [T; N]) {
+        let st = self.stiff(at, p, lengthening);
+        (st, self.base.rates(&st, at.v_mtu, at.labile_factor, p.value(), lengthening))
     }
 
     /// `P`, `V_CE`, `dP/dt` and `dp/dt` (§3, §6).
     #[inline(always)]
-    fn stiff<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> (T, T, T, T) {
+    fn stiff<T: Real>(&self, at: &PieceAt<T>, p: T, lengthening: bool) -> StatePart<T> {
         let m = self.base.model;
         let force = p * at.act_e;
         let v_ce = m.fv.velocity_on(p, lengthening) * m.muscle.vmax;
@@ -145,7 +134,7 @@ impl<L: LengthInput> Piece<'_, L> {
         if p.value() <= 0.0 && dforce.value() < 0.0 {
             dforce = T::cst(0.0);
         }
-        (force, v_ce, dforce, (dforce - p * at.dact_e) * at.inv_act_e)
+        StatePart { force, v_ce, dforce, dstate: (dforce - p * at.dact_e) * at.inv_act_e, heat_act: at.act }
     }
 
     /// `Act`, `Act_e` and `dAct_e/dt` at `t` (§3, §4, §11.1, §11.4–11.5): the part of
@@ -154,35 +143,7 @@ impl<L: LengthInput> Piece<'_, L> {
     fn act_parts<T: Real>(&self, t: T) -> (T, T, T) {
         let m = self.base.model;
         let ap = &m.activation;
-        let dt = t - self.base.t0;
-        // a, Act and (da/dt)/a. While the gate is closed a decays log-linearly, so
-        // Act = r/(1 + r) with ln r = n·(ln a − ln K) needs no logarithm.
-        let (act, rate_over_a) = if self.base.track.is_some() {
-            // §11.1: Act = cⁿ/(cⁿ + Kⁿ) with c from the run's Taylor track.
-            let (c, dc) = self.base.ca_at(t);
-            if c.value() > 0.0 {
-                let r = ((c.ln() - self.base.ln_k) * ap.n).exp();
-                (if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }, dc / c)
-            } else {
-                (T::cst(0.0), T::cst(0.0))
-            }
-        } else if self.base.gate_open {
-            let a = activation::activator(ap, true, self.base.a0, dt);
-            let act = if a.value() > 0.0 {
-                let r = ((a.ln() - self.base.ln_k) * ap.n).exp();
-                if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) }
-            } else {
-                T::cst(0.0)
-            };
-            (act, (-a + 1.0) / (a * ap.tau1))
-        } else if self.base.a0 > 0.0 {
-            let ln_a = dt * (-1.0 / ap.tau2) + self.base.ln_a0;
-            let r = ((ln_a - self.base.ln_k) * ap.n).exp();
-            let act = if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) };
-            (act, T::cst(-1.0 / ap.tau2))
-        } else {
-            (T::cst(0.0), T::cst(0.0))
-        };
+        let ActDrive { act, rate_over_a, .. } = self.base.act_drive(t);
         let scale = self.base.act_scale;
         if scale != 1.0 {
             // §11.4–11.5: Act → s·Act, and everything downstream uses the scaled value.
@@ -236,43 +197,8 @@ impl<L: LengthInput> Piece<'_, L> {
 
     fn row(&self, t: f64, y: &[f64; N]) -> TraceRow {
         let at = System::at(self, t);
-        // Decision (f) of MODEL.md §7: at the tie V_CE = 0 (p = 1 within the solver's
-        // landing tolerance) the branch is shortening while the gate is open and
-        // Act > act_min (a tetanus plateau, where dAct/dt > 0 even when it rounds to
-        // 0), lengthening otherwise (an isometric relaxation), as the integrator
-        // holds it; rounding does not choose.
-        let lengthening = if (y[P] - 1.0).abs() <= 2.0 * crate::solver::LANDED {
-            !(self.base.rising(t) && self.base.follows_act)
-        } else {
-            y[P] > 1.0
-        };
-        let i = self.instant(&at, y[P], lengthening);
-        let (buffer, release) = self.base.buffer_release(t);
-        let force = i.force;
-        let x_see = self.base.model.see.extension(force);
-        let l_mtu = self.base.length.length(t);
-        let passive_force = self.base.model.passive_force(l_mtu, at.v_mtu);
-        TraceRow {
-            t,
-            l_mtu,
-            v_mtu: at.v_mtu,
-            gate: self.base.gate_open as u8,
-            a: self.base.activator(t),
-            act: at.act,
-            force,
-            x_see,
-            l_ce: 1.0 + self.base.model.muscle.lce_offset + l_mtu - x_see,
-            v_ce: i.v_ce,
-            work_rate: i.rates[W],
-            heat_rate: i.rates[H],
-            work: y[W],
-            heat: y[H],
-            energy: y[W] + y[H],
-            passive_force,
-            total_force: force + passive_force,
-            buffer,
-            release,
-        }
+        let (st, rates) = self.instant(&at, y[P], self.base.lengthening_at(t, y[P]));
+        self.base.row(t, y, at.act, at.v_mtu, &st, &rates)
     }
 }
 
@@ -284,11 +210,7 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
     #[inline(always)]
     fn at<T: Real>(&self, t: T) -> PieceAt<T> {
         let (act, act_e, dact_e) = self.act_parts(t);
-        let dt = t - self.base.t0;
-        let labile_factor = match self.base.labile0 {
-            Some(base) if act.value() > 0.0 => HeatModel::labile_factor_after(base, dt),
-            _ => T::cst(0.0),
-        };
+        let labile_factor = self.base.labile_factor(act, t);
         PieceAt { act, act_e, inv_act_e: T::cst(1.0) / act_e, dact_e, v_mtu: self.base.v_mtu(t), labile_factor }
     }
 
@@ -316,21 +238,16 @@ impl<L: LengthInput> System<N> for Piece<'_, L> {
 
     #[inline(always)]
     fn rates<T: Real>(&self, at: &PieceAt<T>, p: T, above: bool) -> [T; N] {
-        self.instant(at, p, above).rates
+        self.instant(at, p, above).1
     }
 
     /// Dual numbers for the stiff rate only; the quadratures' rates from its values.
     #[inline(always)]
     fn rates_jac0(&self, at: &PieceAt<f64>, p: f64, above: bool) -> ([f64; N], f64) {
-        let (force, v_ce, dforce, dp) = self.stiff(&Self::lift(at), Dual1::variable(p, 0), above);
-        let (force, v_ce, dforce) = (force.v, v_ce.v, dforce.v);
-        let inputs = HeatInputs { act: at.act, v_ce, force, dforce, labile_factor: at.labile_factor };
-        let heat = self.base.model.heat.rate_on(
-            &self.base.model.fv,
-            inputs,
-            heat_branch(self.base.follows_act, at.v_mtu, p, above),
-        );
-        ([dp.v, force * at.v_mtu, heat, force * v_ce], dp.d[0])
+        let d = self.stiff(&Self::lift(at), Dual1::variable(p, 0), above);
+        let st =
+            StatePart { force: d.force.v, v_ce: d.v_ce.v, dforce: d.dforce.v, dstate: d.dstate.v, heat_act: at.act };
+        (self.base.rates(&st, at.v_mtu, at.labile_factor, p, above), d.dstate.d[0])
     }
 
     /// A slack SEE: `P = 0` while `dP/dt` would be negative (§6).

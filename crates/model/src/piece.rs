@@ -5,7 +5,7 @@
 //! `crate::extended`; both build on this.
 
 use crate::calcium::Track;
-use crate::energetics::HeatModel;
+use crate::energetics::{HeatInputs, HeatModel};
 use crate::force_velocity::ForceVelocity;
 use crate::params::{Activation, Config, Energetics, Muscle, Passive};
 use crate::protocol::LengthInput;
@@ -186,6 +186,114 @@ impl<'a, L: LengthInput> PieceBase<'a, L> {
         }
     }
 
+    /// The activation's drive at `t` (MODEL.md §4, §11.1), as both pieces take it.
+    /// While the gate is closed `a` decays log-linearly, so `r` needs no logarithm.
+    #[inline(always)]
+    pub(crate) fn act_drive<T: Real>(&self, t: T) -> ActDrive<T> {
+        let ap = &self.model.activation;
+        let dt = t - self.t0;
+        let (r, rate_over_a, n_rate) = if self.track.is_some() {
+            // §11.1: r = (c/K)ⁿ with c from the run's Taylor track.
+            let (c, dc) = self.ca_at(t);
+            if c.value() > 0.0 {
+                let rate = dc / c;
+                (((c.ln() - self.ln_k) * ap.n).exp(), rate, rate * ap.n)
+            } else {
+                (T::cst(0.0), T::cst(0.0), T::cst(0.0))
+            }
+        } else if self.gate_open {
+            let a = crate::activation::activator(ap, true, self.a0, dt);
+            let rate = (-a + 1.0) / (a * ap.tau1);
+            if a.value() > 0.0 {
+                (((a.ln() - self.ln_k) * ap.n).exp(), rate, rate * ap.n)
+            } else {
+                (T::cst(0.0), rate, T::cst(0.0))
+            }
+        } else if self.a0 > 0.0 {
+            let ln_a = dt * (-1.0 / ap.tau2) + self.ln_a0;
+            (((ln_a - self.ln_k) * ap.n).exp(), T::cst(-1.0 / ap.tau2), T::cst(-ap.n / ap.tau2))
+        } else {
+            (T::cst(0.0), T::cst(0.0), T::cst(0.0))
+        };
+        let act = if r.value().is_finite() { r / (r + 1.0) } else { T::cst(1.0) };
+        ActDrive { act, r, rate_over_a, n_rate }
+    }
+
+    /// `hL/hM` at `t` (MODEL.md §7): the labile heat's factor while `Act > 0`.
+    #[inline(always)]
+    pub(crate) fn labile_factor<T: Real>(&self, act: T, t: T) -> T {
+        match self.labile0 {
+            Some(base) if act.value() > 0.0 => HeatModel::labile_factor_after(base, t - self.t0),
+            _ => T::cst(0.0),
+        }
+    }
+
+    /// The branch at a trace time for stiff state `p` (switch level 1). Decision (f) of
+    /// MODEL.md §7: at the tie `V_CE = 0` (within the solver's landing tolerance) the
+    /// branch is shortening while the activation rises and `Act > act_min` (a tetanus
+    /// plateau, where `dAct/dt > 0` even when it rounds to 0), lengthening otherwise (an
+    /// isometric relaxation), as the integrator holds it; rounding does not choose.
+    pub(crate) fn lengthening_at(&self, t: f64, p: f64) -> bool {
+        if (p - 1.0).abs() <= 2.0 * crate::solver::LANDED { !(self.rising(t) && self.follows_act) } else { p > 1.0 }
+    }
+
+    /// The four rates (stiff state, work, heat, CE work) from the state part: the heat
+    /// rate of §7 on the branch [`heat_branch`] picks, with `heat_act` the activation
+    /// the heat terms scale with (`Act`, or `Act·f_L` under §9.1).
+    #[inline(always)]
+    pub(crate) fn rates<T: Real>(
+        &self,
+        s: &StatePart<T>,
+        v_mtu: T,
+        labile_factor: T,
+        y0: f64,
+        lengthening: bool,
+    ) -> [T; N] {
+        let inputs = HeatInputs { act: s.heat_act, v_ce: s.v_ce, force: s.force, dforce: s.dforce, labile_factor };
+        let branch = heat_branch(self.follows_act, v_mtu.value(), y0, lengthening);
+        let heat = self.model.heat.rate_on(&self.model.fv, inputs, branch);
+        [s.dstate, s.force * v_mtu, heat, s.force * s.v_ce]
+    }
+
+    /// A row of `trace.csv` at `t` from the state `y`, its rates and the state part.
+    pub(crate) fn row(
+        &self,
+        t: f64,
+        y: &[f64; N],
+        act: f64,
+        v_mtu: f64,
+        s: &StatePart<f64>,
+        rates: &[f64; N],
+    ) -> TraceRow {
+        let m = self.model;
+        let force = s.force;
+        let x_see = m.see.extension(force);
+        let l_mtu = self.length.length(t);
+        let passive_force = m.passive_force(l_mtu, v_mtu);
+        let (buffer, release) = self.buffer_release(t);
+        TraceRow {
+            t,
+            l_mtu,
+            v_mtu,
+            gate: self.gate_open as u8,
+            a: self.activator(t),
+            act,
+            force,
+            x_see,
+            l_ce: 1.0 + m.muscle.lce_offset + l_mtu - x_see,
+            v_ce: s.v_ce,
+            work_rate: rates[W],
+            heat_rate: rates[H],
+            work: y[W],
+            heat: y[H],
+            energy: y[W] + y[H],
+            passive_force,
+            total_force: force + passive_force,
+            buffer,
+            release,
+        }
+    }
+
     /// The trace's `buffer` and `release` at `t` (0 and 1 for L&W's gates).
     pub(crate) fn buffer_release(&self, t: f64) -> (f64, f64) {
         match self.track {
@@ -193,6 +301,28 @@ impl<'a, L: LengthInput> PieceBase<'a, L> {
             None => (0.0, 1.0),
         }
     }
+}
+
+/// The activation's drive at one time: `r = (a/K)ⁿ` (`a` the activator, `c` for the
+/// calcium model; 0 where it is not positive), `Act = r/(1 + r)` (1 where `r`
+/// overflows), `(da/dt)/a` and `n·(da/dt)/a`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ActDrive<T> {
+    pub(crate) act: T,
+    pub(crate) r: T,
+    pub(crate) rate_over_a: T,
+    pub(crate) n_rate: T,
+}
+
+/// What a piece's state algebra gives at one state: `P`, `V_CE`, `dP/dt`, the stiff
+/// state's rate, and the activation the heat terms scale with.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StatePart<T> {
+    pub(crate) force: T,
+    pub(crate) v_ce: T,
+    pub(crate) dforce: T,
+    pub(crate) dstate: T,
+    pub(crate) heat_act: T,
 }
 
 /// The branch of the heat rate (MODEL.md §7, Decision f): the step's branch, except
