@@ -517,8 +517,8 @@ pub fn fit_result<'py>(
     let correlations = PyDict::new(py);
     for (o, (names, c)) in outputs.iter().zip(corr) {
         let g = PyDict::new(py);
-        for (k, v) in &o.se {
-            g.set_item(k, *v)?;
+        for (q, v) in o.se.iter() {
+            g.set_item(q.name(), *v)?;
         }
         se.set_item(&o.group, g)?;
         let names: Vec<&str> = names.iter().map(|q| q.name()).collect();

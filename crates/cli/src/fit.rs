@@ -85,7 +85,7 @@ pub fn run(args: &Args, global: &Global) -> Result<()> {
     let starts = plan.stages.len();
     let done = |o: &GroupOut| {
         pb.inc(1);
-        let mut values: Vec<String> = o.values.iter().map(|(k, v)| format!("{k} {}", readable(*v))).collect();
+        let mut values: Vec<String> = o.values.iter().map(|(q, v)| format!("{} {}", q.name(), readable(*v))).collect();
         if let Some(r) = o.rundown {
             values.push(format!("rundown {} per hour", readable(r.value)));
         }

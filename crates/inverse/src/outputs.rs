@@ -53,8 +53,8 @@ pub fn refinements(outputs: &[GroupOut]) -> (Option<String>, Option<String>) {
         }
         for pr in &o.refinement.profile {
             any_prof = true;
-            let v = o.values.get(&pr.parameter).copied().unwrap_or(f64::NAN);
-            let se = o.se.get(&pr.parameter).copied().flatten();
+            let v = o.values.get_named(&pr.parameter).copied().unwrap_or(f64::NAN);
+            let se = o.se.get_named(&pr.parameter).copied().flatten();
             prof.push([
                 o.group.clone(),
                 pr.parameter.clone(),

@@ -331,6 +331,69 @@ pub const REGISTRY: [Info; 30] = [
     entry!(ActScale, "act_scale", "activation", "", 0.05, 20.0, Log, POSITIVE, activation.act_scale),
 ];
 
+/// Values keyed by parameter, in the order of the parameters' names: a fit's values,
+/// SEs and per-trial values, written (`fit.json`) and iterated as the names sort.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ByParam<V>(std::collections::BTreeMap<&'static str, (Param, V)>);
+
+impl<V> Default for ByParam<V> {
+    fn default() -> Self {
+        ByParam(std::collections::BTreeMap::new())
+    }
+}
+
+impl<V> ByParam<V> {
+    /// The value of `q`.
+    pub fn get(&self, q: Param) -> Option<&V> {
+        self.0.get(q.name()).map(|(_, v)| v)
+    }
+
+    /// Whether `q` has a value.
+    pub fn contains(&self, q: Param) -> bool {
+        self.0.contains_key(q.name())
+    }
+
+    /// The value of the parameter named `name` (a table's or a file's key).
+    pub fn get_named(&self, name: &str) -> Option<&V> {
+        self.0.get(name).map(|(_, v)| v)
+    }
+
+    /// Set the value of `q`.
+    pub fn insert(&mut self, q: Param, v: V) {
+        self.0.insert(q.name(), (q, v));
+    }
+
+    /// The parameters and their values, by name.
+    pub fn iter(&self) -> impl Iterator<Item = (Param, &V)> {
+        self.0.values().map(|(q, v)| (*q, v))
+    }
+
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+impl<V> FromIterator<(Param, V)> for ByParam<V> {
+    fn from_iter<I: IntoIterator<Item = (Param, V)>>(it: I) -> Self {
+        let mut m = ByParam::default();
+        for (q, v) in it {
+            m.insert(q, v);
+        }
+        m
+    }
+}
+
+/// A map from each parameter's name to its value.
+impl<V: Serialize> Serialize for ByParam<V> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_map(self.0.iter().map(|(k, (_, v))| (k, v)))
+    }
+}
+
 impl Param {
     /// Every fittable parameter, in registry order.
     pub const ALL: [Param; 30] = {

@@ -83,8 +83,8 @@ pub fn design(
 pub fn profiles(dir: &Path, outputs: &[GroupOut]) -> Result<()> {
     for o in outputs {
         for pr in &o.refinement.profile {
-            let v = o.values.get(&pr.parameter).copied().unwrap_or(f64::NAN);
-            let se = o.se.get(&pr.parameter).copied().flatten();
+            let v = o.values.get_named(&pr.parameter).copied().unwrap_or(f64::NAN);
+            let se = o.se.get_named(&pr.parameter).copied().flatten();
             let finite: Vec<(f64, f64)> = pr.points.iter().copied().filter(|p| p.1.is_finite()).collect();
             let (lo, hi) = finite.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
             let mut series = vec![

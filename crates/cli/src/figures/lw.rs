@@ -208,9 +208,10 @@ pub fn table1(md: &mut String, table: &str, outputs: &[GroupOut], trials: &[(Str
     md.push_str("| group | parameter | hillfit | ± SE | L&W Table 1 |\n|---|---|---|---|---|\n");
     for o in outputs {
         let lw = LW_TABLE1.iter().find(|(g, _)| *g == o.group).map(|(_, v)| v);
-        for (k, v) in &o.values {
-            let truth = lw.and_then(|t| t.iter().find(|(n, _)| n == k)).map_or("—".into(), |(_, x)| x.to_string());
-            let se = o.se.get(k).copied().flatten().map_or("—".into(), readable);
+        for (q, v) in o.values.iter() {
+            let k = q.name();
+            let truth = lw.and_then(|t| t.iter().find(|(n, _)| *n == k)).map_or("—".into(), |(_, x)| x.to_string());
+            let se = o.se.get(q).copied().flatten().map_or("—".into(), readable);
             let _ = writeln!(md, "| {} | {k} | {} | {se} | {truth} |", o.group, readable(*v));
         }
     }

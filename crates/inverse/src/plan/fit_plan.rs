@@ -229,7 +229,7 @@ impl FitPlan {
         outputs.sort_by_key(|o| self.groups.iter().position(|g| *g == o.group));
         for o in &outputs {
             let named = [("rmse", o.rmse), ("r2", o.r2), ("cost", o.cost)];
-            let values = o.values.iter().map(|(k, v)| (k.as_str(), *v));
+            let values = o.values.iter().map(|(q, v)| (q.name(), *v));
             if let Some((what, v)) = named.into_iter().chain(values).find(|(_, v)| !v.is_finite()) {
                 return Err(PlanError::NotFinite {
                     path: self.path.clone(),
@@ -269,23 +269,22 @@ impl FitPlan {
                     p.activation.act_scale = (d.value * h).exp();
                 }
                 let own = self.predicted_values.get(i).map_or(&[][..], Vec::as_slice);
-                let mut names: Vec<&str> = Vec::new();
+                let mut names: Vec<Param> = Vec::new();
                 for v in o.trial_values.values() {
-                    for k in v.keys() {
-                        if !names.contains(&k.as_str()) {
-                            names.push(k);
+                    for (q, _) in v.iter() {
+                        if !names.contains(&q) {
+                            names.push(q);
                         }
                     }
                 }
                 let (mut from_own, mut from_mean) = (false, false);
-                for k in names {
-                    let Ok(q) = Param::parse(k) else { continue };
+                for q in names {
                     if let Some((_, v)) = own.iter().find(|(r, _)| *r == q) {
                         q.set(&mut p, *v);
                         from_own = true;
-                    } else if o.trials.iter().all(|t| o.trial_values.get(t).is_some_and(|m| m.contains_key(k))) {
+                    } else if o.trials.iter().all(|t| o.trial_values.get(t).is_some_and(|m| m.contains(q))) {
                         let vals: Vec<f64> =
-                            o.trial_values.values().filter_map(|m| m.get(k)).map(|v| v.value).collect();
+                            o.trial_values.values().filter_map(|m| m.get(q)).map(|v| v.value).collect();
                         q.set(&mut p, vals.iter().sum::<f64>() / vals.len() as f64);
                         from_mean = true;
                     }

@@ -11,6 +11,7 @@ use crate::fit::{self, Column, FitOptions, FitResult, Layout, Loss, ModelParams,
 use crate::polish::{self, Refinement};
 use crate::sensitivity::{self, SensError};
 use hillfit_config::fit::Mode;
+use hillfit_model::registry::ByParam;
 
 /// One stage's result for one group.
 #[derive(Serialize)]
@@ -20,12 +21,12 @@ pub struct GroupOut {
     pub stage: usize,
     pub mode: Mode,
     pub trials: Vec<String>,
-    pub values: BTreeMap<String, f64>,
-    pub se: BTreeMap<String, Option<f64>>,
+    pub values: ByParam<f64>,
+    pub se: ByParam<Option<f64>>,
     /// Whether the data pin each free parameter (MODEL.md §9.5): `false` where the
     /// information is singular or near-singular and `se` is `null` — a finding, not a
     /// failure.
-    pub identifiable: BTreeMap<String, bool>,
+    pub identifiable: ByParam<bool>,
     pub corr_k_n: Option<f64>,
     pub cost: f64,
     pub rmse: f64,
@@ -45,7 +46,7 @@ pub struct GroupOut {
     /// Per fitted trial, its per-trial parameters' values with their SEs (MODEL.md §11.5;
     /// the group's first trial's `act_scale` is held at 1, with no SE).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
-    pub trial_values: BTreeMap<String, BTreeMap<String, ValueSe>>,
+    pub trial_values: BTreeMap<String, ByParam<ValueSe>>,
     #[serde(skip)]
     pub params: ModelParams,
     /// Each fitted trial's parameters where they differ from `params` (rundown, per-trial
@@ -194,7 +195,7 @@ pub(crate) fn fit_group(
     let all: Vec<f64> = r.values.iter().chain(&r.extra_values).copied().collect();
     let all_se: Vec<Option<f64>> = r.se.iter().chain(&r.extra_se).copied().collect();
     let mut rundown = None;
-    let mut trial_values: BTreeMap<String, BTreeMap<String, ValueSe>> = BTreeMap::new();
+    let mut trial_values: BTreeMap<String, ByParam<ValueSe>> = BTreeMap::new();
     let mut trial_params = BTreeMap::new();
     if layout.extended() {
         for (i, c) in layout.columns.iter().enumerate() {
@@ -202,7 +203,7 @@ pub(crate) fn fit_group(
             match *c {
                 Column::Rundown => rundown = Some(v),
                 Column::Own(j, q) => {
-                    trial_values.entry(trials[j].clone()).or_default().insert(q.name().to_owned(), v);
+                    trial_values.entry(trials[j].clone()).or_default().insert(q, v);
                 }
                 Column::Shared(_) => {}
             }
@@ -210,7 +211,7 @@ pub(crate) fn fit_group(
         // The first trial's act_scale, held at 1, is its value too.
         if extras.iter().skip(1).any(|e| e.per_trial.contains(&Param::ActScale)) {
             let held = ValueSe { value: params.activation.act_scale, se: None };
-            trial_values.entry(trials[0].clone()).or_default().insert("act_scale".into(), held);
+            trial_values.entry(trials[0].clone()).or_default().insert(Param::ActScale, held);
         }
         for (j, t) in trials.iter().enumerate() {
             trial_params.insert(t.clone(), layout.trial_params(&params, &all, j));
@@ -226,9 +227,9 @@ pub(crate) fn fit_group(
         stage: stage + 1,
         mode,
         trials,
-        values: opts.free.iter().map(name).zip(r.values.iter().copied()).collect(),
-        se: opts.free.iter().map(name).zip(r.se.iter().copied()).collect(),
-        identifiable: opts.free.iter().map(name).zip(r.se.iter().map(Option::is_some)).collect(),
+        values: opts.free.iter().copied().zip(r.values.iter().copied()).collect(),
+        se: opts.free.iter().copied().zip(r.se.iter().copied()).collect(),
+        identifiable: opts.free.iter().copied().zip(r.se.iter().map(Option::is_some)).collect(),
         corr_k_n: r.corr_k_n,
         cost: r.cost,
         rmse: r.rmse,
@@ -261,15 +262,14 @@ pub(crate) fn refine(
     (polish_on, explicit): (bool, bool),
     profile_of: &[Param],
 ) -> std::result::Result<(), SensError> {
-    let values: Vec<f64> =
-        free.iter().map(|q| out.values.get(q.name()).copied().unwrap_or(q.get(&out.params))).collect();
+    let values: Vec<f64> = free.iter().map(|q| out.values.get(*q).copied().unwrap_or(q.get(&out.params))).collect();
     if polish_on {
         match polish::polish(&out.params, free, members, &values, 50) {
             Ok(r) => {
                 if r.cost < out.cost {
                     out.params = out.params.with(free, &r.values);
                     for (q, v) in free.iter().zip(&r.values) {
-                        out.values.insert(q.name().to_owned(), *v);
+                        out.values.insert(*q, *v);
                     }
                     let (rmse, r2, sse) = fit::goodness(&out.params, members);
                     (out.rmse, out.r2, out.cost) = (rmse, r2, sse);
@@ -286,8 +286,8 @@ pub(crate) fn refine(
         }
         let (se, corr) = sensitivity::gauss_newton(&out.params, free, members);
         for (q, s) in free.iter().zip(&se) {
-            out.se.insert(q.name().to_owned(), *s);
-            out.identifiable.insert(q.name().to_owned(), s.is_some());
+            out.se.insert(*q, *s);
+            out.identifiable.insert(*q, s.is_some());
         }
         let k = free.iter().position(|q| *q == Param::K);
         let n = free.iter().position(|q| *q == Param::N);
@@ -302,7 +302,7 @@ pub(crate) fn refine(
     let which: Vec<Param> = profile_of.iter().copied().filter(|q| free.contains(q)).collect();
     if !which.is_empty() {
         let values: Vec<f64> = free.iter().map(|q| q.get(&out.params)).collect();
-        let se: Vec<Option<f64>> = free.iter().map(|q| out.se.get(q.name()).copied().flatten()).collect();
+        let se: Vec<Option<f64>> = free.iter().map(|q| out.se.get(*q).copied().flatten()).collect();
         out.refinement.profile = polish::profile(&out.params, free, members, &values, &se, &which, 13)?;
     }
     Ok(())

@@ -130,7 +130,7 @@ impl TableColumn {
         match self.get {
             Get::Of(f) => f(o),
             Get::Value(q) => Cell::Number(q.get(&o.params)),
-            Get::Se(q) => Cell::Maybe(o.se.get(q.name()).copied().flatten()),
+            Get::Se(q) => Cell::Maybe(o.se.get(q).copied().flatten()),
         }
     }
 }
@@ -200,10 +200,10 @@ pub(crate) fn md_table(outputs: &[GroupOut], free: &[Param]) -> String {
     md.push_str("---|---|---|---|---|\n");
     for o in outputs {
         let (p, a) = (&o.params, &o.params.activation);
-        let cell = |q: Param, v: f64| match o.se.get(q.name()).copied().flatten() {
+        let cell = |q: Param, v: f64| match o.se.get(q).copied().flatten() {
             Some(s) if s >= 1e-4 => format!("{v:.4} ± {s:.4}"),
             Some(s) => format!("{v:.6} ± {s:.1e}"),
-            None if o.values.contains_key(q.name()) => format!("{v:.4} ± ?"),
+            None if o.values.contains(q) => format!("{v:.4} ± ?"),
             None => format!("{v:.4} (fixed)"),
         };
         let _ = write!(
