@@ -1,6 +1,6 @@
 //! The right-hand side with the extensions of MODEL.md §9.1 (force–length) and §9.3
 //! (velocity-dependent `K`), used when either is on; with both off the run takes the
-//! plain [`crate::ode`] piece, so L&W's model is computed exactly as before.
+//! plain piece (`crate::plain`), so L&W's model is computed exactly as before.
 //!
 //! **State.** The stiff state is `q = P/(Act_e·f_L)`, so that `V_CE = Vmax·f⁻¹(q)` and
 //! the branch switch `V_CE = 0` stays at the constant level `q = 1`, on which the
@@ -40,7 +40,7 @@ use crate::protocol::LengthInput;
 use crate::real::{Dual1, Dual2, Real};
 use crate::solver::{Step, System, find_root};
 
-/// One smooth piece with the §9 extensions (compare [`crate::ode`]'s piece).
+/// One smooth piece with the §9 extensions (compare `crate::plain`'s piece).
 pub(crate) struct ExtPiece<'a, L> {
     base: PieceBase<'a, L>,
     /// `1/γ` of the Gaussian force–length curve; `None` without it (`f_L = 1`).

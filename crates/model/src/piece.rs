@@ -1,7 +1,7 @@
 //! What every smooth piece of a run shares (MODEL.md §6): the state's indices, the
 //! muscle with its derived curves ([`Model`]), the rows of `trace.csv`, a piece's plan
 //! and common fields, the heat-rate branch rule, and the interface the run loop drives
-//! ([`RunPiece`]). L&W's piece is in [`crate::ode`], the extended one in
+//! ([`RunPiece`]). L&W's piece is in `crate::plain`, the extended one in
 //! `crate::extended`; both build on this.
 
 use crate::calcium::Track;
@@ -340,7 +340,7 @@ pub(crate) fn heat_branch(follows_act: bool, v_mtu: f64, p: f64, lengthening: bo
 
 /// A smooth piece's right-hand side as the run loop uses it: built from its
 /// [`PieceSpec`], it reports the force of a state, the peak force over a step and
-/// trace rows. [`Piece`] is L&W's model (MODEL.md §1–8); [`crate::extended::ExtPiece`]
+/// trace rows. `crate::plain::Piece` is L&W's model (MODEL.md §1–8); [`crate::extended::ExtPiece`]
 /// adds force–length and velocity-dependent `K` (§9.1, §9.3).
 pub(crate) trait RunPiece<'a, L: LengthInput>: System<N> + Sized {
     fn make(model: &'a Model, length: &'a L, pc: &PieceSpec, track: Option<&'a Track>) -> Self;
