@@ -88,7 +88,7 @@ pub struct EstimateSummary {
     /// With `[passive]`: the passive element's work `−∫P_PE dL_MTU` and the total work
     /// (its heat is not estimated).
     #[serde(flatten)]
-    pub passive: Option<hillfit_model::PassiveTotals>,
+    pub passive: Option<hillfit_model::PassiveSummary>,
     /// Samples whose `P/P′` fell outside [0, 1] and were clamped.
     pub clamped_samples: usize,
     pub samples: usize,
@@ -292,7 +292,7 @@ pub fn estimate(
         heat,
         energy: work + heat,
         efficiency: interval_efficiency(work, work + heat, m.pulses.len()),
-        passive: model.passive.as_ref().map(|_| hillfit_model::PassiveTotals::new(work, passive_work, None)),
+        passive: model.passive.as_ref().map(|_| hillfit_model::PassiveSummary::new(work, passive_work, None)),
         clamped_samples: clamped,
         samples: n,
     };

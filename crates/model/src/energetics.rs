@@ -91,7 +91,8 @@ impl HeatModel {
     /// The heat rate with the branch chosen by the caller (`lengthening` for Eq. 10),
     /// each formula continued across `V_CE = 0`; the solver holds the branch fixed over
     /// a step and lands steps on `V_CE = 0` (MODEL.md §6, §7). At the tie `V_CE = 0`
-    /// Decision (f) picks the branch (see [`crate::ode`]).
+    /// Decision (f) picks the branch (see `crate::piece`: `heat_branch`, and
+    /// `PieceBase::lengthening_at` for the trace).
     #[inline(always)]
     pub fn rate_on<T: Real>(&self, fv: &ForceVelocity, x: HeatInputs<T>, lengthening: bool) -> T {
         let h_m = self.stable(x.act);

@@ -277,7 +277,8 @@ impl<'a, L: LengthInput> RunPiece<'a, L> for ExtPiece<'a, L> {
             let passive_force = self.base.model.passive_force(self.base.length.length(t), at.v_mtu);
             return TraceRow { t, force: st.force, total_force: st.force + passive_force, ..Default::default() };
         }
-        let part = StatePart { force: st.force, v_ce: st.v_ce, dforce: st.dforce, dstate: st.dq, heat_act: st.act };
+        let part =
+            StatePart { force: st.force, v_ce: st.v_ce, dforce: st.dforce, dstate: st.dq, heat_act: st.act * st.fl };
         self.base.row(t, y, st.act, at.v_mtu, &part, &rates)
     }
 

@@ -57,4 +57,4 @@ pub mod whole;
 pub use error::{ConfigError, SimError};
 pub use ode::{Drive, Model, Outcome, Sampling, TraceRow};
 pub use params::Config;
-pub use simulate::{PassiveTotals, Summary, simulate, simulate_summary};
+pub use simulate::{PassiveSummary, Summary, simulate, simulate_summary};

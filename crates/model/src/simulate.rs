@@ -21,13 +21,13 @@ pub struct CycleSummary {
     pub efficiency: Option<f64>,
     /// With a `[passive]` element (MODEL.md §9.2): its totals over the cycle.
     #[serde(flatten)]
-    pub passive: Option<PassiveTotals>,
+    pub passive: Option<PassiveSummary>,
 }
 
 /// A passive element's totals (MODEL.md §9.2), `P0·L0`: in `summary.json` (the run and
 /// each cycle) and `estimate.json` with a `[passive]` table, absent without one.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct PassiveTotals {
+pub struct PassiveSummary {
     /// `∫P_PE·V_MTU dt`, the element's work (`−∫P_PE dL_MTU`).
     pub passive_work: f64,
     /// `∫c_pe·V_MTU² dt`, dissipated by the element's viscosity (not added to the
@@ -38,10 +38,10 @@ pub struct PassiveTotals {
     pub total_work: f64,
 }
 
-impl PassiveTotals {
+impl PassiveSummary {
     /// The totals beside the muscle's `work`.
     pub fn new(work: f64, passive_work: f64, passive_heat: Option<f64>) -> Self {
-        PassiveTotals { passive_work, passive_heat, total_work: work + passive_work }
+        PassiveSummary { passive_work, passive_heat, total_work: work + passive_work }
     }
 }
 
@@ -90,7 +90,7 @@ pub struct Summary {
     pub n_pulses: usize,
     /// With a `[passive]` element (MODEL.md §9.2): its totals over the run.
     #[serde(flatten)]
-    pub passive: Option<PassiveTotals>,
+    pub passive: Option<PassiveSummary>,
     /// With `[passive]`: `total_work/(stimulated cycles · T)`, `P0·L0/s` (not for a ramp).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub total_power: Option<f64>,
@@ -235,7 +235,7 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
                 heat: iv.heat,
                 energy: iv.work + iv.heat,
                 efficiency: interval_efficiency(iv.work, iv.work + iv.heat, iv.n_pulses),
-                passive: iv.passive.map(|p| PassiveTotals::new(iv.work, p.work, Some(p.heat))),
+                passive: iv.passive.map(|p| PassiveSummary::new(iv.work, p.work, Some(p.heat))),
             })
             .collect()
     };
@@ -248,7 +248,7 @@ pub fn summarise(cfg: &Config, out: &Outcome) -> Summary {
         peak_force: out.peak_force,
         peak_act: out.peak_act,
         n_pulses: out.n_pulses,
-        passive: out.passive.map(|p| PassiveTotals::new(out.work, p.work, Some(p.heat))),
+        passive: out.passive.map(|p| PassiveSummary::new(out.work, p.work, Some(p.heat))),
         total_power: out.passive.and_then(|p| stimulated_time.map(|t| (out.work + p.work) / t)),
         ramp_force: ramp_end.map(|r| r.force),
         ramp_ce_velocity: ramp_end.map(|r| r.v_ce),

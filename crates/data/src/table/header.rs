@@ -240,9 +240,6 @@ pub(crate) fn sniff(path: &str, line_no: u64, line: &str) -> Result<Header, Read
     ))
 }
 
-/// The decimal separator of a `;`- or tab-delimited file, set by its first number
-/// with a `.` or a `,` (at line `.1`).
-/// order mark dropped), sniffed.
 /// The first line of a `hillfit synth` file: the units of its unit-less header.
 pub const SYNTH_LINE: &str = "# hillfit synth:";
 
@@ -262,7 +259,8 @@ pub(crate) fn synth_units(line: &str) -> Option<(f64, f64)> {
 /// `L0` (mm) and `P0` (N) of a `# hillfit synth:` line.
 pub(crate) type SynthScale = Option<(f64, f64)>;
 
-/// The header line and what a `# hillfit synth:` comment before it said.
+/// The header: the first line that is neither blank nor a `#` comment (a UTF-8 byte
+/// order mark dropped), sniffed; and what a `# hillfit synth:` comment before it said.
 pub(crate) fn read_header<R: std::io::Read>(
     rd: &mut LineReader<'_, R>,
     name: &str,

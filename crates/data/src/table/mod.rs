@@ -49,6 +49,7 @@ mod header;
 mod numbers;
 mod rows;
 
+pub use crate::options::MN_PER_GRAM_FORCE;
 pub use header::SYNTH_LINE;
 use header::*;
 use numbers::*;
@@ -63,8 +64,6 @@ pub struct Row {
     pub stim: Option<bool>,
 }
 
-/// Field ranges of `line` split at `delim` into `out`; a field in double quotes has
-/// them removed (`""` inside is kept as it is: no number contains one). Errors on a
 /// What the header of a CSV file said and how its numbers were read
 /// (INTERFACE.md "Additions (second round)").
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -3,6 +3,8 @@
 
 use super::*;
 
+/// Field ranges of `line` split at `delim` into `out`; a field in double quotes has
+/// them removed (`""` inside is kept as it is: no number contains one). Errors on a
 /// quote left open.
 pub(crate) fn split_fields(line: &[u8], delim: u8, out: &mut Vec<(usize, usize)>) -> Result<(), &'static str> {
     out.clear();
@@ -64,6 +66,8 @@ pub(crate) fn split_fields(line: &[u8], delim: u8, out: &mut Vec<(usize, usize)>
     }
 }
 
+/// The decimal separator of a `;`- or tab-delimited file, set by its first number
+/// with a `.` or a `,` (at line `.1`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Decimal {
     Unknown,

@@ -378,7 +378,9 @@ pub(crate) struct Par {
 
 pub(crate) const PAR: Par = Par { min_bytes: 1 << 20, block: None, chunk: 1 << 17, plain: true };
 
-/// The header: the first line that is neither blank nor a `#` comment (a UTF-8 byte
+/// Read `path`'s header and stream its rows to `sink`: one at a time, plain rows from
+/// the read buffer, and the rest of a large file in blocks on `threads` threads (see
+/// [`Par`]); what the header said and how the numbers were read.
 pub(crate) fn scan<S: Sink>(path: &Path, sink: &mut S, threads: usize, par: Par) -> Result<CsvLayout, ReadError> {
     let name = path.display().to_string();
     let file = lines::open(path, &name)?;
