@@ -471,4 +471,23 @@ mod tests {
         assert_eq!(back["activation"]["k"].as_float(), Some(plan.prior.activation.k));
         assert_eq!(back["fit"]["free"].as_array().map(Vec::len), Some(plan.free.len()));
     }
+
+    /// The skeleton's `[muscle]` and `[activation]` are the prior's, every key (its SEE
+    /// sharpness, force–length curve and gate timing included), and the skeleton reads
+    /// as a FIT.toml.
+    #[test]
+    fn the_fit_skeleton_carries_the_whole_prior() {
+        let path = format!("{}/../../configs/design_dogfish.toml", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(path).unwrap();
+        let text = text
+            .replace("[muscle]\n", "[muscle]\nsee_k = 40.0\nforce_length = \"gaussian\"\nfl_gamma = 0.5\n")
+            .replace("[activation]\n", "[activation]\ndelay = 0.01\ngate_width = 0.004\n");
+        let plan = DesignPlan::parse(&text).unwrap();
+        assert_eq!((plan.prior.muscle.see_k, plan.prior.activation.delay), (40.0, 0.01));
+        let skel = fit_skeleton(&plan, &[]);
+        let file: hillfit_config::fit::FitFile =
+            hillfit_data::toml_file::parse(&skel).unwrap_or_else(|e| panic!("{}\n{skel}", e.message));
+        assert_eq!(file.muscle, plan.prior.muscle);
+        assert_eq!(file.activation, plan.prior.activation);
+    }
 }
