@@ -71,7 +71,8 @@ fn the_calcium_model_matches_an_independent_tight_solve() {
     let mut all = cases();
     // The slow buffer of the workloopR fits (τ_on 0.05 s, τ_off 2 s) at 275 Hz: V_CE dips
     // across 0 and back inside single steps in the relaxation. Radau IIA lands on those
-    // excursions (it checks its stages); see the Rodas5P note below.
+    // excursions (it checks its stages), Rodas5P too (it samples its dense output; judged
+    // by the end state alone its heat was 6e-5 of the turnover off here).
     let mut slow = tetanic(0.12);
     (slow.activation.tau_on, slow.activation.tau_off, slow.activation.release_recovery) = (0.05, 2.0, 0.5);
     all.push(("275 Hz work loop, slow buffer", slow));
@@ -80,12 +81,6 @@ fn the_calcium_model_matches_an_independent_tight_solve() {
         let turnover = r.work.abs() + r.heat.abs();
         assert!(turnover > 1e-5 && r.peak_act > 0.0, "{name}: a visible run");
         for method in [Method::Radau5, Method::Rodas5p] {
-            // Rodas5P judges a step's side of V_CE = 0 by its end state alone, so an
-            // excursion across the level and back inside one step keeps the other
-            // branch's heat rate (6e-5 of the heat in the slow-buffer case).
-            if method == Method::Rodas5p && name == "275 Hz work loop, slow buffer" {
-                continue;
-            }
             let c =
                 Config { solver: hillfit_model::params::SolverOptions { method, ..cfg.solver.clone() }, ..cfg.clone() };
             let s = simulate_summary(&c).unwrap();
@@ -179,5 +174,37 @@ fn the_tie_at_zero_ce_velocity_follows_dc_dt() {
         assert!((short - long).abs() > 0.5 * h_l && h_l > 0.0, "{name}: the branches must differ");
         let expect = if shortening { short } else { long };
         assert!((r.heat_rate - expect).abs() <= 1e-12 * expect, "{name}: heat rate {} vs {expect}", r.heat_rate);
+    }
+}
+
+/// An isometric tetanus whose activation is near saturation (`K = 0.05`, `n = 6`): `Act`
+/// ripples with every pulse by 1e-5 to 1e-7 of itself, so `V_CE` changes sign twice a
+/// pulse (Decision f: it follows `d(Act_e·f_L)/dt`) by excursions far beyond the
+/// tolerance but inside single steps, and the heat rate steps between the branches at
+/// each. Radau IIA must land on them: when it ignored interior excursions under 2e-5 its
+/// heat was 3.7e-3 (L&W's twitch gate) and 6e-4 (calcium) off the independent reference,
+/// and tightening the tolerances did not help. (Rodas5P, which sees only its order-4
+/// dense output, is 6e-5 and 8e-6 off here at the default tolerances and converges as
+/// they tighten.)
+#[test]
+fn a_saturated_isometric_tetanus_lands_on_its_ripple() {
+    let lw = {
+        let mut c = Config::default();
+        (c.activation.k, c.activation.n) = (0.05, 6.0);
+        c
+    };
+    let ca = {
+        let mut c = calcium();
+        (c.activation.k, c.activation.n, c.activation.tau_r, c.activation.tau_d) = (0.05, 6.0, 0.0122, 0.0167);
+        c
+    };
+    for (name, mut cfg) in [("twitch gate", lw), ("calcium", ca)] {
+        (cfg.protocol.amplitude_pp, cfg.protocol.frequency, cfg.protocol.duty) = (0.0, 0.3, 0.872);
+        cfg.protocol.cycles = 1;
+        let r = reference(&cfg, 1e-11);
+        let s = simulate_summary(&cfg).unwrap();
+        assert!(r.heat > 0.5, "{name}: a 2.9 s tetanus");
+        assert!((s.heat - r.heat).abs() <= 1e-6 * r.heat, "{name}: heat {} vs reference {}", s.heat, r.heat);
+        assert!(rel(s.peak_force, r.peak_force) < 1e-6, "{name}: peak {} vs {}", s.peak_force, r.peak_force);
     }
 }

@@ -162,6 +162,11 @@ impl<const N: usize> Step<N> {
 /// How close to the switching level (relative) a step's end counts as on it.
 pub(crate) const LANDED: f64 = 1e-9;
 
+/// How far (relative) a point inside a step (a stage, or a sample of the dense output)
+/// must lie across the switching level for the step to land on that crossing (a step
+/// ending across always does).
+pub(crate) const EXCURSION: f64 = 1e-5;
+
 /// What an attempted step whose end lies on the other side of the switching level than
 /// its branch says about the crossing.
 pub enum Crossing {

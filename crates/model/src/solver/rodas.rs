@@ -16,7 +16,9 @@
 //! It runs under the shared controller ([`super::Driver`]), like Radau IIA: the same
 //! branch holding, landings and hold on the floor.
 
-use super::{Attempted, Crossing, MAX_COEFFS, Method, Span, StartRates, Stats, Step, System, crossing};
+use super::{
+    Attempted, Crossing, EXCURSION, LANDED, MAX_COEFFS, Method, Span, StartRates, Stats, Step, System, crossing_between,
+};
 use crate::real::Dual2;
 
 /// The derivative directions of the dual numbers the solvers seed: the stiff state
@@ -309,9 +311,12 @@ impl<const N: usize, Y: System<N>> Method<N, Y> for Rodas5p {
         Some(Attempt { y: ynew, err, kappa, g, h, ft: f.ft, end })
     }
 
-    /// Where the step's end left its branch's side, the crossing on its dense output.
+    /// Where the step left its branch's side, the crossing on its dense output (see
+    /// [`first_crossing`]). Judged by the end state alone, a `V_CE` that crosses 0 and
+    /// returns within one step kept the other branch's heat rate over the whole step
+    /// (6e-5 of the turnover on a 275 Hz calcium work loop with a slow buffer).
     fn off_side(&self, level: f64, a: &Self::Attempt, span: Span<'_, N>) -> Option<Crossing> {
-        ((a.y[0] > level) != span.above).then(|| crossing(level, &a.step(span.t, span.t_new, span.y, &a.y)))
+        first_crossing(level, &a.step(span.t, span.t_new, span.y, &a.y), span.above)
     }
 
     fn step(&self, a: &Self::Attempt, span: Span<'_, N>, y1: &[f64; N], _all: bool) -> Step<N> {
@@ -321,6 +326,53 @@ impl<const N: usize, Y: System<N>> Method<N, Y> for Rodas5p {
     fn finish(&mut self, _sys: &Y, _a: &mut Self::Attempt, _span: Span<'_, N>, _stats: &mut Stats) {}
 
     fn accepted(&mut self, _t: f64, _h: f64, _step: &Step<N>) {}
+}
+
+/// Interior points of a step's continuous extension at which [`first_crossing`] looks
+/// for an excursion across the switching level.
+const SIDE_SAMPLES: usize = 8;
+
+/// Whether `step` (on the branch `above`) left its side of `level`, and where: it did if
+/// its end lies across beyond the landing tolerance, or one of the samples
+/// `θ = j/SIDE_SAMPLES` by more than [`EXCURSION`]; the crossing is then located between
+/// the last sample on the side and the first one across (beyond the landing tolerance).
+/// `None` when it did not, `AtStart` when the step starts across or leaves at its start.
+fn first_crossing<const N: usize>(level: f64, step: &Step<N>, above: bool) -> Option<Crossing> {
+    let tol = LANDED * (1.0 + level.abs());
+    let inside = EXCURSION * (1.0 + level.abs());
+    let h = step.t1 - step.t0;
+    let off = |g: f64| if (g > 0.0) != above { g.abs() } else { 0.0 };
+    let g_end = step.y1[0] - level;
+    // The bracket of the first departure: the last point on the side before it, and it.
+    let mut last = (step.t0, step.y0[0] - level);
+    let mut first = None;
+    let mut left = off(g_end) > tol;
+    for j in 1..SIDE_SAMPLES {
+        let t = step.t0 + h * j as f64 / SIDE_SAMPLES as f64;
+        let g = step.at0(t) - level;
+        let o = off(g);
+        if o > tol && first.is_none() {
+            first = Some((t, g));
+        } else if o <= tol && first.is_none() {
+            last = (t, g);
+        }
+        if o > inside {
+            left = true;
+            break;
+        }
+    }
+    if !left {
+        return None;
+    }
+    if off(step.y0[0] - level) > tol {
+        return Some(Crossing::AtStart);
+    }
+    let (ta, ga) = last;
+    let (tb, gb) = first.unwrap_or((step.t1, g_end));
+    if ga.abs() <= tol || (ga > 0.0) == (gb > 0.0) {
+        return Some(if ta - step.t0 <= 1e-6 * h { Crossing::AtStart } else { Crossing::At(ta) });
+    }
+    Some(crossing_between(step, level, (ta, ga), (tb, gb)))
 }
 
 /// Stiff stages `κ`, quadrature stage terms `G` and the last stage's stiff argument.

@@ -25,7 +25,9 @@
 // The small dense linear algebra below reads as the matrix formulas it implements.
 #![allow(clippy::needless_range_loop)]
 
-use super::{Attempted, Crossing, LANDED, MAX_COEFFS, Method, Span, StartRates, Stats, Step, System, crossing_between};
+use super::{
+    Attempted, Crossing, EXCURSION, LANDED, MAX_COEFFS, Method, Span, StartRates, Stats, Step, System, crossing_between,
+};
 use crate::real::Dual1;
 
 mod linalg;
@@ -44,9 +46,6 @@ const PREDICT_RATIO: f64 = 8.0;
 /// Last Newton corrections (in units of the tolerance) above which an accepted step's
 /// quadratures are re-evaluated at the converged stages rather than linearised.
 const FINISH_ABOVE: f64 = 1e-3;
-/// How far (relative) a stage inside a step must lie across the switching level for
-/// the step to land on that crossing (a step ending across always does).
-const EXCURSION: f64 = 1e-5;
 /// Largest step growth after an accepted step.
 const MAX_GROWTH: f64 = 4.0;
 /// Newton iterations allowed per attempt.
@@ -195,8 +194,13 @@ impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> 
         Some(Attempt { y: ynew, err, stage, end, ats, h, z, last_norm: newton.last_norm })
     }
 
-    /// The first stage on the other side of the switching level than the step's branch
-    /// (beyond the landing tolerance), and the crossing before it.
+    /// Whether the step left its branch's side (its end beyond the landing tolerance, or
+    /// a stage inside by more than [`EXCURSION`]), and then the crossing before the
+    /// first stage on the other side (beyond the landing tolerance): where the step
+    /// ends across, the stages before the end may already be across by less than
+    /// `EXCURSION`, and the branch is wrong from the first of them (a near-saturated
+    /// isometric tetanus, whose `Act` ripples by 1e-5 to 1e-7 with every pulse, lost
+    /// 4e-3 of its heat to crossings placed after the last such stage).
     #[inline(always)]
     fn off_side(&self, level: f64, a: &Self::Attempt, span: Span<'_, N>) -> Option<Crossing> {
         let above = span.above;
@@ -204,11 +208,10 @@ impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> 
         // Inside the step only an excursion that matters: a brush with the level costs
         // less than landing on it (noisy measured lengths make many).
         let inside = EXCURSION * (1.0 + level.abs());
-        let k = (0..S).find(|&i| {
-            let off = (a.stage[i][0] - level).abs();
-            (a.stage[i][0] > level) != above && off > if i == S - 1 { tol } else { inside }
-        })?;
-        Some(self.crossing_before(level, k, span, &a.stage))
+        let across = |i: usize, by: f64| (a.stage[i][0] > level) != above && (a.stage[i][0] - level).abs() > by;
+        let k = (0..S).find(|&i| across(i, if i == S - 1 { tol } else { inside }))?;
+        let first = (0..k).find(|&i| across(i, tol)).unwrap_or(k);
+        Some(self.crossing_before(level, first, span, &a.stage))
     }
 
     #[inline(always)]
