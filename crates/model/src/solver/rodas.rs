@@ -312,7 +312,7 @@ impl<const N: usize, Y: System<N>> Method<N, Y> for Rodas5p {
     }
 
     /// Where the step left its branch's side, the crossing on its dense output (see
-    /// [`first_crossing`]). Judged by the end state alone, a `V_CE` that crosses 0 and
+    /// `first_crossing`). Judged by the end state alone, a `V_CE` that crosses 0 and
     /// returns within one step kept the other branch's heat rate over the whole step
     /// (6e-5 of the turnover on a 275 Hz calcium work loop with a slow buffer).
     fn off_side(&self, level: f64, a: &Self::Attempt, span: Span<'_, N>) -> Option<Crossing> {
