@@ -316,11 +316,11 @@ impl<const N: usize, Y: System<N>> Method<N, Y> for Rodas5p {
     /// returns within one step kept the other branch's heat rate over the whole step
     /// (6e-5 of the turnover on a 275 Hz calcium work loop with a slow buffer).
     fn off_side(&self, level: f64, a: &Self::Attempt, span: Span<'_, N>) -> Option<Crossing> {
-        first_crossing(level, &a.step(span.t, span.t_new, span.y, &a.y), span.above)
+        first_crossing(level, &a.step(span.t, span.t_new, span.y, &a.y, false), span.above)
     }
 
     fn step(&self, a: &Self::Attempt, span: Span<'_, N>, y1: &[f64; N], _all: bool) -> Step<N> {
-        a.step(span.t, span.t_new, span.y, y1)
+        a.step(span.t, span.t_new, span.y, y1, true)
     }
 
     fn finish(&mut self, _sys: &Y, _a: &mut Self::Attempt, _span: Span<'_, N>, _stats: &mut Stats) {}
@@ -351,10 +351,8 @@ fn first_crossing<const N: usize>(level: f64, step: &Step<N>, above: bool) -> Op
         let t = step.t0 + h * j as f64 / SIDE_SAMPLES as f64;
         let g = step.at0(t) - level;
         let o = off(g);
-        if o > tol && first.is_none() {
-            first = Some((t, g));
-        } else if o <= tol && first.is_none() {
-            last = (t, g);
+        if first.is_none() {
+            if o > tol { first = Some((t, g)) } else { last = (t, g) }
         }
         if o > inside {
             left = true;
@@ -469,10 +467,11 @@ fn error_norm<const N: usize, Y: System<N>>(
 impl<const N: usize, A> Attempt<N, A> {
     /// The step from `t` (state `y`) with its dense output,
     /// `y(θ) = (1−θ)·y0 + θ·(y1 + (1−θ)·(K1 + θ·K2 + θ²·K3))` in monomials.
-    /// `y1` is the end state (the attempt's, or its projection).
-    fn step(&self, t: f64, t_new: f64, y: &[f64; N], y1: &[f64; N]) -> Step<N> {
+    /// `y1` is the end state (the attempt's, or its projection); of component 0 only
+    /// unless `all` (the side check needs the stiff state alone).
+    fn step(&self, t: f64, t_new: f64, y: &[f64; N], y1: &[f64; N], all: bool) -> Step<N> {
         let mut poly = [[0.0; MAX_COEFFS]; N];
-        for (i, pi) in poly.iter_mut().enumerate() {
+        for (i, pi) in poly.iter_mut().enumerate().take(if all { N } else { 1 }) {
             let k: [f64; 3] = std::array::from_fn(|r| {
                 if i == 0 {
                     (0..STAGES).map(|j| H[r][j] * self.kappa[j]).sum::<f64>()

@@ -196,8 +196,8 @@ impl<const N: usize, const S: usize, Y: System<N>> Method<N, Y> for RadauIia<S> 
 
     /// Whether the step left its branch's side (its end beyond the landing tolerance, or
     /// a stage inside by more than `EXCURSION`, 1e-5 relative), and then the crossing
-    /// before the first stage on the other side (beyond the landing tolerance): where the step
-    /// ends across, the stages before the end may already be across by less than
+    /// before the first stage on the other side (beyond the landing tolerance). Where the
+    /// step ends across, the stages before the end may already be across by less than
     /// `EXCURSION`, and the branch is wrong from the first of them (a near-saturated
     /// isometric tetanus, whose `Act` ripples by 1e-5 to 1e-7 with every pulse, lost
     /// 4e-3 of its heat to crossings placed after the last such stage).
